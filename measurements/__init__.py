@@ -1,0 +1,1 @@
+"""Observation models with partial derivatives and the tracking simulator (issue 3)."""

@@ -1,0 +1,276 @@
+"""Reference frames: GCRF <-> ITRF (simple rotation, GMST, IAU 2006/2000A), TEME, RTN.
+
+Earth-rotation models are bound to a reference epoch and take times as seconds
+past it, the way the propagator sees time.  Three are provided:
+
+* :class:`ConstantRateRotation` -- Greenwich hour angle at the epoch plus a
+  constant rate (the GRM study: 100.3399460 deg, 7.2921158553066e-5 rad/s).
+* :class:`GMSTRotation` -- rotation about z by GMST (IAU 1982), UT1 = UTC by default.
+* :class:`IAU2006Rotation` -- the CIO-based IAU 2006/2000A chain (ERFA) with
+  polar motion, UT1-UTC and celestial pole offsets from the IERS Bulletin A
+  table in ``astropy-iers-data`` (offline), or with all EOP set to zero.
+
+>>> import numpy as np
+>>> from models.time import Epoch
+>>> rot = IAU2006Rotation(Epoch("2004-09-29T00:00:00"))
+>>> r_itrf, v_itrf = rot.gcrf_to_itrf(0.0, np.array([7e6, 0, 0]), np.array([0, 7.5e3, 0]))
+"""
+from __future__ import annotations
+
+import functools
+import os
+
+import erfa
+import numpy as np
+
+from .constants import OMEGA_EARTH
+from .time import Epoch
+
+ARCSEC = np.pi / (180.0 * 3600.0)
+
+
+def rot_z(theta):
+    """Frame rotation about z by ``theta`` (array allowed): r' = R r, shape (...,3,3)."""
+    c, s = np.cos(theta), np.sin(theta)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, s, z], -1), np.stack([-s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+# ----------------------------------------------------------------------------- EOP
+class EarthOrientation:
+    """IERS Bulletin A Earth orientation parameters (finals2000A.all).
+
+    Interpolates linearly in time: polar motion x_p, y_p [rad], UT1-TAI [s]
+    (interpolated as UT1-TAI so leap seconds do not jump), dX, dY [rad].
+    """
+
+    def __init__(self, path: str | None = None):
+        if path is None:
+            import astropy_iers_data
+            path = os.path.join(os.path.dirname(astropy_iers_data.__file__), "data", "finals2000A.all")
+        mjd, xp, yp, dut, dx, dy = [], [], [], [], [], []
+        with open(path) as fh:
+            for lineno, line in enumerate(fh, 1):
+                if len(line) < 68 or not line[58:68].strip():
+                    continue
+                try:
+                    mjd.append(float(line[7:15]))
+                    xp.append(float(line[18:27]))
+                    yp.append(float(line[37:46]))
+                    dut.append(float(line[58:68]))
+                    dx.append(float(line[97:106]) if line[97:106].strip() else 0.0)
+                    dy.append(float(line[116:125]) if line[116:125].strip() else 0.0)
+                except ValueError as exc:
+                    raise ValueError(f"{path}:{lineno}: malformed EOP line {line.rstrip()!r}") from exc
+        self.mjd_utc = np.array(mjd)
+        self.xp = np.array(xp) * ARCSEC
+        self.yp = np.array(yp) * ARCSEC
+        tai_utc = np.array([erfa.dat(*erfa.jd2cal(2400000.5, m)[:3], 0.0) for m in self.mjd_utc])
+        self.ut1_tai = np.array(dut) - tai_utc
+        self.dx = np.array(dx) * 1e-3 * ARCSEC
+        self.dy = np.array(dy) * 1e-3 * ARCSEC
+
+    def at(self, mjd_utc):
+        """(xp, yp, ut1_tai, dx, dy) at UTC MJD (array ok); outside the table: edge values."""
+        m = np.asarray(mjd_utc, dtype=float)
+        if np.any(m < self.mjd_utc[0]) or np.any(m > self.mjd_utc[-1]):
+            raise ValueError(f"epoch MJD {np.min(m):.1f}..{np.max(m):.1f} outside the EOP table "
+                             f"({self.mjd_utc[0]:.0f}..{self.mjd_utc[-1]:.0f}); use eop=None for zero EOP")
+        return tuple(np.interp(m, self.mjd_utc, a) for a in (self.xp, self.yp, self.ut1_tai, self.dx, self.dy))
+
+
+@functools.lru_cache(maxsize=1)
+def default_eop() -> EarthOrientation:
+    return EarthOrientation()
+
+
+# ----------------------------------------------------------------------------- rotation models
+class EarthRotation:
+    """Base class: GCRF -> ITRF rotation as a function of seconds past ``epoch``."""
+
+    omega = OMEGA_EARTH
+
+    def __init__(self, epoch: Epoch):
+        self.epoch = Epoch(epoch)
+
+    def matrix(self, t):
+        """Rotation matrix M (3,3) or (N,3,3) with r_itrf = M @ r_gcrf."""
+        raise NotImplementedError
+
+    def gcrf_to_itrf(self, t, r, v=None):
+        m = self.matrix(t)
+        r_i = np.einsum("...ij,...j->...i", m, r)
+        if v is None:
+            return r_i
+        w = np.array([0.0, 0.0, self.omega])
+        v_i = np.einsum("...ij,...j->...i", m, v) - np.cross(w, r_i)
+        return r_i, v_i
+
+    def itrf_to_gcrf(self, t, r, v=None):
+        m = self.matrix(t)
+        r_g = np.einsum("...ji,...j->...i", m, r)
+        if v is None:
+            return r_g
+        w = np.array([0.0, 0.0, self.omega])
+        v_g = np.einsum("...ji,...j->...i", m, v + np.cross(w, r))
+        return r_g, v_g
+
+
+class ConstantRateRotation(EarthRotation):
+    """theta(t) = gha0 + omega * t about the z axis (no precession, nutation, polar motion)."""
+
+    def __init__(self, epoch: Epoch, gha0_deg: float, omega: float = 7.2921158553066e-5):
+        super().__init__(epoch)
+        self.gha0 = np.radians(gha0_deg)
+        self.omega = omega
+
+    def matrix(self, t):
+        return rot_z(self.gha0 + self.omega * np.asarray(t, dtype=float))
+
+
+class GMSTRotation(EarthRotation):
+    """Rotation by Greenwich mean sidereal time (IAU 1982) with UT1 = UTC + dut1."""
+
+    def __init__(self, epoch: Epoch, dut1: float = 0.0):
+        super().__init__(epoch)
+        self.dut1 = dut1
+
+    def gmst(self, t):
+        e = self.epoch + np.asarray(t, dtype=float)
+        jd1, jd2 = e.jd("UTC")
+        return erfa.gmst82(jd1, jd2 + self.dut1 / 86400.0)
+
+    def matrix(self, t):
+        return rot_z(self.gmst(t))
+
+
+class IAU2006Rotation(EarthRotation):
+    """IAU 2006/2000A, CIO based: M = W(xp, yp, s') R3(ERA) Q(X, Y, s).
+
+    Q and W vary slowly; they are evaluated by ERFA on a grid of ``node_step``
+    seconds and interpolated linearly (error below 1e-12 rad for 600 s);
+    the Earth rotation angle is evaluated exactly at each time.
+    ``eop=None`` sets polar motion, UT1-UTC and dX/dY to zero.
+    """
+
+    def __init__(self, epoch: Epoch, eop: EarthOrientation | None | str = "iers", node_step: float = 600.0):
+        super().__init__(epoch)
+        self.eop = default_eop() if eop == "iers" else eop
+        self.node_step = node_step
+        self._nodes: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+
+    def _node(self, k: int):
+        hit = self._nodes.get(k)
+        if hit is None:
+            e = self.epoch + k * self.node_step
+            tt1, tt2 = e.jd("TT")
+            if self.eop is not None:
+                xp, yp, ut1_tai, dx, dy = self.eop.at(e.mjd("UTC"))
+            else:
+                xp = yp = dx = dy = 0.0
+                ut1_tai = float(e.seconds_of_day("UTC") - e.seconds_of_day("TAI"))
+            x, y = erfa.xy06(tt1, tt2)
+            s = erfa.s06(tt1, tt2, x, y)
+            q = erfa.c2ixys(x + dx, y + dy, s)
+            w = erfa.pom00(xp, yp, erfa.sp00(tt1, tt2))
+            hit = (q, w, float(ut1_tai))
+            self._nodes[k] = hit
+        return hit
+
+    def _slow(self, t):
+        """Interpolated Q, W and UT1-TAI at scalar t."""
+        k = int(np.floor(t / self.node_step))
+        f = t / self.node_step - k
+        q0, w0, u0 = self._node(k)
+        q1, w1, u1 = self._node(k + 1)
+        return q0 + f * (q1 - q0), w0 + f * (w1 - w0), u0 + f * (u1 - u0)
+
+    def era(self, t, ut1_tai):
+        jd1, jd2 = self.epoch.jd("TAI")
+        return erfa.era00(jd1, jd2 + (np.asarray(t, dtype=float) + ut1_tai) / 86400.0)
+
+    def matrix(self, t):
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 0:
+            q, w, u = self._slow(float(t))
+            return w @ rot_z(self.era(t, u)) @ q
+        return np.stack([self.matrix(ti) for ti in t])
+
+
+def make_rotation(kind: str, epoch: Epoch, **kw) -> EarthRotation:
+    """Factory used by job files: 'iau2006' (EOP from IERS), 'iau2006-noeop', 'gmst', 'constant'."""
+    kind = kind.lower()
+    if kind == "iau2006":
+        return IAU2006Rotation(epoch, **kw)
+    if kind in ("iau2006-noeop", "iau2006_noeop"):
+        return IAU2006Rotation(epoch, eop=None, **kw)
+    if kind == "gmst":
+        return GMSTRotation(epoch, **kw)
+    if kind == "constant":
+        return ConstantRateRotation(epoch, **kw)
+    raise ValueError(f"unknown Earth rotation model {kind!r}: use iau2006, iau2006-noeop, gmst or constant")
+
+
+# ----------------------------------------------------------------------------- TEME
+def teme_to_gcrf(epoch: Epoch, r_teme, v_teme, eop: EarthOrientation | None = None):
+    """TEME (SGP4 output) to GCRF via the pseudo-Earth-fixed frame.
+
+    r_gcrf = M_c2t^T  W  R3(GMST82(UT1)) r_teme, with the IAU 2006 chain for M_c2t.
+    ``epoch`` may be an array matching the leading dimension of ``r_teme``.
+    """
+    r_teme = np.asarray(r_teme, float)
+    v_teme = np.asarray(v_teme, float)
+    ep = Epoch(epoch)
+    base = ep if ep.shape == () else ep[0]
+    rot = IAU2006Rotation(base, eop=eop)
+    t = ep - base
+    tt = np.atleast_1d(t)
+    rr = np.atleast_2d(r_teme)
+    vv = np.atleast_2d(v_teme)
+    out_r, out_v = np.empty_like(rr), np.empty_like(vv)
+    w_e = np.array([0.0, 0.0, rot.omega])
+    for i, ti in enumerate(tt):
+        q, w, ut1_tai = rot._slow(float(ti))
+        e = base + float(ti)
+        jd1, jd2 = e.jd("TAI")
+        gmst = erfa.gmst82(jd1, jd2 + ut1_tai / 86400.0)
+        pef_r = rot_z(gmst) @ rr[i]
+        pef_v = rot_z(gmst) @ vv[i] - np.cross(w_e, pef_r)
+        m = rot.matrix(ti)
+        out_r[i] = m.T @ (w @ pef_r)
+        out_v[i] = m.T @ (w @ pef_v + np.cross(w_e, w @ pef_r))
+    if np.ndim(r_teme) == 1:
+        return out_r[0], out_v[0]
+    return out_r, out_v
+
+
+# ----------------------------------------------------------------------------- local frames
+def rtn_matrix(r, v):
+    """Rows are the radial, along-track (transverse) and cross-track unit vectors.
+
+    ``dx_rtn = rtn_matrix(r, v) @ dx_gcrf``; works on (3,) or (N,3) inputs.
+    """
+    r = np.asarray(r, float)
+    v = np.asarray(v, float)
+    er = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    h = np.cross(r, v)
+    en = h / np.linalg.norm(h, axis=-1, keepdims=True)
+    et = np.cross(en, er)
+    return np.stack([er, et, en], axis=-2)
+
+
+def to_rtn(r_ref, v_ref, dx):
+    """Express difference vectors ``dx`` (3,) or (N,3) in the RTN frame of (r_ref, v_ref)."""
+    return np.einsum("...ij,...j->...i", rtn_matrix(r_ref, v_ref), dx)
+
+
+def lvlh_matrix(r, v):
+    """Local vertical local horizontal (CCSDS LVLH): z to nadir, y to negative orbit normal."""
+    m = rtn_matrix(r, v)
+    return np.stack([m[..., 1, :], -m[..., 2, :], -m[..., 0, :]], axis=-2)
+
+
+def geodetic_from_itrf(r_itrf, a=6378137.0, f=1.0 / 298.257223563):
+    """Geodetic latitude, longitude [rad] and height [m] (WGS-84 by default)."""
+    lon, lat, h = erfa.gc2gde(a, f, np.asarray(r_itrf, float))
+    return lat, lon, h
