@@ -18,6 +18,7 @@ past it, the way the propagator sees time.  Three are provided:
 from __future__ import annotations
 
 import functools
+import math
 import os
 
 import erfa
@@ -116,6 +117,10 @@ class EarthRotation:
         return r_g, v_g
 
 
+def _identity_nodes(n):
+    return np.repeat(np.eye(3)[None], n, axis=0)
+
+
 class ConstantRateRotation(EarthRotation):
     """theta(t) = gha0 + omega * t about the z axis (no precession, nutation, polar motion)."""
 
@@ -126,6 +131,10 @@ class ConstantRateRotation(EarthRotation):
 
     def matrix(self, t):
         return rot_z(self.gha0 + self.omega * np.asarray(t, dtype=float))
+
+    def fast_tables(self, t0, t1):
+        """Tables for the compiled force model: see :meth:`IAU2006Rotation.fast_tables`."""
+        return 1e9, -2, _identity_nodes(5), _identity_nodes(5), np.zeros(5), self.gha0, self.omega
 
 
 class GMSTRotation(EarthRotation):
@@ -143,6 +152,13 @@ class GMSTRotation(EarthRotation):
     def matrix(self, t):
         return rot_z(self.gmst(t))
 
+    def fast_tables(self, t0, t1):
+        # GMST is linear in time to 1e-15 over days: theta = theta0 + rate t
+        th0 = float(self.gmst(0.0))
+        d = (float(self.gmst(3600.0)) - th0) % (2.0 * math.pi)     # 0.26 rad: no wrap ambiguity
+        rate = d / 3600.0
+        return 1e9, -2, _identity_nodes(5), _identity_nodes(5), np.zeros(5), th0, rate
+
 
 class IAU2006Rotation(EarthRotation):
     """IAU 2006/2000A, CIO based: M = W(xp, yp, s') R3(ERA) Q(X, Y, s).
@@ -158,6 +174,7 @@ class IAU2006Rotation(EarthRotation):
         self.eop = default_eop() if eop == "iers" else eop
         self.node_step = node_step
         self._nodes: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+        self._jd_tai = None
 
     def _node(self, k: int):
         hit = self._nodes.get(k)
@@ -179,22 +196,51 @@ class IAU2006Rotation(EarthRotation):
 
     def _slow(self, t):
         """Interpolated Q, W and UT1-TAI at scalar t."""
-        k = int(np.floor(t / self.node_step))
+        k = int(math.floor(t / self.node_step))
         f = t / self.node_step - k
         q0, w0, u0 = self._node(k)
         q1, w1, u1 = self._node(k + 1)
         return q0 + f * (q1 - q0), w0 + f * (w1 - w0), u0 + f * (u1 - u0)
 
     def era(self, t, ut1_tai):
-        jd1, jd2 = self.epoch.jd("TAI")
-        return erfa.era00(jd1, jd2 + (np.asarray(t, dtype=float) + ut1_tai) / 86400.0)
+        """Earth rotation angle (IERS 2010 eq. 5.15) at t seconds past the epoch."""
+        if self._jd_tai is None:
+            jd1, jd2 = self.epoch.jd("TAI")
+            self._jd_tai = (float(jd1) - 2451545.0, float(jd2))
+        d1, d2 = self._jd_tai
+        du2 = d2 + (t + ut1_tai) / 86400.0
+        # fractional part first, to keep precision: theta = 2 pi (frac(Du) + 0.7790572732640 + 0.00273781191135448 Du)
+        frac = math.fmod(d1, 1.0) + math.fmod(du2, 1.0)
+        du = d1 + du2
+        return (2.0 * math.pi * (frac + 0.7790572732640 + 0.00273781191135448 * du)) % (2.0 * math.pi)
+
+    def fast_tables(self, t0, t1):
+        """(node_step, k0, Q[k], W[k], U[k], theta0, rate) with
+        M(t) = W(t) R3(theta0 + rate (t + U(t))) Q(t), Q, W, U linear between nodes k0.."""
+        lo, hi = min(t0, t1), max(t0, t1)
+        k0 = int(math.floor(lo / self.node_step)) - 1
+        k1 = int(math.floor(hi / self.node_step)) + 2
+        nodes = [self._node(k) for k in range(k0, k1 + 1)]
+        Q = np.array([n[0] for n in nodes])
+        W = np.array([n[1] for n in nodes])
+        U = np.array([n[2] for n in nodes])
+        th0 = self.era(0.0, 0.0)
+        rate = 2.0 * math.pi * 1.00273781191135448 / 86400.0
+        return self.node_step, k0, Q, W, U, th0, rate
 
     def matrix(self, t):
-        t = np.asarray(t, dtype=float)
-        if t.ndim == 0:
-            q, w, u = self._slow(float(t))
-            return w @ rot_z(self.era(t, u)) @ q
-        return np.stack([self.matrix(ti) for ti in t])
+        if np.ndim(t) == 0:
+            t = float(t)
+            q, w, u = self._slow(t)
+            th = self.era(t, u)
+            c, s = math.cos(th), math.sin(th)
+            # W @ R3(theta) @ Q, with R3 applied by hand
+            rq = np.empty((3, 3))
+            rq[0] = c * q[0] + s * q[1]
+            rq[1] = -s * q[0] + c * q[1]
+            rq[2] = q[2]
+            return w @ rq
+        return np.stack([self.matrix(ti) for ti in np.asarray(t, float)])
 
 
 def make_rotation(kind: str, epoch: Epoch, **kw) -> EarthRotation:
@@ -271,6 +317,29 @@ def lvlh_matrix(r, v):
 
 
 def geodetic_from_itrf(r_itrf, a=6378137.0, f=1.0 / 298.257223563):
-    """Geodetic latitude, longitude [rad] and height [m] (WGS-84 by default)."""
-    lon, lat, h = erfa.gc2gde(a, f, np.asarray(r_itrf, float))
+    """Geodetic latitude, longitude [rad] and height [m] (WGS-84 by default).
+
+    One point: Bowring's method with two iterations (sub-micrometre in LEO);
+    arrays go to ERFA's gc2gde.
+    """
+    r = np.asarray(r_itrf, float)
+    if r.ndim > 1:
+        lon, lat, h = erfa.gc2gde(a, f, r)
+        return lat, lon, h
+    x, y, z = float(r[0]), float(r[1]), float(r[2])
+    e2 = f * (2.0 - f)
+    b = a * (1.0 - f)
+    ep2 = e2 / (1.0 - e2)
+    p = math.hypot(x, y)
+    lon = math.atan2(y, x)
+    if p < 1e-9 * a:
+        return math.copysign(math.pi / 2, z), lon, abs(z) - b
+    beta = math.atan2(z, (1.0 - f) * p)
+    for _ in range(2):
+        sb, cb = math.sin(beta), math.cos(beta)
+        lat = math.atan2(z + ep2 * b * sb ** 3, p - e2 * a * cb ** 3)
+        beta = math.atan2((1.0 - f) * math.sin(lat), math.cos(lat))
+    sl, cl = math.sin(lat), math.cos(lat)
+    n = a / math.sqrt(1.0 - e2 * sl * sl)
+    h = p * cl + z * sl - a * a / n
     return lat, lon, h

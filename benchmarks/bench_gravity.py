@@ -1,0 +1,42 @@
+"""Gravity kernel speed: acceleration and acceleration+gradient per evaluation, one core.
+
+Targets (issue 2): 180x180 <= 50 us, 360x360 <= 250 us, accel+gradient <= 2.5 x accel.
+The readable numpy reference is timed too (same process) as the ratio baseline.
+Run: python benchmarks/bench_gravity.py
+"""
+import time
+
+import numpy as np
+
+from models.gravity import _accel_grad_point, _accel_point, acceleration_reference, load_field
+
+
+def per_call(fn, n):
+    fn()
+    best = np.inf
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t) / n)
+    return best
+
+
+def main():
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=3)
+    r = 6878137.0 * u / np.linalg.norm(u)
+    print(f"{'field':>10} {'accel [us]':>11} {'acc+grad [us]':>14} {'ratio':>6} {'reference [ms]':>15} {'speed-up':>9}")
+    for N in (70, 120, 180, 360):
+        f = load_field("GGM05S", N, synthetic=N > 180)
+        off, rec, ca, cg = f.tables
+        out = np.empty(3)
+        hs = np.empty((3, 3))
+        ta = per_call(lambda: _accel_point(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, out), 2000)
+        tg = per_call(lambda: _accel_grad_point(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, cg, out, hs), 2000)
+        tr = per_call(lambda: acceleration_reference(r, f.gm, f.radius, f.C, f.S, N, N), 1) if N <= 180 else np.nan
+        print(f"{N:>6}x{N:<3} {ta * 1e6:11.1f} {tg * 1e6:14.1f} {tg / ta:6.2f} {tr * 1e3:15.1f} {tr / ta:9.0f}")
+
+
+if __name__ == "__main__":
+    main()
