@@ -606,7 +606,8 @@ class FastForces:
             axes = rtn.T if comp.frame == "RTN" else np.eye(3)
             if comp.mode == "dv":
                 return axes[:, idx] / comp.duration
-            return axes @ comp.direction / m
+            k = (min(t, comp.t1) - comp.t0) / (comp.isp * 9.80665) if comp.isp is not None else 0.0
+            return axes @ comp.direction / m * (1.0 + comp.parameters[0].value * k / m)
         if kind == "emp":
             k_int, term = divmod(idx, comp.nterms)
             if int(cusu[2]) != k_int:

@@ -554,7 +554,9 @@ class FiniteBurn(ForceComponent):
         if self.mode == "dv":
             dp = ax / self.duration
         else:
-            dp = (scale * ax @ self.direction)[:, None]
+            # a = F / m(t) with m(t) = m0 - F (t - t0) / (Isp g0): d a / d F = dir / m (1 + F k / m)
+            k = (min(env.t, self.t1) - self.t0) / (self.isp * G0) if self.isp is not None else 0.0
+            dp = (scale * ax @ self.direction * (1.0 + self.parameters[0].value * k * scale))[:, None]
         dr = np.zeros((3, 3))
         dv = np.zeros((3, 3))
         if self.frame == "RTN":

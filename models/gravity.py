@@ -464,6 +464,28 @@ def acceleration_reference(r_itrf, gm, radius, C, S, degree, order):
     return np.array([a1 + a4 * s, a2 + a4 * t, a3 + a4 * u]) / r
 
 
+def potential_reference(r_itrf, gm, radius, C, S, degree, order):
+    """Gravitational potential U [m^2/s^2] (positive, central term included), Pines form (eq. 2.5)."""
+    x, y, z = (float(v) for v in r_itrf)
+    r = math.sqrt(x * x + y * y + z * z)
+    s, t, u = x / r, y / r, z / r
+    N = degree
+    A = np.zeros((N + 2, N + 2))
+    A[0, 0] = 1.0
+    for n in range(1, N + 1):
+        A[n, n] = math.sqrt(3.0) if n == 1 else math.sqrt((2 * n + 1) / (2 * n)) * A[n - 1, n - 1]
+        for m in range(0, n):
+            a = math.sqrt((2 * n + 1) * (2 * n - 1) / ((n - m) * (n + m)))
+            b = math.sqrt((2 * n + 1) * (n + m - 1) * (n - m - 1) / ((n - m) * (n + m) * (2 * n - 3))) if n - m > 1 else 0.0
+            A[n, m] = a * u * A[n - 1, m] - (b * A[n - 2, m] if n >= 2 else 0.0)
+    zc = (s + 1j * t) ** np.arange(N + 1)
+    U = 0.0
+    for n in range(N + 1):
+        for m in range(min(n, order) + 1):
+            U += (radius / r) ** n * A[n, m] * (C[n, m] * zc[m].real + S[n, m] * zc[m].imag)
+    return gm / r * U
+
+
 # ============================================================================ public class
 
 

@@ -342,23 +342,26 @@ class Propagator:
             y, h_guess = self._dop853_segment(rhs, y, a, b, steps, events, h_guess, progress)
         return steps
 
-    def _dop853_segment(self, rhs, y, t, t_end, steps, events, h, progress):
+    def _dop853_segment(self, rhs, y, t, t_end, steps, events, h, progress, encke=None):
+        """One segment without switch times inside.  With ``encke`` (an
+        :class:`models.encke._EnckeRHS`), ``rhs`` is the deviation equation, y the
+        deviation, and steps are stored as full states (Hermite interpolation)."""
         direction = 1.0 if t_end > t else -1.0
+        full = (lambda tt, yy: yy) if encke is None else encke.full
         f = rhs(t, y)
         if h is None:
             h = min(self.h_max, 60.0)
         h = min(abs(h), self.h_max, abs(t_end - t))
-        env_g = [self._gvals(events, t, y)] if events else None
+        g_prev = self._gvals(events, t, full(t, y)) if events else None
         K = np.empty((_NS + 1, y.size))
+        f_full = f if encke is None else encke.rhs(t, full(t, y))
         while direction * (t_end - t) > 1e-12:
             if len(steps) > self.max_steps:
                 raise PropagationError(f"more than {self.max_steps} steps: stopping at t = {t:.3f} s")
             h = min(h, abs(t_end - t))
             last = h >= abs(t_end - t) * (1 - 1e-12)
             while True:
-                hs = direction * h
-                if last:
-                    hs = t_end - t
+                hs = (t_end - t) if last else direction * h
                 y_new, f_new, err = _dop853_step(rhs, t, y, f, hs, K, self._scale(y)[0])
                 if err <= 1.0:
                     fac = 10.0 if err == 0 else min(10.0, 0.9 * err ** (-1 / 8))
@@ -367,41 +370,49 @@ class Propagator:
                 last = False
                 if h < self.h_min:
                     raise PropagationError(f"step size underflow at t = {t:.3f} s (h = {h:.3e} s)")
-            step = _Step(t, hs, y.copy(), y_new, f.copy(), f_new, K.copy())
             # events: sign change of a shadow function inside the step -> shorten the step to the root
             if events:
-                g_new = self._gvals(events, t + hs, y_new)
-                crossed = [i for i, (g0, g1) in enumerate(zip(env_g[0], g_new)) if g0 * g1 < 0]
+                g_new = self._gvals(events, t + hs, full(t + hs, y_new))
+                crossed = [i for i, (g0, g1) in enumerate(zip(g_prev, g_new)) if g0 * g1 < 0]
                 if crossed:
-                    tmp = Trajectory(rhs, [step], "dop853", None)
-                    roots = [(self._locate(events[i], tmp, t, t + hs), i) for i in crossed]
+                    dense = Trajectory(rhs, [_Step(t, hs, y.copy(), y_new, f.copy(), f_new, K.copy())], "dop853", None)
+                    at = lambda tt: full(tt, dense.full(tt))     # noqa: E731
+                    roots = [(self._locate(events[i], at, t, t + hs), i) for i in crossed]
                     t_root, i_root = min(roots, key=lambda ri: direction * (ri[0] - t))
                     hs_root = t_root - t
                     if direction * hs_root > 1e-9 and direction * (t + hs - t_root) > 1e-9:
                         hs = hs_root
                         y_new, f_new, _ = _dop853_step(rhs, t, y, f, hs, K, None)
-                        step = _Step(t, hs, y.copy(), y_new, f.copy(), f_new, K.copy())
                         last = False
-                        g_root = self._gvals(events, t + hs, y_new)
+                        g_root = self._gvals(events, t + hs, full(t + hs, y_new))
                         g_root[i_root] = g_new[i_root]      # this function has crossed
                         g_new = g_root
                         self.stats["events"] = self.stats.get("events", 0) + 1
-                env_g[0] = g_new
-            steps.append(step)
+                g_prev = g_new
+            if encke is None:
+                steps.append(_Step(t, hs, y.copy(), y_new, f.copy(), f_new, K.copy()))
+            else:
+                y1f = full(t + hs, y_new)
+                f1_full = encke.rhs(t + hs, y1f)
+                steps.append(_Step(t, hs, full(t, y), y1f, f_full, f1_full))
+                f_full = f1_full
             t, y, f = t + hs, y_new, f_new
             if not last:
                 h = min(abs(hs) * fac, self.h_max)
+            if encke is not None and encke.needs_rectification(y):
+                y = encke.rectify(t, full(t, y))
+                f = rhs(t, y)
             if progress is not None:
                 progress(t)
-        return y, h
+        return (y if encke is None else full(t, y)), h
 
     def _gvals(self, events, t, y):
         env = self.model.environment(t, y[0:3], y[3:6])
         return [g(t, y[0:3], y[3:6], env) for g in events]
 
-    def _locate(self, g, traj, ta, tb):
+    def _locate(self, g, state_at, ta, tb):
         def gv(tt):
-            yy = traj.full(tt)
+            yy = state_at(tt)
             return g(tt, yy[0:3], yy[3:6], self.model.environment(tt, yy[0:3], yy[3:6]))
         ga, gb = gv(ta), gv(tb)
         if ga * gb > 0:

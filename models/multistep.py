@@ -1,0 +1,83 @@
+"""Fixed-step Adams-Bashforth-Moulton predictor-corrector (PECE).
+
+Order k: a k-step Adams-Bashforth predictor and a k-step Adams-Moulton
+corrector (order k+1), one evaluation after each, as in the KSG class of
+integrators the GRM study used (order 10, 4 s steps).  The back-difference
+history is started with DOP853 at tight tolerance (k-1 steps of size h) and
+restarted after every switching time, where the dynamics are discontinuous.
+A final partial step to land on the segment end is taken with DOP853.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+
+@functools.lru_cache(maxsize=None)
+def adams_coefficients(k: int):
+    """(beta_AB, beta_AM): weights of f_n, f_{n-1}, ... (AB) and f_{n+1}, f_n, ... (AM)."""
+    def weights(nodes):
+        w = []
+        for j, xj in enumerate(nodes):
+            poly = np.array([1.0])
+            for i, xi in enumerate(nodes):
+                if i != j:
+                    poly = P.polymul(poly, np.array([-xi, 1.0]) / (xj - xi))
+            integ = P.polyint(poly)
+            w.append(P.polyval(1.0, integ) - P.polyval(0.0, integ))
+        return np.array(w)
+    ab = weights([-float(j) for j in range(k)])
+    am = weights([1.0 - j for j in range(k)])
+    return ab, am
+
+
+def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
+    from .propagator import _NS, _dop853_step, _Step
+    k = int(prop.order)
+    if k < 2 or k > 16:
+        raise ValueError("Adams-Bashforth-Moulton order must be within 2..16")
+    ab, am = adams_coefficients(k)
+    h0 = float(prop.step)
+    steps = []
+    y = y0.copy()
+    K = np.empty((_NS + 1, y.size))
+
+    def rk_step(t, y, f, h):
+        # DOP853 with sub-steps: accurate start-up (each start-up step split in 4)
+        sub = 4
+        hs = h / sub
+        yy, ff, tt = y, f, t
+        for _ in range(sub):
+            yy, ff, _ = _dop853_step(rhs, tt, yy, ff, hs, K, None)
+            tt += hs
+        return yy, ff
+
+    for a, b in (segments if segments is not None else prop._segments(t_start, t_end)):
+        direction = 1.0 if b > a else -1.0
+        h = direction * h0
+        n_full = int(np.floor(abs(b - a) / h0 + 1e-9))
+        t = a
+        f = rhs(t, y)
+        hist = [f]                       # f_n, f_{n-1}, ...
+        for i in range(n_full):
+            if len(hist) < k:
+                y_new, f_new = rk_step(t, y, f, h)
+            else:
+                yp = y + h * sum(bj * fj for bj, fj in zip(ab, hist))
+                fp = rhs(t + h, yp)
+                y_new = y + h * (am[0] * fp + sum(bj * fj for bj, fj in zip(am[1:], hist[:k - 1])))
+                f_new = rhs(t + h, y_new)
+            steps.append(_Step(t, h, y.copy(), y_new, f, f_new))
+            t, y, f = t + h, y_new, f_new
+            hist.insert(0, f)
+            del hist[k:]
+            if progress is not None:
+                progress(t)
+        rest = b - t
+        if abs(rest) > 1e-9:
+            y_new, f_new = rk_step(t, y, f, rest)
+            steps.append(_Step(t, rest, y.copy(), y_new, f, f_new))
+            y = y_new
+    return steps

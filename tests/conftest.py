@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from models.atmosphere import HarrisPriester
+from models.ephemeris import make_ephemeris
+from models.forces import (Drag, EarthGravity, EmpiricalAcceleration, FiniteBurn, ForceModel,
+                           SolarRadiationPressure, Spacecraft, ThirdBody)
+from models.frames import IAU2006Rotation
+from models.gravity import load_field
+from models.time import Epoch
+
+EPOCH = Epoch("2004-09-29T00:00:00")
+GM = 3.986004415e14
+
+
+def grace_like_model(degree=60, burns=True, empirical=True, estimate=True, atmosphere=None):
+    """A force model with every component kind; parameters estimated when asked."""
+    rot = IAU2006Rotation(EPOCH)
+    eph = make_ephemeris("de421", EPOCH)
+    sc = Spacecraft(450.0, 1.0, 1.2)
+    comps = [EarthGravity(load_field("GGM05S", degree), estimate=[("C", 2, 0), ("S", 16, 15)] if estimate else ()),
+             ThirdBody("sun"), ThirdBody("moon"),
+             Drag(atmosphere or HarrisPriester(), sc, 2.3, estimate_cd=estimate),
+             SolarRadiationPressure(sc, 1.3, estimate_cr=estimate)]
+    if empirical:
+        emp = EmpiricalAcceleration([(0, 3000), (3000, 6000)], harmonic=True, estimated=estimate)
+        for i, p in enumerate(emp.parameters):
+            p.value = 1e-8 * (i % 5 - 2)
+        comps.append(emp)
+    if burns:
+        comps.append(FiniteBurn(1000, 1064.3, spacecraft=sc, mode="thrust", thrust=0.08, direction=(0, 1, 0),
+                                isp=40.0, estimated=estimate, name="b1"))
+        comps.append(FiniteBurn(2000, 2100, mode="dv", dv=(0.001, 0.01, -0.002), estimated=estimate, name="b2"))
+    if estimate:
+        for p in comps[0].parameters:
+            p.estimated = True
+    return ForceModel(comps, rot, eph, sc)
+
+
+@pytest.fixture
+def model():
+    return grace_like_model()
+
+
+@pytest.fixture(scope="session")
+def leo_state():
+    from models.elements import kepler_to_cartesian
+    return kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)

@@ -1,0 +1,126 @@
+"""Force components: partials against central differences, compiled path against the Python reference."""
+import numpy as np
+import pytest
+
+from conftest import EPOCH, grace_like_model
+from models.atmosphere import ExponentialAtmosphere, HarrisPriester, MSIS, FixedSpaceWeather
+from models.forces import ReentryError, shadow_function
+from models.ephemeris import DE421Ephemeris
+
+R = np.array([6867000.0, 1000.0, -20000.0])   # 489 km: between Harris-Priester table nodes (kinks every 20 km)
+V = np.array([10.0, -5.0, 7612.0])
+TIMES = [0.0, 1030.0, 2050.0, 4500.0]      # coast, thrust burn, dv burn, second empirical interval
+
+
+def numeric_partials(comp, env, model=None):
+    def acc(r=None, v=None):
+        return comp.acceleration(env.replaced(r=r, v=v))
+    dr = np.empty((3, 3))
+    dv = np.empty((3, 3))
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1.0
+        dr[:, k] = (acc(r=env.r + e) - acc(r=env.r - e)) / 2
+        e[k] = 1e-3
+        dv[:, k] = (acc(v=env.v + e) - acc(v=env.v - e)) / 2e-3
+    dp = np.empty((3, len(comp.parameters)))
+    for k, p in enumerate(comp.parameters):
+        v0 = p.value
+        # gravity coefficients enter linearly next to the 9 m/s^2 central term: a large step is exact
+        h = 1e-4 if p.name.startswith("gravity.") else 1e-4 * max(abs(v0), 100 * p.scale)
+        # a fresh environment per evaluation: the spacecraft mass depends on the burn's thrust
+        p.value = v0 + h
+        ap = comp.acceleration(model.environment(env.t, env.r, env.v))
+        p.value = v0 - h
+        am = comp.acceleration(model.environment(env.t, env.r, env.v))
+        p.value = v0
+        dp[:, k] = (ap - am) / (2 * h)
+    return dr, dv, dp
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_component_partials_against_central_differences(model, t):
+    for comp in model.components:
+        env = model.environment(t, R, V)
+        a, dr, dv, dp = comp.partials(env)
+        assert np.allclose(a, comp.acceleration(env), rtol=1e-14, atol=0), comp.name
+        ndr, ndv, ndp = numeric_partials(comp, env, model)
+        scale_r = max(np.abs(ndr).max(), 1e-18)
+        scale_v = max(np.abs(ndv).max(), 1e-18)
+        assert np.abs(dr - ndr).max() <= 1e-5 * scale_r + 1e-16, (comp.name, dr, ndr)
+        assert np.abs(dv - ndv).max() <= 1e-5 * scale_v + 1e-16, (comp.name, dv, ndv)
+        if dp.size:
+            scale_p = np.maximum(np.abs(ndp).max(axis=0), 1e-30)
+            assert np.all(np.abs(dp - ndp).max(axis=0) <= 1e-6 * scale_p + 1e-20), (comp.name, dp, ndp)
+
+
+@pytest.mark.parametrize("t", TIMES + [20000.0])
+def test_compiled_path_matches_python_components(model, t):
+    fast = model.prepare(0.0, 86400.0)
+    a1 = model.acceleration(t, R, V)
+    a2 = fast.acceleration(t, R, V)
+    assert np.abs(a1 - a2).max() < 1e-14 * np.abs(a1).max()
+    p1 = model.partials(t, R, V)
+    p2 = fast.partials(t, R, V)
+    for x, y in zip(p1, p2):
+        assert x.shape == y.shape
+        assert np.abs(x - y).max() <= 1e-9 * np.abs(x).max() + 1e-20
+
+
+def test_compiled_path_with_exponential_and_python_fallback():
+    m = grace_like_model(degree=20, atmosphere=ExponentialAtmosphere())
+    f = m.prepare(0.0, 86400.0)
+    assert not f.python_components
+    a = m.acceleration(100.0, R, V)
+    assert np.abs(f.acceleration(100.0, R, V) - a).max() < 1e-14 * np.abs(a).max()
+    m2 = grace_like_model(degree=20, atmosphere=MSIS(EPOCH, 0, FixedSpaceWeather(150, 150, 15)))
+    f2 = m2.prepare(0.0, 86400.0)
+    assert len(f2.python_components) == 1          # MSIS drag stays in Python
+    a2 = m2.acceleration(100.0, R, V)
+    assert np.abs(f2.acceleration(100.0, R, V) - a2).max() < 1e-14 * np.abs(a2).max()
+    p1, p2 = m2.partials(100.0, R, V), f2.partials(100.0, R, V)
+    for x, y in zip(p1, p2):
+        assert np.abs(x - y).max() <= 1e-9 * np.abs(x).max() + 1e-20
+
+
+def test_burn_mass_flow(model):
+    sc = model.spacecraft
+    assert sc.mass(0.0) == 450.0
+    used = 0.08 / (40.0 * 9.80665) * 64.3
+    assert abs(sc.mass(5000.0) - (450.0 - used)) < 1e-12
+
+
+def test_shadow_function_limits():
+    sun = DE421Ephemeris(EPOCH).sun(0.0)
+    u = sun / np.linalg.norm(sun)
+    assert shadow_function(7e6 * u, sun) == 1.0
+    assert shadow_function(-7e6 * u, sun) == 0.0
+    # sweep across the terminator: monotonic transition through the penumbra
+    perp = np.cross(u, [0, 0, 1.0])
+    perp /= np.linalg.norm(perp)
+    vals = []
+    for ang in np.linspace(np.radians(105), np.radians(125), 400):
+        vals.append(shadow_function(7e6 * (np.cos(ang) * u + np.sin(ang) * perp), sun))
+    vals = np.array(vals)
+    assert vals[0] == 1.0 and vals[-1] == 0.0
+    assert np.all(np.diff(vals) <= 1e-15)
+    assert np.any((vals > 0) & (vals < 1))
+
+
+def test_densities_are_plausible():
+    r = np.array([6378137.0 + 480e3, 0, 0])
+    sun = DE421Ephemeris(EPOCH).sun(0.0)
+    for rho in (ExponentialAtmosphere().density(0, r), HarrisPriester().density(0, r, sun, r),
+                MSIS(EPOCH).density(0, r), MSIS(EPOCH, 2.1).density(0, r)):
+        assert 5e-14 < rho < 5e-12
+    # solar activity raises the density
+    lo = MSIS(EPOCH, 0, FixedSpaceWeather(70, 70, 4)).density(0, r)
+    hi = MSIS(EPOCH, 0, FixedSpaceWeather(250, 250, 50)).density(0, r)
+    assert hi > 5 * lo
+
+
+def test_reentry_is_a_clear_error(model):
+    with pytest.raises(ReentryError, match="below the Earth's surface"):
+        model.acceleration(0.0, np.array([6.3e6, 0, 0]), V)
+    with pytest.raises(ReentryError, match="non-finite"):
+        model.acceleration(0.0, np.array([np.nan, 0, 7e6]), V)
