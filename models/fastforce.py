@@ -243,7 +243,7 @@ def _local(t, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, out, kb, ke)
 
 
 @_jit
-def _evaluate(t, r, v, want_partials,
+def _evaluate(t, t_sw, r, v, want_partials,
               rot_step, rot_k0, RQ, RW, RU, th0, rate, omega,
               sstep, sk0, SP, SV, mstep, mk0, MP, MV,
               g_on, gm, gR, gN, gM, off, rec, ca, cg, pm_gm, sun_gm, moon_gm,
@@ -377,7 +377,7 @@ def _evaluate(t, r, v, want_partials,
         loc = np.empty(3)
         kb = np.empty(max(bt.shape[0], 1), np.int64)
         ke = np.empty(1, np.int64)
-        uses_rtn = _local(t, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, loc, kb, ke)
+        uses_rtn = _local(t_sw, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, loc, kb, ke)
         for i in range(3):
             a_out[i] += loc[i]
         if want_partials:
@@ -406,15 +406,15 @@ def _evaluate(t, r, v, want_partials,
                             rp[i] = r[i] if j < 3 else v[i]
                         rp[j % 3] += hstep if sgn == 0 else -hstep
                         if j < 3:
-                            _local(t, rp, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, lp if sgn == 0 else lm, kb, ke)
+                            _local(t_sw, rp, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, lp if sgn == 0 else lm, kb, ke)
                         else:
-                            _local(t, r, rp, bt, bmode, bframe, bvec, m, eint, evals, eharm, lp if sgn == 0 else lm, kb, ke)
+                            _local(t_sw, r, rp, bt, bmode, bframe, bvec, m, eint, evals, eharm, lp if sgn == 0 else lm, kb, ke)
                     for i in range(3):
                         if j < 3:
                             Ar[i, j] += (lp[i] - lm[i]) / (2 * hstep)
                         else:
                             Av[i, j - 3] += (lp[i] - lm[i]) / (2 * hstep)
-                _local(t, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, loc, kb, ke)
+                _local(t_sw, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, loc, kb, ke)
     return m
 
 
@@ -551,7 +551,7 @@ class FastForces:
         rs, rk, RQ, RW, RU, th0, rate = self.rot
         ss, sk, SP, SV = self.sun_tab
         ms, mk, MP, MV = self.moon_tab
-        m = _evaluate(t, r, v, want, rs, rk, RQ, RW, RU, th0, rate, self.omega,
+        m = _evaluate(t, self.model.switch_clock(t), r, v, want, rs, rk, RQ, RW, RU, th0, rate, self.omega,
                       ss, sk, SP, SV, ms, mk, MP, MV,
                       *self.gargs, self.pm_gm, self.sun_gm, self.moon_gm,
                       self.dkind, self.dtab, self.dpar, self.cd, self.darea,
@@ -601,7 +601,7 @@ class FastForces:
             M = self.model.rotation.matrix(t)
             return M.T @ comp.field.coefficient_partials(M @ r, [comp._coeffs[idx]])[:, 0]
         if kind == "burn":
-            if not comp.active(t):
+            if not comp.active(self.model.switch_clock(t)):
                 return np.zeros(3)
             axes = rtn.T if comp.frame == "RTN" else np.eye(3)
             if comp.mode == "dv":

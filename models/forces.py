@@ -52,6 +52,11 @@ class Environment:
 
     __slots__ = ("t", "r", "v", "model", "_m", "_ri", "_sun", "_moon", "_mass")
 
+    @property
+    def t_switch(self):
+        """Time for on/off decisions: t nudged inside the segment being integrated."""
+        return self.model.switch_clock(self.t)
+
     def __init__(self, model, t, r, v):
         self.t, self.r, self.v, self.model = t, r, v, model
         self._m = self._ri = self._sun = self._moon = self._mass = None
@@ -409,6 +414,7 @@ class EmpiricalAcceleration(ForceComponent):
                 self.parameters.append(Parameter(f"{prefix}[{k}].{tn}", 0.0, scale=1e-9, sigma=sigma, estimated=estimated))
 
     def _interval(self, t):
+        """Index of the interval containing t (``t`` should be ``env.t_switch``), or -1."""
         for k, (a, b) in enumerate(self.intervals):
             if a <= t < b:
                 return k
@@ -436,7 +442,7 @@ class EmpiricalAcceleration(ForceComponent):
         return B
 
     def acceleration(self, env):
-        k = self._interval(env.t)
+        k = self._interval(env.t_switch)
         if k < 0:
             return np.zeros(3)
         vals = np.array([p.value for p in self.parameters[k * self.nterms:(k + 1) * self.nterms]])
@@ -445,7 +451,7 @@ class EmpiricalAcceleration(ForceComponent):
         return self._basis(env) @ vals
 
     def partials(self, env):
-        k = self._interval(env.t)
+        k = self._interval(env.t_switch)
         dp = np.zeros((3, len(self.parameters)))
         if k < 0:
             z = np.zeros((3, 3))
@@ -537,14 +543,14 @@ class FiniteBurn(ForceComponent):
         return self.t0 <= t < self.t1
 
     def acceleration(self, env):
-        if not self.active(env.t):
+        if not self.active(env.t_switch):
             return np.zeros(3)
         a = self._axes(env) @ self._vector()
         return a if self.mode == "dv" else a / env.mass
 
     def partials(self, env):
         n = len(self.parameters)
-        if not self.active(env.t):
+        if not self.active(env.t_switch):
             z = np.zeros((3, 3))
             return np.zeros(3), z, z, np.zeros((3, n))
         ax = self._axes(env)
@@ -590,6 +596,7 @@ class ForceModel:
         self.spacecraft = spacecraft
         self.min_radius = min_radius
         self.evaluations = 0
+        self.segment = None          # (a, b) set by the propagator: the interval between switch times
         needs_eph = any(isinstance(c, (ThirdBody, SolarRadiationPressure)) or
                         (isinstance(c, Drag) and c.atmosphere.needs_sun) for c in self.components)
         if needs_eph and ephemeris is None:
@@ -642,6 +649,20 @@ class ForceModel:
                     cols.append(dp[:, k])
         Ap = np.stack(cols, axis=1) if cols else np.zeros((3, 0))
         return a, Ar, Av, Ap
+
+    def switch_clock(self, t):
+        """``t`` nudged inside the current segment, so that a step's end-point stages see the
+        dynamics of the segment being integrated (a burn ending at b is still on at t = b)."""
+        seg = self.segment
+        if seg is None:
+            return t
+        lo, hi = (seg[0], seg[1]) if seg[0] <= seg[1] else (seg[1], seg[0])
+        eps = 1e-9 * max(1.0, abs(hi))
+        if t <= lo:
+            return lo + eps
+        if t >= hi:
+            return hi - eps
+        return t
 
     def switch_times(self):
         ts = set()

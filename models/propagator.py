@@ -264,7 +264,7 @@ class Propagator:
     """Propagates a state with a :class:`ForceModel`.
 
     ``method``: "dop853" (adaptive; ``rtol``, ``atol`` on positions [m] -- velocities
-    scaled by 1e-3 -- and ``h_max``, by default 0.9 x orbital period / gravity degree,
+    scaled by 1e-3 -- and ``h_max``, by default period / (degree + 30),
     because high-degree fields alias into the error estimate), "rkf45" (fixed ``step``), "abm" (fixed
     ``step``, ``order``).  ``encke=True`` integrates the deviation from a
     Keplerian reference (dop853 and abm).  ``events=False`` skips shadow events.
@@ -319,11 +319,15 @@ class Propagator:
 
     # ------------------------------------------------------------------ helpers
     def _segments(self, t0, t1):
-        """Split [t0, t1] at the model's switch times."""
+        """Split [t0, t1] at the model's switch times; while a segment is being integrated
+        the model knows it (``model.segment``), see :meth:`ForceModel.switch_clock`."""
         lo, hi = min(t0, t1), max(t0, t1)
         cuts = [s for s in self.model.switch_times() if lo < s < hi]
         pts = [t0] + (cuts if t1 > t0 else cuts[::-1]) + [t1]
-        return list(zip(pts[:-1], pts[1:]))
+        for seg in zip(pts[:-1], pts[1:]):
+            self.model.segment = seg
+            yield seg
+        self.model.segment = None
 
     def _scale(self, y):
         n = y.size
@@ -449,11 +453,13 @@ class Propagator:
 
 
 def default_max_step(model: ForceModel, x0) -> float:
-    """0.9 x orbital period / gravity degree (at most 300 s).
+    """period / (N + 30) for a degree-N field (at most 300 s).
 
     A degree-N field has wavelengths down to period/N along the orbit; with
-    steps longer than that, DOP853's error estimate aliases and a nominal 1 mm
-    tolerance can leave tens of metres of error after a day.
+    steps near that, DOP853's error estimate aliases and a nominal 1 mm
+    tolerance can leave metres of error after a day.  The rule is empirical,
+    from one-day LEO runs against 20 s-step references: 0.3 mm at N = 30
+    (95 s), 0.1 mm at N = 120 (38 s); N = 30 at 170 s left 0.54 m.
     """
     from .forces import EarthGravity
     degrees = [c.field.degree for c in model.components if isinstance(c, EarthGravity)]
@@ -463,7 +469,7 @@ def default_max_step(model: ForceModel, x0) -> float:
     inv_a = 2.0 / r - v2 / gm
     period = 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm) if inv_a > 0 else 1e4
     n = max(degrees) if degrees else 0
-    return min(300.0, 0.9 * period / n) if n > 0 else 300.0
+    return min(300.0, period / (n + 30))
 
 
 def _dop853_step(rhs, t, y, f, h, K, scale):
