@@ -1,0 +1,1 @@
+"""Estimators and applications: jobs, command line (``od``), and later the estimators."""

@@ -1,0 +1,43 @@
+"""Command line: ``od simulate [JOB.toml]`` (and ``python -m od``)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="od", description="Orbit determination toolkit (odkit)")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="propagate the satellites of a job and write ephemerides and plots")
+    s.add_argument("job", nargs="?", help="job file (TOML); default: the embedded GRACE-like pair")
+    s.add_argument("-o", "--output", help="base folder for the run folder (default: the job's output_dir, 'runs')")
+    s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from models.forces import ReentryError
+    from models.gravity import ICGEMError
+    from models.propagator import PropagationError
+
+    from .jobs import DEFAULT_SIMULATE, JobError
+    try:
+        if args.command == "simulate":
+            if args.print_default:
+                print(DEFAULT_SIMULATE.read_text())
+                return 0
+            from .simulate import main as simulate_main
+            return simulate_main(args)
+    except (JobError, ICGEMError, ReentryError, PropagationError) as exc:
+        print(f"od {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"od {args.command}: interrupted; no results were written", file=sys.stderr)
+        return 130
+    return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,261 @@
+"""Job files (TOML): schema, validation with named errors, and model construction.
+
+A job describes a scenario without code: epoch and span, Earth rotation,
+force model, integrator and satellites (initial state in Cartesian GCRF or
+Keplerian elements, spacecraft properties, finite burns).  Unknown keys, wrong
+types and values that look like the wrong unit are errors that name the key.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:                                   # pragma: no cover
+    import tomli as tomllib
+
+from models.atmosphere import FixedSpaceWeather, make_atmosphere
+from models.elements import kepler_to_cartesian
+from models.ephemeris import make_ephemeris
+from models.forces import (Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadiationPressure, Spacecraft,
+                           ThirdBody)
+from models.frames import make_rotation
+from models.gravity import load_field
+from models.propagator import Propagator
+from models.time import Epoch
+
+DEFAULT_SIMULATE = Path(__file__).with_name("data") / "default_simulate.toml"
+
+
+class JobError(ValueError):
+    """A job file problem; the message names the file, the key and what is wrong."""
+
+
+# ---------------------------------------------------------------- schema: key -> (type, required)
+_NUM = (int, float)
+SCHEMA = {
+    "scenario": {"name": (str, False), "epoch": (str, True), "duration": (_NUM, False), "duration_h": (_NUM, False),
+                 "output_step": (_NUM, False), "output_dir": (str, False)},
+    "frames": {"earth_rotation": (str, False), "gha0_deg": (_NUM, False), "omega": (_NUM, False)},
+    "force_model": {"gravity": (str, False), "degree": (int, False), "order": (int, False), "synthetic": (bool, False),
+                    "seed": (int, False), "third_bodies": (list, False), "ephemeris": (str, False),
+                    "atmosphere": (str, False), "space_weather": ((str, dict), False), "harris_priester_n": (_NUM, False),
+                    "srp": (bool, False), "shadow": (bool, False)},
+    "integrator": {"method": (str, False), "rtol": (_NUM, False), "atol": (_NUM, False), "h_max": (_NUM, False),
+                   "step": (_NUM, False), "order": (int, False), "encke": (bool, False)},
+    "tracking": None,        # free-form: measurements (issue 3)
+}
+SAT_KEYS = {"name": (str, True), "mass": (_NUM, True), "drag_area": (_NUM, False), "srp_area": (_NUM, False),
+            "cd": (_NUM, False), "cr": (_NUM, False), "keplerian": (dict, False), "cartesian": (dict, False),
+            "burns": (list, False)}
+KEP_KEYS = {"a": _NUM, "a_km": _NUM, "e": _NUM, "i_deg": _NUM, "raan_deg": _NUM, "argp_deg": _NUM,
+            "mean_anomaly_deg": _NUM}
+CART_KEYS = {"r": list, "v": list, "r_km": list, "v_km_s": list, "frame": str}
+BURN_KEYS = {"start": _NUM, "end": _NUM, "duration": _NUM, "mode": str, "dv": list, "thrust": _NUM,
+             "direction": list, "frame": str, "isp": _NUM, "name": str}
+
+
+def _check(table: dict, schema: dict, where: str, path):
+    for k, v in table.items():
+        if k not in schema:
+            raise JobError(f"{path}: unknown key '{where}.{k}'; allowed: {', '.join(schema)}")
+        spec = schema[k]
+        typ = spec[0] if isinstance(spec, tuple) else spec
+        if typ is _NUM and isinstance(v, bool) or not isinstance(v, typ):
+            raise JobError(f"{path}: '{where}.{k}' has the wrong type ({type(v).__name__}: {v!r})")
+    for k, spec in schema.items():
+        if isinstance(spec, tuple) and spec[1] and k not in table:
+            raise JobError(f"{path}: missing required key '{where}.{k}'")
+
+
+@dataclass
+class SatelliteSpec:
+    name: str
+    spacecraft: Spacecraft
+    cd: float
+    cr: float
+    x0: np.ndarray
+    burns: list = field(default_factory=list)
+
+
+@dataclass
+class Job:
+    path: str
+    raw: dict
+    name: str
+    epoch: Epoch
+    duration: float
+    output_step: float
+    output_dir: Path
+    satellites: list[SatelliteSpec]
+
+    # ------------------------------------------------------------ model construction
+    def force_model(self, sat: SatelliteSpec) -> ForceModel:
+        fm = self.raw.get("force_model", {})
+        fr = self.raw.get("frames", {})
+        kind = fr.get("earth_rotation", "iau2006")
+        kw = {}
+        if kind == "constant":
+            if "gha0_deg" not in fr:
+                raise JobError(f"{self.path}: frames.earth_rotation = 'constant' needs frames.gha0_deg")
+            kw = {"gha0_deg": fr["gha0_deg"]}
+            if "omega" in fr:
+                kw["omega"] = fr["omega"]
+        try:
+            rot = make_rotation(kind, self.epoch, **kw)
+        except ValueError as exc:
+            raise JobError(f"{self.path}: frames.earth_rotation: {exc}") from None
+        try:
+            field_ = load_field(fm.get("gravity", "GGM05S"), fm.get("degree"), fm.get("order"),
+                                synthetic=fm.get("synthetic", False), seed=fm.get("seed", 1))
+        except (ValueError, FileNotFoundError) as exc:
+            raise JobError(f"{self.path}: force_model.gravity: {exc}") from None
+        comps = [EarthGravity(field_)]
+        bodies = fm.get("third_bodies", ["sun", "moon"])
+        for b in bodies:
+            if b not in ("sun", "moon"):
+                raise JobError(f"{self.path}: force_model.third_bodies: unknown body {b!r} (sun, moon)")
+            comps.append(ThirdBody(b))
+        atm_kind = fm.get("atmosphere", "harris-priester")
+        sc = sat.spacecraft
+        if atm_kind != "none":
+            akw = {}
+            if atm_kind.startswith(("nrlmsise", "msis")):
+                sw = fm.get("space_weather", "celestrak")
+                if isinstance(sw, dict):
+                    unknown = set(sw) - {"f107", "f107a", "ap"}
+                    if unknown:
+                        raise JobError(f"{self.path}: force_model.space_weather: unknown keys {sorted(unknown)}")
+                    akw["space_weather"] = FixedSpaceWeather(**sw)
+                elif sw != "celestrak":
+                    raise JobError(f"{self.path}: force_model.space_weather must be 'celestrak' or a table "
+                                   "{{f107, f107a, ap}}")
+            elif atm_kind in ("harris-priester", "hp") and "harris_priester_n" in fm:
+                akw["n"] = fm["harris_priester_n"]
+            try:
+                atm = make_atmosphere(atm_kind, self.epoch, **akw)
+            except ValueError as exc:
+                raise JobError(f"{self.path}: force_model.atmosphere: {exc}") from None
+            comps.append(Drag(atm, sc, sat.cd))
+        if fm.get("srp", True):
+            comps.append(SolarRadiationPressure(sc, sat.cr, shadow=fm.get("shadow", True)))
+        comps += sat.burns
+        needs_eph = bodies or fm.get("srp", True) or atm_kind in ("harris-priester", "hp")
+        eph = make_ephemeris(fm.get("ephemeris", "de421"), self.epoch) if needs_eph else None
+        return ForceModel(comps, rot, eph, sc)
+
+    def propagator(self, model: ForceModel) -> Propagator:
+        ig = dict(self.raw.get("integrator", {}))
+        try:
+            return Propagator(model, **ig)
+        except TypeError as exc:
+            raise JobError(f"{self.path}: integrator: {exc}") from None
+
+
+def load_job(path=None) -> Job:
+    """Read and validate a job file (None: the embedded default)."""
+    p = Path(path) if path is not None else DEFAULT_SIMULATE
+    try:
+        raw = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise JobError(f"job file not found: {p}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise JobError(f"{p}: not valid TOML: {exc}") from None
+    for section, value in raw.items():
+        if section == "satellites":
+            continue
+        if section not in SCHEMA:
+            raise JobError(f"{p}: unknown section [{section}]; allowed: {', '.join(list(SCHEMA) + ['satellites'])}")
+        if SCHEMA[section] is not None:
+            if not isinstance(value, dict):
+                raise JobError(f"{p}: [{section}] must be a table")
+            _check(value, SCHEMA[section], section, p)
+    if "scenario" not in raw:
+        raise JobError(f"{p}: missing section [scenario]")
+    sc = raw["scenario"]
+    try:
+        epoch = Epoch(sc["epoch"], "UTC")
+    except ValueError as exc:
+        raise JobError(f"{p}: scenario.epoch: {exc}") from None
+    if "duration" in sc and "duration_h" in sc:
+        raise JobError(f"{p}: give scenario.duration (s) or scenario.duration_h, not both")
+    duration = float(sc["duration"]) if "duration" in sc else float(sc.get("duration_h", 24.0)) * 3600.0
+    if not duration > 0:
+        raise JobError(f"{p}: scenario duration must be positive")
+    step = float(sc.get("output_step", 10.0))
+    if not 0 < step <= duration:
+        raise JobError(f"{p}: scenario.output_step must be within (0, duration]")
+    sats_raw = raw.get("satellites", [])
+    if not sats_raw:
+        raise JobError(f"{p}: no [[satellites]] given")
+    sats = [_satellite(s, k, p) for k, s in enumerate(sats_raw)]
+    names = [s.name for s in sats]
+    if len(set(names)) != len(names):
+        raise JobError(f"{p}: satellite names must be unique: {names}")
+    return Job(str(p), raw, sc.get("name", p.stem), epoch, duration, step,
+               Path(sc.get("output_dir", "runs")), sats)
+
+
+def _satellite(s, k, p) -> SatelliteSpec:
+    where = f"satellites[{k}]"
+    _check(s, SAT_KEYS, where, p)
+    gm = 3.986004415e14
+    if ("keplerian" in s) == ("cartesian" in s):
+        raise JobError(f"{p}: {where} needs exactly one of 'keplerian' or 'cartesian'")
+    if "keplerian" in s:
+        kp = s["keplerian"]
+        _check(kp, {k2: (t, False) for k2, t in KEP_KEYS.items()}, f"{where}.keplerian", p)
+        if ("a" in kp) == ("a_km" in kp):
+            raise JobError(f"{p}: {where}.keplerian needs 'a' (m) or 'a_km'")
+        a = kp["a"] if "a" in kp else kp["a_km"] * 1e3
+        if "a" in kp and a < 1e6:
+            raise JobError(f"{p}: {where}.keplerian.a = {a} m is inside the Earth: a is in metres (use a_km for km)")
+        if not 0 <= kp.get("e", 0.0) < 1:
+            raise JobError(f"{p}: {where}.keplerian.e must be within [0, 1)")
+        if a < 6.4e6:
+            raise JobError(f"{p}: {where}.keplerian: semi-major axis {a / 1e3:.1f} km is below the Earth's surface")
+        x0 = kepler_to_cartesian([a, kp.get("e", 0.0), math.radians(kp.get("i_deg", 0.0)), math.radians(kp.get("raan_deg", 0.0)),
+                                  math.radians(kp.get("argp_deg", 0.0)), math.radians(kp.get("mean_anomaly_deg", 0.0))], gm)
+    else:
+        c = s["cartesian"]
+        _check(c, {k2: (t, False) for k2, t in CART_KEYS.items()}, f"{where}.cartesian", p)
+        if c.get("frame", "GCRF").upper() != "GCRF":
+            raise JobError(f"{p}: {where}.cartesian.frame: only GCRF is supported for initial states")
+        if ("r" in c) == ("r_km" in c) or ("v" in c) == ("v_km_s" in c):
+            raise JobError(f"{p}: {where}.cartesian needs r (m) or r_km, and v (m/s) or v_km_s")
+        r = np.array(c["r"] if "r" in c else np.array(c["r_km"]) * 1e3, float)
+        v = np.array(c["v"] if "v" in c else np.array(c["v_km_s"]) * 1e3, float)
+        if r.shape != (3,) or v.shape != (3,):
+            raise JobError(f"{p}: {where}.cartesian r and v need 3 components")
+        if np.linalg.norm(r) < 6.3e6:
+            raise JobError(f"{p}: {where}.cartesian.r has |r| = {np.linalg.norm(r):.1f} m: inside the Earth "
+                           "(r is in metres; use r_km for km)")
+        if np.linalg.norm(v) < 100:
+            raise JobError(f"{p}: {where}.cartesian.v has |v| = {np.linalg.norm(v):.3f} m/s: v is in m/s (use v_km_s)")
+        x0 = np.concatenate([r, v])
+    mass = float(s["mass"])
+    if mass <= 0:
+        raise JobError(f"{p}: {where}.mass must be positive (kg)")
+    spacecraft = Spacecraft(mass, s.get("drag_area", 1.0), s.get("srp_area"), s["name"])
+    burns = []
+    for j, b in enumerate(s.get("burns", [])):
+        bw = f"{where}.burns[{j}]"
+        if not isinstance(b, dict):
+            raise JobError(f"{p}: {bw} must be a table")
+        _check(b, {k2: (t, False) for k2, t in BURN_KEYS.items()}, bw, p)
+        if "start" not in b or (("end" in b) == ("duration" in b)):
+            raise JobError(f"{p}: {bw} needs 'start' and one of 'end' or 'duration' (s past the epoch)")
+        end = b["end"] if "end" in b else b["start"] + b["duration"]
+        mode = b.get("mode", "dv")
+        try:
+            burns.append(FiniteBurn(b["start"], end, spacecraft=spacecraft, mode=mode, dv=tuple(b.get("dv", (0, 0, 0))),
+                                    thrust=b.get("thrust", 0.0), direction=tuple(b.get("direction", (0, 1, 0))),
+                                    frame=b.get("frame", "RTN"), isp=b.get("isp"), name=b.get("name", f"{s['name']}.burn{j}")))
+        except (ValueError, IndexError) as exc:
+            raise JobError(f"{p}: {bw}: {exc}") from None
+    return SatelliteSpec(s["name"], spacecraft, float(s.get("cd", 2.3)), float(s.get("cr", 1.3)), x0, burns)

@@ -1,0 +1,148 @@
+"""Atomic output: run folders, ephemeris CSV and CCSDS OEM files.
+
+Everything a job writes goes into a hidden partial folder that is renamed to
+its final name only when the job has finished, so an interrupted or failed run
+leaves no half-written results (the partial folder is removed on failure).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from models.time import Epoch
+
+
+class RunFolder:
+    """``with RunFolder(base, name) as run: run.path / 'file'`` -> renamed into place on success."""
+
+    def __init__(self, base, name: str):
+        self.base = Path(base)
+        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+        self.final = self.base / f"{name}-{stamp}"
+        k = 1
+        while self.final.exists():
+            k += 1
+            self.final = self.base / f"{name}-{stamp}-{k}"
+        self.path = self.base / f".partial-{self.final.name}-{os.getpid()}"
+
+    def __enter__(self):
+        self.base.mkdir(parents=True, exist_ok=True)
+        self.path.mkdir()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            os.replace(self.path, self.final)
+            self.path = self.final
+        else:
+            shutil.rmtree(self.path, ignore_errors=True)
+        return False
+
+
+def atomic_write_text(path, text: str):
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_json(path, obj):
+    atomic_write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_ephemeris_csv(path, epoch0: Epoch, t, states, name: str):
+    """Columns: utc (ISO), t_s (past the job epoch), x..vz GCRF [m, m/s]."""
+    utc = (epoch0 + np.asarray(t, float)).iso("UTC", 3)
+    lines = [f"# ephemeris of {name}, GCRF, SI units; t_s = seconds past {epoch0.iso('UTC')} UTC",
+             "utc,t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s"]
+    for u, ti, s in zip(np.atleast_1d(utc), t, states):
+        lines.append(f"{u},{ti:.3f}," + ",".join(f"{x:.6f}" for x in s[:3]) + "," + ",".join(f"{x:.9f}" for x in s[3:6]))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_ephemeris_csv(path):
+    """(t_s, states) from a file written by :func:`write_ephemeris_csv`; errors name the line."""
+    t, x = [], []
+    with open(path) as fh:
+        header = None
+        for lineno, line in enumerate(fh, 1):
+            if line.startswith("#") or not line.strip():
+                continue
+            if header is None:
+                header = line.strip().split(",")
+                need = ["t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"]
+                missing = [c for c in need if c not in header]
+                if missing:
+                    raise ValueError(f"{path}:{lineno}: missing columns {missing}")
+                idx = [header.index(c) for c in need]
+                continue
+            parts = line.strip().split(",")
+            try:
+                vals = [float(parts[i]) for i in idx]
+            except (ValueError, IndexError):
+                raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
+            t.append(vals[0])
+            x.append(vals[1:])
+    return np.array(t), np.array(x)
+
+
+def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None = None, originator: str = "odkit"):
+    """CCSDS OEM 2.0 (KVN), GCRF, UTC, km and km/s."""
+    utc = np.atleast_1d((epoch0 + np.asarray(t, float)).iso("UTC", 3))
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+    out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", "",
+           "META_START", f"OBJECT_NAME = {name}", f"OBJECT_ID = {object_id or name}", "CENTER_NAME = EARTH",
+           "REF_FRAME = GCRF", "TIME_SYSTEM = UTC", f"START_TIME = {utc[0]}", f"STOP_TIME = {utc[-1]}",
+           "META_STOP", ""]
+    for u, s in zip(utc, states):
+        out.append(f"{u} " + " ".join(f"{x / 1e3:.9f}" for x in s[:3]) + " " + " ".join(f"{x / 1e3:.12f}" for x in s[3:6]))
+    atomic_write_text(path, "\n".join(out) + "\n")
+
+
+def read_oem(path):
+    """(epochs (Epoch array, UTC), states [m, m/s]) from a KVN OEM with UTC time system and GCRF frame."""
+    times, states = [], []
+    meta = {}
+    in_meta = False
+    with open(path) as fh:
+        for lineno, line in enumerate(fh, 1):
+            s = line.strip()
+            if not s or s.startswith("COMMENT"):
+                continue
+            if s == "META_START":
+                in_meta = True
+                continue
+            if s == "META_STOP":
+                in_meta = False
+                continue
+            if "=" in s:
+                k, v = (x.strip() for x in s.split("=", 1))
+                if in_meta:
+                    meta[k] = v
+                continue
+            parts = s.split()
+            if len(parts) < 7:
+                raise ValueError(f"{path}:{lineno}: expected epoch and 6 numbers, got {s!r}")
+            try:
+                states.append([float(x) * 1e3 for x in parts[1:7]])
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: non-numeric state in {s!r}") from None
+            times.append(parts[0])
+    if meta.get("TIME_SYSTEM", "UTC") != "UTC" or meta.get("REF_FRAME", "GCRF") not in ("GCRF", "ICRF", "EME2000"):
+        raise ValueError(f"{path}: only UTC time system and GCRF/EME2000 frames are read (got {meta})")
+    return Epoch(times, "UTC"), np.array(states), meta

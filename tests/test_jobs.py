@@ -1,0 +1,125 @@
+"""Job files, the simulate command, and atomic outputs."""
+import json
+import re
+
+import numpy as np
+import pytest
+
+from od.cli import main
+from od.jobs import DEFAULT_SIMULATE, JobError, load_job
+from od.output import RunFolder, read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
+from od.simulate import run_simulation
+from models.time import Epoch
+
+SHORT = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 1.0").replace(
+    "degree = 120", "degree = 20").replace("order = 120", "order = 20")
+
+
+def write(tmp_path, text, name="job.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_default_job_is_valid():
+    job = load_job(None)
+    assert [s.name for s in job.satellites] == ["GRACE-A", "GRACE-B"]
+    a, b = (s.x0 for s in job.satellites)
+    assert abs(np.linalg.norm(a[:3] - b[:3]) - 220e3) < 1e3          # 220 km apart
+    assert job.duration == 86400.0
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("[frames]", "[frames]\nearth_rotaton = 'gmst'"), "unknown key 'frames.earth_rotaton'"),
+    (("[integrator]", "[integrat]"), "unknown section [integrat]"),
+    (("a_km = 6878.137", "a = 6878.137"), "a is in metres"),
+    (("mass = 450.0", "mass = '450'"), "'satellites[0].mass' has the wrong type"),
+    (("epoch = \"2004-09-29T00:00:00\"", "epoch = \"2004-29-09\""), "scenario.epoch"),
+    (("degree = 120", "degree = 400"), "synthetic=True"),
+    (("i_deg = 89.0", "i_deg = 89.0\nincl = 3"), "unknown key 'satellites[0].keplerian.incl'"),
+    (("atmosphere = \"harris-priester\"", "atmosphere = \"jacchia-1900\""), "force_model.atmosphere"),
+])
+def test_job_errors_name_the_key(tmp_path, edit, message):
+    text = DEFAULT_SIMULATE.read_text().replace(edit[0], edit[1], 1)
+    p = write(tmp_path, text)
+    with pytest.raises(JobError, match=re.escape(message)):
+        job = load_job(p)
+        job.force_model(job.satellites[0])
+
+
+def test_cartesian_units_are_checked(tmp_path):
+    text = SHORT.split("[[satellites]]")[0] + """
+[[satellites]]
+name = "X"
+mass = 100.0
+[satellites.cartesian]
+r = [6878.137, 0.0, 0.0]
+v = [0.0, 7.6, 0.0]
+"""
+    with pytest.raises(JobError, match="r is in metres"):
+        load_job(write(tmp_path, text))
+
+
+def test_not_toml(tmp_path):
+    with pytest.raises(JobError, match="not valid TOML"):
+        load_job(write(tmp_path, "[scenario\nname="))
+
+
+def test_simulate_short_job_end_to_end(tmp_path, capsys):
+    p = write(tmp_path, SHORT)
+    rc = main(["simulate", str(p), "-q", "-o", str(tmp_path / "runs")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    folder = next((tmp_path / "runs").iterdir())
+    assert str(folder) in out
+    names = sorted(x.name for x in folder.iterdir())
+    assert names == ["GRACE-A.csv", "GRACE-A.oem", "GRACE-B.csv", "GRACE-B.oem", "separation.png", "summary.json"]
+    t, x = read_ephemeris_csv(folder / "GRACE-A.csv")
+    assert len(t) == 361 and x.shape == (361, 6)
+    ep, x2, meta = read_oem(folder / "GRACE-A.oem")
+    assert meta["REF_FRAME"] == "GCRF" and np.allclose(x2, x, atol=1e-3)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert 219.0 < summary["separation_km"]["first"] < 221.0
+    # the state written is the propagated state: compare with an independent propagation
+    job = load_job(p)
+    sat = job.satellites[0]
+    traj = job.propagator(job.force_model(sat)).propagate(sat.x0, 3600.0)
+    assert np.linalg.norm(traj.state(3600.0)[:3] - x[-1, :3]) < 1e-3
+
+
+def test_cli_reports_job_errors(tmp_path, capsys):
+    p = write(tmp_path, SHORT.replace("[frames]", "[frames]\nbogus = 1"))
+    assert main(["simulate", str(p), "-q", "-o", str(tmp_path)]) == 2
+    assert "unknown key 'frames.bogus'" in capsys.readouterr().err
+
+
+def test_interrupted_run_leaves_no_results(tmp_path, monkeypatch):
+    job = load_job(write(tmp_path, SHORT))
+    import od.simulate as sim
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(sim, "write_oem", boom)
+    with pytest.raises(KeyboardInterrupt):
+        run_simulation(job, progress=False, out_base=tmp_path / "runs")
+    assert list((tmp_path / "runs").iterdir()) == []
+
+
+def test_run_folder_is_renamed_only_on_success(tmp_path):
+    with RunFolder(tmp_path, "x") as run:
+        (run.path / "a.txt").write_text("1")
+        assert run.path.name.startswith(".partial-")
+    assert run.path.exists() and not run.path.name.startswith(".")
+
+
+def test_ephemeris_readers_name_bad_lines(tmp_path):
+    e = Epoch("2004-09-29T00:00:00")
+    states = np.array([[7e6, 0, 0, 0, 7.5e3, 0], [7e6, 1, 0, 0, 7.5e3, 0]], float)
+    write_ephemeris_csv(tmp_path / "a.csv", e, [0.0, 10.0], states, "A")
+    text = (tmp_path / "a.csv").read_text().replace(",1.000000,", ",1.0x,")
+    (tmp_path / "b.csv").write_text(text)
+    with pytest.raises(ValueError, match=r"b.csv:4: non-numeric"):
+        read_ephemeris_csv(tmp_path / "b.csv")
+    write_oem(tmp_path / "a.oem", e, [0.0, 10.0], states, "A")
+    ep, x, _ = read_oem(tmp_path / "a.oem")
+    assert np.allclose(x, states, atol=1e-6) and abs(ep[1] - e - 10.0) < 1e-6
