@@ -29,6 +29,10 @@ class FixedSpaceWeather:
         """(F10.7 of the previous day, 81-day centred mean, Ap daily, Ap 3-hourly history[7])."""
         return self.f107, self.f107a, np.full(7, self.ap)
 
+    def kp_at(self, mjd_utc: float):
+        from .jacchia import kp_from_ap
+        return kp_from_ap(self.ap)
+
 
 class CelestrakSpaceWeather:
     """Observed F10.7 (previous day), 81-day centred mean and Ap history from CelesTrak SW-All.
@@ -48,6 +52,7 @@ class CelestrakSpaceWeather:
         self._f107a = df["f107_81ctr_obs"].to_numpy(float)
         self._apavg = df["Apavg"].to_numpy(float)
         self._ap3 = df[[f"Ap{h}" for h in range(0, 24, 3)]].to_numpy(float)
+        self._kp3 = df[[f"Kp{h}" for h in range(0, 24, 3)]].to_numpy(float)
 
     def _row(self, mjd):
         i = int(math.floor(mjd - self._mjd0))
@@ -65,6 +70,12 @@ class CelestrakSpaceWeather:
         ap = [self._apavg[i]] + hist + [float(np.mean(flat[k - 11:k - 3])), float(np.mean(flat[k - 19:k - 11]))]
         f107 = self._f107[i - 1] if np.isfinite(self._f107[i - 1]) else self._f107[i]
         return float(f107), float(self._f107a[i]), np.array(ap)
+
+    def kp_at(self, mjd_utc: float):
+        """3-hourly Kp of the interval containing the epoch."""
+        i = self._row(mjd_utc)
+        hour = (mjd_utc - math.floor(mjd_utc)) * 24.0
+        return float(self._kp3[i, int(hour // 3)])
 
 
 @functools.lru_cache(maxsize=1)
@@ -197,4 +208,8 @@ def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
         return MSIS(epoch, version=0, **kw)
     if kind in ("msis2.1", "msis21", "msis"):
         return MSIS(epoch, version=2.1, **kw)
-    raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, nrlmsise-00 or msis2.1")
+    if kind in ("jacchia-roberts", "jacchia71", "jacchia-1971", "j71"):
+        from .jacchia import JacchiaRoberts
+        return JacchiaRoberts(epoch, **kw)
+    raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, jacchia-roberts, "
+                     "nrlmsise-00 or msis2.1")

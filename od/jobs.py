@@ -125,7 +125,7 @@ class Job:
         sc = sat.spacecraft
         if atm_kind != "none":
             akw = {}
-            if atm_kind.startswith(("nrlmsise", "msis")):
+            if atm_kind.startswith(("nrlmsise", "msis", "jacchia", "j71")):
                 sw = fm.get("space_weather", "celestrak")
                 if isinstance(sw, dict):
                     unknown = set(sw) - {"f107", "f107a", "ap"}

@@ -1,0 +1,86 @@
+"""Jacchia 1971 / Roberts atmosphere against GMAT R2018a values (2017-01-01 00:00 UTC, 45 N, 0 E, F10.7 = 100)."""
+import math
+
+import erfa
+import numpy as np
+import pytest
+
+from models.atmosphere import FixedSpaceWeather, make_atmosphere
+from models.ephemeris import DE421Ephemeris
+from models.jacchia import JacchiaRoberts, jacchia_roberts, kp_from_ap, temperature, inflection_temperature
+from models.time import Epoch
+
+HEIGHTS = [100.1, 110.5, 125.0, 125.1, 300.0, 700.0, 1500.0]
+GMAT = {   # g/cm^3; GMAT's 90-100 km branch (rising with height, six-fold drop at 100.1 km) is not used
+    1: [6.28941e-10, 1.11456e-10, 1.46126e-11, 1.44428e-11, 9.08858e-15, 8.51674e-18, 2.86915e-19],
+    4: [6.83540e-10, 1.21240e-10, 1.60849e-11, 1.58997e-11, 1.30609e-14, 1.34785e-17, 4.00464e-19],
+    9: [9.75634e-10, 1.73699e-10, 2.41828e-11, 2.39097e-11, 3.52129e-14, 1.28622e-16, 1.97775e-18],
+}
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    e = Epoch("2017-01-01T00:00:00")
+    s = DE421Ephemeris(e).sun(0.0)
+    dec = math.atan2(s[2], math.hypot(s[0], s[1]))
+    ra = math.atan2(s[1], s[0])
+    jd = 2457754.5
+    return jd, dec, erfa.gmst82(jd, 0.0) - ra
+
+
+@pytest.mark.parametrize("kp", [1, 4, 9])
+def test_against_gmat(geometry, kp):
+    jd, dec, H = geometry
+    for h, ref in zip(HEIGHTS, GMAT[kp]):
+        rho = jacchia_roberts(jd, math.radians(45.0), h, dec, H, 100.0, 100.0, kp)
+        assert abs(rho / (ref * 1e3) - 1) < 1e-3, (kp, h)
+
+
+def test_continuous_through_100_and_125_km(geometry):
+    jd, dec, H = geometry
+    for z in (100.0, 125.0):
+        lo = jacchia_roberts(jd, 0.3, z - 1e-6, dec, H, 150.0, 150.0, 3.0)
+        hi = jacchia_roberts(jd, 0.3, z + 1e-6, dec, H, 150.0, 150.0, 3.0)
+        assert abs(hi / lo - 1) < 2e-3
+    # monotonic decrease with height
+    zs = np.linspace(90.0, 1000.0, 300)
+    rho = [jacchia_roberts(jd, 0.3, z, dec, H, 150.0, 150.0, 3.0) for z in zs]
+    assert np.all(np.diff(rho) < 0)
+
+
+def test_temperature_profile():
+    tinf = 1000.0
+    tx = inflection_temperature(tinf)
+    assert abs(temperature(90.0, tx, tinf) - 183.0) < 1e-9
+    assert abs(temperature(125.0, tx, tinf) - tx) < 1e-9
+    assert abs(temperature(2000.0, tx, tinf) - tinf) < 1.0
+
+
+@pytest.mark.parametrize("date, lo, hi", [("1991-03-21T00:00:00", 6e-10, 17e-10),     # high activity
+                                           ("1996-06-21T00:00:00", 3.5e-10, 11.5e-10)])  # low activity
+def test_grm_density_range_at_160_km(date, lo, hi):
+    """GRM study sec. 4.4.2 (its Figs. 4.8-4.9): density at 160 km over latitude and local time.
+
+    The study predicted the 1990s flux from 1975-1986 data; here the real CelesTrak indices of
+    those dates are used, so the extremes are asked to agree within 30 %."""
+    e = Epoch(date)
+    atm = JacchiaRoberts(e)
+    eph = DE421Ephemeris(e)
+    vals = []
+    for t in np.linspace(0.0, 86400.0, 12, endpoint=False):
+        sun = eph.sun(t)
+        for lat in np.radians(np.linspace(-90, 90, 10)):
+            for lon in np.radians(np.arange(0, 360, 30)):
+                r = (6378137.0 + 160e3) * np.array([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+                vals.append(atm.density(t, r, sun, r))
+    assert 0.7 * lo < min(vals) < 1.3 * lo
+    assert 0.7 * hi < max(vals) < 1.3 * hi
+
+
+def test_factory_and_errors():
+    atm = make_atmosphere("jacchia-roberts", Epoch("2004-09-29T00:00:00"))
+    r = np.array([6378137.0 + 480e3, 0, 0])
+    assert 5e-14 < atm.density(0.0, r, np.array([1.5e11, 0, 0]), r) < 5e-12
+    with pytest.raises(ValueError, match="90 km"):
+        jacchia_roberts(2457754.5, 0.0, 80.0, 0.0, 0.0, 100.0, 100.0, 1.0)
+    assert kp_from_ap(0) == 0 and kp_from_ap(400) == 9 and abs(kp_from_ap(15) - 3.0) < 1e-12
