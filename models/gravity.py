@@ -552,6 +552,22 @@ class GravityField:
                             self.S[:degree + 1, :degree + 1].copy(), degree, order, self.name,
                             self.tide_system, self.synthetic_from if self.synthetic_from and self.synthetic_from <= degree else None)
 
+    def with_constants(self, gm: float, radius: float, rescale: bool = False) -> "GravityField":
+        """Copy with another GM and reference radius.
+
+        ``rescale=True`` rescales the coefficients so that the potential is unchanged
+        (C' = C (GM/GM') (R/R')^n); ``rescale=False`` keeps the coefficients, which is
+        what a study that states its own constants (the GRM study's Table 2.4) means.
+        """
+        C, S = self.C.copy(), self.S.copy()
+        if rescale:
+            n = np.arange(self.degree + 1)[:, None]
+            f = (self.gm / gm) * (self.radius / radius) ** n
+            C *= f
+            S *= f
+        return GravityField(gm, radius, C, S, self.degree, self.order, f"{self.name} (GM {gm:.9e}, R {radius:.1f})",
+                            self.tide_system, self.synthetic_from)
+
     def with_coefficients(self, updates: dict) -> "GravityField":
         """Copy with {('C'|'S', n, m): value} replaced (used by estimators)."""
         C, S = self.C.copy(), self.S.copy()

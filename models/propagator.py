@@ -452,6 +452,19 @@ class Propagator:
         return steps
 
 
+def propagate_together(items, t_end: float, t_start: float = 0.0, variational: bool = False, progress=None):
+    """Propagate several satellites over one span: ``items`` is a list of
+    (Propagator, x0) pairs, one force model per spacecraft; returns the list of
+    Trajectories (same span, each interpolable anywhere in it).
+
+    The satellites' dynamics are independent, so each is integrated with its own
+    steps; measurements between them (inter-satellite range, one-way Doppler)
+    interpolate both trajectories at the times they need.
+    """
+    return [prop.propagate(x0, t_end, t_start=t_start, variational=variational, progress=progress)
+            for prop, x0 in items]
+
+
 def default_max_step(model: ForceModel, x0) -> float:
     """period / (N + 30) for a degree-N field (at most 300 s).
 

@@ -45,7 +45,7 @@ SCHEMA = {
     "force_model": {"gravity": (str, False), "degree": (int, False), "order": (int, False), "synthetic": (bool, False),
                     "seed": (int, False), "third_bodies": (list, False), "ephemeris": (str, False),
                     "atmosphere": (str, False), "space_weather": ((str, dict), False), "harris_priester_n": (_NUM, False),
-                    "srp": (bool, False), "shadow": (bool, False)},
+                    "srp": (bool, False), "shadow": (bool, False), "constants": (str, False)},
     "integrator": {"method": (str, False), "rtol": (_NUM, False), "atol": (_NUM, False), "h_max": (_NUM, False),
                    "step": (_NUM, False), "order": (int, False), "encke": (bool, False)},
     "tracking": None,        # free-form: measurements (issue 3)
@@ -101,9 +101,13 @@ class Job:
         kind = fr.get("earth_rotation", "iau2006")
         kw = {}
         if kind == "constant":
-            if "gha0_deg" not in fr:
+            gha0 = fr.get("gha0_deg")
+            if gha0 is None and "constants" in fm:
+                from models.constants import earth_constants
+                gha0 = earth_constants(fm["constants"]).gha0_deg
+            if gha0 is None:
                 raise JobError(f"{self.path}: frames.earth_rotation = 'constant' needs frames.gha0_deg")
-            kw = {"gha0_deg": fr["gha0_deg"]}
+            kw = {"gha0_deg": gha0}
             if "omega" in fr:
                 kw["omega"] = fr["omega"]
         try:
@@ -115,6 +119,13 @@ class Job:
                                 synthetic=fm.get("synthetic", False), seed=fm.get("seed", 1))
         except (ValueError, FileNotFoundError) as exc:
             raise JobError(f"{self.path}: force_model.gravity: {exc}") from None
+        if "constants" in fm:
+            from models.constants import earth_constants
+            try:
+                cst = earth_constants(fm["constants"])
+            except KeyError as exc:
+                raise JobError(f"{self.path}: force_model.constants: {exc.args[0]}") from None
+            field_ = field_.with_constants(cst.gm, cst.radius)
         comps = [EarthGravity(field_)]
         bodies = fm.get("third_bodies", ["sun", "moon"])
         for b in bodies:

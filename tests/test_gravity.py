@@ -189,3 +189,11 @@ def test_missing_header_key(tmp_path):
     p.write_text("radius 6378136.3\nmax_degree 2\nend_of_head\n")
     with pytest.raises(ICGEMError, match="earth_gravity_constant"):
         GravityField.from_icgem(p)
+
+
+def test_with_constants(ggm180):
+    r = POINTS[4]
+    same = ggm180.with_constants(3.9860044e14, 6378137.0, rescale=True)
+    assert np.allclose(same.acceleration(r), ggm180.acceleration(r), rtol=1e-13)
+    grm = ggm180.with_constants(3.986004404e14, 6378137.0)
+    assert grm.gm == 3.986004404e14 and np.array_equal(grm.C, ggm180.C)

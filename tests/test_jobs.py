@@ -123,3 +123,25 @@ def test_ephemeris_readers_name_bad_lines(tmp_path):
     write_oem(tmp_path / "a.oem", e, [0.0, 10.0], states, "A")
     ep, x, _ = read_oem(tmp_path / "a.oem")
     assert np.allclose(x, states, atol=1e-6) and abs(ep[1] - e - 10.0) < 1e-6
+
+
+def test_example_jobs_are_valid():
+    from models import DATA_DIR
+    for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
+        job = load_job(path)
+        for sat in job.satellites:
+            model = job.force_model(sat)
+            assert np.isfinite(model.acceleration(0.0, sat.x0[:3], sat.x0[3:])).all()
+
+
+def test_grm_job_uses_the_study_constants():
+    from models import DATA_DIR
+    from models.forces import EarthGravity
+    job = load_job(DATA_DIR / "jobs" / "grm_true_orbits.toml")
+    model = job.force_model(job.satellites[0])
+    grav = next(c for c in model.components if isinstance(c, EarthGravity))
+    assert grav.field.gm == 3.986004404e14 and grav.field.radius == 6378137.0
+    m = model.rotation.matrix(0.0)
+    assert abs(np.degrees(np.arctan2(m[0, 1], m[0, 0])) - 100.3399460) < 1e-9
+    x0 = job.satellites[0].x0
+    assert np.allclose(x0[:3], [262.16184162, -150104.5682242, 6515224.696995])

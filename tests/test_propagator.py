@@ -184,3 +184,15 @@ def test_reentry_stops_with_a_clear_error():
 def test_bad_initial_state():
     with pytest.raises(ValueError, match="6 finite"):
         Propagator(two_body_model()).propagate([7e6, 0, 0, 0, np.nan, 0], 100.0)
+
+
+def test_propagate_together_matches_separate_runs(leo_state):
+    from models.propagator import propagate_together
+    from models.elements import kepler_to_cartesian
+    m1 = grace_like_model(degree=20, burns=False, empirical=False, estimate=False)
+    m2 = grace_like_model(degree=20, burns=False, empirical=False, estimate=False)
+    x2 = kepler_to_cartesian(KEP0 + np.array([0, 0, 0, 0, 0, -0.032]), GM)
+    a, b = propagate_together([(Propagator(m1), leo_state), (Propagator(m2), x2)], 3600.0)
+    assert a.span == b.span == (0.0, 3600.0)
+    solo = Propagator(grace_like_model(degree=20, burns=False, empirical=False, estimate=False)).propagate(x2, 3600.0)
+    assert np.linalg.norm(b.final_state[:3] - solo.final_state[:3]) < 1e-6
