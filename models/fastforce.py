@@ -178,6 +178,24 @@ def _rtn(r, v, out):
 
 
 @_jit
+def _arg_lat(R):
+    """(cos u, sin u) of the argument of latitude from the RTN rows R (node = z x h)."""
+    nx, ny = -R[2, 1], R[2, 0]
+    nn = math.sqrt(nx * nx + ny * ny)
+    if nn < 1e-12:
+        nx, ny, nn = 1.0, 0.0, 1.0
+    nx /= nn
+    ny /= nn
+    cu = R[0, 0] * nx + R[0, 1] * ny
+    # (h x node) . r_hat
+    px = -R[2, 2] * ny
+    py = R[2, 2] * nx
+    pz = R[2, 0] * ny - R[2, 1] * nx
+    su = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz
+    return cu, su
+
+
+@_jit
 def _mass(t, m0, bmass):
     m = m0
     for k in range(bmass.shape[0]):
@@ -214,21 +232,7 @@ def _local(t, r, v, bt, bmode, bframe, bvec, m, eint, evals, eharm, out, kb, ke)
             if not have_rtn:
                 _rtn(r, v, R)
                 have_rtn = True
-            cu, su = 0.0, 0.0
-            if eharm:
-                # argument of latitude: node = z x h
-                nx, ny = -R[2, 1], R[2, 0]
-                nn = math.sqrt(nx * nx + ny * ny)
-                if nn < 1e-12:
-                    nx, ny, nn = 1.0, 0.0, 1.0
-                nx /= nn
-                ny /= nn
-                cu = R[0, 0] * nx + R[0, 1] * ny
-                # (h x node) . r_hat
-                px = R[2, 1] * 0.0 - R[2, 2] * ny
-                py = R[2, 2] * nx - R[2, 0] * 0.0
-                pz = R[2, 0] * ny - R[2, 1] * nx
-                su = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz
+            cu, su = _arg_lat(R) if eharm else (0.0, 0.0)
             for ax in range(3):
                 val = evals[k, ax]
                 if eharm:
@@ -384,17 +388,7 @@ def _evaluate(t, t_sw, r, v, want_partials,
             _rtn(r, v, rtn_out)
             cu_su[2] = ke[0]
             if eharm and ke[0] >= 0:
-                nx, ny = -rtn_out[2, 1], rtn_out[2, 0]
-                nn = math.sqrt(nx * nx + ny * ny)
-                if nn < 1e-12:
-                    nx, ny, nn = 1.0, 0.0, 1.0
-                nx /= nn
-                ny /= nn
-                cu_su[0] = rtn_out[0, 0] * nx + rtn_out[0, 1] * ny
-                px = -rtn_out[2, 2] * ny
-                py = rtn_out[2, 2] * nx
-                pz = rtn_out[2, 0] * ny - rtn_out[2, 1] * nx
-                cu_su[1] = rtn_out[0, 0] * px + rtn_out[0, 1] * py + rtn_out[0, 2] * pz
+                cu_su[0], cu_su[1] = _arg_lat(rtn_out)
             if uses_rtn:
                 lp = np.empty(3)
                 lm = np.empty(3)

@@ -236,6 +236,34 @@ _jit = numba.njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model=
 
 
 @_jit
+def _accel_column(j, nlast, seed, uq, rho2, off, rec, ca):
+    """Run the recursion down column j (rows j..nlast) from its sectorial seed and
+    return the six acceleration sums (P1c, P1s, P3c, P3s, P4c, P4s) . R_nu."""
+    base = off[j] - j
+    i = base + j
+    rm2 = 0.0
+    rm1 = seed
+    t1c = ca[i, 0] * rm1
+    t1s = ca[i, 1] * rm1
+    t3c = ca[i, 2] * rm1
+    t3s = ca[i, 3] * rm1
+    t4c = ca[i, 4] * rm1
+    t4s = ca[i, 5] * rm1
+    for nu in range(j + 1, nlast + 1):
+        i = base + nu
+        rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
+        t1c += ca[i, 0] * rv
+        t1s += ca[i, 1] * rv
+        t3c += ca[i, 2] * rv
+        t3s += ca[i, 3] * rv
+        t4c += ca[i, 4] * rv
+        t4s += ca[i, 5] * rv
+        rm2 = rm1
+        rm1 = rv
+    return t1c, t1s, t3c, t3s, t4c, t4s
+
+
+@_jit
 def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
     """Acceleration at one ITRF point (into out[0:3])."""
     r2 = x * x + y * y + z * z
@@ -262,28 +290,7 @@ def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
             seed = seed * math.sqrt((2.0 * j + 1.0) / (2.0 * j)) * c * rho
             if seed == 0.0:
                 break
-        base = off[j] - j
-        t1c = t1s = t3c = t3s = t4c = t4s = 0.0
-        rm2 = 0.0
-        rm1 = seed
-        i = base + j
-        t1c += ca[i, 0] * rm1
-        t1s += ca[i, 1] * rm1
-        t3c += ca[i, 2] * rm1
-        t3s += ca[i, 3] * rm1
-        t4c += ca[i, 4] * rm1
-        t4s += ca[i, 5] * rm1
-        for nu in range(j + 1, nlast + 1):
-            i = base + nu
-            rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
-            t1c += ca[i, 0] * rv
-            t1s += ca[i, 1] * rv
-            t3c += ca[i, 2] * rv
-            t3s += ca[i, 3] * rv
-            t4c += ca[i, 4] * rv
-            t4s += ca[i, 5] * rv
-            rm2 = rm1
-            rm1 = rv
+        t1c, t1s, t3c, t3s, t4c, t4s = _accel_column(j, nlast, seed, uq, rho2, off, rec, ca)
         a1 += cj * t1c + sj * t1s
         a2 += cj * t1s - sj * t1c
         a3 += cj * t3c + sj * t3s
@@ -313,27 +320,7 @@ def _accel_grad_point(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
     a1 = a2 = a3 = a4 = 0.0
     a11 = a12 = a13 = a23 = a14 = a24 = a33 = a34 = a44 = 0.0
     # ---- column j = 1 (acceleration only), c^0
-    rm2 = 0.0
-    rm1 = SCALE * rho * math.sqrt(3.0)
-    base = off[1] - 1
-    i = base + 1
-    t1c = ca[i, 0] * rm1
-    t1s = ca[i, 1] * rm1
-    t3c = ca[i, 2] * rm1
-    t3s = ca[i, 3] * rm1
-    t4c = ca[i, 4] * rm1
-    t4s = ca[i, 5] * rm1
-    for nu in range(2, N + 2):
-        i = base + nu
-        rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
-        t1c += ca[i, 0] * rv
-        t1s += ca[i, 1] * rv
-        t3c += ca[i, 2] * rv
-        t3s += ca[i, 3] * rv
-        t4c += ca[i, 4] * rv
-        t4s += ca[i, 5] * rv
-        rm2 = rm1
-        rm1 = rv
+    t1c, t1s, t3c, t3s, t4c, t4s = _accel_column(1, N + 1, SCALE * rho * math.sqrt(3.0), uq, rho2, off, rec, ca)
     a1 += t1c
     a2 += t1s
     a3 += t3c
