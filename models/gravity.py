@@ -93,8 +93,10 @@ def _parse_icgem(path: Path, epoch_year: float | None) -> _Raw:
                 elif len(parts) == 1 and parts[0].lower() in header:
                     pass
                 continue
-            parts = text.replace("D", "E").replace("d", "e").split()
+            parts = text.split()
             key = parts[0].lower()
+            # Fortran double-precision exponents (1.0D-06) in the numeric fields only
+            parts = parts[:1] + [p.replace("D", "E").replace("d", "e") for p in parts[1:]]
             if key not in ("gfc", "gfct", "trnd", "dot", "asin", "acos"):
                 raise ICGEMError(f"{where}: unknown line key {parts[0]!r}: {text[:80]!r}")
             if len(parts) < 5:

@@ -197,3 +197,16 @@ def test_with_constants(ggm180):
     assert np.allclose(same.acceleration(r), ggm180.acceleration(r), rtol=1e-13)
     grm = ggm180.with_constants(3.986004404e14, 6378137.0)
     assert grm.gm == 3.986004404e14 and np.array_equal(grm.C, ggm180.C)
+
+
+def test_time_variable_icgem_lines(tmp_path):
+    p = tmp_path / "tv.gfc"
+    p.write_text("product_type gravity_field\nmodelname TV\nearth_gravity_constant 3.986004415E+14\n"
+                 "radius 6378136.3\nmax_degree 2\ntide_system tide_free\nend_of_head\n"
+                 "gfc 0 0 1.0 0.0\n"
+                 "gfct 2 0 -4.8416E-04 0.0 0 0 20050101\n"
+                 "trnd 2 0 1.0E-11 0.0 0 0 20050101\n")
+    static = GravityField.from_icgem(p)
+    assert static.C[2, 0] == -4.8416e-4 and static.tide_system == "tide_free"
+    later = GravityField.from_icgem(p, epoch_year=2015.0)
+    assert abs(later.C[2, 0] - (-4.8416e-4 + 10 * 1e-11)) < 1e-18
