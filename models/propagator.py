@@ -187,10 +187,46 @@ class Trajectory:
         return self._eval_step(s, float(t))
 
     def state(self, t):
+        """State (6,) at a scalar time, or (N,6) at an array of times (vectorised)."""
         t = np.asarray(t, float)
         if t.ndim == 0:
             return self.full(float(t))[:6]
-        return np.array([self.full(float(ti))[:6] for ti in t])
+        return self.full_many(t)[:, :6]
+
+    def full_many(self, t, columns=None):
+        """Integrated vector at many times at once: per-step dense polynomials evaluated together."""
+        t = np.asarray(t, float).ravel()
+        cols = slice(None) if columns is None else columns
+        tt = t if self.forward else -t
+        lo, hi = (self.t_start, self.t_end) if self.forward else (self.t_end, self.t_start)
+        if t.size and (t.min() < lo - 1e-9 or t.max() > hi + 1e-9):
+            bad = t[(t < lo - 1e-9) | (t > hi + 1e-9)][0]
+            raise ValueError(f"time {bad:.3f} s is outside the trajectory span [{lo:.3f}, {hi:.3f}] s")
+        k = np.clip(np.searchsorted(self._t0s, tt, side="right") - 1, 0, len(self.steps) - 1)
+        n = self.steps[0].y0[cols].size
+        out = np.empty((t.size, n))
+        uk, inv = np.unique(k, return_inverse=True)
+        dense = [self._dense(self.steps[kk]) for kk in uk]
+        is_dop = np.array([not isinstance(F, str) for F in dense])
+        if np.any(is_dop):
+            sel = np.nonzero(is_dop[inv])[0]
+            pos = np.cumsum(is_dop) - 1                           # index among dense steps
+            F_all = np.stack([F[:, cols] for F in dense if not isinstance(F, str)])   # (m, 7, n)
+            t0 = np.array([self.steps[kk].t0 for kk in uk[is_dop]])
+            h = np.array([self.steps[kk].h for kk in uk[is_dop]])
+            y0 = np.stack([self.steps[kk].y0[cols] for kk in uk[is_dop]])
+            j = pos[inv[sel]]
+            x = (t[sel] - t0[j]) / h[j]
+            y = np.zeros((sel.size, n))
+            for i in range(F_all.shape[1]):
+                y += F_all[j, F_all.shape[1] - 1 - i]
+                y *= (x if i % 2 == 0 else (1 - x))[:, None]
+            out[sel] = y + y0[j]
+        for q in np.nonzero(~is_dop)[0]:                          # fixed-step integrators: quintic Hermite
+            s = self.steps[uk[q]]
+            sel = np.nonzero(inv == q)[0]
+            out[sel] = np.array([_hermite5(s, xi)[cols] for xi in (t[sel] - s.t0) / s.h])
+        return out
 
     def __call__(self, t):
         return self.state(t)
@@ -219,6 +255,52 @@ class Trajectory:
     @property
     def final(self):
         return self.steps[-1].y1.copy()
+
+
+class SampledTrajectory:
+    """A trajectory known at sample times (an ephemeris file): Lagrange interpolation.
+
+    ``order`` points (default 10) around each time; positions and velocities are
+    interpolated separately.  Same ``state``/``span`` interface as :class:`Trajectory`.
+    """
+
+    def __init__(self, t, states, order: int = 10, epoch=None):
+        t = np.asarray(t, float)
+        x = np.asarray(states, float)
+        if t.ndim != 1 or x.shape != (t.size, 6):
+            raise ValueError("SampledTrajectory needs times (N,) and states (N,6)")
+        if t.size < order:
+            raise ValueError(f"SampledTrajectory needs at least {order} samples, got {t.size}")
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("SampledTrajectory: sample times must increase strictly")
+        self.t, self.x, self.order, self.epoch = t, x, order, epoch
+        self.t_start, self.t_end = float(t[0]), float(t[-1])
+        self.variational = False
+
+    @property
+    def span(self):
+        return self.t_start, self.t_end
+
+    def state(self, tq):
+        tq = np.asarray(tq, float)
+        scalar = tq.ndim == 0
+        tq = np.atleast_1d(tq)
+        if tq.min() < self.t_start - 1e-9 or tq.max() > self.t_end + 1e-9:
+            raise ValueError(f"time outside the ephemeris span [{self.t_start:.3f}, {self.t_end:.3f}] s")
+        m = self.order
+        i0 = np.clip(np.searchsorted(self.t, tq) - m // 2, 0, self.t.size - m)
+        idx = i0[:, None] + np.arange(m)[None, :]
+        tn = self.t[idx]                                   # (N, m)
+        w = np.ones_like(tn)
+        for j in range(m):
+            for k in range(m):
+                if j != k:
+                    w[:, j] *= (tq - tn[:, k]) / (tn[:, j] - tn[:, k])
+        out = np.einsum("nm,nmk->nk", w, self.x[idx])
+        return out[0] if scalar else out
+
+    def __call__(self, t):
+        return self.state(t)
 
 
 def _hermite5(s: _Step, x):
