@@ -188,6 +188,13 @@ def load_job(path=None) -> Job:
             _check(value, SCHEMA[section], section, p)
     if "scenario" not in raw:
         raise JobError(f"{p}: missing section [scenario]")
+    if "tracking" in raw:
+        from measurements.container import MeasurementError
+        from measurements.simulator import tracking_config
+        try:
+            tracking_config({k: v for k, v in raw["tracking"].items() if k != "seed"})
+        except MeasurementError as exc:
+            raise JobError(f"{p}: {exc}") from None
     sc = raw["scenario"]
     try:
         epoch = Epoch(sc["epoch"], "UTC")

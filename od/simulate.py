@@ -14,6 +14,7 @@ from .output import RunFolder, write_ephemeris_csv, write_json, write_oem
 def run_simulation(job: Job, progress: bool = True, out_base=None):
     """Propagate, write the run folder, return (folder path, summary dict)."""
     results = {}
+    trajectories = {}
     t_grid = np.arange(0.0, job.duration + 1e-9, job.output_step)
     timings = {}
     for sat in job.satellites:
@@ -29,6 +30,7 @@ def run_simulation(job: Job, progress: bool = True, out_base=None):
         timings[sat.name] = {"wall_s": time.perf_counter() - t0, "evaluations": traj.evaluations,
                              "steps": len(traj.steps), "events": prop.stats.get("events", 0)}
         results[sat.name] = traj.state(t_grid)
+        trajectories[sat.name] = traj
     summary = {"job": job.path, "name": job.name, "epoch_utc": job.epoch.iso("UTC"), "duration_s": job.duration,
                "output_step_s": job.output_step, "satellites": timings,
                "force_model": {k: v for k, v in job.raw.get("force_model", {}).items()}}
@@ -42,7 +44,19 @@ def run_simulation(job: Job, progress: bool = True, out_base=None):
         summary["along_track_separation_km"] = {"first": arc[0] / 1e3, "last": arc[-1] / 1e3,
                                                 "mean_drift_m_per_day": float(np.polyfit(t_grid, arc, 1)[0] * 86400.0)}
         summary["separation_km"] = {"first": d[0] / 1e3, "min": d.min() / 1e3, "max": d.max() / 1e3, "last": d[-1] / 1e3}
+    meas = None
+    if "tracking" in job.raw:
+        from measurements.simulator import simulate
+        tr = dict(job.raw["tracking"])
+        seed = int(tr.pop("seed", 1))
+        t0 = time.perf_counter()
+        meas, report = simulate(trajectories, model.rotation, tr, seed=seed, epoch=job.epoch)
+        summary["tracking"] = dict(report.as_dict(), wall_s=time.perf_counter() - t0, seed=seed, rows=len(meas))
     with RunFolder(out_base or job.output_dir, job.name) as run:
+        if meas is not None:
+            meas.to_csv(run.path / "measurements.csv")
+            meas.to_parquet(run.path / "measurements.parquet")
+            plot_tracking(run.path / "tracking.png", meas, job.duration)
         for name, states in results.items():
             write_ephemeris_csv(run.path / f"{name}.csv", job.epoch, t_grid, states, name)
             write_oem(run.path / f"{name}.oem", job.epoch, t_grid, states, name)
@@ -75,6 +89,35 @@ def plot_pair(path, t, a, b, names):
     ax[1].set_ylabel("RTN difference - initial [km]")
     ax[1].set_xlabel("time since epoch [h]")
     ax[1].legend(loc="best")
+    ax[1].grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_tracking(path, meas, duration):
+    """GPS satellites tracked per epoch and SLR passes per station, per satellite."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    sats = list(dict.fromkeys(meas.sat))
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for name in sats:
+        code = meas.select(kind="gps_code", sat=name)
+        if len(code):
+            tt, cnt = np.unique(code.t, return_counts=True)
+            ax[0].plot(tt / 3600.0, cnt, ".", ms=2, label=name)
+        slr = meas.select(kind="slr_range", sat=name)
+        stations = sorted(set(slr.other))
+        for k, st in enumerate(stations):
+            ts = slr.select(other=st).t
+            ax[1].plot(ts / 3600.0, np.full(ts.size, k), "|", ms=8)
+        ax[1].set_yticks(range(len(stations)), stations)
+    ax[0].set_ylabel("GPS satellites tracked")
+    ax[0].legend(loc="lower right")
+    ax[0].grid(alpha=0.3)
+    ax[1].set_ylabel("SLR station")
+    ax[1].set_xlabel("time since epoch [h]")
+    ax[1].set_xlim(0, duration / 3600.0)
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
@@ -121,6 +164,13 @@ def main(args) -> int:
     print(f"od simulate: {job.name} ({job.path})")
     for name, s in summary["satellites"].items():
         print(f"  {name}: {s['steps']} steps, {s['evaluations']} force evaluations, {s['wall_s']:.2f} s")
+    if "tracking" in summary:
+        tr = summary["tracking"]
+        print(f"  tracking: {tr['rows']} measurements in {tr['wall_s']:.2f} s (seed {tr['seed']}); "
+              + ", ".join(f"{k} {v}" for k, v in tr["counts"].items()))
+        dropped = {k: v for k, v in tr["dropped"].items() if v}
+        if dropped:
+            print("  dropped: " + ", ".join(f"{k} {v}" for k, v in dropped.items()))
     if "separation_km" in summary:
         sep = summary["separation_km"]
         print(f"  separation: {sep['first']:.3f} km at start, {sep['last']:.3f} km after {job.duration / 3600:.1f} h "

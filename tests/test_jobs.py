@@ -73,7 +73,12 @@ def test_simulate_short_job_end_to_end(tmp_path, capsys):
     folder = next((tmp_path / "runs").iterdir())
     assert str(folder) in out
     names = sorted(x.name for x in folder.iterdir())
-    assert names == ["GRACE-A.csv", "GRACE-A.oem", "GRACE-B.csv", "GRACE-B.oem", "separation.png", "summary.json"]
+    assert names == ["GRACE-A.csv", "GRACE-A.oem", "GRACE-B.csv", "GRACE-B.oem", "measurements.csv",
+                     "measurements.parquet", "separation.png", "summary.json", "tracking.png"]
+    from measurements.container import Measurements
+    meas = Measurements.from_csv(folder / "measurements.csv")
+    assert set(meas.kind) == {"gps_code", "gps_phase", "slr_range", "kband_range", "isl_range_rate"}
+    assert Measurements.from_parquet(folder / "measurements.parquet") == meas
     t, x = read_ephemeris_csv(folder / "GRACE-A.csv")
     assert len(t) == 361 and x.shape == (361, 6)
     ep, x2, meta = read_oem(folder / "GRACE-A.oem")
@@ -85,6 +90,12 @@ def test_simulate_short_job_end_to_end(tmp_path, capsys):
     sat = job.satellites[0]
     traj = job.propagator(job.force_model(sat)).propagate(sat.x0, 3600.0)
     assert np.linalg.norm(traj.state(3600.0)[:3] - x[-1, :3]) < 1e-3
+
+
+def test_tracking_section_errors_name_the_key(tmp_path):
+    p = write(tmp_path, SHORT.replace("[tracking.gps]", "[tracking.gps]\nsigma = 1.0"))
+    with pytest.raises(JobError, match=re.escape("unknown key 'tracking.gps.sigma'")):
+        load_job(p)
 
 
 def test_cli_reports_job_errors(tmp_path, capsys):

@@ -1,0 +1,241 @@
+"""GPS constellation: a YUMA almanac (shipped: week 431) or SP3 precise orbits; light time.
+
+Almanac orbits are Keplerian with the almanac's node rate, evaluated in ITRF
+(ICD-GPS-200 formulas) and rotated to GCRF with the scenario's Earth rotation.
+The shipped almanac is re-referenced to the scenario epoch: it gives a realistic
+31-satellite geometry, not the positions of the real satellites on that date.
+SP3 files are interpolated in ITRF (Lagrange, 10 points) and rotated to GCRF.
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from models import DATA_DIR
+from models.constants import C_LIGHT
+from models.elements import solve_kepler
+from models.time import Epoch
+
+GM_GPS = 3.986005e14
+OMEGA_GPS = 7.2921151467e-5
+DEFAULT_ALMANAC = DATA_DIR / "gps" / "yuma_week431.txt"
+
+
+class GPSConstellation:
+    """Positions of the GPS satellites in GCRF at times t (seconds past the rotation's epoch)."""
+
+    def __init__(self, prns, rotation):
+        self.prns = list(prns)
+        self.rotation = rotation
+
+    def index(self, prn: str) -> int:
+        try:
+            return self.prns.index(prn)
+        except ValueError:
+            raise ValueError(f"unknown GPS satellite {prn!r}; this constellation has {', '.join(self.prns)}") from None
+
+    def positions_itrf(self, idx, t):
+        raise NotImplementedError
+
+    def positions(self, idx, t):
+        """GCRF positions (N,3) for satellite indices idx (N,) at times t (N,)."""
+        idx = np.asarray(idx)
+        t = np.asarray(t, float)
+        pe = self.positions_itrf(idx, t)
+        return _rotate_to_gcrf(self.rotation, t, pe)
+
+    def velocities(self, idx, t, h=0.5):
+        return (self.positions(idx, np.asarray(t) + h) - self.positions(idx, np.asarray(t) - h)) / (2 * h)
+
+
+def _rotate_to_gcrf(rotation, t, r_itrf):
+    """Vectorised ITRF -> GCRF using the rotation's node tables (or per-time matrices)."""
+    if hasattr(rotation, "fast_tables"):
+        step, k0, Q, W, U, th0, rate = rotation.fast_tables(float(np.min(t)), float(np.max(t)))
+        k = np.floor(t / step).astype(np.int64)
+        f = (t / step - k)[:, None, None]
+        i = np.clip(k - k0, 0, Q.shape[0] - 2)
+        q = Q[i] + f * (Q[i + 1] - Q[i])
+        w = W[i] + f * (W[i + 1] - W[i])
+        u = U[i] + f[:, 0, 0] * (U[i + 1] - U[i])
+        th = th0 + rate * (t + u)
+        c, s = np.cos(th), np.sin(th)
+        R = np.zeros((t.size, 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, s, -s, c, 1.0
+        M = w @ R @ q
+    else:
+        M = np.stack([rotation.matrix(float(ti)) for ti in t])
+    return np.einsum("nji,nj->ni", M, r_itrf)
+
+
+class AlmanacConstellation(GPSConstellation):
+    def __init__(self, almanac: dict, rotation, healthy_only: bool = True):
+        entries = {prn: a for prn, a in almanac.items() if not healthy_only or a["health"] == 0}
+        super().__init__(sorted(entries), rotation)
+        keys = ("e", "i0", "omegadot", "sqrta", "omega0", "w", "m0")
+        self.el = {k: np.array([entries[p][k] for p in self.prns]) for k in keys}
+
+    def positions_itrf(self, idx, t):
+        el = {k: v[idx] for k, v in self.el.items()}
+        a = el["sqrta"] ** 2
+        n = np.sqrt(GM_GPS / a ** 3)
+        M = el["m0"] + n * t
+        E = solve_kepler(np.mod(M, 2 * np.pi), el["e"])
+        nu = 2 * np.arctan2(np.sqrt(1 + el["e"]) * np.sin(E / 2), np.sqrt(1 - el["e"]) * np.cos(E / 2))
+        u = nu + el["w"]
+        r = a * (1 - el["e"] * np.cos(E))
+        xp, yp = r * np.cos(u), r * np.sin(u)
+        Om = el["omega0"] + (el["omegadot"] - OMEGA_GPS) * t
+        ci = np.cos(el["i0"])
+        return np.stack([xp * np.cos(Om) - yp * ci * np.sin(Om), xp * np.sin(Om) + yp * ci * np.cos(Om),
+                         yp * np.sin(el["i0"])], -1)
+
+
+def read_yuma(path=DEFAULT_ALMANAC) -> dict:
+    """{'G01': {...}, ...} from a YUMA almanac; errors name the line."""
+    names = {"ID": "id", "Health": "health", "Eccentricity": "e", "Time of Applicability(s)": "toa",
+             "Orbital Inclination(rad)": "i0", "Rate of Right Ascen(r/s)": "omegadot", "SQRT(A)  (m 1/2)": "sqrta",
+             "Right Ascen at Week(rad)": "omega0", "Argument of Perigee(rad)": "w", "Mean Anom(rad)": "m0",
+             "Af0(s)": "af0", "Af1(s/s)": "af1", "week": "week"}
+    out, cur = {}, None
+    with open(path) as fh:
+        for lineno, line in enumerate(fh, 1):
+            s = line.strip()
+            if not s:
+                continue
+            if s.startswith("****"):
+                cur = {}
+                continue
+            if ":" not in s or cur is None:
+                raise ValueError(f"{path}:{lineno}: not a YUMA almanac line: {s!r}")
+            key, val = (x.strip() for x in s.split(":", 1))
+            if key not in names:
+                raise ValueError(f"{path}:{lineno}: unknown YUMA field {key!r}")
+            try:
+                cur[names[key]] = float(val)
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: field {key!r} is not numeric: {val!r}") from None
+            if names[key] == "week":
+                if "id" not in cur:
+                    raise ValueError(f"{path}:{lineno}: almanac record without an ID")
+                out[f"G{int(cur['id']):02d}"] = cur
+                cur = None
+    if not out:
+        raise ValueError(f"{path}: no almanac records")
+    return out
+
+
+def almanac_constellation(rotation, path=DEFAULT_ALMANAC) -> AlmanacConstellation:
+    return AlmanacConstellation(read_yuma(path), rotation)
+
+
+# ----------------------------------------------------------------------------- SP3
+
+class SP3Constellation(GPSConstellation):
+    """Precise orbits from an SP3-c/d file (positions in km, ITRF), Lagrange-interpolated."""
+
+    def __init__(self, epoch0: Epoch, times, positions: dict, rotation, order: int = 10):
+        super().__init__(sorted(positions), rotation)
+        self.ts = np.asarray(times, float)           # seconds past the rotation's epoch
+        self.P = np.stack([positions[p] for p in self.prns])    # (nsat, ntime, 3), metres ITRF
+        self.order = order
+
+    def positions_itrf(self, idx, t):
+        m = self.order
+        if np.min(t) < self.ts[0] or np.max(t) > self.ts[-1]:
+            raise ValueError(f"time outside the SP3 span [{self.ts[0]:.0f}, {self.ts[-1]:.0f}] s")
+        i0 = np.clip(np.searchsorted(self.ts, t) - m // 2, 0, self.ts.size - m)
+        nodes = i0[:, None] + np.arange(m)
+        tn = self.ts[nodes]
+        w = np.ones_like(tn)
+        for j in range(m):
+            for k in range(m):
+                if j != k:
+                    w[:, j] *= (t - tn[:, k]) / (tn[:, j] - tn[:, k])
+        return np.einsum("nm,nmk->nk", w, self.P[np.asarray(idx)[:, None], nodes])
+
+
+def read_sp3(path, rotation) -> SP3Constellation:
+    """GPS satellites of an SP3 file (time system GPS assumed unless the header says UTC/TAI)."""
+    times, pos = [], {}
+    system = "GPS"
+    epoch0 = rotation.epoch
+    cur = None
+    with open(path) as fh:
+        for lineno, line in enumerate(fh, 1):
+            if line.startswith("%c") and lineno < 20 and len(line) > 12:
+                ts = line[9:12].strip()
+                if ts in ("GPS", "UTC", "TAI"):
+                    system = ts
+            if line.startswith("*"):
+                m = re.match(r"\*\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+([\d.]+)", line)
+                if not m:
+                    raise ValueError(f"{path}:{lineno}: bad SP3 epoch line {line.rstrip()!r}")
+                y, mo, d, h, mi = (int(m[k]) for k in range(1, 6))
+                sec = float(m[6])
+                e = Epoch(f"{y:04d}-{mo:02d}-{d:02d}T{h:02d}:{mi:02d}:00", system) + sec
+                cur = e - epoch0
+                times.append(cur)
+            elif line.startswith("PG"):
+                if cur is None:
+                    raise ValueError(f"{path}:{lineno}: position record before the first epoch line")
+                try:
+                    xyz = [float(line[4 + 14 * k:18 + 14 * k]) * 1e3 for k in range(3)]
+                except ValueError:
+                    raise ValueError(f"{path}:{lineno}: non-numeric position in {line.rstrip()!r}") from None
+                pos.setdefault(line[1:4].replace(" ", "0"), []).append(xyz)
+    if not times:
+        raise ValueError(f"{path}: no epochs found: not an SP3 file")
+    full = {p: np.array(v) for p, v in pos.items() if len(v) == len(times)}
+    if not full:
+        raise ValueError(f"{path}: no GPS satellite has a position at every epoch")
+    return SP3Constellation(epoch0, times, full, rotation)
+
+
+def write_sp3(path, constellation: GPSConstellation, t, epoch0: Epoch):
+    """Write the constellation's ITRF positions at times t (GPS time system) as SP3-d (no clocks)."""
+    prns = constellation.prns
+    lines = ["#dP" + (epoch0 + float(t[0])).iso("GPS", 8)[:19].replace("-", " ").replace("T", " ") + f" {len(t):7d} ORBIT IGS14 HLM  ODKIT",
+             "## 0000      0.00000000   900.00000000 00000 0.0000000000000",
+             "+  " + f"{len(prns):3d}   " + "".join(prns),
+             "%c G  cc GPS ccc cccc cccc cccc cccc ccccc ccccc ccccc ccccc", "/* written by odkit"]
+    for ti in t:
+        e = (epoch0 + float(ti)).iso("GPS", 8)
+        y, mo, d = e[:4], e[5:7], e[8:10]
+        h, mi, s = e[11:13], e[14:16], e[17:]
+        lines.append(f"*  {y} {int(mo):2d} {int(d):2d} {int(h):2d} {int(mi):2d} {float(s):11.8f}")
+        pe = constellation.positions_itrf(np.arange(len(prns)), np.full(len(prns), float(ti)))
+        for p, xyz in zip(prns, pe):
+            lines.append(f"P{p}" + "".join(f"{x / 1e3:14.6f}" for x in xyz) + "      0.000000")
+    lines.append("EOF")
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+# ----------------------------------------------------------------------------- light time
+
+def light_time(r_rx, t_rx, transmitter, tol=1e-13, max_iter=10):
+    """Solve |r_tx(t_rx - tau) - r_rx| = c tau for many links at once (inertial frame).
+
+    ``transmitter(t)`` -> (N,3) positions.  Returns (rho, tau, r_tx, iterations, worst residual [m]).
+    Raises RuntimeError naming the link if an iteration does not converge.
+    """
+    tau = np.full(t_rx.shape, 0.0)
+    r_tx = transmitter(t_rx)
+    rho = np.linalg.norm(r_tx - r_rx, axis=-1)
+    for it in range(1, max_iter + 1):
+        tau_new = rho / C_LIGHT
+        r_tx = transmitter(t_rx - tau_new)
+        rho = np.linalg.norm(r_tx - r_rx, axis=-1)
+        delta = np.abs(tau_new - tau)
+        tau = tau_new
+        if np.all(delta < tol):
+            break
+    resid = np.abs(rho - C_LIGHT * tau)
+    if np.any(delta >= tol):
+        k = int(np.argmax(delta))
+        raise RuntimeError(f"light-time iteration did not converge for link {k} at t = {t_rx[k]:.3f} s "
+                           f"(last change {delta[k]:.3e} s after {max_iter} iterations)")
+    return rho, tau, r_tx, it, float(resid.max()) if resid.size else 0.0

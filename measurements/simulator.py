@@ -1,0 +1,303 @@
+"""Tracking simulator: measurement models + seeded noise, biases, gaps, outliers, cycle slips.
+
+``simulate(trajectories, rotation, config, seed)`` returns (Measurements, report).
+The report counts everything that was generated, dropped (gaps, elevation mask,
+channel limit, sunlit-station filter) or corrupted (outliers, cycle slips), so
+nothing disappears silently.  The same seed gives byte-identical data: every
+random stream comes from ``numpy.random.SeedSequence(seed)`` spawned per type
+and satellite in a fixed order.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .container import FLAG_OUTLIER, FLAG_SLIP, Measurements, MeasurementError
+from .gps import almanac_constellation, read_sp3
+from .models import gps_range, integrated_doppler, isl_instantaneous, kband_range, navigation_solution, slr_range
+from .slr import load_stations
+
+DEFAULTS = {
+    "span": None,                       # [t0, t1] s; default: the trajectories' common span
+    "gaps": [],                         # [[t0, t1], ...] s past the epoch: no data of any kind
+    "gps_nav": {"enabled": False, "rate": 30.0, "sigma_position": 1.0, "velocity": False, "sigma_velocity": 0.05},
+    "gps": {"enabled": True, "rate": 30.0, "sigma_code": 0.4, "sigma_phase": 0.007, "elevation_mask_deg": 5.0,
+            "channels": 12, "clock_initial": 300.0, "clock_random_walk": 0.5, "slip_probability": 0.0,
+            "ambiguity_range": 100.0, "antenna_rtn": [0.0, 0.0, 0.0], "sp3": None,
+            "outlier_fraction_code": 0.0, "outlier_fraction_phase": 0.0, "outlier_min": 5.0, "outlier_max": 50.0,
+            "phase_outlier_min": 0.05, "phase_outlier_max": 0.5},
+    "slr": {"enabled": True, "stations": "all", "sigma": 0.01, "elevation_mask_deg": 10.0, "normal_point": 5.0,
+            "bias_sigma": 0.0, "pass_fraction": 1.0, "troposphere": True},
+    "isl": {"enabled": False, "pairs": [], "kinds": ["kband_range", "isl_range_rate"], "rate": 5.0,
+            "sigma_range": 1e-5, "sigma_range_rate": 1e-6, "sigma_owd": 1e-6, "count_interval": 4.0},
+}
+
+
+def _merge(base, user, where="tracking"):
+    out = copy.deepcopy(base)
+    for k, v in (user or {}).items():
+        if k not in base:
+            raise MeasurementError(f"unknown key '{where}.{k}'; allowed: {', '.join(base)}")
+        if isinstance(base[k], dict):
+            if not isinstance(v, dict):
+                raise MeasurementError(f"'{where}.{k}' must be a table")
+            out[k] = _merge(base[k], v, f"{where}.{k}")
+        else:
+            out[k] = v
+    return out
+
+
+def tracking_config(user: dict | None) -> dict:
+    """Defaults overlaid with the user's table; unknown keys are errors naming the key."""
+    return _merge(DEFAULTS, user)
+
+
+@dataclass
+class Report:
+    counts: dict = field(default_factory=dict)
+    dropped: dict = field(default_factory=dict)
+    corrupted: dict = field(default_factory=dict)
+    light_time: dict = field(default_factory=dict)
+
+    def add(self, table, key, n):
+        d = getattr(self, table)
+        d[key] = d.get(key, 0) + int(n)
+
+    def as_dict(self):
+        return {"counts": self.counts, "dropped": self.dropped, "corrupted": self.corrupted,
+                "light_time": self.light_time}
+
+
+def _in_gaps(t, gaps):
+    m = np.zeros(t.shape, bool)
+    for a, b in gaps:
+        m |= (t >= a) & (t < b)
+    return m
+
+
+def _runs(mask):
+    """(start, stop) index pairs of consecutive True values."""
+    d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]))
+
+
+def simulate(trajectories: dict, rotation, config: dict | None = None, seed: int = 1, epoch=None):
+    cfg = tracking_config(config)
+    epoch = epoch if epoch is not None else rotation.epoch
+    names = list(trajectories)
+    spans = [trajectories[n].span for n in names]
+    t0 = max(min(s) for s in spans)
+    t1 = min(max(s) for s in spans)
+    if cfg["span"] is not None:
+        a, b = cfg["span"]
+        if a < t0 - 1e-9 or b > t1 + 1e-9:
+            raise MeasurementError(f"tracking.span [{a}, {b}] s is outside the trajectories' span [{t0}, {t1}] s")
+        t0, t1 = a, b
+    gaps = [tuple(g) for g in cfg["gaps"]]
+    ss = np.random.SeedSequence(seed)
+    streams = iter(ss.spawn(64))
+    report = Report()
+    parts = []
+    for name in names:
+        traj = trajectories[name]
+        rng_nav, rng_gps, rng_slr = (np.random.default_rng(next(streams)) for _ in range(3))
+        if cfg["gps_nav"]["enabled"]:
+            parts.append(_simulate_nav(name, traj, rotation, cfg["gps_nav"], t0, t1, gaps, rng_nav, report, epoch))
+        if cfg["gps"]["enabled"]:
+            parts.append(_simulate_gps(name, traj, rotation, cfg["gps"], t0, t1, gaps, rng_gps, report, epoch))
+        if cfg["slr"]["enabled"]:
+            parts.append(_simulate_slr(name, traj, rotation, cfg["slr"], t0, t1, gaps, rng_slr, report, epoch))
+    if cfg["isl"]["enabled"]:
+        pairs = cfg["isl"]["pairs"] or ([names[:2]] if len(names) >= 2 else [])
+        for a, b in pairs:
+            if a not in trajectories or b not in trajectories:
+                raise MeasurementError(f"tracking.isl.pairs: unknown satellite in {[a, b]}; known: {names}")
+            parts.append(_simulate_isl(a, b, trajectories[a], trajectories[b], cfg["isl"], t0, t1, gaps,
+                                       np.random.default_rng(next(streams)), report, epoch))
+    parts = [p for p in parts if p is not None and len(p)]
+    if not parts:
+        meas = Measurements(epoch)
+    else:
+        meas = Measurements.concat(parts).sorted()
+    meas.meta = {"seed": seed, "report": report.as_dict()}
+    return meas, report
+
+
+# ---------------------------------------------------------------------------- navigation solutions
+
+def _grid(t0, t1, rate, gaps, report, key):
+    t = np.arange(np.ceil(t0 / rate) * rate, t1 + 1e-9, rate)
+    g = _in_gaps(t, gaps)
+    report.add("dropped", f"{key}: in data gaps", g.sum())
+    return t[~g]
+
+
+def _simulate_nav(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
+    t = _grid(t0, t1, c["rate"], gaps, report, f"nav {name}")
+    vals, _ = navigation_solution(traj, rotation, t, c["velocity"])
+    kinds = ["nav_x", "nav_y", "nav_z"] + (["nav_vx", "nav_vy", "nav_vz"] if c["velocity"] else [])
+    sig = [c["sigma_position"]] * 3 + ([c["sigma_velocity"]] * 3 if c["velocity"] else [])
+    noisy = vals + rng.normal(size=vals.shape) * np.array(sig)
+    n = t.size
+    report.add("counts", "nav", n * len(kinds))
+    return Measurements(epoch, np.repeat(t, len(kinds)), np.tile(kinds, n), noisy.ravel(), np.tile(sig, n),
+                        np.full(n * len(kinds), name, object), np.full(n * len(kinds), "ITRF", object))
+
+
+# ---------------------------------------------------------------------------- GPS code and phase
+
+def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
+    gps = read_sp3(c["sp3"], rotation) if c["sp3"] else almanac_constellation(rotation)
+    t = _grid(t0, t1, c["rate"], gaps, report, f"gps {name}")
+    ns, ne = len(gps.prns), t.size
+    # visibility from geometric elevation (no light time needed to decide)
+    x = traj.state(t)
+    up = x[:, :3] / np.linalg.norm(x[:, :3], axis=1)[:, None]
+    tt = np.repeat(t, ns)
+    ii = np.tile(np.arange(ns), ne)
+    pg = gps.positions(ii, tt).reshape(ne, ns, 3)
+    los = pg - x[:, None, :3]
+    elev = np.arcsin(np.clip(np.einsum("esk,ek->es", los / np.linalg.norm(los, axis=2)[:, :, None], up), -1, 1))
+    mask = elev >= np.radians(c["elevation_mask_deg"])
+    report.add("dropped", f"gps {name}: below the elevation mask", np.sum((elev > 0) & ~mask))
+    # channel limit: keep the highest satellites
+    over = 0
+    if c["channels"]:
+        order = np.argsort(-np.where(mask, elev, -10.0), axis=1)
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, np.arange(ns)[None, :].repeat(ne, 0), axis=1)
+        keep = mask & (rank < c["channels"])
+        over = int(np.sum(mask & ~keep))
+        mask = keep
+    report.add("dropped", f"gps {name}: over the channel limit", over)
+    e_idx, s_idx = np.nonzero(mask)
+    tk = t[e_idx]
+    g = gps_range(traj, gps, tk, s_idx, c["antenna_rtn"] if any(c["antenna_rtn"]) else None)
+    report.light_time[f"gps {name}"] = {"iterations": g["iterations"], "worst_residual_m": g["residual"]}
+    # receiver clock: random walk per epoch [m]
+    dt = np.diff(t, prepend=t[0])
+    clock = c["clock_initial"] * (2 * rng.random() - 1) + np.cumsum(rng.normal(size=ne) * c["clock_random_walk"] * np.sqrt(dt))
+    clk = clock[e_idx]
+    n = tk.size
+    # phase arcs: per satellite, consecutive epochs; new arc after a gap or a cycle slip
+    arc = np.full(n, -1, np.int64)
+    flag = np.zeros(n, np.int64)
+    next_arc = 0
+    amb = np.zeros(n)
+    slips = 0
+    for s in range(ns):
+        sel = np.nonzero(s_idx == s)[0]
+        if not sel.size:
+            continue
+        ep = e_idx[sel]
+        new = np.concatenate([[True], np.diff(ep) > 1])
+        slip = rng.random(sel.size) < c["slip_probability"]
+        slip[new] = False
+        slips += int(slip.sum())
+        starts = new | slip
+        ids = next_arc + np.cumsum(starts) - 1
+        next_arc = int(ids[-1]) + 1
+        arc[sel] = ids
+        flag[sel[slip]] |= FLAG_SLIP
+    n_arcs = next_arc
+    amb_arc = rng.uniform(-c["ambiguity_range"], c["ambiguity_range"], n_arcs)
+    amb = amb_arc[arc]
+    report.add("corrupted", f"gps {name}: cycle slips", slips)
+    code = g["rho"] + clk + rng.normal(size=n) * c["sigma_code"]
+    phase = g["rho"] + clk + amb + rng.normal(size=n) * c["sigma_phase"]
+    fc = np.zeros(n, np.int64)
+    fp = flag.copy()
+    k_out = rng.random(n) < c["outlier_fraction_code"]
+    code[k_out] += rng.choice([-1.0, 1.0], k_out.sum()) * rng.uniform(c["outlier_min"], c["outlier_max"], k_out.sum())
+    fc[k_out] |= FLAG_OUTLIER
+    k_pout = rng.random(n) < c["outlier_fraction_phase"]
+    phase[k_pout] += rng.choice([-1.0, 1.0], k_pout.sum()) * rng.uniform(c["phase_outlier_min"], c["phase_outlier_max"], k_pout.sum())
+    fp[k_pout] |= FLAG_OUTLIER
+    report.add("corrupted", f"gps {name}: code outliers", k_out.sum())
+    report.add("corrupted", f"gps {name}: phase outliers", k_pout.sum())
+    report.add("counts", f"gps {name}: code", n)
+    report.add("counts", f"gps {name}: phase", n)
+    report.counts[f"gps {name}: phase arcs"] = n_arcs
+    report.counts[f"gps {name}: visible per epoch (mean)"] = round(float(np.mean(np.sum(mask, 1))), 2)
+    prn = np.array(gps.prns, object)[s_idx]
+    sat = np.full(n, name, object)
+    m_code = Measurements(epoch, tk, np.full(n, "gps_code", object), code, np.full(n, c["sigma_code"]), sat, prn,
+                          np.full(n, -1), fc)
+    m_phase = Measurements(epoch, tk, np.full(n, "gps_phase", object), phase, np.full(n, c["sigma_phase"]), sat, prn,
+                           arc, fp)
+    # truth values kept for checks (not used by estimators): the clock per epoch and ambiguity per arc
+    m_code.meta = {f"truth {name} clock_m": dict(zip(map(float, t), map(float, clock)))}
+    return Measurements.concat([m_code, m_phase])
+
+
+# ---------------------------------------------------------------------------- SLR
+
+def _simulate_slr(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
+    stations = load_stations()
+    codes = list(stations) if c["stations"] == "all" else [str(s) for s in c["stations"]]
+    for code in codes:
+        if code not in stations:
+            raise MeasurementError(f"tracking.slr.stations: unknown station {code!r}; known: "
+                                   + ", ".join(f"{k} ({v.name})" for k, v in stations.items()))
+    t = _grid(t0, t1, c["normal_point"], gaps, report, f"slr {name}")
+    x = traj.state(t)
+    Ms = np.stack([rotation.matrix(float(ti)) for ti in t])
+    ri = np.einsum("nij,nj->ni", Ms, x[:, :3])
+    parts = []
+    pass_id = 0
+    for code in codes:
+        st = stations[code]
+        los = ri - st.r_itrf
+        elev = np.arcsin(np.clip((los / np.linalg.norm(los, axis=1)[:, None]) @ st.up(), -1, 1))
+        vis = elev >= np.radians(c["elevation_mask_deg"])
+        runs = _runs(vis)
+        tracked = [r for r in runs if rng.random() < c["pass_fraction"]]
+        report.add("dropped", f"slr {name}: passes not tracked", len(runs) - len(tracked))
+        bias = rng.normal() * c["bias_sigma"] if c["bias_sigma"] else 0.0
+        for a, b in tracked:
+            tt = t[a:b]
+            out = slr_range(traj, st, rotation, tt, bias=bias, troposphere=c["troposphere"])
+            v = out["value"] + rng.normal(size=tt.size) * c["sigma"]
+            n = tt.size
+            parts.append(Measurements(epoch, tt, np.full(n, "slr_range", object), v, np.full(n, c["sigma"]),
+                                      np.full(n, name, object), np.full(n, code, object), np.full(n, pass_id)))
+            report.light_time[f"slr {name}"] = {"iterations": out["iterations"], "worst_residual_m": out["residual"]}
+            pass_id += 1
+    report.counts[f"slr {name}: passes"] = pass_id
+    report.add("counts", f"slr {name}: normal points", sum(len(p) for p in parts))
+    return Measurements.concat(parts) if parts else None
+
+
+# ---------------------------------------------------------------------------- inter-satellite links
+
+def _simulate_isl(a, b, ta, tb, c, t0, t1, gaps, rng, report, epoch):
+    h = c["count_interval"]
+    t = _grid(t0 + h + 1.0, t1, c["rate"], gaps, report, f"isl {a}-{b}")      # room for h and the light time
+    n = t.size
+    parts = []
+    for kind in c["kinds"]:
+        if kind in ("isl_range", "isl_range_rate"):
+            inst = isl_instantaneous(ta, tb, t)
+            val = inst["range"] if kind == "isl_range" else inst["range_rate"]
+            sig = c["sigma_range"] if kind == "isl_range" else c["sigma_range_rate"]
+        elif kind == "kband_range":
+            bias = rng.uniform(-1e4, 1e4)                      # one arc: the ambiguous K-band bias
+            val, _, info = kband_range(ta, tb, t, bias)
+            sig = c["sigma_range"]
+            report.light_time[f"isl {a}-{b} kband"] = {"iterations": max(info["iterations"]),
+                                                        "worst_residual_m": max(info["residual_m"])}
+        elif kind == "owd_range_rate":
+            od = integrated_doppler(ta, tb, t, h)
+            val, sig = od["rate"], c["sigma_owd"]
+            report.light_time[f"isl {a}-{b} one-way Doppler"] = {"iterations": od["iterations"],
+                                                                  "worst_residual_m": od["residual_m"]}
+        else:
+            raise MeasurementError(f"tracking.isl.kinds: unknown kind {kind!r} "
+                                   "(isl_range, isl_range_rate, kband_range, owd_range_rate)")
+        v = val + rng.normal(size=n) * sig
+        parts.append(Measurements(epoch, t, np.full(n, kind, object), v, np.full(n, sig), np.full(n, a, object),
+                                  np.full(n, b, object), np.zeros(n, np.int64)))
+        report.add("counts", f"isl {a}-{b}: {kind}", n)
+    return Measurements.concat(parts)
