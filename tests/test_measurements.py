@@ -269,3 +269,17 @@ def test_bad_ids_and_epochs(leo, gps):
         gps_range(traj, gps, np.array([DAY + 100.0]), np.array([0]))
     with pytest.raises(MeasurementError, match="outside the trajectories' span"):
         simulate({"S": traj}, model.rotation, {"span": [0.0, 2 * DAY]})
+
+
+def test_navigation_fixes_simulation(leo):
+    model, traj = leo
+    cfg = {"gps": {"enabled": False}, "slr": {"enabled": False},
+           "gps_nav": {"enabled": True, "rate": 60.0, "sigma_position": 2.0, "velocity": True, "sigma_velocity": 0.1}}
+    m, rep = simulate({"S": traj}, model.rotation, cfg, seed=3)
+    x = m.select(kind="nav_x")
+    assert len(x) == 1441 and set(m.kind) == {"nav_x", "nav_y", "nav_z", "nav_vx", "nav_vy", "nav_vz"}
+    truth, _ = navigation_solution(traj, model.rotation, x.t, True)
+    res = x.value - truth[:, 0]
+    assert abs(np.std(res) / 2.0 - 1) < 4 / np.sqrt(2 * res.size)
+    vres = m.select(kind="nav_vz").value - truth[:, 5]
+    assert abs(np.std(vres) / 0.1 - 1) < 4 / np.sqrt(2 * vres.size)
