@@ -113,6 +113,9 @@ def propagate_encke(prop, rhs, y0, t_start, t_end, progress=None, rectify: float
     """Encke propagation with dop853 (shared segment loop, events included) or abm."""
     from .multistep import propagate_abm
     from .propagator import _Step
+    if rhs.emp is not None:
+        raise ValueError("Encke propagation does not support estimated piecewise empirical accelerations; "
+                         "use the Cowell form (encke=False)")
     er = _EnckeRHS(rhs, _central_gm(prop.model), rectify)
     steps = []
     y = y0.copy()

@@ -561,11 +561,13 @@ class FastForces:
                 a = a + c.acceleration(env)
         return a
 
-    def partials(self, t, r, v):
+    def partials(self, t, r, v, params=None):
+        """(a, A_r, A_v, A_p); A_p columns for ``params`` (default: all estimated parameters)."""
         a, Ar, Av, dcd, dcr, rtn, cusu, m = self._call(t, r, v, True)
         cols = []
         env = None
-        for p in self.estimated:
+        wanted = self.estimated if params is None else params
+        for p in wanted:
             cols.append(self._column(p, t, r, v, dcd, dcr, rtn, cusu, m))
         if self.python_components:
             env = self.model.environment(t, r, v)
@@ -577,7 +579,7 @@ class FastForces:
                 Av = Av + dv
                 for k, p in enumerate(c.parameters):
                     extra[id(p)] = dp[:, k]
-            cols = [extra.get(id(p), col) if col is None else col for p, col in zip(self.estimated, cols)]
+            cols = [extra.get(id(p), col) if col is None else col for p, col in zip(wanted, cols)]
         Ap = np.stack(cols, axis=1) if cols else np.zeros((3, 0))
         return a, Ar, Av, Ap
 

@@ -55,6 +55,8 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
         return yy, ff
 
     for a, b in (segments if segments is not None else prop._segments(t_start, t_end)):
+        if hasattr(rhs, "segment_start"):
+            y = rhs.segment_start(a, b, y)
         direction = 1.0 if b > a else -1.0
         h = direction * h0
         n_full = int(np.floor(abs(b - a) / h0 + 1e-9))
@@ -80,4 +82,6 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
             y_new, f_new = rk_step(t, y, f, rest)
             steps.append(_Step(t, rest, y.copy(), y_new, f, f_new))
             y = y_new
+    if hasattr(rhs, "segment_end"):
+        rhs.segment_end(t_end, y)
     return steps

@@ -53,14 +53,66 @@ class PropagationError(RuntimeError):
 
 
 class _RHS:
-    """y' = f(t, y) for the state (6) plus optional STM (36) and sensitivities (6p)."""
+    """y' = f(t, y) for the state (6) plus optional STM (36) and sensitivities.
+
+    Sensitivity columns: the "global" estimated parameters (Cd, Cr, burns, gravity
+    coefficients...) and, for piecewise-constant empirical accelerations, only a
+    local block for the interval being integrated.  That block starts from zero at
+    its interval's start; when the interval ends its value and the STM there are
+    stored (``interval_ends``), and a parameter's sensitivity at a later time t is
+    composed as Phi(t) Phi(t_end)^-1 S_local(t_end) -- hundreds of interval
+    parameters then cost one 6 x n_terms block instead of hundreds of ODEs.
+    """
 
     def __init__(self, model: ForceModel, variational: bool, fast=None):
+        from .forces import EmpiricalAcceleration
         self.model = model
         self.fast = fast
         self.variational = variational
-        self.p = len(model.estimated_parameters()) if variational else 0
+        est = model.estimated_parameters() if variational else []
+        self.est = est
+        self.emp = next((c for c in model.components if isinstance(c, EmpiricalAcceleration)
+                         and any(q.estimated for q in c.parameters)), None) if variational else None
+        if self.emp is not None:
+            if not all(q.estimated for q in self.emp.parameters):
+                raise ValueError("empirical accelerations: estimate all interval parameters or none")
+            ids = {id(q) for q in self.emp.parameters}
+            self.global_idx = [i for i, q in enumerate(est) if id(q) not in ids]
+            self.emp_idx = [i for i, q in enumerate(est) if id(q) in ids]
+            self.nloc = self.emp.nterms
+        else:
+            self.global_idx = list(range(len(est)))
+            self.emp_idx = []
+            self.nloc = 0
+        self.global_params = [est[i] for i in self.global_idx]
+        self.pg = len(self.global_idx)
+        self.p = self.pg + self.nloc                    # integrated sensitivity columns
         self.n = 6 + (36 + 6 * self.p if variational else 0)
+        self.interval_ends = {}                         # interval k -> (t_end, Phi(t_end), S_local(t_end))
+        self._current = None
+
+    def _interval(self, t):
+        return self.emp._interval(self.model.switch_clock(t)) if self.emp is not None else -1
+
+    def segment_start(self, a, b, y):
+        """Called by the integrators at each segment start: close / reset the local block."""
+        if self.emp is None or not self.variational:
+            return y
+        k = self.emp._interval(0.5 * (a + b))
+        if k != self._current:
+            X = y[6:].reshape(6, 6 + self.p)
+            if self._current is not None and self._current >= 0:
+                self.interval_ends[self._current] = (a, X[:, :6].copy(), X[:, 6 + self.pg:].copy())
+            y = y.copy()
+            y[6:].reshape(6, 6 + self.p)[:, 6 + self.pg:] = 0.0
+            self._current = k
+        return y
+
+    def segment_end(self, t, y):
+        """Called after the last segment: close the open interval too."""
+        if self.emp is not None and self.variational and self._current is not None and self._current >= 0:
+            X = y[6:].reshape(6, 6 + self.p)
+            self.interval_ends.setdefault(self._current, (t, X[:, :6].copy(), X[:, 6 + self.pg:].copy()))
 
     def __call__(self, t, y):
         r, v = y[0:3], y[3:6]
@@ -73,7 +125,14 @@ class _RHS:
             out[0:3] = v
             out[3:6] = fast.acceleration(t, r, v) if fast is not None else self.model.acceleration(t, r, v)
             return out
-        a, Ar, Av, Ap = fast.partials(t, r, v) if fast is not None else self.model.partials(t, r, v)
+        k = self._interval(t)
+        needed = self.global_params + (self.emp.parameters[k * self.nloc:(k + 1) * self.nloc] if k >= 0 else [])
+        if fast is not None:
+            a, Ar, Av, Ap = fast.partials(t, r, v, needed)
+        else:
+            a, Ar, Av, Ap_all = self.model.partials(t, r, v)
+            pos = {id(q): i for i, q in enumerate(self.est)}
+            Ap = Ap_all[:, [pos[id(q)] for q in needed]] if needed else np.zeros((3, 0))
         p = self.p
         out = np.empty(self.n)
         out[0:3] = v
@@ -84,7 +143,7 @@ class _RHS:
         dX[0:3] = X[3:6]
         dX[3:6] = Ar @ X[0:3] + Av @ X[3:6]
         if p:
-            dX[3:6, 6:] += Ap
+            dX[3:6, 6:6 + Ap.shape[1]] += Ap
         out[6:] = dX.ravel()
         return out
 
@@ -240,7 +299,40 @@ class Trajectory:
         return self._X(t)[:, :6]
 
     def sensitivity(self, t):
-        return self._X(t)[:, 6:]
+        """d state(t) / d parameters, (6, p) in ``parameter_names`` order (piecewise blocks composed)."""
+        return self.measurement_partials(np.full(6, float(t)), np.eye(6))[:, 6:]
+
+    def measurement_partials(self, t, H):
+        """H (N,6) w.r.t. the state at times t (N,) -> (N, 6 + p): w.r.t. the initial state and
+        the estimated parameters (``parameter_names`` order), composing piecewise blocks."""
+        if not self.variational:
+            raise ValueError("this trajectory was propagated without variational equations")
+        rhs = self._rhs
+        t = np.asarray(t, float)
+        H = np.asarray(H, float)
+        X = self.full_many(t)[:, 6:].reshape(t.size, 6, 6 + rhs.p)
+        HX = np.einsum("ni,nij->nj", H, X)                     # (N, 6 + p_integrated)
+        n_est = len(rhs.est)
+        out = np.zeros((t.size, 6 + n_est))
+        out[:, :6] = HX[:, :6]
+        for j, i in enumerate(rhs.global_idx):
+            out[:, 6 + i] = HX[:, 6 + j]
+        if rhs.emp is not None:
+            nl = rhs.nloc
+            HPhi = HX[:, :6]
+            local = HX[:, 6 + rhs.pg:]
+            for k, (a, b) in enumerate(rhs.emp.intervals):
+                cols = [6 + i for i in rhs.emp_idx[k * nl:(k + 1) * nl]]
+                inside = (t >= a) & (t < b) if self.forward else (t <= b) & (t > a)
+                out[np.ix_(inside, cols)] = local[inside]
+                end = rhs.interval_ends.get(k)
+                if end is not None:
+                    t_end, phi_end, s_end = end
+                    after = (t >= t_end) & ~inside if self.forward else (t <= t_end) & ~inside
+                    if np.any(after):
+                        psi = np.linalg.solve(phi_end, s_end)       # Phi(t_end)^-1 S_local(t_end)
+                        out[np.ix_(after, cols)] = HPhi[after] @ psi
+        return out
 
     def sample(self, step: float):
         """(times, states) on a regular grid from start to end inclusive."""
@@ -425,7 +517,9 @@ class Propagator:
         events = self.model.events() if self.events else []
         h_guess = None
         for a, b in self._segments(t_start, t_end):
+            y = rhs.segment_start(a, b, y)
             y, h_guess = self._dop853_segment(rhs, y, a, b, steps, events, h_guess, progress)
+        rhs.segment_end(t_end, y)
         return steps
 
     def _dop853_segment(self, rhs, y, t, t_end, steps, events, h, progress, encke=None):
@@ -520,6 +614,7 @@ class Propagator:
         steps = []
         y = y0
         for a, b in self._segments(t_start, t_end):
+            y = rhs.segment_start(a, b, y)
             t = a
             f = rhs(t, y)
             direction = 1.0 if b > a else -1.0

@@ -99,7 +99,7 @@ def test_parameter_sensitivities_against_finite_differences(variational_case):
     names = traj.parameter_names
     assert "drag.Cd" in names and "srp.Cr" in names and "b2.dv1" in names and "b1.F" in names
     params = {p.name: p for p in model.estimated_parameters()}
-    for name in ("drag.Cd", "srp.Cr", "b1.F", "b2.dv1", "emp[0].T", "gravity.C2,0"):
+    for name in ("drag.Cd", "srp.Cr", "b1.F", "b2.dv1", "emp[0].T", "emp[1].N", "emp[1].Rc", "gravity.C2,0"):
         p = params[name]
         k = names.index(name)
         v0 = p.value
@@ -111,6 +111,23 @@ def test_parameter_sensitivities_against_finite_differences(variational_case):
         p.value = v0
         num = (res[0] - res[1]) / (2 * h)
         assert np.abs(S[:, k] - num).max() < 1e-4 * np.abs(num).max() + 1e-12, (name, S[:, k], num)
+
+
+def test_piecewise_sensitivity_inside_an_interval(variational_case):
+    """emp[1] is active on [3000, 6000) s: its sensitivity at 4500 s is the integrated local block."""
+    model, x0, T, traj = variational_case
+    S = traj.sensitivity(4500.0)
+    k = traj.parameter_names.index("emp[1].T")
+    p = next(q for q in model.estimated_parameters() if q.name == "emp[1].T")
+    v0, h = p.value, 1e-7
+    res = []
+    for sgn in (1, -1):
+        p.value = v0 + sgn * h
+        res.append(Propagator(model, rtol=1e-13, atol=1e-6).propagate(x0, 4500.0).final_state)
+    p.value = v0
+    num = (res[0] - res[1]) / (2 * h)
+    assert np.abs(S[:, k] - num).max() < 1e-4 * np.abs(num).max()
+    assert np.all(traj.sensitivity(2000.0)[:, k] == 0.0)          # before its interval
 
 
 def test_stm_interpolation_is_consistent(variational_case):
