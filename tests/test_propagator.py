@@ -103,7 +103,8 @@ def test_parameter_sensitivities_against_finite_differences(variational_case):
         p = params[name]
         k = names.index(name)
         v0 = p.value
-        h = 1e-4 if name.startswith("gravity") else 1e-3 * max(abs(v0), 100 * p.scale)
+        # linear responses: steps large enough to rise above the integration noise
+        h = 1e-4 if name.startswith("gravity") else 1e-6 if name.startswith("emp") else 1e-3 * max(abs(v0), 100 * p.scale)
         res = []
         for sgn in (1, -1):
             p.value = v0 + sgn * h
