@@ -269,7 +269,8 @@ class BatchLeastSquares:
             N += AA.T @ (AA * w[:, None])
         cov = np.linalg.inv(N)
         return Solution(self.names, self.values.copy(), self.apriori, cov, self.rows, m.kind.copy(), prefit0, post,
-                        m.sigma.copy(), edited, log, converged, message, "batch", traj)
+                        m.sigma.copy(), edited, log, converged, message, "batch", traj,
+                        extra={"t": m.t.copy(), "other": m.other.copy(), "measurements": m})
 
     def _robust_reduced(self, r):
         """Residuals minus a per-epoch clock taken as the median of the epoch's phase (else code) residuals."""

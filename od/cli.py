@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 
 def build_parser():
     p = argparse.ArgumentParser(prog="od", description="Orbit determination toolkit (odkit)")
@@ -13,6 +15,11 @@ def build_parser():
     s.add_argument("-o", "--output", help="base folder for the run folder (default: the job's output_dir, 'runs')")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
+    c = sub.add_parser("calibrate", help="maneuver calibration: truth, tracking, batch OD with and without the burn")
+    c.add_argument("job", nargs="?", help="calibration job (TOML); default: the 29 September 2004 GRACE case")
+    c.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    c.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
     return p
 
 
@@ -30,7 +37,13 @@ def main(argv=None) -> int:
                 return 0
             from .simulate import main as simulate_main
             return simulate_main(args)
-    except (JobError, ICGEMError, ReentryError, PropagationError) as exc:
+        if args.command == "calibrate":
+            from .calibrate import DEFAULT_CALIBRATE, main as calibrate_main
+            if args.print_default:
+                print(DEFAULT_CALIBRATE.read_text())
+                return 0
+            return calibrate_main(args)
+    except (JobError, ICGEMError, ReentryError, PropagationError, np.linalg.LinAlgError, ValueError) as exc:
         print(f"od {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

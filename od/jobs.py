@@ -96,69 +96,8 @@ class Job:
 
     # ------------------------------------------------------------ model construction
     def force_model(self, sat: SatelliteSpec) -> ForceModel:
-        fm = self.raw.get("force_model", {})
-        fr = self.raw.get("frames", {})
-        kind = fr.get("earth_rotation", "iau2006")
-        kw = {}
-        if kind == "constant":
-            gha0 = fr.get("gha0_deg")
-            if gha0 is None and "constants" in fm:
-                from models.constants import earth_constants
-                gha0 = earth_constants(fm["constants"]).gha0_deg
-            if gha0 is None:
-                raise JobError(f"{self.path}: frames.earth_rotation = 'constant' needs frames.gha0_deg")
-            kw = {"gha0_deg": gha0}
-            if "omega" in fr:
-                kw["omega"] = fr["omega"]
-        try:
-            rot = make_rotation(kind, self.epoch, **kw)
-        except ValueError as exc:
-            raise JobError(f"{self.path}: frames.earth_rotation: {exc}") from None
-        try:
-            field_ = load_field(fm.get("gravity", "GGM05S"), fm.get("degree"), fm.get("order"),
-                                synthetic=fm.get("synthetic", False), seed=fm.get("seed", 1))
-        except (ValueError, FileNotFoundError) as exc:
-            raise JobError(f"{self.path}: force_model.gravity: {exc}") from None
-        if "constants" in fm:
-            from models.constants import earth_constants
-            try:
-                cst = earth_constants(fm["constants"])
-            except KeyError as exc:
-                raise JobError(f"{self.path}: force_model.constants: {exc.args[0]}") from None
-            field_ = field_.with_constants(cst.gm, cst.radius)
-        comps = [EarthGravity(field_)]
-        bodies = fm.get("third_bodies", ["sun", "moon"])
-        for b in bodies:
-            if b not in ("sun", "moon"):
-                raise JobError(f"{self.path}: force_model.third_bodies: unknown body {b!r} (sun, moon)")
-            comps.append(ThirdBody(b))
-        atm_kind = fm.get("atmosphere", "harris-priester")
-        sc = sat.spacecraft
-        if atm_kind != "none":
-            akw = {}
-            if atm_kind.startswith(("nrlmsise", "msis", "jacchia", "j71")):
-                sw = fm.get("space_weather", "celestrak")
-                if isinstance(sw, dict):
-                    unknown = set(sw) - {"f107", "f107a", "ap"}
-                    if unknown:
-                        raise JobError(f"{self.path}: force_model.space_weather: unknown keys {sorted(unknown)}")
-                    akw["space_weather"] = FixedSpaceWeather(**sw)
-                elif sw != "celestrak":
-                    raise JobError(f"{self.path}: force_model.space_weather must be 'celestrak' or a table "
-                                   "{{f107, f107a, ap}}")
-            elif atm_kind in ("harris-priester", "hp") and "harris_priester_n" in fm:
-                akw["n"] = fm["harris_priester_n"]
-            try:
-                atm = make_atmosphere(atm_kind, self.epoch, **akw)
-            except ValueError as exc:
-                raise JobError(f"{self.path}: force_model.atmosphere: {exc}") from None
-            comps.append(Drag(atm, sc, sat.cd))
-        if fm.get("srp", True):
-            comps.append(SolarRadiationPressure(sc, sat.cr, shadow=fm.get("shadow", True)))
-        comps += sat.burns
-        needs_eph = bodies or fm.get("srp", True) or atm_kind in ("harris-priester", "hp")
-        eph = make_ephemeris(fm.get("ephemeris", "de421"), self.epoch) if needs_eph else None
-        return ForceModel(comps, rot, eph, sc)
+        return make_force_model(self.raw.get("force_model", {}), self.raw.get("frames", {}), self.epoch, sat,
+                                self.path)
 
     def propagator(self, model: ForceModel) -> Propagator:
         ig = dict(self.raw.get("integrator", {}))
@@ -166,6 +105,75 @@ class Job:
             return Propagator(model, **ig)
         except TypeError as exc:
             raise JobError(f"{self.path}: integrator: {exc}") from None
+
+
+def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path="job", extra=(),
+                     rotation=None) -> ForceModel:
+    """The force model described by a job's [force_model] and [frames] tables for one satellite.
+
+    ``extra``: further components (empirical accelerations, estimation-model burns); ``rotation``:
+    reuse an Earth-rotation object (truth and estimation then share the frame tables)."""
+    kind = fr.get("earth_rotation", "iau2006")
+    kw = {}
+    if kind == "constant":
+        gha0 = fr.get("gha0_deg")
+        if gha0 is None and "constants" in fm:
+            from models.constants import earth_constants
+            gha0 = earth_constants(fm["constants"]).gha0_deg
+        if gha0 is None:
+            raise JobError(f"{path}: frames.earth_rotation = 'constant' needs frames.gha0_deg")
+        kw = {"gha0_deg": gha0}
+        if "omega" in fr:
+            kw["omega"] = fr["omega"]
+    try:
+        rot = rotation if rotation is not None else make_rotation(kind, epoch, **kw)
+    except ValueError as exc:
+        raise JobError(f"{path}: frames.earth_rotation: {exc}") from None
+    try:
+        field_ = load_field(fm.get("gravity", "GGM05S"), fm.get("degree"), fm.get("order"),
+                            synthetic=fm.get("synthetic", False), seed=fm.get("seed", 1))
+    except (ValueError, FileNotFoundError) as exc:
+        raise JobError(f"{path}: force_model.gravity: {exc}") from None
+    if "constants" in fm:
+        from models.constants import earth_constants
+        try:
+            cst = earth_constants(fm["constants"])
+        except KeyError as exc:
+            raise JobError(f"{path}: force_model.constants: {exc.args[0]}") from None
+        field_ = field_.with_constants(cst.gm, cst.radius)
+    comps = [EarthGravity(field_)]
+    bodies = fm.get("third_bodies", ["sun", "moon"])
+    for b in bodies:
+        if b not in ("sun", "moon"):
+            raise JobError(f"{path}: force_model.third_bodies: unknown body {b!r} (sun, moon)")
+        comps.append(ThirdBody(b))
+    atm_kind = fm.get("atmosphere", "harris-priester")
+    sc = sat.spacecraft
+    if atm_kind != "none":
+        akw = {}
+        if atm_kind.startswith(("nrlmsise", "msis", "jacchia", "j71")):
+            sw = fm.get("space_weather", "celestrak")
+            if isinstance(sw, dict):
+                unknown = set(sw) - {"f107", "f107a", "ap"}
+                if unknown:
+                    raise JobError(f"{path}: force_model.space_weather: unknown keys {sorted(unknown)}")
+                akw["space_weather"] = FixedSpaceWeather(**sw)
+            elif sw != "celestrak":
+                raise JobError(f"{path}: force_model.space_weather must be 'celestrak' or a table "
+                               "{{f107, f107a, ap}}")
+        elif atm_kind in ("harris-priester", "hp") and "harris_priester_n" in fm:
+            akw["n"] = fm["harris_priester_n"]
+        try:
+            atm = make_atmosphere(atm_kind, epoch, **akw)
+        except ValueError as exc:
+            raise JobError(f"{path}: force_model.atmosphere: {exc}") from None
+        comps.append(Drag(atm, sc, sat.cd))
+    if fm.get("srp", True):
+        comps.append(SolarRadiationPressure(sc, sat.cr, shadow=fm.get("shadow", True)))
+    comps += list(sat.burns) + list(extra)
+    needs_eph = bodies or fm.get("srp", True) or atm_kind in ("harris-priester", "hp")
+    eph = make_ephemeris(fm.get("ephemeris", "de421"), epoch) if needs_eph else None
+    return ForceModel(comps, rot, eph, sc)
 
 
 def load_job(path=None) -> Job:

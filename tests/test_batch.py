@@ -1,0 +1,83 @@
+"""Batch least squares on short arcs: estimates against the simulated truth, editing, diagnostics."""
+import numpy as np
+import pytest
+
+from conftest import GM, grace_like_model
+from measurements.gps import almanac_constellation
+from measurements.simulator import simulate
+from models.elements import kepler_to_cartesian
+from models.forces import FiniteBurn
+from models.propagator import Propagator
+from od.batch import BatchLeastSquares, Unobservable
+
+T = 6 * 3600.0
+X0 = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
+ERR = np.array([20.0, -15.0, 10.0, 0.01, -0.01, 0.005])
+
+
+def models(truth_burn=False):
+    truth = grace_like_model(degree=30, burns=False, empirical=False, estimate=False)
+    if truth_burn:
+        truth.components.append(FiniteBurn(10000.0, 10064.3, mode="dv", dv=(0.0, 0.0114, 0.0), name="b"))
+    est = grace_like_model(degree=30, burns=False, empirical=False, estimate=False)
+    for c in est.components:
+        if c.name == "drag":
+            c.cd.estimated, c.cd.sigma, c.cd.value = True, 1.0, 2.0
+        if c.name == "srp":
+            c.cr.estimated, c.cr.sigma, c.cr.value = True, 0.5, 1.0
+    return truth, est
+
+
+@pytest.fixture(scope="module")
+def case():
+    truth_model, est = models()
+    truth = Propagator(truth_model).propagate(X0, T)
+    meas, _ = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}}, seed=21)
+    return truth, est, meas
+
+
+def test_estimates_match_the_truth_and_residuals_the_noise(case):
+    truth, est, meas = case
+    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    assert sol.converged, sol.message
+    ts = np.linspace(0.0, T, 300)
+    err = np.linalg.norm(sol.trajectory.state(ts)[:, :3] - truth.state(ts)[:, :3], axis=1)
+    assert np.sqrt(np.mean(err ** 2)) < 0.02
+    assert abs(sol.value("drag.Cd") - 2.3) < 3 * sol.sigma_of("drag.Cd") + 0.02
+    st = sol.statistics()
+    assert abs(st["gps_code"]["rms"] / 0.4 - 1) < 0.1 and abs(st["gps_phase"]["rms"] / 0.007 - 1) < 0.1
+    assert 0.85 < st["chi2"]["normalised"] < 1.15
+    # the formal position error is consistent with the actual one
+    assert np.linalg.norm(sol.values[:3] - X0[:3]) < 5 * np.sqrt(np.trace(sol.covariance[:3, :3])) + 0.01
+
+
+def test_gross_errors_are_edited(case):
+    truth, est, _ = case
+    meas, _ = simulate({"S": truth}, est.rotation, {"slr": {"enabled": False},
+                                                    "gps": {"outlier_fraction_code": 0.01}}, seed=22)
+    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    from measurements.container import FLAG_OUTLIER
+    m = sol.extra["measurements"]
+    injected = (m.flag & FLAG_OUTLIER) > 0
+    assert sol.converged
+    assert np.mean(sol.edited[injected]) > 0.9                 # nearly all gross errors edited
+    assert np.mean(sol.edited[~injected]) < 0.005              # and almost nothing else
+
+
+def test_non_convergence_is_reported_with_the_last_iterate(case):
+    truth, est, meas = case
+    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation), max_iterations=1).solve()
+    assert not sol.converged and "not converged after 1 iterations" in sol.message
+    assert np.all(np.isfinite(sol.values))
+
+
+def test_a_burn_without_data_is_named_unobservable(case):
+    truth, est, meas = case
+    burn = FiniteBurn(T - 600.0, T - 536.0, mode="dv", name="late", estimated=True)   # sigma inf: no a-priori
+    est.components.append(burn)
+    try:
+        early = meas.subset(meas.t < T - 1800.0)
+        with pytest.raises(Unobservable, match="late.dv"):
+            BatchLeastSquares(est, X0 + ERR, early, gps=almanac_constellation(est.rotation), t_end=T).solve()
+    finally:
+        est.components.remove(burn)

@@ -1,0 +1,67 @@
+"""The calibration job on its embedded default (the paper's 29 September 2004 case): the figures the
+issue asks for, asserted.  One run (~100 s) serves every test."""
+import json
+
+import pytest
+
+from od.calibrate import empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
+
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cal")
+    folder, summary, results = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base=out)
+    return folder, summary
+
+
+def test_dv_within_half_a_percent(calibration):
+    _, s = calibration
+    assert abs(s["dv"]["error_percent"]) < 0.5
+    assert abs(s["dv"]["telemetry_error_percent"] + 3.0) < 0.01          # the a-priori was 3 % low
+
+
+def test_orbit_within_2_cm_of_the_truth(calibration):
+    _, s = calibration
+    assert s["runs"]["calibrated"]["orbit_rms_m"]["3d"] < 0.02
+    assert s["runs"]["calibrated"]["converged"]
+
+
+def test_residuals_match_the_simulated_noise(calibration):
+    _, s = calibration
+    res = s["runs"]["calibrated"]["residuals"]
+    assert abs(res["gps_code"]["rms"] / 0.4 - 1) < 0.1
+    assert abs(res["gps_phase"]["rms"] / 0.007 - 1) < 0.1
+    assert 0.8 < res["chi2"]["normalised"] < 1.2
+
+
+def test_slr_residuals_with_and_without_calibration(calibration):
+    _, s = calibration
+    cal = s["runs"]["calibrated"]["slr"]
+    raw = s["runs"]["no burn modelled"]["slr"]
+    assert cal["rms_all_m"] < 0.02                                     # simulated noise 1 cm
+    assert raw["rms_all_m"] > 10 * cal["rms_all_m"]
+    assert s["runs"]["no burn modelled"]["residuals"]["gps_phase"]["rms"] > 10 * 0.007
+
+
+def test_outputs_written(calibration):
+    folder, s = calibration
+    names = {p.name for p in folder.iterdir()}
+    assert {"report.json", "measurements.csv", "residuals_calibrated.png", "residuals_no_burn.png",
+            "empirical_along_track.png", "orbit_error_rtn.png", "slr_residuals.png"} <= names
+    assert json.loads((folder / "report.json").read_text())["dv"]["true_cm_s"] == pytest.approx(s["dv"]["true_cm_s"])
+    assert s["runs"]["calibrated"]["wall_s"] < 120                     # speed is benchmarked; this only guards
+
+
+def test_intervals_do_not_straddle_the_burn():
+    iv = empirical_intervals(0.0, 86401.0, 900.0, 49953.0, 50017.3)
+    assert (49953.0, 50017.3) in iv
+    for a, b in iv:
+        assert not (a < 49953.0 < b) and not (a < 50017.3 < b)
+    assert iv[0][0] == 0.0 and iv[-1][1] == 86401.0
+    assert all(b > a for a, b in iv) and all(iv[k][1] == iv[k + 1][0] for k in range(len(iv) - 1))
+
+
+def test_tsiolkovsky():
+    dv = tsiolkovsky_dv(0.08, 70.0, 450.0, 64.3)
+    assert abs(dv - 0.08 * 64.3 / 450.0) < 1e-7
+    assert abs(tsiolkovsky_dv(0.08, 70.0, 450.0, 64.3, 0.97) / dv - 0.97) < 1e-12
