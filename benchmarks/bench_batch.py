@@ -1,0 +1,72 @@
+"""Batch least-squares speed and memory.
+
+Targets (issue 4): the default day-long calibration batch in at most 60 s and 2 GB; a 6 h arc of
+30 s GPS position fixes estimating state, Cd and one burn in at most 3 s (Orekit's
+BatchLSEstimator: 11-22 s on this machine for that case).
+Run: python benchmarks/bench_batch.py
+"""
+import resource
+import time
+
+import numpy as np
+
+from measurements.gps import almanac_constellation
+from measurements.simulator import simulate
+from models.atmosphere import HarrisPriester
+from models.elements import kepler_to_cartesian
+from models.ephemeris import make_ephemeris
+from models.forces import Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
+from models.frames import IAU2006Rotation
+from models.gravity import load_field
+from models.propagator import Propagator
+from models.time import Epoch
+from od.batch import BatchLeastSquares
+from od.calibrate import load_calibration_job, run_calibration
+
+
+def nav_case():
+    epoch = Epoch("2004-09-29T00:00:00")
+    rot = IAU2006Rotation(epoch)
+    eph = make_ephemeris("de421", epoch)
+    field = load_field("GGM05S", 70)
+
+    def model(est):
+        sc = Spacecraft(450.0, 1.0, 1.2)
+        burn = FiniteBurn(10800.0, 10864.3, mode="dv", dv=(0.0, 0.0114 if not est else 0.011, 0.0), name="burn",
+                          estimated=est)
+        drag = Drag(HarrisPriester(), sc, 2.3 if not est else 2.0, estimate_cd=est)
+        drag.cd.sigma = 1.0
+        return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"), drag,
+                           SolarRadiationPressure(sc, 1.3), burn], rot, eph, sc)
+    x0 = kepler_to_cartesian([6848137.0, 0.0015, np.radians(89.0), 2.1, 1.57, 0.0], field.gm)
+    truth = Propagator(model(False)).propagate(x0, 6 * 3600.0)
+    meas, _ = simulate({"S": truth}, rot, {"gps": {"enabled": False}, "slr": {"enabled": False},
+                                           "gps_nav": {"enabled": True, "rate": 30.0, "sigma_position": 1.0}}, seed=3)
+    est = model(True)
+    t0 = time.perf_counter()
+    sol = BatchLeastSquares(est, x0 + np.array([30.0, -20.0, 10.0, 0.02, 0.01, -0.01]), meas,
+                            sigma_x0=(1e3, 1e3, 1e3, 1.0, 1.0, 1.0)).solve()
+    wall = time.perf_counter() - t0
+    dv = sol.value("burn.dv1")
+    print(f"6 h of 30 s position fixes ({len(meas)} scalars), state + Cd + burn dv, 70x70: {wall:.2f} s, "
+          f"{len(sol.iterations)} iterations ({', '.join('%.2f' % r['wall_s'] for r in sol.iterations)} s); "
+          f"dv {dv * 100:.3f} cm/s (truth 1.140), Cd {sol.value('drag.Cd'):.3f} (truth 2.3)")
+
+
+def main():
+    nav_case()
+    t0 = time.perf_counter()
+    folder, s, _ = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base="/tmp/odbench")
+    total = time.perf_counter() - t0
+    cal = s["runs"]["calibrated"]
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"calibration default: whole job {total:.1f} s (truth propagation {s['timing_s']['truth_propagation_s']:.1f} s, "
+          f"simulation {s['timing_s']['simulation_s']:.1f} s, bootstrap {s['timing_s']['bootstrap_s']:.1f} s)")
+    print(f"  day-long batch solve: {cal['wall_s']:.1f} s, {cal['iterations']} iterations "
+          f"(per iteration {', '.join(f'{x:.1f}' for x in cal['per_iteration_s'])} s, plus the final covariance pass)")
+    print(f"  peak memory of this process: {peak:.0f} MB")
+    print(f"  dv error {s['dv']['error_percent']:+.3f} %, 3D orbit RMS {cal['orbit_rms_m']['3d'] * 100:.2f} cm")
+
+
+if __name__ == "__main__":
+    main()
