@@ -201,6 +201,36 @@ def run_calibration(job: dict, progress=print, out_base=None):
         results[label]["intervals"] = ivals
         progress(f"{label}: {'converged' if sol.converged else sol.message} in {wall:.1f} s; 3D orbit RMS "
                  f"{results[label]['orbit_rms_m']['3d'] * 100:.2f} cm; SLR RMS {results[label]['slr']['rms_all_m'] * 100:.2f} cm")
+    # the extended Kalman filter with RTS smoother on the same data: DMC empirical accelerations
+    t0 = time.perf_counter()
+    from .kalman import ExtendedKalmanFilter
+    sat = SatelliteSpec(truth_sat.name, Spacecraft(truth_sat.spacecraft.mass0, truth_sat.spacecraft.drag_area,
+                                                   truth_sat.spacecraft.srp_area, truth_sat.name),
+                        float(est.get("cd_apriori", 2.0)), float(est.get("cr_apriori", 1.0)), x0_start)
+    burn = FiniteBurn(t_burn, t_burn + dur, mode="dv", dv=tuple(direction * dv_tel), frame="RTN", name="burn",
+                      estimated=True)
+    for p in burn.parameters:
+        p.sigma = float(est.get("dv_sigma", 0.005))
+    dmc = EmpiricalAcceleration([(0.0, duration + 1.0)], estimated=True, sigma=float(est.get("empirical_sigma", 5e-9)))
+    model = make_force_model(fm, {}, epoch, sat, path, extra=[dmc, burn], rotation=rotation)
+    for comp in model.components:
+        if comp.name == "drag":
+            comp.cd.estimated, comp.cd.sigma = True, float(est.get("cd_sigma", 1.0))
+    ekf = ExtendedKalmanFilter(model, x0_start, meas, gps, sigma_dmc=float(est.get("empirical_sigma", 5e-9)),
+                               tau=float(est.get("empirical_interval_min", 15.0)) * 60.0).run()
+    te = ekf.extra["epoch_times"]
+    d = to_rtn(truth.state(te)[:, :3], truth.state(te)[:, 3:], ekf.extra["epoch_states"][:, :3] - truth.state(te)[:, :3])
+    rms = np.sqrt(np.mean(d ** 2, axis=0))
+    fp = ekf.extra["final_parameters"]
+    dv_ekf = float(np.linalg.norm([fp[f"burn.dv{i}"] for i in range(3)]))
+    results["ekf+rts"] = {"wall_s": time.perf_counter() - t0, "epochs": len(te),
+                          "orbit_rms_m": {"radial": float(rms[0]), "along": float(rms[1]), "cross": float(rms[2]),
+                                          "3d": float(np.sqrt(np.sum(rms ** 2)))},
+                          "residuals": ekf.statistics(), "nis_median": float(np.nanmedian(ekf.extra["nis"])),
+                          "dv_cm_s": dv_ekf * 100, "dv_error_percent": 100 * (dv_ekf - dv_true_mag) / dv_true_mag,
+                          "measurements_per_s": float(len(ekf.kinds) / (time.perf_counter() - t0))}
+    progress(f"ekf+rts: {len(te)} epochs in {results['ekf+rts']['wall_s']:.1f} s; 3D orbit RMS "
+             f"{results['ekf+rts']['orbit_rms_m']['3d'] * 100:.2f} cm; dv error {results['ekf+rts']['dv_error_percent']:+.3f} %")
     cal = results["calibrated"]
     dv_est = cal["dv_rtn"]
     dv_est_mag = float(np.linalg.norm(dv_est))
@@ -219,12 +249,13 @@ def run_calibration(job: dict, progress=print, out_base=None):
     with RunFolder(out_base or sc.get("output_dir", "runs"), sc.get("name", "calibration")) as run:
         write_json(run.path / "report.json", summary)
         meas.to_csv(run.path / "measurements.csv")
-        for label, res in results.items():
+        batch_runs = {k: v for k, v in results.items() if k != "ekf+rts"}
+        for label, res in batch_runs.items():
             tag = "calibrated" if label == "calibrated" else "no_burn"
             _plot_residuals(run.path / f"residuals_{tag}.png", res, t_burn, label)
-        _plot_empirical(run.path / "empirical_along_track.png", results, t_burn)
-        _plot_orbit_error(run.path / "orbit_error_rtn.png", results, t_burn)
-        _plot_slr(run.path / "slr_residuals.png", results, t_burn)
+        _plot_empirical(run.path / "empirical_along_track.png", batch_runs, t_burn)
+        _plot_orbit_error(run.path / "orbit_error_rtn.png", batch_runs, t_burn)
+        _plot_slr(run.path / "slr_residuals.png", batch_runs, t_burn)
     return run.final, summary, results
 
 
@@ -354,6 +385,11 @@ def main(args) -> int:
           f"(telemetry a-priori {dv['telemetry_error_percent']:+.2f} %)")
     for label, r in summary["runs"].items():
         o = r["orbit_rms_m"]
+        if label == "ekf+rts":
+            print(f"  ekf+rts: orbit RMS vs truth R/T/N {o['radial'] * 100:.2f}/{o['along'] * 100:.2f}/{o['cross'] * 100:.2f} cm "
+                  f"(3D {o['3d'] * 100:.2f} cm); dv error {r['dv_error_percent']:+.3f} %; median NIS {r['nis_median']:.2f}; "
+                  f"{r['measurements_per_s']:.0f} measurements/s")
+            continue
         res = r["residuals"]
         print(f"  {label}: orbit RMS vs truth R/T/N {o['radial'] * 100:.2f}/{o['along'] * 100:.2f}/{o['cross'] * 100:.2f} cm "
               f"(3D {o['3d'] * 100:.2f} cm); code {res['gps_code']['rms']:.3f} m, phase {res['gps_phase']['rms'] * 100:.2f} cm; "

@@ -81,3 +81,24 @@ def test_a_burn_without_data_is_named_unobservable(case):
             BatchLeastSquares(est, X0 + ERR, early, gps=almanac_constellation(est.rotation), t_end=T).solve()
     finally:
         est.components.remove(burn)
+
+
+def test_covariance_realism_over_20_seeds():
+    """Mean NEES of the epoch state over 20 noise seeds inside the 95 % band of chi-square(6)/20,
+    and the post-fit normalised chi-square near 1 (2 h arcs: the same dynamics in truth and fit)."""
+    from scipy.stats import chi2
+    truth_model, est = models()
+    Tn = 2 * 3600.0
+    truth = Propagator(truth_model).propagate(X0, Tn)
+    gps = almanac_constellation(est.rotation)
+    nees, chis = [], []
+    for seed in range(20):
+        meas, _ = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}}, seed=100 + seed)
+        sol = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
+        e = sol.values[:6] - X0
+        nees.append(e @ np.linalg.solve(sol.covariance[:6, :6], e))
+        chis.append(sol.statistics()["chi2"]["normalised"])
+    mean = np.mean(nees)
+    lo, hi = chi2.ppf(0.025, 6 * 20) / 20, chi2.ppf(0.975, 6 * 20) / 20
+    assert lo < mean < hi, (mean, lo, hi)
+    assert abs(np.mean(chis) - 1) < 0.05

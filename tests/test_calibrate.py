@@ -43,6 +43,14 @@ def test_slr_residuals_with_and_without_calibration(calibration):
     assert s["runs"]["no burn modelled"]["residuals"]["gps_phase"]["rms"] > 10 * 0.007
 
 
+def test_ekf_with_smoother_within_twice_the_batch(calibration):
+    _, s = calibration
+    ekf = s["runs"]["ekf+rts"]
+    assert ekf["orbit_rms_m"]["3d"] < 2 * s["runs"]["calibrated"]["orbit_rms_m"]["3d"]
+    assert abs(ekf["residuals"]["gps_phase"]["rms"] / 0.007 - 1) < 0.2
+    assert 0.5 < ekf["nis_median"] < 1.5
+
+
 def test_outputs_written(calibration):
     folder, s = calibration
     names = {p.name for p in folder.iterdir()}
