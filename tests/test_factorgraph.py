@@ -1,0 +1,57 @@
+"""Robust factor-graph smoother (gtsam, Huber): gross errors down-weighted without editing."""
+import numpy as np
+import pytest
+
+from measurements.gps import almanac_constellation
+from measurements.simulator import simulate
+from models.propagator import Propagator
+from od.batch import BatchLeastSquares
+from od.factorgraph import RobustSmoother
+from test_batch import ERR, X0, models
+
+T = 2 * 3600.0
+OUTLIERS = {"outlier_fraction_code": 0.01, "outlier_min": 5.0, "outlier_max": 50.0,     # 1 % of pseudoranges, 5-50 m
+            "outlier_fraction_phase": 0.002, "phase_outlier_min": 1.0, "phase_outlier_max": 5.0}   # a few phase outliers
+
+
+@pytest.fixture(scope="module")
+def runs():
+    truth_model, est = models()
+    truth = Propagator(truth_model).propagate(X0, T)
+    gps = almanac_constellation(est.rotation)
+    ts = np.linspace(0.0, T, 200)
+
+    def rms(traj):
+        return float(np.sqrt(np.mean(np.sum((traj.state(ts)[:, :3] - truth.state(ts)[:, :3]) ** 2, 1))))
+    clean, _ = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}}, seed=31)
+    dirty, rep = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}, "gps": OUTLIERS}, seed=31)
+    out = {"outliers": rep.corrupted}
+    for lab, meas in (("clean", clean), ("dirty", dirty)):
+        sol = RobustSmoother(est, X0 + ERR, meas, gps).solve()
+        out[f"robust {lab}"] = (rms(sol.trajectory), sol)
+        lsq = BatchLeastSquares(est, X0 + ERR, meas, gps=gps, edit_sigma=np.inf).solve()
+        out[f"lsq {lab}"] = (rms(lsq.trajectory), lsq)
+    return out
+
+
+def test_robust_smoother_is_accurate_on_clean_data(runs):
+    r, sol = runs["robust clean"]
+    assert r < 0.01 and sol.converged
+    assert abs(r / runs["lsq clean"][0] - 1) < 0.3                       # same answer as least squares
+
+
+def test_gross_errors_barely_move_the_robust_smoother(runs):
+    assert sum(runs["outliers"].values()) > 20
+    assert runs["robust dirty"][0] < 1.5 * runs["robust clean"][0]
+
+
+def test_unedited_least_squares_degrades_at_least_fivefold(runs):
+    assert runs["lsq dirty"][0] > 5 * runs["lsq clean"][0]
+
+
+def test_outliers_get_small_weights(runs):
+    from measurements.container import FLAG_OUTLIER
+    _, sol = runs["robust dirty"]
+    m = sol.extra["measurements"]
+    bad = (m.flag & FLAG_OUTLIER) > 0
+    assert np.median(sol.extra["weights"][bad]) < 0.2 and np.median(sol.extra["weights"][~bad]) == 1.0
