@@ -249,10 +249,15 @@ def run_calibration(job: dict, progress=print, out_base=None):
     with RunFolder(out_base or sc.get("output_dir", "runs"), sc.get("name", "calibration")) as run:
         write_json(run.path / "report.json", summary)
         meas.to_csv(run.path / "measurements.csv")
+        from .report import write_residual_report
         batch_runs = {k: v for k, v in results.items() if k != "ekf+rts"}
         for label, res in batch_runs.items():
             tag = "calibrated" if label == "calibrated" else "no_burn"
-            _plot_residuals(run.path / f"residuals_{tag}.png", res, t_burn, label)
+            summary["runs"][label]["statistics"] = write_residual_report(
+                res["solution"], run.path, tag, f"ionosphere-free residuals, batch, {label}", mark=t_burn)
+        summary["runs"]["ekf+rts"]["statistics"] = write_residual_report(ekf, run.path, "ekf_rts",
+                                                                         "residuals, EKF + RTS smoother", mark=t_burn)
+        write_json(run.path / "report.json", summary)
         _plot_empirical(run.path / "empirical_along_track.png", batch_runs, t_burn)
         _plot_orbit_error(run.path / "orbit_error_rtn.png", batch_runs, t_burn)
         _plot_slr(run.path / "slr_residuals.png", batch_runs, t_burn)
@@ -306,22 +311,6 @@ def _fig():
 def _save(fig, path):
     from .simulate import _save as save
     save(fig, path)
-
-
-def _plot_residuals(path, res, t_burn, label):
-    plt = _fig()
-    sol = res["solution"]
-    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for k, (kind, unit, scale) in enumerate((("gps_code", "m", 1.0), ("gps_phase", "cm", 100.0))):
-        sel = (sol.kinds == kind) & ~sol.edited
-        ax[k].plot(sol.extra["t"][sel] / 3600.0, sol.postfit[sel] * scale, ".", ms=1.5)
-        ax[k].axvline(t_burn / 3600.0, color="r", lw=0.8)
-        ax[k].set_ylabel(f"{kind.replace('gps_', '')} residual [{unit}]")
-        ax[k].grid(alpha=0.3)
-    ax[0].set_title(f"ionosphere-free residuals, {label} (burn: red line)")
-    ax[1].set_xlabel("time since epoch [h]")
-    fig.tight_layout()
-    _save(fig, path)
 
 
 def _plot_empirical(path, results, t_burn):

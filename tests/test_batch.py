@@ -102,3 +102,49 @@ def test_covariance_realism_over_20_seeds():
     lo, hi = chi2.ppf(0.025, 6 * 20) / 20, chi2.ppf(0.975, 6 * 20) / 20
     assert lo < mean < hi, (mean, lo, hi)
     assert abs(np.mean(chis) - 1) < 0.05
+
+
+def test_residual_report_and_whiteness(case, tmp_path):
+    from od.report import ljung_box, write_residual_report
+    truth, est, meas = case
+    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    stats = write_residual_report(sol, tmp_path, "fit", mark=1000.0)
+    assert (tmp_path / "fit_residuals.png").exists() and (tmp_path / "fit_statistics.json").exists()
+    assert stats["whiteness"]["gps_code"]["p_value"] > 1e-3
+    assert "gps_phase G01" in stats["by_transmitter_or_station"]
+    rng = np.random.default_rng(0)
+    assert ljung_box(rng.normal(size=2000))[1] > 0.01
+    assert ljung_box(np.cumsum(rng.normal(size=2000)))[1] < 1e-6          # a random walk is not white
+
+
+def test_ukf_on_navigation_fixes():
+    from od.ukf import UnscentedNavigationFilter
+    truth_model, est = models()
+    for c in est.components:
+        if c.name == "srp":
+            c.cr.estimated = False
+    Tn = 2 * 3600.0
+    truth = Propagator(truth_model).propagate(X0, Tn)
+    meas, _ = simulate({"S": truth}, truth_model.rotation, {"gps": {"enabled": False}, "slr": {"enabled": False},
+                                                            "gps_nav": {"enabled": True, "sigma_position": 1.0}}, seed=5)
+    sol = UnscentedNavigationFilter(est, X0 + ERR, meas).run()
+    te, xs = sol.extra["epoch_times"], sol.extra["epoch_states"]
+    err = np.linalg.norm(xs[:, :3] - truth.state(te)[:, :3], axis=1)
+    assert np.sqrt(np.mean(err[te > 3600.0] ** 2)) < 0.6          # 1 m fixes, filter (not smoothed)
+    assert 0.6 < np.mean(sol.extra["nis"]) < 1.4
+    assert 0.8 < sol.statistics()["chi2"]["normalised"] < 1.2
+
+
+def test_diverging_filter_stops_and_says_so(case):
+    from od.kalman import ExtendedKalmanFilter, FilterDiverged
+    from models.forces import EmpiricalAcceleration
+    truth, est, meas = case
+    est.components.append(EmpiricalAcceleration([(0.0, T + 1.0)], estimated=True, sigma=5e-9))
+    try:
+        bad = meas.subset(meas.t < 3600.0)
+        # a 30 km a-priori error with a 1 m a-priori sigma: the filter cannot follow, and must say so
+        with pytest.raises(FilterDiverged, match="diverged"):
+            ExtendedKalmanFilter(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad, almanac_constellation(est.rotation),
+                                 sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), gate=1e12, max_nis=1e3).run()
+    finally:
+        est.components.pop()

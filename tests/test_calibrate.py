@@ -1,6 +1,7 @@
 """The calibration job on its embedded default (the paper's 29 September 2004 case): the figures the
 issue asks for, asserted.  One run (~100 s) serves every test."""
 import json
+import re
 
 import pytest
 
@@ -54,8 +55,11 @@ def test_ekf_with_smoother_within_twice_the_batch(calibration):
 def test_outputs_written(calibration):
     folder, s = calibration
     names = {p.name for p in folder.iterdir()}
-    assert {"report.json", "measurements.csv", "residuals_calibrated.png", "residuals_no_burn.png",
-            "empirical_along_track.png", "orbit_error_rtn.png", "slr_residuals.png"} <= names
+    assert {"report.json", "measurements.csv", "calibrated_residuals.png", "no_burn_residuals.png",
+            "ekf_rts_residuals.png", "calibrated_statistics.json", "empirical_along_track.png",
+            "orbit_error_rtn.png", "slr_residuals.png"} <= names
+    white = json.loads((folder / "calibrated_statistics.json").read_text())["whiteness"]["gps_code"]
+    assert white["p_value"] > 1e-3                                      # white code residuals after calibration
     assert json.loads((folder / "report.json").read_text())["dv"]["true_cm_s"] == pytest.approx(s["dv"]["true_cm_s"])
     assert s["runs"]["calibrated"]["wall_s"] < 120                     # speed is benchmarked; this only guards
 
@@ -73,3 +77,16 @@ def test_tsiolkovsky():
     dv = tsiolkovsky_dv(0.08, 70.0, 450.0, 64.3)
     assert abs(dv - 0.08 * 64.3 / 450.0) < 1e-7
     assert abs(tsiolkovsky_dv(0.08, 70.0, 450.0, 64.3, 0.97) / dv - 0.97) < 1e-12
+
+
+def test_calibration_job_errors_name_the_key(tmp_path):
+    from od.calibrate import DEFAULT_CALIBRATE
+    from od.jobs import JobError
+    text = DEFAULT_CALIBRATE.read_text()
+    for edit, message in ((("\n[burn]\n", "\n[burn]\nthrust_mN = 80\n"), "burn.thrust_mN"),
+                          (("\n[estimation]\n", "\n[estimation]\nempirical_sigma_nm = 5\n"), "estimation.empirical_sigma_nm"),
+                          (("\n[truth]\n", "\n[truht]\n"), "unknown section [truht]")):
+        p = tmp_path / "c.toml"
+        p.write_text(text.replace(*edit, 1))
+        with pytest.raises(JobError, match=re.escape(message)):
+            load_calibration_job(p)
