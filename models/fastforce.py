@@ -513,7 +513,7 @@ class FastForces:
         self.bvec = np.zeros((nb, 3))
         for k, b in enumerate(self.burns):
             self.bt[k] = (b.t0, b.t1)
-            self.bmode[k] = 0 if b.mode == "dv" else 1
+            self.bmode[k] = 0 if b.impulsive else 1
             self.bframe[k] = 0 if b.frame == "RTN" else 1
             self.bvec[k] = b._vector()
             if b.mode == "thrust" and b.isp is not None:
@@ -602,6 +602,8 @@ class FastForces:
             axes = rtn.T if comp.frame == "RTN" else np.eye(3)
             if comp.mode == "dv":
                 return axes[:, idx] / comp.duration
+            if comp.mode == "dv_along":
+                return axes @ comp.direction / comp.duration
             k = (min(t, comp.t1) - comp.t0) / (comp.isp * 9.80665) if comp.isp is not None else 0.0
             return axes @ comp.direction / m * (1.0 + comp.parameters[0].value * k / m)
         if kind == "emp":

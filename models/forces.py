@@ -490,7 +490,8 @@ class FiniteBurn(ForceComponent):
 
     ``mode="dv"``: constant acceleration dv/duration along ``dv`` (3 components
     in ``frame`` "RTN" or "GCRF"), the dv components are parameters
-    ``<name>.dv0..2``; ``mode="thrust"``: thrust ``thrust`` [N] along the unit
+    ``<name>.dv0..2``; ``mode="dv_along"``: one parameter ``<name>.dv``, the dv
+    magnitude along the planned unit ``direction``; ``mode="thrust"``: thrust ``thrust`` [N] along the unit
     ``direction`` in ``frame``, a = F/m(t), thrust level a parameter
     ``<name>.F``, mass flow F/(Isp g0) when ``isp`` is given.
     """
@@ -511,6 +512,11 @@ class FiniteBurn(ForceComponent):
         self.isp = isp
         if self.mode == "dv":
             self.parameters = [Parameter(f"{name}.dv{i}", dv[i], scale=1e-3, estimated=estimated) for i in range(3)]
+        elif self.mode == "dv_along":
+            d = np.asarray(direction, float)
+            self.direction = d / np.linalg.norm(d)
+            mag = float(np.linalg.norm(dv)) if np.any(dv) else 0.0
+            self.parameters = [Parameter(f"{name}.dv", mag, scale=1e-3, estimated=estimated)]
         elif self.mode == "thrust":
             d = np.asarray(direction, float)
             self.direction = d / np.linalg.norm(d)
@@ -518,7 +524,7 @@ class FiniteBurn(ForceComponent):
             if spacecraft is None:
                 raise ValueError(f"burn {name}: thrust mode needs the spacecraft (mass)")
         else:
-            raise ValueError(f"burn {name}: mode must be 'dv' or 'thrust'")
+            raise ValueError(f"burn {name}: mode must be 'dv', 'dv_along' or 'thrust'")
         if spacecraft is not None:
             spacecraft.burns.append(self)
 
@@ -534,9 +540,16 @@ class FiniteBurn(ForceComponent):
     def _axes(self, env):
         return rtn_matrix(env.r, env.v).T if self.frame == "RTN" else np.eye(3)
 
+    @property
+    def impulsive(self):
+        """True for the dv modes: a constant acceleration, independent of the mass."""
+        return self.mode in ("dv", "dv_along")
+
     def _vector(self):
         if self.mode == "dv":
             return np.array([p.value for p in self.parameters]) / self.duration
+        if self.mode == "dv_along":
+            return self.direction * self.parameters[0].value / self.duration
         return self.direction * self.parameters[0].value
 
     def active(self, t):
@@ -546,7 +559,7 @@ class FiniteBurn(ForceComponent):
         if not self.active(env.t_switch):
             return np.zeros(3)
         a = self._axes(env) @ self._vector()
-        return a if self.mode == "dv" else a / env.mass
+        return a if self.impulsive else a / env.mass
 
     def partials(self, env):
         n = len(self.parameters)
@@ -555,10 +568,12 @@ class FiniteBurn(ForceComponent):
             return np.zeros(3), z, z, np.zeros((3, n))
         ax = self._axes(env)
         vec = self._vector()
-        scale = 1.0 if self.mode == "dv" else 1.0 / env.mass
+        scale = 1.0 if self.impulsive else 1.0 / env.mass
         a = scale * ax @ vec
         if self.mode == "dv":
             dp = ax / self.duration
+        elif self.mode == "dv_along":
+            dp = (ax @ self.direction / self.duration)[:, None]
         else:
             # a = F / m(t) with m(t) = m0 - F (t - t0) / (Isp g0): d a / d F = dir / m (1 + F k / m)
             k = (min(env.t, self.t1) - self.t0) / (self.isp * G0) if self.isp is not None else 0.0

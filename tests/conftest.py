@@ -31,6 +31,8 @@ def grace_like_model(degree=60, burns=True, empirical=True, estimate=True, atmos
         comps.append(FiniteBurn(1000, 1064.3, spacecraft=sc, mode="thrust", thrust=0.08, direction=(0, 1, 0),
                                 isp=40.0, estimated=estimate, name="b1"))
         comps.append(FiniteBurn(2000, 2100, mode="dv", dv=(0.001, 0.01, -0.002), estimated=estimate, name="b2"))
+        comps.append(FiniteBurn(5000, 5030, mode="dv_along", dv=(0.0, 0.004, 0.0), direction=(0.1, 1.0, 0.0),
+                                estimated=estimate, name="b3"))
     if estimate:
         for p in comps[0].parameters:
             p.estimated = True

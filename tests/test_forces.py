@@ -9,7 +9,7 @@ from models.ephemeris import DE421Ephemeris
 
 R = np.array([6867000.0, 1000.0, -20000.0])   # 489 km: between Harris-Priester table nodes (kinks every 20 km)
 V = np.array([10.0, -5.0, 7612.0])
-TIMES = [0.0, 1030.0, 2050.0, 4500.0]      # coast, thrust burn, dv burn, second empirical interval
+TIMES = [0.0, 1030.0, 2050.0, 4500.0, 5010.0]      # coast, thrust burn, dv burn, second empirical interval, dv_along burn
 
 
 def numeric_partials(comp, env, model=None):

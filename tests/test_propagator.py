@@ -99,7 +99,7 @@ def test_parameter_sensitivities_against_finite_differences(variational_case):
     names = traj.parameter_names
     assert "drag.Cd" in names and "srp.Cr" in names and "b2.dv1" in names and "b1.F" in names
     params = {p.name: p for p in model.estimated_parameters()}
-    for name in ("drag.Cd", "srp.Cr", "b1.F", "b2.dv1", "emp[0].T", "emp[1].N", "emp[1].Rc", "gravity.C2,0"):
+    for name in ("drag.Cd", "srp.Cr", "b1.F", "b2.dv1", "b3.dv", "emp[0].T", "emp[1].N", "emp[1].Rc", "gravity.C2,0"):
         p = params[name]
         k = names.index(name)
         v0 = p.value
