@@ -47,9 +47,19 @@ class BatchLeastSquares:
     def __init__(self, model, x0, measurements: Measurements, gps=None, propagator_kw=None,
                  sigma_x0=(100.0, 100.0, 100.0, 0.1, 0.1, 0.1), ambiguity_sigma=1e3, slr_bias_sigma=None,
                  edit_sigma=5.0, max_iterations=10, tolerance=1e-3, t_end=None, kinds=None, satellite=None,
-                 chunk=6000, progress=None):
+                 chunk=6000, progress=None, state="cartesian"):
         self.model = model
-        self.x0 = np.asarray(x0, float)
+        self.state = state.lower()
+        if self.state not in ("cartesian", "equinoctial"):
+            raise ValueError("state must be 'cartesian' or 'equinoctial'")
+        self.gm = next((c.field.gm for c in model.components if hasattr(c, "field")), 3.986004415e14)
+        x0 = np.asarray(x0, float)
+        if self.state == "equinoctial":
+            from models.elements import cartesian_to_equinoctial
+            x0 = cartesian_to_equinoctial(x0, self.gm)
+            if tuple(sigma_x0) == (100.0, 100.0, 100.0, 0.1, 0.1, 0.1):
+                sigma_x0 = (100.0, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)      # a [m], h, k, p, q, lambda [rad]
+        self.x0 = x0
         kinds = kinds or ("gps_code", "gps_phase", "slr_range") + NAV_KINDS
         m = measurements.select(kind=[k for k in kinds if k in set(measurements.kind)])
         if satellite is not None:
@@ -77,7 +87,8 @@ class BatchLeastSquares:
     def _setup_parameters(self):
         m = self.meas
         self.force_params = self.model.estimated_parameters()
-        names = ["x", "y", "z", "vx", "vy", "vz"] + [p.name for p in self.force_params]
+        names = (["x", "y", "z", "vx", "vy", "vz"] if self.state == "cartesian" else
+                 ["a", "h", "k", "p", "q", "lambda"]) + [p.name for p in self.force_params]
         apriori = list(self.x0) + [p.value for p in self.force_params]
         sig = list(self.sigma_x0) + [p.sigma for p in self.force_params]
         phase = m.kind == "gps_phase"
@@ -119,6 +130,23 @@ class BatchLeastSquares:
         for k, p in enumerate(self.force_params):
             p.set(values[6 + k])
 
+    def cartesian(self, values=None):
+        """Cartesian epoch state of the (current) estimate; sets ``self._J`` = d cartesian / d state."""
+        v = self.values if values is None else values
+        if self.state == "cartesian":
+            self._J = np.eye(6)
+            return v[:6].copy()
+        from models.elements import equinoctial_to_cartesian
+        eq = v[:6]
+        J = np.empty((6, 6))
+        steps = np.array([1.0, 1e-7, 1e-7, 1e-7, 1e-7, 1e-7])
+        for i in range(6):
+            d = np.zeros(6)
+            d[i] = steps[i]
+            J[:, i] = (equinoctial_to_cartesian(eq + d, self.gm) - equinoctial_to_cartesian(eq - d, self.gm)) / (2 * steps[i])
+        self._J = J
+        return equinoctial_to_cartesian(eq, self.gm)
+
     # ------------------------------------------------------------ models
     def _predict(self, traj, sel, partials=True):
         """Computed values and (rows x n_global) design matrix for measurement rows ``sel``."""
@@ -152,6 +180,8 @@ class BatchLeastSquares:
             A_orbit = traj.measurement_partials(t, H)            # (rows, 6 + n_force)
             A = np.zeros((sel.size, len(self.names)))
             A[:, :A_orbit.shape[1]] = A_orbit
+            if self.state != "cartesian":
+                A[:, :6] = A_orbit[:, :6] @ self._J
         ph = np.nonzero(kinds == "gps_phase")[0]
         if ph.size:
             cols = np.array([self.arc_col[int(a)] for a in m.arc[sel][ph]])
@@ -203,7 +233,8 @@ class BatchLeastSquares:
             t_it = time.perf_counter()
             self._apply(self.values)
             prop = Propagator(self.model, **self.prop_kw)
-            traj = prop.propagate(self.values[:6], self.t_end, variational=True)
+            x_cart = self.cartesian()
+            traj = prop.propagate(x_cart, self.t_end, variational=True)
             if self._amb_init:
                 self._initialise_ambiguities(traj)
             bounds = self._chunks()
@@ -239,7 +270,7 @@ class BatchLeastSquares:
             self.values = self.values + dx
             rms_z = float(np.sqrt(np.mean((red_all[~edited] / m.sigma[~edited]) ** 2)))
             step = np.max(np.abs(dx) / np.where(np.isfinite(self.sig0) & (self.sig0 > 0), self.sig0, 1.0))
-            corr = np.abs(dx[:6])
+            corr = np.abs(self.cartesian() - x_cart)                 # the epoch state's Cartesian correction
             log.append({"iteration": it, "weighted_rms": rms_z, "edited": int(edited.sum()),
                         "max_position_correction_m": float(corr[:3].max()), "max_normalised_correction": float(step),
                         "wall_s": time.perf_counter() - t_it})
@@ -254,7 +285,7 @@ class BatchLeastSquares:
                        f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")
         # final residuals and covariance at the solution
         self._apply(self.values)
-        traj = Propagator(self.model, **self.prop_kw).propagate(self.values[:6], self.t_end, variational=True)
+        traj = Propagator(self.model, **self.prop_kw).propagate(self.cartesian(), self.t_end, variational=True)
         N = np.diag(P0).astype(float)
         post = np.empty(len(m))
         for a, e in self._chunks():
@@ -268,9 +299,13 @@ class BatchLeastSquares:
             post[sel] = rr
             N += AA.T @ (AA * w[:, None])
         cov = np.linalg.inv(N)
+        J = self._J
+        cart_cov = J @ cov[:6, :6] @ J.T
         return Solution(self.names, self.values.copy(), self.apriori, cov, self.rows, m.kind.copy(), prefit0, post,
                         m.sigma.copy(), edited, log, converged, message, "batch", traj,
-                        extra={"t": m.t.copy(), "other": m.other.copy(), "measurements": m})
+                        extra={"t": m.t.copy(), "other": m.other.copy(), "measurements": m,
+                               "state": self.state, "cartesian_state": self.cartesian(),
+                               "cartesian_covariance": cart_cov})
 
     def _robust_reduced(self, r):
         """Residuals minus a per-epoch clock taken as the median of the epoch's phase (else code) residuals."""

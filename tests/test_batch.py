@@ -148,3 +148,15 @@ def test_diverging_filter_stops_and_says_so(case):
                                  sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), gate=1e12, max_nis=1e3).run()
     finally:
         est.components.pop()
+
+
+def test_equinoctial_epoch_state(case):
+    truth, est, meas = case
+    gps = almanac_constellation(est.rotation)
+    cart = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
+    eq = BatchLeastSquares(est, X0 + ERR, meas, gps=gps, state="equinoctial").solve()
+    assert eq.converged and eq.names[:6] == ["a", "h", "k", "p", "q", "lambda"]
+    assert np.linalg.norm(eq.extra["cartesian_state"][:3] - cart.values[:3]) < 2e-3
+    # the same information: Cartesian covariance from the equinoctial fit matches the Cartesian fit's
+    assert np.allclose(np.sqrt(np.diag(eq.extra["cartesian_covariance"]))[:3], np.sqrt(np.diag(cart.covariance))[:3],
+                       rtol=0.05)
