@@ -266,8 +266,9 @@ def _accel_column(j, nlast, seed, uq, rho2, off, rec, ca):
 
 
 @_jit
-def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
-    """Acceleration at one ITRF point (into out[0:3])."""
+def _point_geometry(x, y, z, R):
+    """Direction cosines s, t, u; c = cos(latitude); (wc, ws) = (cos, sin) of the longitude
+    (1, 0 at the poles, where the longitude only multiplies zeros); rho = R/r and its uses."""
     r2 = x * x + y * y + z * z
     r = math.sqrt(r2)
     s, t, u = x / r, y / r, z / r
@@ -277,9 +278,13 @@ def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
     else:
         wc, ws = 1.0, 0.0
     rho = R / r
-    uq = u * rho
-    rho2 = rho * rho
-    inv_rho = r / R
+    return r2, r, s, t, u, c, wc, ws, rho, u * rho, rho * rho, r / R
+
+
+@_jit
+def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
+    """Acceleration at one ITRF point (into out[0:3])."""
+    r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
     a1 = 0.0
     a2 = 0.0
     a3 = 0.0
@@ -307,18 +312,7 @@ def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
 @_jit
 def _accel_grad_point(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
     """Acceleration (out) and gradient (hess, 3x3) at one ITRF point."""
-    r2 = x * x + y * y + z * z
-    r = math.sqrt(r2)
-    s, t, u = x / r, y / r, z / r
-    c = math.sqrt(s * s + t * t)
-    if c > 0.0:
-        wc, ws = s / c, t / c
-    else:
-        wc, ws = 1.0, 0.0
-    rho = R / r
-    uq = u * rho
-    rho2 = rho * rho
-    inv_rho = r / R
+    r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
     a1 = a2 = a3 = a4 = 0.0
     a11 = a12 = a13 = a23 = a14 = a24 = a33 = a34 = a44 = 0.0
     # ---- column j = 1 (acceleration only), c^0
@@ -413,6 +407,19 @@ def _accel_grad_many(pos, gm, R, N, M, off, rec, ca, cg, out, hess):
 # ============================================================================ reference implementation
 
 
+def derived_legendre(u, nmax):
+    """Fully normalised derived Legendre functions Abar[n, m](u) = Pbar_nm(u) / cos^m(phi), n <= nmax."""
+    A = np.zeros((nmax + 2, nmax + 2))
+    A[0, 0] = 1.0
+    for n in range(1, nmax + 1):
+        A[n, n] = math.sqrt(3.0) if n == 1 else math.sqrt((2 * n + 1) / (2 * n)) * A[n - 1, n - 1]
+        for m in range(0, n):
+            a = math.sqrt((2 * n + 1) * (2 * n - 1) / ((n - m) * (n + m)))
+            b = math.sqrt((2 * n + 1) * (n + m - 1) * (n - m - 1) / ((n - m) * (n + m) * (2 * n - 3))) if n - m > 1 else 0.0
+            A[n, m] = a * u * A[n - 1, m] - (b * A[n - 2, m] if n >= 2 else 0.0)
+    return A
+
+
 def acceleration_reference(r_itrf, gm, radius, C, S, degree, order):
     """Readable Pines evaluation (module doc equations), numpy, one point.
 
@@ -423,15 +430,7 @@ def acceleration_reference(r_itrf, gm, radius, C, S, degree, order):
     r = math.sqrt(x * x + y * y + z * z)
     s, t, u = x / r, y / r, z / r
     N, M = degree, order
-    # Abar[n, m] for n <= N+1, m <= N+2 (derived Legendre, normalised)
-    A = np.zeros((N + 3, N + 3))
-    A[0, 0] = 1.0
-    for n in range(1, N + 2):
-        A[n, n] = math.sqrt(3.0) if n == 1 else math.sqrt((2 * n + 1) / (2 * n)) * A[n - 1, n - 1]
-        for m in range(0, n):
-            a = math.sqrt((2 * n + 1) * (2 * n - 1) / ((n - m) * (n + m)))
-            b = math.sqrt((2 * n + 1) * (n + m - 1) * (n - m - 1) / ((n - m) * (n + m) * (2 * n - 3))) if n - m > 1 else 0.0
-            A[n, m] = a * u * A[n - 1, m] - (b * A[n - 2, m] if n >= 2 else 0.0)
+    A = derived_legendre(u, N + 1)              # Abar[n, m] for n <= N+1, m <= N+2
     zc = (s + 1j * t) ** np.arange(N + 2)       # r_m + j i_m
     rm, im = zc.real, zc.imag
     a1 = a2 = a3 = a4 = 0.0
@@ -459,14 +458,7 @@ def potential_reference(r_itrf, gm, radius, C, S, degree, order):
     r = math.sqrt(x * x + y * y + z * z)
     s, t, u = x / r, y / r, z / r
     N = degree
-    A = np.zeros((N + 2, N + 2))
-    A[0, 0] = 1.0
-    for n in range(1, N + 1):
-        A[n, n] = math.sqrt(3.0) if n == 1 else math.sqrt((2 * n + 1) / (2 * n)) * A[n - 1, n - 1]
-        for m in range(0, n):
-            a = math.sqrt((2 * n + 1) * (2 * n - 1) / ((n - m) * (n + m)))
-            b = math.sqrt((2 * n + 1) * (n + m - 1) * (n - m - 1) / ((n - m) * (n + m) * (2 * n - 3))) if n - m > 1 else 0.0
-            A[n, m] = a * u * A[n - 1, m] - (b * A[n - 2, m] if n >= 2 else 0.0)
+    A = derived_legendre(u, N)
     zc = (s + 1j * t) ** np.arange(N + 1)
     U = 0.0
     for n in range(N + 1):

@@ -15,16 +15,10 @@
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:                                   # pragma: no cover
-    import tomli as tomllib
 
 from measurements.gps import almanac_constellation
 from measurements.models import slr_range
@@ -37,7 +31,7 @@ from models.propagator import Propagator
 from models.time import Epoch
 
 from .batch import BatchLeastSquares
-from .jobs import JobError, SatelliteSpec, _satellite, make_force_model
+from .jobs import JobError, SatelliteSpec, _satellite, make_force_model, read_toml
 from .output import RunFolder, write_json
 
 DEFAULT_CALIBRATE = Path(__file__).with_name("data") / "default_calibrate.toml"
@@ -53,12 +47,7 @@ SECTIONS = {"scenario": {"name", "epoch", "duration_h", "duration", "seed", "out
 
 def load_calibration_job(path=None) -> dict:
     p = Path(path) if path is not None else DEFAULT_CALIBRATE
-    try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise JobError(f"job file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise JobError(f"{p}: not valid TOML: {exc}") from None
+    raw = read_toml(p)
     for sec, val in raw.items():
         if sec not in SECTIONS:
             raise JobError(f"{p}: unknown section [{sec}]; allowed: {', '.join(SECTIONS)}")

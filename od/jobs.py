@@ -176,15 +176,20 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
     return ForceModel(comps, rot, eph, sc)
 
 
-def load_job(path=None) -> Job:
-    """Read and validate a job file (None: the embedded default)."""
-    p = Path(path) if path is not None else DEFAULT_SIMULATE
+def read_toml(p: Path) -> dict:
+    """A job file's TOML table; a missing file or a syntax error is a JobError naming the file."""
     try:
-        raw = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise JobError(f"job file not found: {p}") from None
     except tomllib.TOMLDecodeError as exc:
         raise JobError(f"{p}: not valid TOML: {exc}") from None
+
+
+def load_job(path=None) -> Job:
+    """Read and validate a job file (None: the embedded default)."""
+    p = Path(path) if path is not None else DEFAULT_SIMULATE
+    raw = read_toml(p)
     for section, value in raw.items():
         if section == "satellites":
             continue
