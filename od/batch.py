@@ -376,3 +376,36 @@ class BatchLeastSquares:
                                f"condition number {evals.max() / max(evals.min(), 1e-300):.1e}")
         y = np.linalg.solve(L, b / d)
         return np.linalg.solve(L.T, y) / d
+
+
+class SequentialLeastSquares:
+    """Operational (ODEM-style) sequential least squares: a batch over the arc so far, updated as data arrive.
+
+    ``update(new_measurements)`` appends the data and re-solves the batch from the previous
+    estimate (warm start: state and force parameters), keeping the original a-priori, so the
+    result after the last update is the batch solution over everything received.  Each update
+    returns the Solution; ``history`` keeps the sequence of estimates.
+    """
+
+    def __init__(self, model, x0, gps=None, **batch_kw):
+        self.model, self.gps, self.kw = model, gps, batch_kw
+        self.x0_apriori = np.asarray(x0, float)
+        self.apriori_params = [p.value for p in model.estimated_parameters()]
+        self.measurements = None
+        self.history = []
+        self._start = self.x0_apriori.copy()
+
+    def update(self, new: Measurements) -> Solution:
+        self.measurements = new if self.measurements is None else Measurements.concat([self.measurements, new])
+        start_params = [p.value for p in self.model.estimated_parameters()]
+        bls = BatchLeastSquares(self.model, self._start, self.measurements, gps=self.gps, **self.kw)
+        # the a-priori stays the original one; only the starting point moves
+        bls.apriori[:6] = self.x0_apriori
+        for k, v in enumerate(self.apriori_params):
+            bls.apriori[6 + k] = v
+        bls.values[6:6 + len(start_params)] = start_params
+        sol = bls.solve()
+        self._start = sol.values[:6].copy()
+        self.history.append({"t_last": float(self.measurements.t.max()), "iterations": len(sol.iterations),
+                             "values": sol.values[:6 + len(start_params)].copy()})
+        return sol

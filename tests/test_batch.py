@@ -160,3 +160,27 @@ def test_equinoctial_epoch_state(case):
     # the same information: Cartesian covariance from the equinoctial fit matches the Cartesian fit's
     assert np.allclose(np.sqrt(np.diag(eq.extra["cartesian_covariance"]))[:3], np.sqrt(np.diag(cart.covariance))[:3],
                        rtol=0.05)
+
+
+def test_sequential_least_squares_reaches_the_batch_solution(case):
+    from od.batch import SequentialLeastSquares
+    truth, est, meas = case
+    gps = almanac_constellation(est.rotation)
+    for c in est.components:          # fresh starting values for both runs
+        if c.name == "drag":
+            c.cd.value = 2.0
+        if c.name == "srp":
+            c.cr.value = 1.0
+    seq = SequentialLeastSquares(est, X0 + ERR, gps=gps)
+    for a, b in ((0.0, 7200.0), (7200.0, 14400.0), (14400.0, T + 1.0)):
+        sol = seq.update(meas.subset((meas.t >= a) & (meas.t < b)))
+        assert sol.converged
+    final = sol.values[:6].copy()
+    for c in est.components:
+        if c.name == "drag":
+            c.cd.value = 2.0
+        if c.name == "srp":
+            c.cr.value = 1.0
+    full = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
+    assert np.linalg.norm(final[:3] - full.values[:3]) < 1e-3
+    assert seq.history[-1]["iterations"] <= seq.history[0]["iterations"]      # warm starts
