@@ -66,6 +66,9 @@ def main():
           f"(per iteration {', '.join(f'{x:.1f}' for x in cal['per_iteration_s'])} s, plus the final covariance pass)")
     print(f"  peak memory of this process: {peak:.0f} MB")
     print(f"  dv error {s['dv']['error_percent']:+.3f} %, 3D orbit RMS {cal['orbit_rms_m']['3d'] * 100:.2f} cm")
+    ekf = s["runs"]["ekf+rts"]
+    print(f"  EKF + RTS smoother: {ekf['wall_s']:.1f} s, {ekf['measurements_per_s']:.0f} measurements/s, "
+          f"3D orbit RMS {ekf['orbit_rms_m']['3d'] * 100:.2f} cm, dv error {ekf['dv_error_percent']:+.3f} %")
 
 
 if __name__ == "__main__":
