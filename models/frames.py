@@ -290,6 +290,32 @@ def teme_to_gcrf(epoch: Epoch, r_teme, v_teme, eop: EarthOrientation | None = No
     return out_r, out_v
 
 
+def gcrf_to_teme(epoch: Epoch, t, r_gcrf, v_gcrf, eop: EarthOrientation | None = None, rotation=None):
+    """GCRF states at times t (seconds past ``epoch``, (N,)) to TEME (the frame SGP4 works in).
+
+    r_teme = R3(GMST82(UT1))^T W^T M_c2t r_gcrf (the inverse of :func:`teme_to_gcrf`), vectorised.
+    """
+    rot = rotation if rotation is not None else IAU2006Rotation(Epoch(epoch), eop=eop)
+    t = np.atleast_1d(np.asarray(t, float))
+    r = np.atleast_2d(np.asarray(r_gcrf, float))
+    v = np.atleast_2d(np.asarray(v_gcrf, float))
+    w_e = np.array([0.0, 0.0, rot.omega])
+    out_r, out_v = np.empty_like(r), np.empty_like(v)
+    jd1, jd2 = rot.epoch.jd("TAI")
+    for i, ti in enumerate(t):
+        q, w, ut1_tai = rot._slow(float(ti))
+        m = rot.matrix(float(ti))
+        ri = m @ r[i]
+        vi = m @ v[i] - np.cross(w_e, ri)
+        pef_r = w.T @ ri                               # polar motion removed: pseudo-Earth-fixed
+        pef_v = w.T @ vi
+        gmst = erfa.gmst82(jd1, jd2 + (ti + ut1_tai) / 86400.0)
+        R = rot_z(gmst)
+        out_r[i] = R.T @ pef_r
+        out_v[i] = R.T @ (pef_v + np.cross(w_e, pef_r))
+    return out_r, out_v
+
+
 # ----------------------------------------------------------------------------- local frames
 def rtn_matrix(r, v):
     """Rows are the radial, along-track (transverse) and cross-track unit vectors.

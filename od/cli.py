@@ -20,6 +20,18 @@ def build_parser():
     c.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     c.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
+    tle = sub.add_parser("tle", help="two-line elements")
+    tsub = tle.add_subparsers(dest="tle_command", required=True)
+    f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
+    src = f.add_mutually_exclusive_group(required=True)
+    src.add_argument("--ephemeris", help="ephemeris file: odkit CSV (GCRF, SI) or CCSDS OEM (GCRF/EME2000, UTC)")
+    src.add_argument("--job", help="simulate job (TOML): propagate its satellite and fit")
+    f.add_argument("--satellite", help="satellite name in the job (default: the first)")
+    f.add_argument("--start", type=float, default=0.0, help="fit start, seconds past the ephemeris/job epoch")
+    f.add_argument("--orbits", type=float, default=6.0, help="fit span in revolutions (default 6, as in the GRACE paper)")
+    f.add_argument("--step", type=float, default=600.0, help="sampling [s] (default 600)")
+    f.add_argument("--bstar", type=float, default=None, help="fix B* at this value instead of fitting it")
+    f.add_argument("--satnum", type=int, default=99999)
     return p
 
 
@@ -37,13 +49,17 @@ def main(argv=None) -> int:
                 return 0
             from .simulate import main as simulate_main
             return simulate_main(args)
+        if args.command == "tle":
+            from .tlefit import main as tle_main
+            return tle_main(args)
         if args.command == "calibrate":
             from .calibrate import DEFAULT_CALIBRATE, main as calibrate_main
             if args.print_default:
                 print(DEFAULT_CALIBRATE.read_text())
                 return 0
             return calibrate_main(args)
-    except (JobError, ICGEMError, ReentryError, PropagationError, np.linalg.LinAlgError, ValueError) as exc:
+    except (JobError, ICGEMError, ReentryError, PropagationError, np.linalg.LinAlgError, ValueError,
+            RuntimeError) as exc:
         print(f"od {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

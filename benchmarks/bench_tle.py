@@ -1,0 +1,56 @@
+"""SGP4 mean-element fitting: accuracy, speed, prediction error growth.
+
+Case (issue 5): 500 km circular, i = 89 deg, GGM05S 120x120 with Harris-Priester drag and SRP
+with shadow; six orbits at 10-minute sampling.  Targets: position RMS <= 250 m (Orekit's TLE
+generation: about 247 m) in <= 50 ms (Orekit: about 0.1 s).  Also: the SGP4 prediction error
+against the numerical truth over seven days, with B* free and with B* fixed (zero).
+Run: python benchmarks/bench_tle.py
+"""
+import time
+
+import numpy as np
+
+from models.atmosphere import HarrisPriester
+from models.elements import kepler_to_cartesian
+from models.ephemeris import make_ephemeris
+from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft
+from models.frames import IAU2006Rotation
+from models.gravity import load_field
+from models.propagator import Propagator
+from models.tle import SGP4
+from models.time import Epoch
+from od.tlefit import fit_trajectory
+
+EPOCH = Epoch("2004-09-29T00:00:00")
+
+
+def main():
+    field = load_field("GGM05S", 120)
+    sc = Spacecraft(450.0, 1.0, 1.0)
+    model = ForceModel([EarthGravity(field), Drag(HarrisPriester(), sc, 2.3), SolarRadiationPressure(sc, 1.3)],
+                       IAU2006Rotation(EPOCH), make_ephemeris("de421", EPOCH), sc)
+    x0 = kepler_to_cartesian([6878137.0, 0.0, np.radians(89.0), 0.3, 0.0, 0.1], field.gm)
+    truth = Propagator(model).propagate(x0, 7.5 * 86400.0)
+    fit_trajectory(truth, EPOCH)                                  # warm-up
+    # a physical B* = Cd A / (2 m) rho0, rho0 = 0.15696615 kg/m^2/ER (Vallado): 4.0e-4 for this spacecraft
+    bstar_phys = 2.3 * 1.0 / (2 * 450.0) * 0.15696615
+    for label, kw in (("B* free", {}), ("B* fixed (0)", {"fit_bstar": False}),
+                      ("B* with a-priori", {"bstar": bstar_phys, "bstar_sigma": 1e-4})):
+        best = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            f = fit_trajectory(truth, EPOCH, **kw)
+            best = min(best, time.perf_counter() - t0)
+        r = f.rms_rtn_m
+        print(f"{label:>13}: fit RMS {f.rms_position_m:.1f} m (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f}) in "
+              f"{best * 1e3:.1f} ms; B* {f.tle.bstar:.3e}; mean a {f.mean_sma_m / 1e3:.4f} km +- {f.mean_sma_sigma_m:.2f} m")
+        days = np.arange(0.0, 7.01, 0.25)
+        tt = days * 86400.0
+        rg, _ = SGP4(f.tle).gcrf(EPOCH + tt)
+        err = np.linalg.norm(rg[0] - truth.state(tt)[:, :3], axis=1)
+        print(f"{'':>15}prediction error vs truth: " + ", ".join(f"day {d:.0f}: {e / 1e3:.2f} km"
+                                                                  for d, e in zip(days[::4], err[::4])))
+
+
+if __name__ == "__main__":
+    main()

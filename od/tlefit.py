@@ -1,0 +1,293 @@
+"""SGP4 mean-element fitting: two-line elements from numerically integrated states.
+
+The seven SGP4 parameters -- Kozai mean motion, eccentricity, inclination, node,
+argument of perigee, mean anomaly (the six mean elements at the TLE epoch) and B*
+-- are fitted by weighted least squares (Gauss-Newton, finite-difference partials
+through the ``sgp4`` package) to positions, or positions and velocities, sampled
+from a trajectory over a span (the GRACE paper: six orbits at 10-minute spacing).
+Starting values come from an osculating-to-mean conversion by fixed-point
+iteration of SGP4 itself at the epoch (elements whose SGP4 state at the epoch is
+the osculating state).  Outputs: a TLE, the fit's RTN residual RMS, the mean
+semi-major axis (Brouwer, from SGP4's un-Kozai'd mean motion) with its sigma.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from sgp4.api import WGS72, Satrec
+
+from models.elements import cartesian_to_kepler
+from models.frames import gcrf_to_teme, rtn_matrix
+from models.time import Epoch
+from models.tle import TLE
+
+MU_WGS72 = 398600.8e9                 # m^3/s^2 (SGP4's WGS-72 constants)
+XKE = 60.0 / math.sqrt(6378.135 ** 3 / 398600.8)
+R_WGS72 = 6378135.0
+TWO_PI = 2.0 * math.pi
+JD_1950 = 2433281.5                  # 1949 December 31 00:00 UTC: SGP4's epoch origin
+
+
+class FitError(RuntimeError):
+    """A fit that could not converge; ``result`` holds the best iterate, flagged."""
+
+    def __init__(self, message, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class TLEFit:
+    tle: TLE
+    elements: np.ndarray            # n [rad/min], e, i, raan, argp, M [rad], B* [1/earth radii]
+    covariance: np.ndarray
+    rms_rtn_m: np.ndarray           # radial, along-track, cross-track RMS over the fit span
+    rms_position_m: float
+    mean_sma_m: float
+    mean_sma_sigma_m: float
+    iterations: int
+    converged: bool
+    message: str = ""
+    wall_s: float = 0.0
+    log: list = field(default_factory=list)
+
+    def summary(self):
+        r = self.rms_rtn_m
+        return (f"{self.tle}\nfit RMS: position {self.rms_position_m:.1f} m (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m); "
+                f"mean semi-major axis {self.mean_sma_m / 1e3:.4f} km +- {self.mean_sma_sigma_m:.3f} m; "
+                f"{self.iterations} iterations, {self.wall_s * 1e3:.1f} ms{'' if self.converged else ' (NOT converged: ' + self.message + ')'}")
+
+
+def _satrec(el, epoch_days, satnum=99999):
+    s = Satrec()
+    s.sgp4init(WGS72, "i", satnum, epoch_days, el[6], 0.0, 0.0, el[1], el[4], el[2], el[5], el[0], el[3])
+    return s
+
+
+def _propagate(el, epoch_days, jd1, jd2):
+    s = _satrec(el, epoch_days)
+    if s.error:
+        return None, None, s
+    e, r, v = s.sgp4_array(jd1, jd2)
+    if np.any(e):
+        return None, None, s
+    return r * 1e3, v * 1e3, s
+
+
+def _nonsingular(kep):
+    """(a, e cos w, e sin w, i, raan, u = w + M): regular for near-circular orbits."""
+    a, e, i, O, w, M = kep
+    return np.array([a, e * math.cos(w), e * math.sin(w), i, O, w + M])
+
+
+def _from_nonsingular(ns):
+    a, ex, ey, i, O, u = ns
+    e = max(math.hypot(ex, ey), 1e-7)
+    w = math.atan2(ey, ex)
+    return np.array([a, e, i, O % TWO_PI, w % TWO_PI, (u - w) % TWO_PI])
+
+
+def osculating_to_mean(x_teme, epoch_days, bstar=0.0, iterations=15):
+    """Elements (n, e, i, raan, argp, M, B*) whose SGP4 state at the epoch is x_teme.
+
+    Fixed-point iteration in non-singular elements: x_mean <- x_mean + (x_osc - SGP4(x_mean)(epoch)).
+    """
+    jd = np.array([2433281.5 + epoch_days])
+    z = np.zeros(1)
+    target = _nonsingular(cartesian_to_kepler(x_teme, MU_WGS72))
+
+    def to_el(ns):
+        a, e, i, O, w, M = _from_nonsingular(ns)
+        return np.array([math.sqrt(MU_WGS72 / a ** 3) * 60.0, e, i, O, w, M, bstar])
+    ns = target.copy()
+    for _ in range(iterations):
+        r, v, _s = _propagate(to_el(ns), epoch_days, jd, z)
+        if r is None:
+            break
+        got = _nonsingular(cartesian_to_kepler(np.concatenate([r[0], v[0]]), MU_WGS72))
+        d = target - got
+        d[4:] = (d[4:] + math.pi) % TWO_PI - math.pi
+        ns = ns + d
+        if np.abs(d[0]) < 1e-4 and np.abs(d[1:]).max() < 1e-12:
+            break
+    return to_el(ns)
+
+
+def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit_bstar: bool = True,
+            bstar: float = 0.0, bstar_sigma: float | None = None, use_velocity: bool = False, weights=None,
+            max_iterations: int = 20,
+            tolerance: float = 1e-3, satnum: int = 99999, intl_designator: str = "", name: str | None = None,
+            rotation=None) -> TLEFit:
+    """Fit SGP4 to GCRF states at times t (seconds past ``epoch``).
+
+    ``tle_epoch``: the TLE epoch in seconds past ``epoch`` (default: the first sample; give another
+    satellite's TLE epoch to fit both to one epoch).  ``fit_bstar=False`` keeps ``bstar`` fixed;
+    ``bstar_sigma`` constrains a fitted B* to ``bstar`` with that a-priori sigma (over a few orbits an
+    unconstrained B* absorbs along-track model differences and can extrapolate badly).
+    """
+    t0_wall = time.perf_counter()
+    t = np.asarray(t, float)
+    x = np.asarray(states_gcrf, float)
+    if t.size < 4:
+        raise FitError(f"a TLE fit needs at least 4 samples, got {t.size}")
+    if np.any(np.linalg.norm(x[:, :3], axis=1) < 6.3e6):
+        raise FitError("the trajectory to fit goes below the Earth's surface (re-entry)")
+    tle_epoch = float(t[0]) if tle_epoch is None else float(tle_epoch)
+    r_teme, v_teme = gcrf_to_teme(epoch, t, x[:, :3], x[:, 3:], rotation=rotation)
+    ep = epoch + tle_epoch
+    ej1, ej2 = ep.jd("UTC")
+    epoch_days = float(ej1 - JD_1950) + float(ej2)
+    jd1, jd2 = (epoch + t).jd("UTC")
+    jd1 = np.asarray(jd1, float)
+    jd2 = np.asarray(jd2, float)
+    # start: the osculating state at the TLE epoch converted to mean elements
+    k0 = int(np.argmin(np.abs(t - tle_epoch)))
+    if abs(t[k0] - tle_epoch) > 1.0:
+        raise FitError("the TLE epoch must coincide with a sample (use tle_epoch equal to one of the times)")
+    el = osculating_to_mean(np.concatenate([r_teme[k0], v_teme[k0]]), epoch_days, bstar)
+    obs = np.concatenate([r_teme, v_teme * 1e3], 1) if use_velocity else r_teme       # velocities weighted as mm/s ~ m
+    w = np.ones(t.size) if weights is None else np.asarray(weights, float)
+    free = list(range(7 if fit_bstar else 6))
+    steps = np.array([1e-8, 1e-7, 1e-7, 1e-7, 1e-6, 1e-6, 1e-6])
+    log = []
+    converged = False
+    msg = ""
+    cov = np.full((7, 7), np.nan)
+
+    def model(e):
+        r, v, _s = _propagate(e, epoch_days, jd1, jd2)
+        if r is None:
+            return None
+        return np.concatenate([r, v * 1e3], 1) if use_velocity else r
+    for it in range(1, max_iterations + 1):
+        y0 = model(el)
+        if y0 is None:
+            msg = f"SGP4 failed for the elements of iteration {it} (error {_satrec(el, epoch_days).error})"
+            break
+        res = (obs - y0).ravel()
+        W = np.repeat(w, obs.shape[1])
+        A = np.empty((res.size, len(free)))
+        for j, p in enumerate(free):
+            d = np.zeros(7)
+            d[p] = steps[p] * (1.0 if p != 0 else el[0] * 1e3)
+            yp, ym = model(el + d), model(el - d)
+            if yp is None or ym is None:
+                msg = "SGP4 failed while differentiating (elements out of range)"
+                break
+            A[:, j] = ((yp - ym) / (2 * d[p])).ravel()
+        else:
+            N = A.T @ (A * W[:, None])
+            b = A.T @ (W * res)
+            if fit_bstar and bstar_sigma is not None:
+                # the residuals are model error (~100 m), not 1 m noise: weigh the a-priori against the
+                # current residual variance so that both are in the same units
+                var = max(float(W @ res ** 2) / max(res.size - len(free), 1), 1.0)
+                j = free.index(6)
+                N[j, j] += var / bstar_sigma ** 2
+                b[j] += var * (bstar - el[6]) / bstar_sigma ** 2
+            try:
+                dx = np.linalg.solve(N, b)
+            except np.linalg.LinAlgError:
+                msg = "normal matrix singular: the span is too short to determine the elements"
+                break
+            el = el.copy()
+            el[free] += dx
+            el[1] = min(max(el[1], 1e-7), 0.99)
+            rms = math.sqrt(np.mean(res ** 2))
+            dof = max(res.size - len(free), 1)
+            sigma2 = float(W @ res ** 2) / dof
+            cov = np.zeros((7, 7))
+            cov[np.ix_(free, free)] = np.linalg.inv(N) * sigma2
+            log.append({"iteration": it, "rms_m": rms, "correction": dx.tolist()})
+            # convergence: the position change the correction makes, at most `tolerance` metres
+            dpos = np.abs(A @ dx).max()
+            if dpos < tolerance:
+                converged = True
+                break
+            if fit_bstar and abs(el[6]) > 0.5:
+                msg = f"B* = {el[6]:.3e} at its bound: drag is not determinable from this span"
+                el[6] = math.copysign(0.5, el[6])
+                break
+            continue
+        break
+    if not converged and not msg:
+        msg = f"not converged after {max_iterations} iterations"
+    # statistics
+    y = model(el)
+    if y is None:
+        raise FitError(msg or "SGP4 failed for the fitted elements")
+    dr = r_teme - y[:, :3]
+    R = rtn_matrix(r_teme, v_teme)
+    d_rtn = np.einsum("nij,nj->ni", R, dr)
+    rms_rtn = np.sqrt(np.mean(d_rtn ** 2, axis=0))
+    sat = _satrec(el, epoch_days)
+    n_unkozai = getattr(sat, "no_unkozai", None) or sat.no     # rad/min, Brouwer (un-Kozai) mean motion
+    a_mean = R_WGS72 * (XKE / n_unkozai) ** (2.0 / 3.0)
+    sig_n = math.sqrt(cov[0, 0]) if np.isfinite(cov[0, 0]) else float("nan")
+    a_sig = abs(2.0 / 3.0 * a_mean / el[0] * sig_n)
+    tle = TLE(satnum, ep, math.degrees(el[2]), math.degrees(el[3]) % 360, float(el[1]), math.degrees(el[4]) % 360,
+              math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0, "U", intl_designator,
+              0, 999, 0, name)
+    tle.lines()            # refuses overflowing fields
+    result = TLEFit(tle, el, cov, rms_rtn, float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), a_mean, a_sig, len(log),
+                    converged, msg, time.perf_counter() - t0_wall, log)
+    if not converged:
+        raise FitError(f"TLE fit: {msg}; the best iterate is in .result (flagged)", result)
+    return result
+
+
+def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, step: float = 600.0, **kw) -> TLEFit:
+    """Fit over ``orbits`` revolutions from ``start`` sampled every ``step`` seconds of a Trajectory."""
+    x0 = traj.state(start)
+    a = 1.0 / (2.0 / np.linalg.norm(x0[:3]) - x0[3:] @ x0[3:] / MU_WGS72)
+    period = TWO_PI * math.sqrt(a ** 3 / MU_WGS72)
+    end = min(start + orbits * period, traj.span[1])
+    t = np.arange(start, end + 1e-6, step)
+    return fit_tle(t, traj.state(t), epoch, **kw)
+
+
+def main(args) -> int:
+    """`od tle fit`: print the TLE and the fit statistics."""
+    from models.propagator import SampledTrajectory
+    if args.ephemeris:
+        from pathlib import Path
+
+        from .output import read_ephemeris_csv, read_oem
+        p = Path(args.ephemeris)
+        if p.suffix.lower() == ".oem":
+            epochs, states, _meta = read_oem(p)
+            epoch = epochs[0]
+            t = epochs - epoch
+        else:
+            t, states = read_ephemeris_csv(p)
+            with open(p) as fh:
+                first = fh.readline()
+            if "seconds past" not in first:
+                raise ValueError(f"{p}: first line must name the epoch ('t_s = seconds past ... UTC')")
+            epoch = Epoch(first.split("seconds past ")[1].split(" UTC")[0], "UTC")
+        traj = SampledTrajectory(np.asarray(t, float), states)
+        name = p.stem
+    else:
+        from models.propagator import Propagator
+
+        from .jobs import load_job
+        job = load_job(args.job)
+        sats = [s for s in job.satellites if args.satellite in (None, s.name)]
+        if not sats:
+            raise ValueError(f"no satellite {args.satellite!r} in {args.job}")
+        sat = sats[0]
+        traj = Propagator(job.force_model(sat)).propagate(sat.x0, job.duration)
+        epoch, name = job.epoch, sat.name
+    kw = {"fit_bstar": args.bstar is None, "bstar": args.bstar or 0.0, "satnum": args.satnum, "name": name}
+    try:
+        fit = fit_trajectory(traj, epoch, start=args.start, orbits=args.orbits, step=args.step, **kw)
+    except FitError as exc:
+        print(f"od tle fit: {exc}")
+        if exc.result is not None:
+            print(exc.result.summary())
+        return 3
+    print(fit.summary())
+    return 0
