@@ -1,0 +1,40 @@
+"""GRACE formation-keeping analytics against the paper's Tables 1 and 2."""
+import doctest
+
+import numpy as np
+
+import od.formation as fm
+
+
+def test_table1_pitch_angles_to_two_decimals():
+    paper = {300: [0.43, 0.73, 1.16, 2.15], 500: [0.42, 0.71, 1.12, 2.08]}
+    assert fm.table1() == paper
+
+
+def test_table2_prediction_row():
+    dmax, tcyc = fm.table2_prediction()
+    assert abs(dmax - 15.3) < 0.15           # paper: 15.3 m
+    assert abs(tcyc - 185.0) < 1.0           # paper: 185 d
+
+
+def test_correction_burn_for_da_max():
+    """Paper: 0.86 cm/s, about 6.6 g of nitrogen, about 50 s (80 mN on 450 kg; the simulated 15.5 m)."""
+    dv, fuel, dur = fm.correction_burn(15.5, 6878e3, 450.0, 0.08, isp=60.0)
+    assert abs(dv * 100 - 0.86) < 0.01
+    assert abs(fuel * 1e3 - 6.6) < 0.2
+    assert abs(dur - 50.0) < 3.0
+
+
+def test_drift_rate_and_the_parabola():
+    # eq. (1): roughly 150 m of along-track drift per day per metre of Da
+    assert abs(abs(fm.along_track_drift_rate(0.0011, 1.0)) * 86400 - 150) < 10
+    da, L, t = fm.phase_plane(1.56e-5, 2.35e-12, 6878e3, 0.0011, 100e3, 170e3)
+    assert abs(L[0] - 270e3) < 1.0 and abs(L.min() - 170e3) < 1.0 and abs(L[-1] - 270e3) < 1.0
+    assert abs(t[-1] / 86400 - fm.table2_prediction()[1]) < 1e-6
+    # eq. (3) holds along the parabola: dL/dDa = 3/2 Da / (DB rho a^2)
+    slope = np.gradient(L, da)
+    assert np.allclose(slope[5:-5], 1.5 * da[5:-5] / (1.56e-5 * 2.35e-12 * 6878e3 ** 2), rtol=1e-3)
+
+
+def test_doctests():
+    assert doctest.testmod(fm).failed == 0
