@@ -81,3 +81,44 @@ def phase_plane(dB, rho, a, n, width, L_min, points=201):
     da = np.linspace(dmax, -dmax, points)
     t = (dmax - da) / (dB * rho * a * a * n)
     return da, separation(L_min, da, dB, rho, a), t
+
+
+def line_of_sight_angles(r_own, v_own, r_other):
+    """Nominal pitch and yaw [rad] of the line of sight to the partner in the own RTN frame:
+    pitch = atan2(LOS_R, |LOS_T|) (about the cross-track axis), yaw = atan2(LOS_N, |LOS_T|)."""
+    from models.frames import to_rtn
+    los = to_rtn(r_own, v_own, r_other - r_own)
+    along = np.abs(los[..., 1])
+    return np.arctan2(los[..., 0], along), np.arctan2(los[..., 2], along)
+
+
+def relative_pointing_study(traj_a, traj_b, epoch, days=7.0, step=60.0, fit_kw=None):
+    """TLEs fitted to both trajectories, SGP4 prediction of both over ``days``, pitch/yaw errors of
+    the predicted line of sight against the numerical truth.
+
+    The fits span 16 orbits (about a day) by default: at 300 km a six-orbit fit leaves B* to absorb
+    along-track model differences, and although the common errors still cancel in the line of sight
+    (pitch 0.51 mrad max), the individual positions drift by thousands of kilometres in a week; one
+    day of data pins B* down (positions within ~20 km, as the paper reports, pitch 0.12 mrad max).
+
+    Returns dict with times, pitch/yaw errors [rad], their maxima and RMS, and the two fits.
+    """
+    from models.tle import SGP4
+
+    from .tlefit import fit_trajectory
+    kw = {"orbits": 16.0}
+    kw.update(fit_kw or {})
+    fa = fit_trajectory(traj_a, epoch, **kw)
+    fb = fit_trajectory(traj_b, epoch, **kw)
+    t = np.arange(0.0, days * 86400.0 + 1e-6, step)
+    (ra, rb), (va, _vb) = (lambda rv: ((rv[0][0], rv[0][1]), (rv[1][0], rv[1][1])))(SGP4([fa.tle, fb.tle]).gcrf(epoch + t))
+    xa, xb = traj_a.state(t), traj_b.state(t)
+    p_true, y_true = line_of_sight_angles(xa[:, :3], xa[:, 3:], xb[:, :3])
+    p_tle, y_tle = line_of_sight_angles(ra, va, rb)
+    dp, dy = p_tle - p_true, y_tle - y_true
+    return {"t": t, "pitch_error": dp, "yaw_error": dy,
+            "pitch_max": float(np.abs(dp).max()), "yaw_max": float(np.abs(dy).max()),
+            "pitch_rms": float(np.sqrt(np.mean(dp ** 2))), "yaw_rms": float(np.sqrt(np.mean(dy ** 2))),
+            "position_error_max_m": float(max(np.linalg.norm(ra - xa[:, :3], axis=1).max(),
+                                              np.linalg.norm(rb - xb[:, :3], axis=1).max())),
+            "fits": (fa, fb)}

@@ -38,3 +38,20 @@ def test_drift_rate_and_the_parabola():
 
 def test_doctests():
     assert doctest.testmod(fm).failed == 0
+
+
+def test_relative_pointing_over_a_week_at_300_km():
+    """Paper Fig. 5: TLE-based pitch and yaw of the K-band line of sight, 300 km, 170 km apart."""
+    from conftest import GM, EPOCH, grace_like_model
+    from models.elements import kepler_to_cartesian
+    from models.propagator import Propagator
+    a = 6378137.0 + 300e3
+    xa = kepler_to_cartesian([a, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
+    tau = 170e3 / np.linalg.norm(xa[3:])
+    model = lambda: grace_like_model(degree=30, burns=False, empirical=False, estimate=False)   # noqa: E731
+    xb = Propagator(model()).propagate(xa, -tau).final_state        # the same orbit, 170 km behind
+    ta, tb = (Propagator(model()).propagate(x, 7.2 * 86400.0) for x in (xa, xb))
+    res = fm.relative_pointing_study(ta, tb, EPOCH)
+    assert res["pitch_max"] < 0.5e-3 and res["yaw_max"] < 0.5e-3          # the 0.5 mrad budget
+    assert res["pitch_rms"] < 0.15e-3                                     # near the paper's 0.15 mrad
+    assert res["position_error_max_m"] < 25e3                            # individual positions: 1-20 km
