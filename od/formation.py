@@ -122,3 +122,153 @@ def relative_pointing_study(traj_a, traj_b, epoch, days=7.0, step=60.0, fit_kw=N
             "position_error_max_m": float(max(np.linalg.norm(ra - xa[:, :3], axis=1).max(),
                                               np.linalg.norm(rb - xb[:, :3], axis=1).max())),
             "fits": (fa, fb)}
+
+
+# ============================================================================ separation and drift stop
+
+
+def separation_states(x_stage, dv=0.275, pitch_deg=30.0):
+    """GCRF states of spacecraft 1 (ejected backward and inward) and 2 (forward and outward).
+
+    The ejection is perpendicular to the stage's symmetry axis; with the stage flying along track and
+    pitched by ``pitch_deg``, the ejection direction has radial component cos(pitch) and along-track
+    component sin(pitch) (30 deg: half the along-track increment of an along-track ejection).
+    """
+    from models.frames import rtn_matrix
+    R = rtn_matrix(x_stage[:3], x_stage[3:])
+    p = math.radians(pitch_deg)
+    d_rtn = dv * np.array([math.cos(p), math.sin(p), 0.0])
+    x1, x2 = x_stage.copy(), x_stage.copy()
+    x1[3:] -= R.T @ d_rtn
+    x2[3:] += R.T @ d_rtn
+    return x1, x2
+
+
+def separation_study(model_factory, x_stage, dv=0.275, pitch_deg=30.0, days=4.0, target=220e3, step=30.0):
+    """Relative motion after separation (paper Fig. 2) and the drift to the target separation.
+
+    ``model_factory()`` returns a fresh force model (one per spacecraft).  Returns a dict with the
+    RTN relative motion of spacecraft 1 w.r.t. 2, the distance after 80 minutes, the time at which
+    1 overtakes 2 along track, the drift per orbit and the time to reach ``target``.
+    """
+    from models.frames import to_rtn
+    from models.propagator import Propagator
+    x1, x2 = separation_states(x_stage, dv, pitch_deg)
+    t1 = Propagator(model_factory()).propagate(x1, days * 86400.0)
+    t2 = Propagator(model_factory()).propagate(x2, days * 86400.0)
+    t = np.arange(0.0, days * 86400.0 + 1e-6, step)
+    s1, s2 = t1.state(t), t2.state(t)
+    rel = to_rtn(s2[:, :3], s2[:, 3:], s1[:, :3] - s2[:, :3])
+    dist = np.linalg.norm(s1[:, :3] - s2[:, :3], axis=1)
+    # along-track arc separation (1 ahead of 2 is positive after the overtake)
+    u1 = s1[:, :3] / np.linalg.norm(s1[:, :3], axis=1)[:, None]
+    u2 = s2[:, :3] / np.linalg.norm(s2[:, :3], axis=1)[:, None]
+    arc = np.arccos(np.clip(np.sum(u1 * u2, 1), -1, 1)) * np.linalg.norm(s2[:, :3], axis=1) * np.sign(rel[:, 1])
+    a = 1.0 / (2.0 / np.linalg.norm(x_stage[:3]) - x_stage[3:] @ x_stage[3:] / 3.986004415e14)
+    period = 2 * math.pi * math.sqrt(a ** 3 / 3.986004415e14)
+    late = t > 2 * period
+    drift = np.polyfit(t[late], arc[late], 1)[0] * period
+    reach = t[np.argmax(arc >= target)] if np.any(arc >= target) else float("nan")
+    first = t < 3 * period
+    ahead = np.nonzero(first & (rel[:, 1] > 0) & (t > 0))[0]
+    i80 = int(np.argmin(np.abs(t - 80 * 60.0)))
+    peak = np.nonzero((np.diff(dist[:-1]) > 0) & (np.diff(dist[1:]) <= 0))[0]
+    i_peak = int(peak[0] + 1) if peak.size else i80
+    return {"t": t, "rel_rtn": rel, "distance": dist, "arc": arc, "period": period,
+            "drift_per_orbit_m": float(drift), "time_to_target_days": float(reach / 86400.0),
+            "overtake_min": float(t[ahead[0]] / 60.0) if ahead.size else float("nan"),
+            "distance_80min_m": float(dist[i80]), "first_peak_min": float(t[i_peak] / 60.0),
+            "first_peak_m": float(dist[i_peak]),
+            "trajectories": (t1, t2)}
+
+
+def drift_stop_single(da, a, mass, thrust, gm=3.986004415e14):
+    """One along-track burn removing ``da``: (dv [m/s], duration [s]) -- the paper: ~0.3 m/s, ~25 min."""
+    v = math.sqrt(gm / a)
+    dv = v * abs(da) / (2.0 * a)
+    return dv, mass * dv / thrust
+
+
+def plan_drift_stop(L0, da0, a, n, target_L, t_final, n_burns=1, mass=450.0, thrust=0.08, duty=1.0,
+                    period=None, gm=3.986004415e14):
+    """Least-dv sequence of along-track burns (casadi + IPOPT) that arrives at ``target_L`` with zero
+    semi-major axis difference at ``t_final``.
+
+    Linear mean-element model: dL/dt = -3/2 n Da (eq. 1); a burn dv changes Da by 2 a dv / v.
+    Decision variables: burn times (within [0, t_final]) and sizes; constraints: final L and Da, each
+    burn within thrust x duty x one orbit.  Returns a list of (time [s], dv [m/s], duration [s]).
+    """
+    import casadi as ca
+    v = math.sqrt(gm / a)
+    period = period or 2 * math.pi / n
+    k = 2 * a / v                                   # dDa per unit dv
+    opti = ca.Opti()
+    tb = opti.variable(n_burns)
+    dv = opti.variable(n_burns)
+    # L(t_f) = L0 - 3/2 n [Da0 t_f + sum_k k dv_k (t_f - t_k)]
+    Lf = L0 - 1.5 * n * (da0 * t_final + ca.sum1(k * dv * (t_final - tb)))
+    daf = da0 + ca.sum1(k * dv)
+    opti.subject_to(Lf == target_L)
+    opti.subject_to(daf == 0)
+    dv_max = thrust * duty * period / mass
+    opti.subject_to(opti.bounded(-dv_max, dv, dv_max))
+    opti.subject_to(opti.bounded(0.0, tb, t_final))
+    for i in range(n_burns - 1):
+        opti.subject_to(tb[i + 1] - tb[i] >= period)
+    opti.minimize(ca.sumsqr(dv))
+    guess = np.linspace(0.3, 0.9, n_burns) * t_final
+    opti.set_initial(tb, guess)
+    opti.set_initial(dv, -da0 / k / n_burns)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    sol = opti.solve()
+    tbv = np.atleast_1d(sol.value(tb))
+    dvv = np.atleast_1d(sol.value(dv))
+    return [(float(t_), float(d), float(mass * abs(d) / thrust)) for t_, d in sorted(zip(tbv, dvv))]
+
+
+def verify_drift_stop(model_factory, x1, x2, plan, t_final, spacecraft_mass=450.0, thrust=0.08, step=60.0):
+    """Propagate both spacecraft with the full force model, spacecraft 1 firing the planned along-track
+    burns (finite, ``thrust`` on ``spacecraft_mass``, centred on the planned times).  Returns the
+    along-track separation at ``t_final`` and the drift per orbit over the last two orbits."""
+    from models.forces import FiniteBurn, Spacecraft
+    from models.propagator import Propagator
+    m1 = model_factory()
+    sc = m1.spacecraft or Spacecraft(spacecraft_mass)
+    for k, (tb, dv, dur) in enumerate(plan):
+        m1.components.append(FiniteBurn(tb - dur / 2, tb + dur / 2, spacecraft=sc, mode="thrust",
+                                        thrust=math.copysign(thrust, dv), direction=(0, 1, 0), frame="RTN",
+                                        name=f"stop{k}"))
+    t1 = Propagator(m1).propagate(x1, t_final)
+    t2 = Propagator(model_factory()).propagate(x2, t_final)
+    a = 1.0 / (2.0 / np.linalg.norm(x2[:3]) - x2[3:] @ x2[3:] / 3.986004415e14)
+    period = 2 * math.pi * math.sqrt(a ** 3 / 3.986004415e14)
+    t = np.arange(t_final - 2 * period, t_final + 1e-6, step)
+    s1, s2 = t1.state(t), t2.state(t)
+    u1 = s1[:, :3] / np.linalg.norm(s1[:, :3], axis=1)[:, None]
+    u2 = s2[:, :3] / np.linalg.norm(s2[:, :3], axis=1)[:, None]
+    arc = np.arccos(np.clip(np.sum(u1 * u2, 1), -1, 1)) * np.linalg.norm(s2[:, :3], axis=1)
+    return {"separation_m": float(arc[-1]), "drift_per_orbit_m": float(np.polyfit(t, arc, 1)[0] * period)}
+
+
+def drift_stop(model_factory, x1, x2, da0, target_L, t_final, n_burns=1, iterations=3, tolerance=20.0, **kw):
+    """Plan (casadi) and verify (full force model) the drift stop, with differential correction.
+
+    The linear model fixes the burn times; the verified residual drift r (m per orbit) against the
+    drift before the burns D0 rescales the burn sizes by D0 / (D0 - r), until |r| < ``tolerance``."""
+    a = 1.0 / (2.0 / np.linalg.norm(x2[:3]) - x2[3:] @ x2[3:] / 3.986004415e14)
+    n = math.sqrt(3.986004415e14 / a ** 3)
+    period = 2 * math.pi / n
+    d0 = -3.0 * math.pi * da0                       # drift per orbit before the burns
+    plan = plan_drift_stop(0.0, da0, a, n, target_L, t_final - 2.5 * period, n_burns=n_burns, period=period, **kw)
+    history = []
+    for _ in range(iterations):
+        check = verify_drift_stop(model_factory, x1, x2, plan, t_final)
+        history.append({"plan": plan, **check})
+        r = check["drift_per_orbit_m"]
+        if abs(r) < tolerance:
+            break
+        f = d0 / (d0 - r)
+        plan = [(tb, dv * f, dur * f) for tb, dv, dur in plan]
+    return history
+
+

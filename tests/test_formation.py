@@ -55,3 +55,38 @@ def test_relative_pointing_over_a_week_at_300_km():
     assert res["pitch_max"] < 0.5e-3 and res["yaw_max"] < 0.5e-3          # the 0.5 mrad budget
     assert res["pitch_rms"] < 0.15e-3                                     # near the paper's 0.15 mrad
     assert res["position_error_max_m"] < 25e3                            # individual positions: 1-20 km
+
+
+def _stage():
+    from conftest import GM
+    from models.elements import kepler_to_cartesian
+    return kepler_to_cartesian([6878137.0, 0.0005, np.radians(89.0), 0.3, 0.0, 0.0], GM)
+
+
+def _model():
+    from conftest import grace_like_model
+    return grace_like_model(degree=20, burns=False, empirical=False, estimate=False)
+
+
+def test_separation_from_the_upper_stage():
+    """Paper: drift ~10 km/orbit per 1 km of Da, halved by the 30 deg pitch; 1 overtakes after some
+    minutes; ~5 km after ~80 min; three to four days to 220 km."""
+    res = fm.separation_study(_model, _stage(), days=4.0)
+    assert 4.0e3 < res["drift_per_orbit_m"] < 5.5e3
+    assert 3.0 <= res["time_to_target_days"] <= 4.0
+    assert 2.0 < res["overtake_min"] < 20.0
+    assert 60.0 < res["first_peak_min"] < 90.0 and 4e3 < res["first_peak_m"] < 6.5e3
+
+
+def test_drift_stop_planned_with_casadi_and_verified():
+    x1, x2 = fm.separation_states(_stage())
+    da0 = -4681.6 / (3 * np.pi)                       # from the separation drift
+    single = fm.drift_stop_single(da0, 6878137.0, 450.0, 0.08)
+    assert 0.25 < single[0] < 0.3 and 20 * 60 < single[1] < 30 * 60      # ~0.3 m/s, ~25 min
+    hist = fm.drift_stop(_model, x1, x2, da0, 220e3, 3.5 * 86400.0)
+    last = hist[-1]
+    assert abs(last["drift_per_orbit_m"]) < 20.0                         # drift stopped (was 4.7 km/orbit)
+    assert abs(last["separation_m"] - 220e3) < 10e3
+    three = fm.plan_drift_stop(0.0, da0, 6878137.0, 0.0011, 220e3, 3.0 * 86400.0, n_burns=3, duty=0.3)
+    assert len(three) == 3 and all(abs(dv) <= 0.08 * 0.3 * 5712 / 450 + 1e-9 for _, dv, _ in three)
+    assert abs(sum(dv for _, dv, _ in three) - single[0]) < 1e-3        # the same total dv, split
