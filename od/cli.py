@@ -20,6 +20,9 @@ def build_parser():
     c.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     c.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
+    fo = sub.add_parser("formation", help="the GRACE formation flight-dynamics study (tables, figures, report)")
+    fo.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
+    fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
@@ -49,6 +52,9 @@ def main(argv=None) -> int:
                 return 0
             from .simulate import main as simulate_main
             return simulate_main(args)
+        if args.command == "formation":
+            from .formation_job import main as formation_main
+            return formation_main(args)
         if args.command == "tle":
             from .tlefit import main as tle_main
             return tle_main(args)

@@ -90,3 +90,17 @@ def test_drift_stop_planned_with_casadi_and_verified():
     three = fm.plan_drift_stop(0.0, da0, 6878137.0, 0.0011, 220e3, 3.0 * 86400.0, n_burns=3, duty=0.3)
     assert len(three) == 3 and all(abs(dv) <= 0.08 * 0.3 * 5712 / 450 + 1e-9 for _, dv, _ in three)
     assert abs(sum(dv for _, dv, _ in three) - single[0]) < 1e-3        # the same total dv, split
+
+
+def test_od_formation_writes_the_report(tmp_path):
+    import json
+
+    from od.cli import main
+    assert main(["formation", "-q", "-o", str(tmp_path)]) == 0
+    folder = next(tmp_path.iterdir())
+    names = {p.name for p in folder.iterdir()}
+    assert {"report.json", "separation.png", "phase_plane.png", "pointing_errors.png"} <= names
+    rep = json.loads((folder / "report.json").read_text())
+    assert rep["table1_pitch_deg"]["computed"] == {str(k): v for k, v in rep["table1_pitch_deg"]["paper"].items()}
+    assert rep["mean_sma_difference"]["scatter_m"] < 0.5
+    assert rep["relative_pointing"]["pitch_max"] < 0.5e-3

@@ -1,0 +1,149 @@
+"""`od formation`: the GRACE formation flight-dynamics study (Kirschner, Montenbruck, Bettadpur).
+
+Writes ``report.json`` (every figure beside the paper's value) and PNGs: relative motion after the
+separation (Fig. 2), the L-Da phase plane (Fig. 4, the analytical cycle) and the TLE-based pitch/yaw
+errors over a week (Fig. 5).  Not yet in this study: the full-force-model simulation of a 174-day
+drift cycle with NRLMSISE-00 (Table 2's simulation row) and the station-keeping planner.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from models.atmosphere import HarrisPriester
+from models.elements import kepler_to_cartesian
+from models.ephemeris import make_ephemeris
+from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
+from models.frames import IAU2006Rotation
+from models.gravity import load_field
+from models.propagator import Propagator
+from models.time import Epoch
+
+from . import formation as fm
+from .output import RunFolder, write_json
+from .tlefit import fit_trajectory
+
+EPOCH = Epoch("2002-03-17T09:21:00")      # GRACE launch day
+GM = 3.986004415e14
+
+
+def _factory(degree=30):
+    field = load_field("GGM05S", degree)
+    rot = IAU2006Rotation(EPOCH)
+    eph = make_ephemeris("de421", EPOCH)
+
+    def make():
+        sc = Spacecraft(450.0, 1.0, 1.0)
+        return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"), Drag(HarrisPriester(), sc, 2.3),
+                           SolarRadiationPressure(sc, 1.3)], rot, eph, sc)
+    return make
+
+
+def run_formation(out_base="runs", progress=print):
+    t_start = time.perf_counter()
+    report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
+    # ---------------------------------------------------------------- Table 1 and Table 2
+    report["table1_pitch_deg"] = {"computed": fm.table1(), "paper": {300: [0.43, 0.73, 1.16, 2.15],
+                                                                     500: [0.42, 0.71, 1.12, 2.08]}}
+    dmax, tcyc = fm.table2_prediction()
+    report["table2_prediction"] = {"da_max_m": dmax, "t_cyc_days": tcyc, "width_km": 100,
+                                   "paper": {"da_max_m": 15.3, "t_cyc_days": 185}}
+    dv, fuel, dur = fm.correction_burn(15.5, 6878e3, 450.0, 0.08, isp=60.0)
+    report["correction_burn"] = {"dv_cm_s": dv * 100, "fuel_g": fuel * 1e3, "duration_s": dur,
+                                 "paper": {"dv_cm_s": 0.86, "fuel_g": 6.6, "duration_s": 50}}
+    progress(f"Table 1 and 2 reproduced: da_max {dmax:.1f} m, t_cyc {tcyc:.0f} d; correction burn {dv * 100:.2f} cm/s")
+    # ---------------------------------------------------------------- separation and drift stop
+    make = _factory(20)
+    x_stage = kepler_to_cartesian([6878137.0, 0.0005, np.radians(89.0), 0.3, 0.0, 0.0], GM)
+    sep = fm.separation_study(make, x_stage, days=4.0)
+    da0 = -sep["drift_per_orbit_m"] / (3 * np.pi)
+    x1, x2 = fm.separation_states(x_stage)
+    stop = fm.drift_stop(make, x1, x2, da0, 220e3, 3.5 * 86400.0)
+    report["separation"] = {k: sep[k] for k in ("drift_per_orbit_m", "time_to_target_days", "overtake_min",
+                                                "first_peak_min", "first_peak_m")}
+    report["separation"]["paper"] = {"drift_per_orbit_m": "~5000 (10 km/orbit halved by the pitch)",
+                                     "time_to_target_days": "3-4", "distance": "~5 km after ~80 min"}
+    report["drift_stop"] = {"iterations": [{"plan": h["plan"], "separation_m": h["separation_m"],
+                                            "drift_per_orbit_m": h["drift_per_orbit_m"]} for h in stop],
+                            "paper": {"dv_m_s": 0.3, "duration_min": 25}}
+    progress(f"separation: {sep['drift_per_orbit_m'] / 1e3:.2f} km/orbit, 220 km after {sep['time_to_target_days']:.2f} d; "
+             f"drift stop {stop[-1]['plan'][0][1]:.3f} m/s, residual drift {stop[-1]['drift_per_orbit_m']:.1f} m/orbit")
+    # ---------------------------------------------------------------- mean semi-major axes and pointing
+    make30 = _factory(30)
+    xa = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
+    tau = 220e3 / np.linalg.norm(xa[3:])
+    xb = Propagator(make30()).propagate(xa, -tau).final_state
+    ta, tb = (Propagator(make30()).propagate(x, 1.5 * 86400.0) for x in (xa, xb))
+    da = [fit_trajectory(ta, EPOCH, start=s).mean_sma_m - fit_trajectory(tb, EPOCH, start=s).mean_sma_m
+          for s in np.arange(0.0, 86400.0, 10800.0)]
+    report["mean_sma_difference"] = {"values_m": da, "scatter_m": float(np.std(da)), "paper": "< 1 m"}
+    a300 = 6378137.0 + 300e3
+    xa = kepler_to_cartesian([a300, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
+    xb = Propagator(make30()).propagate(xa, -170e3 / np.linalg.norm(xa[3:])).final_state
+    pa, pb = (Propagator(make30()).propagate(x, 7.2 * 86400.0) for x in (xa, xb))
+    point = fm.relative_pointing_study(pa, pb, EPOCH)
+    report["relative_pointing"] = {k: point[k] for k in ("pitch_max", "pitch_rms", "yaw_max", "yaw_rms",
+                                                         "position_error_max_m")}
+    report["relative_pointing"]["paper"] = {"budget_mrad": 0.5, "typical_mrad": 0.15, "positions_km": "1-20"}
+    progress(f"mean-a difference scatter {np.std(da):.3f} m; pointing: pitch {point['pitch_max'] * 1e3:.3f} mrad max, "
+             f"yaw {point['yaw_max'] * 1e3:.3f} mrad max")
+    report["not_yet"] = ["174-day full-force-model drift cycle with NRLMSISE-00 and pitch-dependent areas",
+                         "station-keeping planner"]
+    report["wall_s"] = time.perf_counter() - t_start
+    with RunFolder(out_base, "grace-formation") as run:
+        write_json(run.path / "report.json", report)
+        _figures(run.path, sep, point)
+    return run.final, report
+
+
+def _figures(folder, sep, point):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .simulate import _save
+    t = sep["t"]
+    k = t <= 3 * sep["period"]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    ax[0].plot(sep["rel_rtn"][k, 1] / 1e3, sep["rel_rtn"][k, 0] / 1e3)
+    ax[0].set_xlabel("along-track [km]")
+    ax[0].set_ylabel("radial [km]")
+    ax[0].set_title("spacecraft 1 relative to 2, first three orbits")
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(t / 86400.0, sep["arc"] / 1e3)
+    ax[1].axhline(220, color="r", lw=0.8)
+    ax[1].set_xlabel("days after separation")
+    ax[1].set_ylabel("along-track separation [km]")
+    ax[1].grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, folder / "separation.png")
+    da, L, _ = fm.phase_plane(1.56e-5, 2.35e-12, 6878e3, 0.0011, 100e3, 170e3)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(L / 1e3, da)
+    ax.set_xlabel("separation L [km]")
+    ax.set_ylabel("mean semi-major axis difference [m]")
+    ax.set_title("L - Da phase plane of one cycle (analytical, eqs. 4-6)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, folder / "phase_plane.png")
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.plot(point["t"] / 86400.0, point["pitch_error"] * 1e3, lw=0.6, label="pitch")
+    ax.plot(point["t"] / 86400.0, point["yaw_error"] * 1e3, lw=0.6, label="yaw")
+    ax.axhline(0.5, color="r", lw=0.8)
+    ax.axhline(-0.5, color="r", lw=0.8)
+    ax.set_xlabel("days after the TLE epoch")
+    ax.set_ylabel("pointing error [mrad]")
+    ax.set_title("TLE-based line-of-sight error, 300 km, 170 km apart")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, folder / "pointing_errors.png")
+
+
+def main(args) -> int:
+    folder, report = run_formation(args.output or "runs", progress=(lambda *a: None) if args.quiet else print)
+    print(f"od formation: wrote {folder}/")
+    for p in sorted(folder.iterdir()):
+        print(f"  {p.name}")
+    return 0
