@@ -272,3 +272,82 @@ def drift_stop(model_factory, x1, x2, da0, target_L, t_final, n_burns=1, iterati
     return history
 
 
+
+
+# ============================================================================ station keeping
+
+
+def predict_drift(L0, da0, a, n, dB, density, days, dt=3600.0, burns=()):
+    """Integrate eqs. (1)-(2) forward: dL/dt = -3/2 n Da, dDa/dt = -DB rho(t) a^2 n, with instantaneous
+    semi-major axis changes ``burns`` = [(t [s], dDa [m]), ...]; ``density(t)`` [kg/m^3].
+    Returns (t, L, Da) arrays."""
+    t = np.arange(0.0, days * 86400.0 + dt / 2, dt)
+    L = np.empty(t.size)
+    da = np.empty(t.size)
+    L[0], da[0] = L0, da0
+    pending = sorted(burns)
+    for k in range(1, t.size):
+        d = da[k - 1]
+        rho = density(t[k - 1] + 0.5 * dt)
+        d_mid = d - 0.5 * dB * rho * a * a * n * dt
+        L[k] = L[k - 1] - 1.5 * n * d_mid * dt
+        da[k] = d - dB * rho * a * a * n * dt
+        while pending and pending[0][0] <= t[k]:
+            da[k] += pending.pop(0)[1]
+    return t, L, da
+
+
+def msis_daily_density(epoch, altitude_m, f107, f107a, ap=15.0, samples=24):
+    """Orbit-averaged NRLMSISE-00 density at ``altitude_m`` for each day of a flux forecast
+    (lists or scalars); returns ``density(t)`` usable by :func:`predict_drift`."""
+    from models.atmosphere import FixedSpaceWeather, MSIS
+    f107 = np.atleast_1d(np.asarray(f107, float))
+    f107a = np.broadcast_to(np.asarray(f107a, float), f107.shape)
+    daily = []
+    for d in range(f107.size):
+        atm = MSIS(epoch, 0, FixedSpaceWeather(f107[d], f107a[d], ap))
+        vals = []
+        for k in range(samples):
+            lat = math.asin(math.sin(2 * math.pi * k / samples))          # a polar orbit samples latitudes
+            lon = 2 * math.pi * k / samples * 7.0
+            r = (R_EARTH + altitude_m) * np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon),
+                                                   math.sin(lat)])
+            vals.append(atm.density(d * 86400.0 + k * 3600.0, r))
+        daily.append(float(np.mean(vals)))
+    daily = np.array(daily)
+    return lambda t: float(daily[min(int(t // 86400.0), daily.size - 1)])
+
+
+def plan_station_keeping(L0, da0, a, n, dB, density, box=(170e3, 270e3), spacing_days=15.0, horizon_days=200.0,
+                         gm=3.986004415e14):
+    """Propose the next formation-keeping burn.
+
+    Predicts L and Da until the separation would leave the box; the burn is put on the last multiple
+    of ``spacing_days`` before the exit, and raises the leading spacecraft's semi-major axis to the
+    offset that makes the next parabola just touch the box's lower edge (eq. 4 with the mean forecast
+    density).  Returns dict with the burn time [s], dDa [m], dv [m/s], the exit time without the burn,
+    and the predicted L range over the 30 days after the burn and the days until the next exit.
+    """
+    L_min, L_max = box
+    t, L, da = predict_drift(L0, da0, a, n, dB, density, horizon_days)
+    out = np.nonzero((L > L_max) | (L < L_min))[0]
+    if not out.size:
+        return {"burn": None, "message": f"the separation stays within the box for {horizon_days:.0f} days"}
+    t_exit = t[out[0]]
+    spacing = spacing_days * 86400.0
+    t_burn = math.floor(t_exit / spacing) * spacing
+    if t_burn <= 0.0:
+        t_burn = max(t_exit - 86400.0, 0.0)           # no whole spacing left: burn a day before the exit
+    k = int(np.searchsorted(t, t_burn))
+    rho_mean = float(np.mean([density(tt) for tt in np.arange(t_burn, t_burn + 120 * 86400.0, 86400.0)]))
+    L_b = L[k]
+    da_new = math.sqrt(max(4.0 / 3.0 * dB * rho_mean * a * a * (L_b - L_min), 0.0))
+    dda = da_new - da[k]
+    dv = math.sqrt(gm / a) * dda / (2.0 * a)
+    t2, L2, _ = predict_drift(L0, da0, a, n, dB, density, horizon_days, burns=[(t_burn, dda)])
+    after = (t2 >= t_burn) & (t2 <= t_burn + 30 * 86400.0)
+    later = np.nonzero((t2 > t_burn) & ((L2 > L_max + 1.0) | (L2 < L_min - 1.0)))[0]
+    return {"burn": {"t_s": t_burn, "t_days": t_burn / 86400.0, "dda_m": dda, "dv_m_s": dv},
+            "exit_without_burn_days": t_exit / 86400.0,
+            "L_range_30d_after_km": (float(L2[after].min() / 1e3), float(L2[after].max() / 1e3)),
+            "days_in_box_after_burn": float((t2[later[0]] - t_burn) / 86400.0) if later.size else float(horizon_days - t_burn / 86400.0)}

@@ -2,8 +2,8 @@
 
 Writes ``report.json`` (every figure beside the paper's value) and PNGs: relative motion after the
 separation (Fig. 2), the L-Da phase plane (Fig. 4, the analytical cycle) and the TLE-based pitch/yaw
-errors over a week (Fig. 5).  Not yet in this study: the full-force-model simulation of a 174-day
-drift cycle with NRLMSISE-00 (Table 2's simulation row) and the station-keeping planner.
+errors over a week (Fig. 5), and the station-keeping planner's proposal.  Not yet in this study: the
+full-force-model simulation of a 174-day drift cycle with NRLMSISE-00 (Table 2's simulation row).
 """
 from __future__ import annotations
 
@@ -88,8 +88,15 @@ def run_formation(out_base="runs", progress=print):
     report["relative_pointing"]["paper"] = {"budget_mrad": 0.5, "typical_mrad": 0.15, "positions_km": "1-20"}
     progress(f"mean-a difference scatter {np.std(da):.3f} m; pointing: pitch {point['pitch_max'] * 1e3:.3f} mrad max, "
              f"yaw {point['yaw_max'] * 1e3:.3f} mrad max")
-    report["not_yet"] = ["174-day full-force-model drift cycle with NRLMSISE-00 and pitch-dependent areas",
-                         "station-keeping planner"]
+    # station keeping: Table 2 conditions, half-way through a cycle, with an MSIS density forecast
+    dens = fm.msis_daily_density(Epoch("2002-05-01T00:00:00"), 480e3, [170.0] * 200, 180.0, samples=8)
+    plan = fm.plan_station_keeping(200e3, -6.0, 6878e3, 0.0011, 1.56e-5, dens)
+    report["station_keeping"] = {"state": {"L_km": 200.0, "da_m": -6.0}, "forecast": "F10.7 170, 81-day 180",
+                                 **plan}
+    progress(f"station keeping: next burn at day {plan['burn']['t_days']:.0f} (exit in {plan['exit_without_burn_days']:.0f} d "
+             f"without it), dv {plan['burn']['dv_m_s'] * 100:.2f} cm/s, then {plan['days_in_box_after_burn']:.0f} d in the box")
+    report["not_yet"] = ["174-day full-force-model drift cycle with NRLMSISE-00 and pitch-dependent areas "
+                         "(Table 2's simulation row) and mean semi-major axes over that cycle"]
     report["wall_s"] = time.perf_counter() - t_start
     with RunFolder(out_base, "grace-formation") as run:
         write_json(run.path / "report.json", report)

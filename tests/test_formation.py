@@ -104,3 +104,27 @@ def test_od_formation_writes_the_report(tmp_path):
     assert rep["table1_pitch_deg"]["computed"] == {str(k): v for k, v in rep["table1_pitch_deg"]["paper"].items()}
     assert rep["mean_sma_difference"]["scatter_m"] < 0.5
     assert rep["relative_pointing"]["pitch_max"] < 0.5e-3
+
+
+def test_station_keeping_planner():
+    rho = lambda t: 2.35e-12                                            # noqa: E731 (Table 2 conditions)
+    a, n, dB = 6878e3, 0.0011, 1.56e-5
+    # in the second half of a cycle: L growing towards the upper edge, weeks before the exit
+    plan = fm.plan_station_keeping(200e3, -6.0, a, n, dB, rho)
+    b = plan["burn"]
+    assert b is not None and b["t_days"] % 15.0 == 0.0 and b["t_days"] < plan["exit_without_burn_days"]
+    lo, hi = plan["L_range_30d_after_km"]
+    assert 170.0 <= lo and hi <= 270.0 and plan["days_in_box_after_burn"] >= 30.0
+    assert 0 < b["dv_m_s"] < 0.02                                          # a cm/s-class burn
+    # too close to the edge for a whole spacing: burn a day before the exit
+    late = fm.plan_station_keeping(255e3, -12.0, a, n, dB, rho)
+    assert abs(late["burn"]["t_days"] - (late["exit_without_burn_days"] - 1.0)) < 1e-6
+    # the prediction model is eq. (4): a constant density gives the parabola
+    t, L, da = fm.predict_drift(270e3, fm.da_max(dB, 2.35e-12, a, 100e3), a, n, dB, rho, 185.0)
+    assert abs(L.min() - 170e3) < 2e3 and abs(da[-1] + fm.da_max(dB, 2.35e-12, a, 100e3)) < 0.5
+
+
+def test_msis_density_forecast():
+    from models.time import Epoch
+    dens = fm.msis_daily_density(Epoch("2004-09-29T00:00:00"), 480e3, [90.0, 150.0], 100.0, samples=6)
+    assert 1e-13 < dens(0.0) < dens(86400.0 + 1.0) < 1e-11
