@@ -304,7 +304,7 @@ class BatchLeastSquares:
         return Solution(self.names, self.values.copy(), self.apriori, cov, self.rows, m.kind.copy(), prefit0, post,
                         m.sigma.copy(), edited, log, converged, message, "batch", traj,
                         extra={"t": m.t.copy(), "other": m.other.copy(), "measurements": m,
-                               "state": self.state, "cartesian_state": self.cartesian(),
+                               "eliminated_parameters": self.n_clocks, "state": self.state, "cartesian_state": self.cartesian(),
                                "cartesian_covariance": cart_cov})
 
     def _robust_reduced(self, r):

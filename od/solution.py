@@ -63,6 +63,7 @@ class Solution:
                       "normalised_rms": float(np.sqrt(np.mean(z ** 2))) if r.size else float("nan"),
                       "prefit_rms": float(np.sqrt(np.mean(self.prefit[m] ** 2))) if r.size else float("nan")}
         z = self.postfit[used] / self.sigma[used]
-        dof = max(int(used.sum()) - len(self.names), 1)
+        # parameters eliminated during the solution (per-epoch clocks) use up degrees of freedom too
+        dof = max(int(used.sum()) - len(self.names) - int(self.extra.get("eliminated_parameters", 0)), 1)
         out["chi2"] = {"value": float(z @ z), "dof": dof, "normalised": float(z @ z / dof)}
         return out
