@@ -213,3 +213,52 @@ def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
         return JacchiaRoberts(epoch, **kw)
     raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, jacchia-roberts, "
                      "nrlmsise-00 or msis2.1")
+
+
+class GriddedMSIS(Atmosphere):
+    """NRLMSISE-00 (or MSIS 2.1) for long runs: evaluated once per day on an altitude x latitude x
+    local-solar-time grid with that day's solar and geomagnetic indices (one vectorised pymsis call per
+    day), log-density interpolated linearly in all four dimensions.  Longitude enters through the
+    local solar time; the 3-hourly Ap variation within a day is not resolved.
+    """
+
+    def __init__(self, epoch: Epoch, days: float, version: float = 0, space_weather=None,
+                 heights_km=None, lat_step_deg: float = 10.0, lst_step_h: float = 1.0):
+        import pymsis
+        self.epoch = Epoch(epoch)
+        self.sw = space_weather if space_weather is not None else celestrak_space_weather()
+        self.h = np.asarray(heights_km if heights_km is not None else np.arange(200.0, 801.0, 25.0), float) * 1e3
+        self.lat = np.radians(np.arange(-90.0, 90.0 + 1e-9, lat_step_deg))
+        self.lst = np.arange(0.0, 24.0, lst_step_h)
+        mjd0 = float(self.epoch.mjd("UTC"))
+        self.day0 = math.floor(mjd0)                      # grid k valid at noon UTC of MJD day0 + k
+        self.t_first_noon = (self.day0 + 0.5 - mjd0) * 86400.0
+        ndays = int(math.ceil(days)) + 3
+        H, LA, LS = np.meshgrid(self.h / 1e3, np.degrees(self.lat), self.lst, indexing="ij")
+        lon = (LS - 12.0) * 15.0                          # at 12:00 UTC: local solar time = 12 + lon/15
+        grids = []
+        for k in range(-1, ndays):
+            mjd = self.day0 + k + 0.5
+            f107, f107a, ap = self.sw.at(mjd)
+            date = np.datetime64("1858-11-17T00:00:00") + np.timedelta64(int(round(mjd * 86400)), "s")
+            out = pymsis.calculate(np.full(H.size, date), lon.ravel(), LA.ravel(), H.ravel(),
+                                   f107s=np.full(H.size, f107), f107as=np.full(H.size, f107a),
+                                   aps=np.tile(ap, (H.size, 1)), version=version)
+            grids.append(np.log(np.asarray(out)[:, 0].reshape(H.shape)))
+        self.logrho = np.stack(grids)                     # (days, nh, nlat, nlst); index 0 is day -1
+        self.mjd_noon0 = self.day0 - 1 + 0.5
+
+    def fast_table(self):
+        """(2-D table, parameter vector) for the compiled force kernel."""
+        nd, nh, nl, ns = self.logrho.shape
+        par = np.array([self.h[0], self.h[1] - self.h[0], nh, self.lat[0], self.lat[1] - self.lat[0], nl, ns,
+                        24.0 / ns, (float(self.epoch.mjd("UTC")) - self.mjd_noon0) * 86400.0,
+                        float(self.epoch.seconds_of_day("UTC")), nd])
+        return np.ascontiguousarray(self.logrho.reshape(nd, -1)), par
+
+    def density(self, t, r_itrf, sun_gcrf=None, r_gcrf=None):
+        lat, lon, h = geodetic_from_itrf(r_itrf)
+        tab, par = self._cache if hasattr(self, "_cache") else self.fast_table()
+        self._cache = (tab, par)
+        from .fastforce import _grid_density
+        return float(_grid_density(float(t), float(h), float(lat), float(lon), tab, par))

@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-from .atmosphere import ExponentialAtmosphere, HarrisPriester
+from .atmosphere import ExponentialAtmosphere, GriddedMSIS, HarrisPriester
 from .constants import AU, R_SUN, SOLAR_PRESSURE_1AU
 from .forces import (Drag, EarthGravity, EmpiricalAcceleration, FiniteBurn, PointMass, SolarRadiationPressure,
                      ThirdBody)
@@ -78,13 +78,14 @@ def _hermite(t, step, k0, P, V, out):
 
 
 @_jit
-def _height(x, y, z):
+def _lat_height(x, y, z):
+    """Geodetic latitude and height (Bowring, two iterations)."""
     e2 = _WGS_F * (2.0 - _WGS_F)
     b = _WGS_A * (1.0 - _WGS_F)
     ep2 = e2 / (1.0 - e2)
     p = math.sqrt(x * x + y * y)
     if p < 1e-3:
-        return abs(z) - b
+        return math.copysign(math.pi / 2, z), abs(z) - b
     beta = math.atan2(z, (1.0 - _WGS_F) * p)
     lat = 0.0
     for _ in range(2):
@@ -93,15 +94,65 @@ def _height(x, y, z):
         beta = math.atan2((1.0 - _WGS_F) * math.sin(lat), math.cos(lat))
     sl, cl = math.sin(lat), math.cos(lat)
     n = _WGS_A / math.sqrt(1.0 - e2 * sl * sl)
-    return p * cl + z * sl - _WGS_A * _WGS_A / n
+    return lat, p * cl + z * sl - _WGS_A * _WGS_A / n
 
 
 @_jit
-def _density(kind, tab, par, M, r, sun):
+def _height(x, y, z):
+    return _lat_height(x, y, z)[1]
+
+
+@_jit
+def _grid_density(t, h, lat, lon, tab, par):
+    """Gridded log-density (GriddedMSIS): linear in day (noon to noon), height, latitude, local time."""
+    h0, dh, nh, lat0, dlat, nlat, nlst, dlst, t_since_noon0, sod0, nd = (par[0], par[1], int(par[2]), par[3],
+                                                                        par[4], int(par[5]), int(par[6]),
+                                                                        par[7], par[8], par[9], int(par[10]))
+    x = (t + t_since_noon0) / 86400.0
+    d0 = int(math.floor(x))
+    fd = x - d0
+    if d0 < 0:
+        d0, fd = 0, 0.0
+    if d0 > nd - 2:
+        d0, fd = nd - 2, 1.0
+    fh = (h - h0) / dh
+    ih = int(math.floor(fh))
+    if ih < 0:
+        ih = 0
+    if ih > nh - 2:
+        ih = nh - 2
+    fh = fh - ih
+    fl = (lat - lat0) / dlat
+    il = int(math.floor(fl))
+    if il < 0:
+        il = 0
+    if il > nlat - 2:
+        il = nlat - 2
+    fl = min(max(fl - il, 0.0), 1.0)
+    ut = ((sod0 + t) / 3600.0) % 24.0
+    lst = (ut + math.degrees(lon) / 15.0) % 24.0
+    fs = lst / dlst
+    js = int(math.floor(fs)) % nlst
+    fs = fs - math.floor(fs)
+    js1 = (js + 1) % nlst
+    out = 0.0
+    for a, wa in ((d0, 1.0 - fd), (d0 + 1, fd)):
+        for b, wb in ((ih, 1.0 - fh), (ih + 1, fh)):
+            for c, wc in ((il, 1.0 - fl), (il + 1, fl)):
+                base = (b * nlat + c) * nlst
+                out += wa * wb * wc * ((1.0 - fs) * tab[a, base + js] + fs * tab[a, base + js1])
+    return math.exp(out)
+
+
+@_jit
+def _density(kind, tab, par, M, r, sun, t):
     """kind 1: exponential table (H0, rho0, Hs); 2: Harris-Priester (H, min, max, hmin, hmax); 3: single exp."""
     xi = M[0, 0] * r[0] + M[0, 1] * r[1] + M[0, 2] * r[2]
     yi = M[1, 0] * r[0] + M[1, 1] * r[1] + M[1, 2] * r[2]
     zi = M[2, 0] * r[0] + M[2, 1] * r[1] + M[2, 2] * r[2]
+    if kind == 4:
+        lat, hh = _lat_height(xi, yi, zi)
+        return _grid_density(t, hh, lat, math.atan2(yi, xi), tab, par)
     h = _height(xi, yi, zi)
     if kind == 3:
         return par[0] * math.exp(-(h - par[1]) / par[2])
@@ -251,7 +302,7 @@ def _evaluate(t, t_sw, r, v, want_partials,
               rot_step, rot_k0, RQ, RW, RU, th0, rate, omega,
               sstep, sk0, SP, SV, mstep, mk0, MP, MV,
               g_on, gm, gR, gN, gM, off, rec, ca, cg, pm_gm, sun_gm, moon_gm,
-              dkind, dtab, dpar, cd, darea,
+              dkind, dtab, dpar, cd, darea, ds_t, ds_v,
               s_on, cr, sarea, s_shadow, r_earth,
               m0, bmass, bt, bmode, bframe, bvec, eint, evals, eharm,
               a_out, Ar, Av, dcd, dcr, rtn_out, cu_su):
@@ -324,18 +375,21 @@ def _evaluate(t, t_sw, r, v, want_partials,
         dcd[i] = 0.0
         dcr[i] = 0.0
     if dkind != 0:
-        rho = _density(dkind, dtab, dpar, M, r, sun)
+        rho = _density(dkind, dtab, dpar, M, r, sun, t)
         if rho > 0.0:
             wx, wy, wz = omega * M[2, 0], omega * M[2, 1], omega * M[2, 2]
             vr0 = v[0] - (wy * r[2] - wz * r[1])
             vr1 = v[1] - (wz * r[0] - wx * r[2])
             vr2 = v[2] - (wx * r[1] - wy * r[0])
             vn = math.sqrt(vr0 * vr0 + vr1 * vr1 + vr2 * vr2)
-            k = 0.5 * cd * darea / m
+            area = darea
+            if ds_t.shape[0] > 0:
+                area = darea * np.interp(t, ds_t, ds_v)
+            k = 0.5 * cd * area / m
             vr = (vr0, vr1, vr2)
             for i in range(3):
                 a_out[i] += -k * rho * vn * vr[i]
-                dcd[i] = -0.5 * darea / m * rho * vn * vr[i]
+                dcd[i] = -0.5 * area / m * rho * vn * vr[i]
             if want_partials:
                 dv = np.empty((3, 3))
                 for i in range(3):
@@ -351,9 +405,9 @@ def _evaluate(t, t_sw, r, v, want_partials,
                     for i in range(3):
                         rp[i] = r[i]
                     rp[j] = r[j] + h
-                    dp_ = _density(dkind, dtab, dpar, M, rp, sun)
+                    dp_ = _density(dkind, dtab, dpar, M, rp, sun, t)
                     rp[j] = r[j] - h
-                    dm_ = _density(dkind, dtab, dpar, M, rp, sun)
+                    dm_ = _density(dkind, dtab, dpar, M, rp, sun, t)
                     grad[j] = (dp_ - dm_) / (2 * h)
                 for i in range(3):
                     for j in range(3):
@@ -454,7 +508,7 @@ class FastForces:
             elif isinstance(c, ThirdBody) and c.body == "moon" and self.moon_gm == 0.0:
                 self.moon_gm = c.gm
             elif (isinstance(c, Drag) and self.drag is None and c.area_function is None
-                  and isinstance(c.atmosphere, (HarrisPriester, ExponentialAtmosphere))):
+                  and isinstance(c.atmosphere, (HarrisPriester, ExponentialAtmosphere, GriddedMSIS))):
                 self.drag = c
             elif isinstance(c, SolarRadiationPressure) and self.srp is None:
                 self.srp = c
@@ -475,7 +529,10 @@ class FastForces:
             self.dkind, self.dtab, self.dpar = 0, np.zeros((1, 5)), np.zeros(3)
         else:
             atm = d.atmosphere
-            if isinstance(atm, HarrisPriester):
+            if isinstance(atm, GriddedMSIS):
+                self.dkind = 4
+                self.dtab, self.dpar = atm.fast_table()
+            elif isinstance(atm, HarrisPriester):
                 self.dkind = 2
                 hmin = np.append(atm._hmin, atm._hmin[-1])
                 hmax = np.append(atm._hmax, atm._hmax[-1])
@@ -503,6 +560,10 @@ class FastForces:
         d = self.drag
         self.cd = d.cd.value if d else 0.0
         self.darea = d.sc.drag_area if d else 0.0
+        if d is not None and d.area_scale is not None:
+            self.ds_t, self.ds_v = (np.ascontiguousarray(x) for x in d.area_scale)
+        else:
+            self.ds_t, self.ds_v = np.zeros(0), np.zeros(0)
         s = self.srp
         self.sargs = ((True, s.cr.value, s.sc.srp_area, s.shadow, s.r_earth) if s else (False, 0.0, 0.0, False, 6378137.0))
         nb = len(self.burns)
@@ -548,7 +609,7 @@ class FastForces:
         m = _evaluate(t, self.model.switch_clock(t), r, v, want, rs, rk, RQ, RW, RU, th0, rate, self.omega,
                       ss, sk, SP, SV, ms, mk, MP, MV,
                       *self.gargs, self.pm_gm, self.sun_gm, self.moon_gm,
-                      self.dkind, self.dtab, self.dpar, self.cd, self.darea,
+                      self.dkind, self.dtab, self.dpar, self.cd, self.darea, self.ds_t, self.ds_v,
                       *self.sargs, self.m0, self.bmass, self.bt, self.bmode, self.bframe, self.bvec,
                       self.eint, self.evals, self.eharm, a, Ar, Av, dcd, dcr, rtn, cusu)
         return a, Ar, Av, dcd, dcr, rtn, cusu, m

@@ -261,9 +261,14 @@ class Drag(ForceComponent):
     name = "drag"
 
     def __init__(self, atmosphere, spacecraft: Spacecraft, cd: float = 2.3, area_function=None,
-                 estimate_cd: bool = False):
+                 estimate_cd: bool = False, area_scale=None):
+        """``area_scale``: optional (times, factors) table multiplying the drag area, linear in time
+        (e.g. an attitude that follows the formation's pitch); unlike ``area_function`` the compiled
+        force path supports it."""
         super().__init__()
         self.atmosphere = atmosphere
+        self.area_scale = None if area_scale is None else (np.asarray(area_scale[0], float),
+                                                           np.asarray(area_scale[1], float))
         self.sc = spacecraft
         self.cd = Parameter("drag.Cd", cd, scale=0.1, estimated=estimate_cd, minimum=0.0)
         self.parameters = [self.cd]
@@ -281,6 +286,8 @@ class Drag(ForceComponent):
 
     def _k(self, env):
         area = self.area_function(env) if self.area_function is not None else self.sc.drag_area
+        if self.area_scale is not None:
+            area = area * float(np.interp(env.t, *self.area_scale))
         return 0.5 * self.cd.value * area / env.mass
 
     def acceleration(self, env):
