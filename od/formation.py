@@ -351,3 +351,79 @@ def plan_station_keeping(L0, da0, a, n, dB, density, box=(170e3, 270e3), spacing
             "exit_without_burn_days": t_exit / 86400.0,
             "L_range_30d_after_km": (float(L2[after].min() / 1e3), float(L2[after].max() / 1e3)),
             "days_in_box_after_burn": float((t2[later[0]] - t_burn) / 86400.0) if later.size else float(horizon_days - t_burn / 86400.0)}
+
+
+# ============================================================================ numerical drift cycle
+
+DB_COEFF = 0.0032 / math.radians(1.12) ** 2       # DB/B = c pitch^2: 0.32 % at 270 km and 500 km (paper)
+
+
+def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500e3, degree=10, passes=2,
+                           fit_step_days=1.0, progress=None):
+    """One formation-keeping cycle with the full force model (gravity ``degree``, Sun, Moon, SRP, drag
+    from NRLMSISE-00 with the real solar flux of the dates on a daily grid), the leading spacecraft's
+    ballistic coefficient following the pitch angle (DB/B = c asin(L/2r)^2, 0.32 % at 270 km).
+
+    The trailing spacecraft starts ``L0`` behind on the same orbit; the leading one is raised by the
+    Da_max of eq. (5) for ``width`` with the mean density of the run.  Pass 1 uses the pitch at L0,
+    pass 2 the pitch along pass 1's separation.  Returns L(t), the mean Da(t) from daily SGP4 fits,
+    and the cycle's figures (DL_max, Da_max, t_cyc) for Table 2's simulation row.
+    """
+    from models.atmosphere import GriddedMSIS
+    from models.elements import kepler_to_cartesian
+    from models.ephemeris import make_ephemeris
+    from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
+    from models.frames import IAU2006Rotation, rtn_matrix
+    from models.gravity import load_field
+    from models.propagator import Propagator
+
+    from .tlefit import fit_trajectory
+    say = progress or (lambda *a: None)
+    gm = 3.986004415e14
+    a = R_EARTH + altitude
+    n = math.sqrt(gm / a ** 3)
+    rot = IAU2006Rotation(epoch)
+    eph = make_ephemeris("de421", epoch)
+    field = load_field("GGM05S", degree)
+    atm = GriddedMSIS(epoch, days + 2)
+    say(f"density grid for {days:.0f} days built")
+
+    def model(scale=None):
+        sc = Spacecraft(450.0, 1.0, 1.0)
+        return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"),
+                           Drag(atm, sc, 2.3, area_scale=scale), SolarRadiationPressure(sc, 1.3)], rot, eph, sc)
+    B = 2.3 * 1.0 / 450.0
+    # mean density along the orbit over the run (for eq. 5)
+    rho_mean = float(np.mean([atm.density(t, a * np.array([math.cos(u), 0.0, math.sin(u)]))
+                              for t, u in zip(np.linspace(0, days * 86400, 400), np.linspace(0, 400 * 2.1, 400))]))
+    pitch0 = math.asin(L0 / (2 * a))
+    dB0 = DB_COEFF * pitch0 ** 2 * B
+    da0 = da_max(dB0, rho_mean, a, width)
+    xa = kepler_to_cartesian([a, 0.0005, math.radians(89.0), 0.3, 0.0, 0.0], gm)
+    xb = Propagator(model()).propagate(xa, -L0 / math.sqrt(gm / a)).final_state
+    R = rtn_matrix(xa[:3], xa[3:])
+    xa = xa.copy()
+    xa[3:] += R[1] * math.sqrt(gm / a) * da0 / (2 * a)         # raise the leading spacecraft by da0
+    T = days * 86400.0
+    tt = np.arange(0.0, T + 1e-6, 3600.0)
+    scale = (np.array([0.0, T]), np.full(2, 1.0 + DB_COEFF * pitch0 ** 2))   # pass 1: the pitch at L0
+    for p in range(passes):
+        ta = Propagator(model(scale)).propagate(xa, T)
+        tb = Propagator(model()).propagate(xb, T)
+        sa, sb = ta.state(tt), tb.state(tt)
+        ua = sa[:, :3] / np.linalg.norm(sa[:, :3], axis=1)[:, None]
+        ub = sb[:, :3] / np.linalg.norm(sb[:, :3], axis=1)[:, None]
+        L = np.arccos(np.clip(np.sum(ua * ub, 1), -1, 1)) * np.linalg.norm(sb[:, :3], axis=1)
+        r = np.linalg.norm(sb[:, :3], axis=1)
+        pitch = np.arcsin(L / (2 * r))
+        scale = (tt, 1.0 + DB_COEFF * pitch ** 2)            # the leading spacecraft's area follows its pitch
+        say(f"pass {p + 1}: separation {L.min() / 1e3:.1f}..{L.max() / 1e3:.1f} km")
+    fit_t = np.arange(0.0, T - 0.5 * 86400.0, fit_step_days * 86400.0)
+    da_t = np.array([fit_trajectory(ta, epoch, start=s).mean_sma_m - fit_trajectory(tb, epoch, start=s).mean_sma_m
+                     for s in fit_t])
+    i_min = int(np.argmin(L))
+    back = np.nonzero((tt > tt[i_min]) & (L >= L[0]))[0]
+    t_cyc = float(tt[back[0]] / 86400.0) if back.size else float("nan")
+    return {"t": tt, "L": L, "fit_t": fit_t, "da": da_t, "rho_mean": rho_mean, "da0_m": da0,
+            "dB_start": dB0, "dL_max_km": float((L[0] - L.min()) / 1e3), "da_max_m": float(da_t[0]),
+            "t_cyc_days": t_cyc, "da_scatter_m": float(np.std(np.diff(da_t)) / math.sqrt(2))}

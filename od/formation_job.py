@@ -2,8 +2,9 @@
 
 Writes ``report.json`` (every figure beside the paper's value) and PNGs: relative motion after the
 separation (Fig. 2), the L-Da phase plane (Fig. 4, the analytical cycle) and the TLE-based pitch/yaw
-errors over a week (Fig. 5), and the station-keeping planner's proposal.  Not yet in this study: the
-full-force-model simulation of a 174-day drift cycle with NRLMSISE-00 (Table 2's simulation row).
+errors over a week (Fig. 5), the station-keeping planner's proposal, and the full-force-model drift
+cycle (Table 2's simulation row, NRLMSISE-00 with the real 2002 solar flux on a daily grid, the leading
+spacecraft's ballistic coefficient following its pitch).
 """
 from __future__ import annotations
 
@@ -40,7 +41,7 @@ def _factory(degree=30):
     return make
 
 
-def run_formation(out_base="runs", progress=print):
+def run_formation(out_base="runs", progress=print, cycle_days=200.0):
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
@@ -95,16 +96,23 @@ def run_formation(out_base="runs", progress=print):
                                  **plan}
     progress(f"station keeping: next burn at day {plan['burn']['t_days']:.0f} (exit in {plan['exit_without_burn_days']:.0f} d "
              f"without it), dv {plan['burn']['dv_m_s'] * 100:.2f} cm/s, then {plan['days_in_box_after_burn']:.0f} d in the box")
-    report["not_yet"] = ["174-day full-force-model drift cycle with NRLMSISE-00 and pitch-dependent areas "
-                         "(Table 2's simulation row) and mean semi-major axes over that cycle"]
+    cycle = None
+    if cycle_days > 0:
+        cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days, progress=progress)
+        report["table2_simulation"] = {"dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
+                                       "t_cyc_days": cycle["t_cyc_days"], "days_simulated": cycle_days,
+                                       "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
+                                       "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}}
+        progress(f"drift cycle: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
+                 f"t_cyc {cycle['t_cyc_days']:.0f} d (paper 90 km, 15.5 m, 174 d)")
     report["wall_s"] = time.perf_counter() - t_start
     with RunFolder(out_base, "grace-formation") as run:
         write_json(run.path / "report.json", report)
-        _figures(run.path, sep, point)
+        _figures(run.path, sep, point, cycle)
     return run.final, report
 
 
-def _figures(folder, sep, point):
+def _figures(folder, sep, point, cycle=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -127,10 +135,14 @@ def _figures(folder, sep, point):
     _save(fig, folder / "separation.png")
     da, L, _ = fm.phase_plane(1.56e-5, 2.35e-12, 6878e3, 0.0011, 100e3, 170e3)
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    ax.plot(L / 1e3, da)
+    ax.plot(L / 1e3, da, label="analytical (eqs. 4-6, Table 2 inputs)")
+    if cycle is not None:
+        Lc = np.interp(cycle["fit_t"], cycle["t"], cycle["L"])
+        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3, label="numerical cycle (NRLMSISE-00, 2002)")
+    ax.legend(fontsize=8)
     ax.set_xlabel("separation L [km]")
     ax.set_ylabel("mean semi-major axis difference [m]")
-    ax.set_title("L - Da phase plane of one cycle (analytical, eqs. 4-6)")
+    ax.set_title("L - Da phase plane of one cycle (Fig. 4)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, folder / "phase_plane.png")
@@ -149,7 +161,8 @@ def _figures(folder, sep, point):
 
 
 def main(args) -> int:
-    folder, report = run_formation(args.output or "runs", progress=(lambda *a: None) if args.quiet else print)
+    folder, report = run_formation(args.output or "runs", progress=(lambda *a: None) if args.quiet else print,
+                                   cycle_days=args.cycle_days)
     print(f"od formation: wrote {folder}/")
     for p in sorted(folder.iterdir()):
         print(f"  {p.name}")

@@ -1,5 +1,6 @@
 """GRACE formation-keeping analytics against the paper's Tables 1 and 2."""
 import doctest
+import math
 
 import numpy as np
 
@@ -96,7 +97,7 @@ def test_od_formation_writes_the_report(tmp_path):
     import json
 
     from od.cli import main
-    assert main(["formation", "-q", "-o", str(tmp_path)]) == 0
+    assert main(["formation", "-q", "-o", str(tmp_path), "--cycle-days", "5"]) == 0
     folder = next(tmp_path.iterdir())
     names = {p.name for p in folder.iterdir()}
     assert {"report.json", "separation.png", "phase_plane.png", "pointing_errors.png"} <= names
@@ -104,6 +105,7 @@ def test_od_formation_writes_the_report(tmp_path):
     assert rep["table1_pitch_deg"]["computed"] == {str(k): v for k, v in rep["table1_pitch_deg"]["paper"].items()}
     assert rep["mean_sma_difference"]["scatter_m"] < 0.5
     assert rep["relative_pointing"]["pitch_max"] < 0.5e-3
+    assert rep["table2_simulation"]["days_simulated"] == 5.0
 
 
 def test_station_keeping_planner():
@@ -128,3 +130,21 @@ def test_msis_density_forecast():
     from models.time import Epoch
     dens = fm.msis_daily_density(Epoch("2004-09-29T00:00:00"), 480e3, [90.0, 150.0], 100.0, samples=6)
     assert 1e-13 < dens(0.0) < dens(86400.0 + 1.0) < 1e-11
+
+
+def test_numerical_drift_cycle_start_follows_the_analytics():
+    """Ten days of the full-force-model cycle (NRLMSISE-00 grid, pitch-following ballistic coefficient):
+    the separation closes as eq. (1) with the fitted mean Da, and Da falls at the rate of eq. (2)."""
+    from models.time import Epoch
+    res = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=10.0, passes=1)
+    a, n = 6878137.0, math.sqrt(3.986004415e14 / 6878137.0 ** 3)
+    da = res["da"]
+    assert abs(da[0] - res["da0_m"]) < 2.0                      # the raise went into the mean semi-major axis
+    assert res["da_scatter_m"] < 0.5                            # smooth daily mean-Da (paper: < 1 m)
+    # eq. (1): dL/dt = -3/2 n Da with the mean Da
+    t, L = res["t"], res["L"]
+    pred = L[0] - 1.5 * n * np.trapezoid(np.interp(t, res["fit_t"], da), t)
+    assert abs(pred - L[-1]) < 0.1 * (L[0] - L[-1])
+    # eq. (2): the decay rate of Da, with the run's mean density
+    rate = np.polyfit(res["fit_t"], da, 1)[0]
+    assert 0.5 < rate / fm.da_rate(res["dB_start"], res["rho_mean"], a, n) < 2.0
