@@ -23,7 +23,7 @@ def build_parser():
     fo = sub.add_parser("formation", help="the GRACE formation flight-dynamics study (tables, figures, report)")
     fo.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
-    fo.add_argument("--cycle-days", type=float, default=200.0,
+    fo.add_argument("--cycle-days", type=float, default=320.0,
                     help="days of the full-force-model drift cycle (0: skip; ~1 s per simulated day)")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)

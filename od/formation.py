@@ -358,15 +358,16 @@ def plan_station_keeping(L0, da0, a, n, dB, density, box=(170e3, 270e3), spacing
 DB_COEFF = 0.0032 / math.radians(1.12) ** 2       # DB/B = c pitch^2: 0.32 % at 270 km and 500 km (paper)
 
 
-def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500e3, degree=10, passes=2,
+def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500e3, degree=10, passes=3,
                            fit_step_days=1.0, progress=None):
     """One formation-keeping cycle with the full force model (gravity ``degree``, Sun, Moon, SRP, drag
     from NRLMSISE-00 with the real solar flux of the dates on a daily grid), the leading spacecraft's
     ballistic coefficient following the pitch angle (DB/B = c asin(L/2r)^2, 0.32 % at 270 km).
 
     The trailing spacecraft starts ``L0`` behind on the same orbit; the leading one is raised by the
-    Da_max of eq. (5) for ``width`` with the mean density of the run.  Pass 1 uses the pitch at L0,
-    pass 2 the pitch along pass 1's separation.  Returns L(t), the mean Da(t) from daily SGP4 fits,
+    Da_max of eq. (5) for ``width`` with the mean density of the run.  Pass 1 uses the pitch at L0;
+    later passes the pitch along the previous pass's separation, with the initial offset rescaled by
+    sqrt(width / DL) (DL grows as Da^2) so that the cycle uses the box as the paper's simulation does.  Returns L(t), the mean Da(t) from daily SGP4 fits,
     and the cycle's figures (DL_max, Da_max, t_cyc) for Table 2's simulation row.
     """
     from models.atmosphere import GriddedMSIS
@@ -402,8 +403,13 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     xa = kepler_to_cartesian([a, 0.0005, math.radians(89.0), 0.3, 0.0, 0.0], gm)
     xb = Propagator(model()).propagate(xa, -L0 / math.sqrt(gm / a)).final_state
     R = rtn_matrix(xa[:3], xa[3:])
-    xa = xa.copy()
-    xa[3:] += R[1] * math.sqrt(gm / a) * da0 / (2 * a)         # raise the leading spacecraft by da0
+    x_unraised = xa.copy()
+
+    def raised(d):
+        x = x_unraised.copy()
+        x[3:] += R[1] * math.sqrt(gm / a) * d / (2 * a)          # raise the leading spacecraft by d
+        return x
+    xa = raised(da0)
     T = days * 86400.0
     tt = np.arange(0.0, T + 1e-6, 3600.0)
     scale = (np.array([0.0, T]), np.full(2, 1.0 + DB_COEFF * pitch0 ** 2))   # pass 1: the pitch at L0
@@ -417,7 +423,10 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
         r = np.linalg.norm(sb[:, :3], axis=1)
         pitch = np.arcsin(L / (2 * r))
         scale = (tt, 1.0 + DB_COEFF * pitch ** 2)            # the leading spacecraft's area follows its pitch
-        say(f"pass {p + 1}: separation {L.min() / 1e3:.1f}..{L.max() / 1e3:.1f} km")
+        say(f"pass {p + 1}: initial Da {da0:.2f} m, separation {L.min() / 1e3:.1f}..{L.max() / 1e3:.1f} km")
+        if p < passes - 1 and L[0] - L.min() > 0:
+            da0 *= math.sqrt(width / (L[0] - L.min()))
+            xa = raised(da0)
     fit_t = np.arange(0.0, T - 0.5 * 86400.0, fit_step_days * 86400.0)
     da_t = np.array([fit_trajectory(ta, epoch, start=s).mean_sma_m - fit_trajectory(tb, epoch, start=s).mean_sma_m
                      for s in fit_t])

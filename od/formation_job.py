@@ -41,7 +41,7 @@ def _factory(degree=30):
     return make
 
 
-def run_formation(out_base="runs", progress=print, cycle_days=200.0):
+def run_formation(out_base="runs", progress=print, cycle_days=320.0):
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
