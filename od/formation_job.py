@@ -8,6 +8,7 @@ spacecraft's ballistic coefficient following its pitch).
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -99,12 +100,17 @@ def run_formation(out_base="runs", progress=print, cycle_days=320.0):
     cycle = None
     if cycle_days > 0:
         cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days, progress=progress)
+        closed = math.isfinite(cycle["t_cyc_days"])
         report["table2_simulation"] = {"dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
-                                       "t_cyc_days": cycle["t_cyc_days"], "days_simulated": cycle_days,
+                                       "t_cyc_days": cycle["t_cyc_days"] if closed else None,
+                                       "cycle_closed": closed, "t_Lmin_days": cycle["t_Lmin_days"],
+                                       "days_simulated": cycle_days,
                                        "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
                                        "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}}
+        tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
+            f"cycle not closed in {cycle_days:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
         progress(f"drift cycle: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
-                 f"t_cyc {cycle['t_cyc_days']:.0f} d (paper 90 km, 15.5 m, 174 d)")
+                 f"{tc} (paper 90 km, 15.5 m, 174 d)")
     report["wall_s"] = time.perf_counter() - t_start
     with RunFolder(out_base, "grace-formation") as run:
         write_json(run.path / "report.json", report)
