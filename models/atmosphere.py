@@ -219,12 +219,15 @@ class GriddedMSIS(Atmosphere):
     """NRLMSISE-00 (or MSIS 2.1) for long runs: evaluated once per day on an altitude x latitude x
     local-solar-time grid with that day's solar and geomagnetic indices (one vectorised pymsis call per
     day), log-density interpolated linearly in all four dimensions.  Longitude enters through the
-    local solar time; the 3-hourly Ap variation within a day is not resolved.
+    local solar time; the 3-hourly Ap variation within a day is not resolved.  ``scale`` multiplies
+    the density, for studies run at another mean density (e.g. a paper's assumed value).
     """
 
     def __init__(self, epoch: Epoch, days: float, version: float = 0, space_weather=None,
-                 heights_km=None, lat_step_deg: float = 10.0, lst_step_h: float = 1.0):
+                 heights_km=None, lat_step_deg: float = 10.0, lst_step_h: float = 1.0, scale: float = 1.0):
         import pymsis
+        if not scale > 0:
+            raise ValueError(f"GriddedMSIS: density scale must be positive, got {scale}")
         self.epoch = Epoch(epoch)
         self.sw = space_weather if space_weather is not None else celestrak_space_weather()
         self.h = np.asarray(heights_km if heights_km is not None else np.arange(200.0, 801.0, 25.0), float) * 1e3
@@ -244,8 +247,9 @@ class GriddedMSIS(Atmosphere):
             out = pymsis.calculate(np.full(H.size, date), lon.ravel(), LA.ravel(), H.ravel(),
                                    f107s=np.full(H.size, f107), f107as=np.full(H.size, f107a),
                                    aps=np.tile(ap, (H.size, 1)), version=version)
-            grids.append(np.log(np.asarray(out)[:, 0].reshape(H.shape)))
-        self.logrho = np.stack(grids)                     # (days, nh, nlat, nlst); index 0 is day -1
+            grids.append(np.log(np.asarray(out, dtype=float)[:, 0].reshape(H.shape)))   # pymsis gives float32
+        self.scale = float(scale)                         # a study factor on the whole density (1 = MSIS)
+        self.logrho = np.stack(grids) + math.log(self.scale)   # (days, nh, nlat, nlst); index 0 is day -1
         self.mjd_noon0 = self.day0 - 1 + 0.5
 
     def fast_table(self):

@@ -359,7 +359,7 @@ DB_COEFF = 0.0032 / math.radians(1.12) ** 2       # DB/B = c pitch^2: 0.32 % at 
 
 
 def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500e3, degree=10, passes=3,
-                           fit_step_days=1.0, progress=None):
+                           fit_step_days=1.0, density_scale=1.0, progress=None):
     """One formation-keeping cycle with the full force model (gravity ``degree``, Sun, Moon, SRP, drag
     from NRLMSISE-00 with the real solar flux of the dates on a daily grid), the leading spacecraft's
     ballistic coefficient following the pitch angle (DB/B = c asin(L/2r)^2, 0.32 % at 270 km).
@@ -367,7 +367,8 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     The trailing spacecraft starts ``L0`` behind on the same orbit; the leading one is raised by the
     Da_max of eq. (5) for ``width`` with the mean density of the run.  Pass 1 uses the pitch at L0;
     later passes the pitch along the previous pass's separation, with the initial offset rescaled by
-    sqrt(width / DL) (DL grows as Da^2) so that the cycle uses the box as the paper's simulation does.  Returns L(t), the mean Da(t) from daily SGP4 fits,
+    sqrt(width / DL) (DL grows as Da^2) so that the cycle uses the box as the paper's simulation does.
+    ``density_scale`` multiplies the MSIS density (to run at the paper's assumed density).  Returns L(t), the mean Da(t) from daily SGP4 fits,
     and the cycle's figures (DL_max, Da_max, t_cyc) for Table 2's simulation row.
     """
     from models.atmosphere import GriddedMSIS
@@ -386,7 +387,7 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     rot = IAU2006Rotation(epoch)
     eph = make_ephemeris("de421", epoch)
     field = load_field("GGM05S", degree)
-    atm = GriddedMSIS(epoch, days + 2)
+    atm = GriddedMSIS(epoch, days + 2, scale=density_scale)
     say(f"density grid for {days:.0f} days built")
 
     def model(scale=None):

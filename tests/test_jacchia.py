@@ -84,3 +84,32 @@ def test_factory_and_errors():
     with pytest.raises(ValueError, match="90 km"):
         jacchia_roberts(2457754.5, 0.0, 80.0, 0.0, 0.0, 100.0, 100.0, 1.0)
     assert kp_from_ap(0) == 0 and kp_from_ap(400) == 9 and abs(kp_from_ap(15) - 3.0) < 1e-12
+
+
+def test_gridded_msis_follows_direct_nrlmsise00_and_scales():
+    """The daily-grid NRLMSISE-00 used for long runs stays within the stated error of direct pymsis
+    calls (no 3-hourly Ap, longitude only through local solar time), and ``scale`` multiplies it."""
+    import math
+
+    import numpy as np
+
+    from models.atmosphere import MSIS, GriddedMSIS
+    from models.time import Epoch
+    ep = Epoch("2002-04-15T00:00:00")
+    grid, direct = GriddedMSIS(ep, 3.0), MSIS(ep, version=0)
+    rng = np.random.default_rng(7)
+    ratios = []
+    for _ in range(150):
+        t = rng.uniform(0.0, 3 * 86400.0)
+        h = rng.uniform(300e3, 700e3)
+        lat, lon = math.asin(rng.uniform(-0.99, 0.99)), rng.uniform(-math.pi, math.pi)
+        r = (6378137.0 + h) * np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
+        ratios.append(math.log(grid.density(t, r) / direct.density(t, r)))
+    ratios = np.array(ratios)
+    assert np.sqrt(np.mean(ratios ** 2)) < 0.10            # measured ~5 % rms
+    assert np.max(np.abs(ratios)) < 0.45                   # measured ~30 % worst (storm-time Ap)
+    doubled = GriddedMSIS(ep, 1.0, scale=2.0)
+    r = 6878137.0 * np.array([1.0, 0.0, 0.0])
+    assert math.isclose(doubled.density(3600.0, r), 2.0 * grid.density(3600.0, r), rel_tol=1e-12)
+    with pytest.raises(ValueError, match="scale"):
+        GriddedMSIS(ep, 1.0, scale=0.0)
