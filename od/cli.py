@@ -25,6 +25,8 @@ def build_parser():
     fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     fo.add_argument("--cycle-days", type=float, default=320.0,
                     help="days of the full-force-model drift cycle (0: skip; ~1 s per simulated day)")
+    fo.add_argument("--density-scale", type=float, default=1.0,
+                    help="factor on the NRLMSISE-00 density in the drift cycle (2.5 gives the paper's 2.35e-12 kg/m3)")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")

@@ -42,7 +42,9 @@ def _factory(degree=30):
     return make
 
 
-def run_formation(out_base="runs", progress=print, cycle_days=320.0):
+def run_formation(out_base="runs", progress=print, cycle_days=320.0, density_scale=1.0):
+    if not density_scale > 0:
+        raise ValueError(f"od formation: --density-scale must be positive, got {density_scale}")
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
@@ -99,12 +101,13 @@ def run_formation(out_base="runs", progress=print, cycle_days=320.0):
              f"without it), dv {plan['burn']['dv_m_s'] * 100:.2f} cm/s, then {plan['days_in_box_after_burn']:.0f} d in the box")
     cycle = None
     if cycle_days > 0:
-        cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days, progress=progress)
+        cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days,
+                                          density_scale=density_scale, progress=progress)
         closed = math.isfinite(cycle["t_cyc_days"])
         report["table2_simulation"] = {"dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
                                        "t_cyc_days": cycle["t_cyc_days"] if closed else None,
                                        "cycle_closed": closed, "t_Lmin_days": cycle["t_Lmin_days"],
-                                       "days_simulated": cycle_days,
+                                       "days_simulated": cycle_days, "density_scale": density_scale,
                                        "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
                                        "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}}
         tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
@@ -168,7 +171,7 @@ def _figures(folder, sep, point, cycle=None):
 
 def main(args) -> int:
     folder, report = run_formation(args.output or "runs", progress=(lambda *a: None) if args.quiet else print,
-                                   cycle_days=args.cycle_days)
+                                   cycle_days=args.cycle_days, density_scale=args.density_scale)
     print(f"od formation: wrote {folder}/")
     for p in sorted(folder.iterdir()):
         print(f"  {p.name}")
