@@ -435,6 +435,6 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     back = np.nonzero((tt > tt[i_min]) & (L >= L[0]))[0]
     t_cyc = float(tt[back[0]] / 86400.0) if back.size else float("nan")   # NaN: the cycle did not close
     return {"t": tt, "L": L, "fit_t": fit_t, "da": da_t, "rho_mean": rho_mean, "da0_m": da0,
-            "t_Lmin_days": float(tt[i_min] / 86400.0), "Lmin_at_end": bool(i_min >= len(tt) - 2),
+            "density_scale": float(density_scale), "t_Lmin_days": float(tt[i_min] / 86400.0), "Lmin_at_end": bool(i_min >= len(tt) - 2),
             "dB_start": dB0, "dL_max_km": float((L[0] - L.min()) / 1e3), "da_max_m": float(da_t[0]),
             "t_cyc_days": t_cyc, "da_scatter_m": float(np.std(np.diff(da_t)) / math.sqrt(2))}

@@ -147,7 +147,9 @@ def _figures(folder, sep, point, cycle=None):
     ax.plot(L / 1e3, da, label="analytical (eqs. 4-6, Table 2 inputs)")
     if cycle is not None:
         Lc = np.interp(cycle["fit_t"], cycle["t"], cycle["L"])
-        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3, label="numerical cycle (NRLMSISE-00, 2002)")
+        sc = cycle.get("density_scale", 1.0)
+        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3,
+                label="numerical cycle (NRLMSISE-00, 2002" + (f", density x{sc:.2f})" if sc != 1.0 else ")"))
     ax.legend(fontsize=8)
     ax.set_xlabel("separation L [km]")
     ax.set_ylabel("mean semi-major axis difference [m]")
