@@ -23,10 +23,15 @@ def build_parser():
     fo = sub.add_parser("formation", help="the GRACE formation flight-dynamics study (tables, figures, report)")
     fo.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
-    fo.add_argument("--cycle-days", type=float, default=320.0,
-                    help="days of the full-force-model drift cycle (0: skip; ~1 s per simulated day)")
-    fo.add_argument("--density-scale", type=float, default=1.0,
-                    help="factor on the NRLMSISE-00 density in the drift cycle (2.5 gives the paper's 2.35e-12 kg/m3)")
+    fo.add_argument("job", nargs="?", help="TOML job with a [formation] table (default: the paper's scenario)")
+    fo.add_argument("--cycle-days", type=float, default=None,
+                    help="days of the full-force-model drift cycle (0: skip; ~1.1 s per simulated day)")
+    fo.add_argument("--density-scale", type=float, default=None,
+                    help="factor on the NRLMSISE-00 density in the drift cycle (default 2.49: the paper's "
+                         "2.35e-12 kg/m3 at 500 km; 1: MSIS with the real 2002 flux)")
+    fo.add_argument("--db-model", choices=("constant", "pitch2"), default=None,
+                    help="differential ballistic coefficient: held at its 260 km value (default, reproduces "
+                         "Table 2) or following the pitch angle as c*pitch^2")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")

@@ -358,8 +358,20 @@ def plan_station_keeping(L0, da0, a, n, dB, density, box=(170e3, 270e3), spacing
 DB_COEFF = 0.0032 / math.radians(1.12) ** 2       # DB/B = c pitch^2: 0.32 % at 270 km and 500 km (paper)
 
 
+def db_fraction(separation_m, altitude_m):
+    """Relative ballistic-coefficient difference DB/B of the leading spacecraft, c * pitch^2 (c set so
+    that 270 km at 500 km altitude gives the paper's 0.32 %)."""
+    return DB_COEFF * math.asin(separation_m / (2.0 * (R_EARTH + altitude_m))) ** 2
+
+
+def db_range_percent(separations_km=(170, 270), altitudes_km=(300, 500)):
+    """The DB/B range over the nominal box implied by Table 1's pitch angles, in percent: (min, max)."""
+    v = [100.0 * db_fraction(L * 1e3, h * 1e3) for L in separations_km for h in altitudes_km]
+    return min(v), max(v)
+
+
 def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500e3, degree=10, passes=3,
-                           fit_step_days=1.0, density_scale=1.0, progress=None):
+                           fit_step_days=1.0, density_scale=1.0, pitch_following=True, progress=None):
     """One formation-keeping cycle with the full force model (gravity ``degree``, Sun, Moon, SRP, drag
     from NRLMSISE-00 with the real solar flux of the dates on a daily grid), the leading spacecraft's
     ballistic coefficient following the pitch angle (DB/B = c asin(L/2r)^2, 0.32 % at 270 km).
@@ -368,8 +380,10 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     Da_max of eq. (5) for ``width`` with the mean density of the run.  Pass 1 uses the pitch at L0;
     later passes the pitch along the previous pass's separation, with the initial offset rescaled by
     sqrt(width / DL) (DL grows as Da^2) so that the cycle uses the box as the paper's simulation does.
-    ``density_scale`` multiplies the MSIS density (to run at the paper's assumed density).  Returns L(t), the mean Da(t) from daily SGP4 fits,
-    and the cycle's figures (DL_max, Da_max, t_cyc) for Table 2's simulation row.
+    ``density_scale`` multiplies the MSIS density (to run at the paper's assumed density);
+    ``pitch_following=False`` holds DB at its value for L0 throughout (the constant-DB model of
+    eqs. 4-6).  Returns L(t), the mean Da(t) from daily SGP4 fits, and the cycle's figures
+    (DL_max, Da_max, t_cyc) for Table 2's simulation row.
     """
     from models.atmosphere import GriddedMSIS
     from models.elements import kepler_to_cartesian
@@ -423,7 +437,8 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
         L = np.arccos(np.clip(np.sum(ua * ub, 1), -1, 1)) * np.linalg.norm(sb[:, :3], axis=1)
         r = np.linalg.norm(sb[:, :3], axis=1)
         pitch = np.arcsin(L / (2 * r))
-        scale = (tt, 1.0 + DB_COEFF * pitch ** 2)            # the leading spacecraft's area follows its pitch
+        if pitch_following:
+            scale = (tt, 1.0 + DB_COEFF * pitch ** 2)        # the leading spacecraft's area follows its pitch
         say(f"pass {p + 1}: initial Da {da0:.2f} m, separation {L.min() / 1e3:.1f}..{L.max() / 1e3:.1f} km")
         if p < passes - 1 and L[0] - L.min() > 0:
             da0 *= math.sqrt(width / (L[0] - L.min()))

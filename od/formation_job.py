@@ -42,14 +42,19 @@ def _factory(degree=30):
     return make
 
 
-def run_formation(out_base="runs", progress=print, cycle_days=320.0, density_scale=1.0):
+def run_formation(out_base="runs", progress=print, cycle_days=240.0, density_scale=2.49, db_model="constant"):
     if not density_scale > 0:
         raise ValueError(f"od formation: --density-scale must be positive, got {density_scale}")
+    if db_model not in ("constant", "pitch2"):
+        raise ValueError(f"od formation: --db-model must be 'constant' or 'pitch2', got {db_model!r}")
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
     report["table1_pitch_deg"] = {"computed": fm.table1(), "paper": {300: [0.43, 0.73, 1.16, 2.15],
                                                                      500: [0.42, 0.71, 1.12, 2.08]}}
+    lo, hi = fm.db_range_percent()
+    report["table1_db_range_percent"] = {"computed": [lo, hi], "paper": [0.14, 0.32],
+                                         "model": "DB/B = c pitch^2, c from 0.32 % at 270 km / 500 km"}
     dmax, tcyc = fm.table2_prediction()
     report["table2_prediction"] = {"da_max_m": dmax, "t_cyc_days": tcyc, "width_km": 100,
                                    "paper": {"da_max_m": 15.3, "t_cyc_days": 185}}
@@ -102,12 +107,14 @@ def run_formation(out_base="runs", progress=print, cycle_days=320.0, density_sca
     cycle = None
     if cycle_days > 0:
         cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days,
-                                          density_scale=density_scale, progress=progress)
+                                          density_scale=density_scale, pitch_following=db_model == "pitch2",
+                                          progress=progress)
         closed = math.isfinite(cycle["t_cyc_days"])
         report["table2_simulation"] = {"dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
                                        "t_cyc_days": cycle["t_cyc_days"] if closed else None,
                                        "cycle_closed": closed, "t_Lmin_days": cycle["t_Lmin_days"],
                                        "days_simulated": cycle_days, "density_scale": density_scale,
+                                       "db_model": db_model,
                                        "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
                                        "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}}
         tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
@@ -171,9 +178,45 @@ def _figures(folder, sep, point, cycle=None):
     _save(fig, folder / "pointing_errors.png")
 
 
+FORMATION_KEYS = {"cycle_days": (int, float), "density_scale": (int, float), "db_model": str, "output_dir": str}
+DEFAULTS = {"cycle_days": 240.0, "density_scale": 2.49, "db_model": "constant", "output_dir": "runs"}
+
+
+def load_formation_job(path):
+    """Settings of ``od formation`` from a TOML job with one ``[formation]`` table (keys as in
+    ``data/jobs/grace_formation.toml``); unknown keys and wrong types are JobErrors naming the file."""
+    from pathlib import Path
+
+    from .jobs import JobError, read_toml
+    p = Path(path)
+    raw = read_toml(p)
+    for section in raw:
+        if section != "formation":
+            raise JobError(f"{p}: unknown section [{section}]; a formation job has only [formation]")
+    table = raw.get("formation", {})
+    if not isinstance(table, dict):
+        raise JobError(f"{p}: [formation] must be a table")
+    out = {}
+    for k, v in table.items():
+        if k not in FORMATION_KEYS:
+            raise JobError(f"{p}: unknown key 'formation.{k}'; allowed: {', '.join(FORMATION_KEYS)}")
+        if isinstance(v, bool) or not isinstance(v, FORMATION_KEYS[k]):
+            raise JobError(f"{p}: 'formation.{k}' has the wrong type ({type(v).__name__}: {v!r})")
+        out[k] = v
+    return out
+
+
 def main(args) -> int:
-    folder, report = run_formation(args.output or "runs", progress=(lambda *a: None) if args.quiet else print,
-                                   cycle_days=args.cycle_days, density_scale=args.density_scale)
+    settings = dict(DEFAULTS)
+    if getattr(args, "job", None):
+        settings.update(load_formation_job(args.job))
+    for key, arg in (("cycle_days", "cycle_days"), ("density_scale", "density_scale"), ("db_model", "db_model"),
+                     ("output_dir", "output")):
+        if getattr(args, arg, None) is not None:                 # the command line overrides the job
+            settings[key] = getattr(args, arg)
+    folder, report = run_formation(settings["output_dir"], progress=(lambda *a: None) if args.quiet else print,
+                                   cycle_days=float(settings["cycle_days"]),
+                                   density_scale=float(settings["density_scale"]), db_model=settings["db_model"])
     print(f"od formation: wrote {folder}/")
     for p in sorted(folder.iterdir()):
         print(f"  {p.name}")

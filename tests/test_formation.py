@@ -3,6 +3,7 @@ import doctest
 import math
 
 import numpy as np
+import pytest
 
 import od.formation as fm
 
@@ -148,3 +149,45 @@ def test_numerical_drift_cycle_start_follows_the_analytics():
     # eq. (2): the decay rate of Da, with the run's mean density
     rate = np.polyfit(res["fit_t"], da, 1)[0]
     assert 0.5 < rate / fm.da_rate(res["dB_start"], res["rho_mean"], a, n) < 2.0
+
+
+def test_drift_cycle_reproduces_table2_simulation_row():
+    """Table 2's simulation row (90 km, 15.5 m, 174 d) from the full force model, at the paper's mean
+    density (NRLMSISE-00 of 2002 scaled by 2.49 to 2.35e-12 kg/m3) with DB held at its L0 value:
+    one pass of 200 days, mean Da from SGP4 fits every two days."""
+    from models.time import Epoch
+    res = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=200.0, passes=1, fit_step_days=2.0,
+                                    density_scale=2.49, pitch_following=False)
+    assert 80.0 < res["dL_max_km"] < 100.0                  # measured 87 km (3 passes: 89.9)
+    assert 13.5 < res["da_max_m"] < 17.5                    # mean Da at the start (3 passes: 15.6 m)
+    assert 150.0 < res["t_cyc_days"] < 200.0                # 3 passes: 167 d
+    assert res["da"][-1] < -0.7 * res["da"][0]              # the leading spacecraft ends up lower
+
+
+def test_ballistic_difference_range_implied_by_table1():
+    """DB/B = c pitch^2 over the nominal box (170-270 km, 300-500 km altitude) against the paper's
+    0.14-0.32 %: measured 0.128-0.342 %."""
+    lo, hi = fm.db_range_percent()
+    assert abs(lo - 0.14) < 0.025 and abs(hi - 0.32) < 0.025
+    assert math.isclose(100 * fm.db_fraction(270e3, 500e3), 0.32, rel_tol=0.01)
+
+
+def test_formation_job_file_and_its_errors(tmp_path, capsys):
+    """The shipped job is the embedded default; a bad key or type is refused naming the file and key."""
+    from pathlib import Path
+
+    from od.cli import main
+    from od.formation_job import DEFAULTS, load_formation_job
+    from od.jobs import JobError
+    shipped = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"
+    assert {k: v for k, v in load_formation_job(shipped).items()} == DEFAULTS
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[formation]\ncycle_dayz = 10\n")
+    with pytest.raises(JobError, match=r"bad.toml: unknown key 'formation.cycle_dayz'"):
+        load_formation_job(bad)
+    bad.write_text("[formation]\ndensity_scale = \"high\"\n")
+    with pytest.raises(JobError, match=r"'formation.density_scale' has the wrong type"):
+        load_formation_job(bad)
+    bad.write_text("[formation]\ncycle_days = \n")
+    assert main(["formation", "-q", str(bad)]) != 0
+    assert "not valid TOML" in capsys.readouterr().err

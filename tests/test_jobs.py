@@ -138,7 +138,11 @@ def test_ephemeris_readers_name_bad_lines(tmp_path):
 
 def test_example_jobs_are_valid():
     from models import DATA_DIR
+    from od.formation_job import load_formation_job
     for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
+        if path.name == "grace_formation.toml":            # an `od formation` job: its own schema
+            assert load_formation_job(path)["db_model"] in ("constant", "pitch2")
+            continue
         job = load_job(path)
         for sat in job.satellites:
             model = job.force_model(sat)
