@@ -412,8 +412,8 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     # mean density along the orbit over the run (for eq. 5)
     rho_mean = float(np.mean([atm.density(t, a * np.array([math.cos(u), 0.0, math.sin(u)]))
                               for t, u in zip(np.linspace(0, days * 86400, 400), np.linspace(0, 400 * 2.1, 400))]))
-    pitch0 = math.asin(L0 / (2 * a))
-    dB0 = DB_COEFF * pitch0 ** 2 * B
+    f0 = db_fraction(L0, altitude)                       # DB/B at the starting separation
+    dB0 = f0 * B
     da0 = da_max(dB0, rho_mean, a, width)
     xa = kepler_to_cartesian([a, 0.0005, math.radians(89.0), 0.3, 0.0, 0.0], gm)
     xb = Propagator(model()).propagate(xa, -L0 / math.sqrt(gm / a)).final_state
@@ -427,7 +427,7 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     xa = raised(da0)
     T = days * 86400.0
     tt = np.arange(0.0, T + 1e-6, 3600.0)
-    scale = (np.array([0.0, T]), np.full(2, 1.0 + DB_COEFF * pitch0 ** 2))   # pass 1: the pitch at L0
+    scale = (np.array([0.0, T]), np.full(2, 1.0 + f0))   # pass 1 (and the constant-DB model): the pitch at L0
     for p in range(passes):
         ta = Propagator(model(scale)).propagate(xa, T)
         tb = Propagator(model()).propagate(xb, T)

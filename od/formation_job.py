@@ -23,6 +23,7 @@ from models.propagator import Propagator
 from models.time import Epoch
 
 from . import formation as fm
+from .jobs import _NUM
 from .output import RunFolder, write_json
 from .tlefit import fit_trajectory
 
@@ -42,7 +43,14 @@ def _factory(degree=30):
     return make
 
 
-def run_formation(out_base="runs", progress=print, cycle_days=240.0, density_scale=2.49, db_model="constant"):
+# the embedded default job (= data/jobs/grace_formation.toml) and the [formation] table's schema
+DEFAULTS = {"cycle_days": 240.0, "density_scale": 2.49, "db_model": "constant", "output_dir": "runs"}
+FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "density_scale": (_NUM, False), "db_model": (str, False),
+                    "output_dir": (str, False)}
+
+
+def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DEFAULTS["cycle_days"],
+                  density_scale=DEFAULTS["density_scale"], db_model=DEFAULTS["db_model"]):
     if not density_scale > 0:
         raise ValueError(f"od formation: --density-scale must be positive, got {density_scale}")
     if db_model not in ("constant", "pitch2"):
@@ -178,16 +186,12 @@ def _figures(folder, sep, point, cycle=None):
     _save(fig, folder / "pointing_errors.png")
 
 
-FORMATION_KEYS = {"cycle_days": (int, float), "density_scale": (int, float), "db_model": str, "output_dir": str}
-DEFAULTS = {"cycle_days": 240.0, "density_scale": 2.49, "db_model": "constant", "output_dir": "runs"}
-
-
 def load_formation_job(path):
     """Settings of ``od formation`` from a TOML job with one ``[formation]`` table (keys as in
     ``data/jobs/grace_formation.toml``); unknown keys and wrong types are JobErrors naming the file."""
     from pathlib import Path
 
-    from .jobs import JobError, read_toml
+    from .jobs import JobError, _check, read_toml
     p = Path(path)
     raw = read_toml(p)
     for section in raw:
@@ -196,14 +200,8 @@ def load_formation_job(path):
     table = raw.get("formation", {})
     if not isinstance(table, dict):
         raise JobError(f"{p}: [formation] must be a table")
-    out = {}
-    for k, v in table.items():
-        if k not in FORMATION_KEYS:
-            raise JobError(f"{p}: unknown key 'formation.{k}'; allowed: {', '.join(FORMATION_KEYS)}")
-        if isinstance(v, bool) or not isinstance(v, FORMATION_KEYS[k]):
-            raise JobError(f"{p}: 'formation.{k}' has the wrong type ({type(v).__name__}: {v!r})")
-        out[k] = v
-    return out
+    _check(table, FORMATION_SCHEMA, "formation", p)
+    return dict(table)
 
 
 def main(args) -> int:
