@@ -2,7 +2,11 @@
 
 Case (issue 5): 500 km circular, i = 89 deg, GGM05S 120x120 with Harris-Priester drag and SRP
 with shadow; six orbits at 10-minute sampling.  Targets: position RMS <= 250 m (Orekit's TLE
-generation: about 247 m) in <= 50 ms (Orekit: about 0.1 s).  Also: the SGP4 prediction error
+generation: about 247 m) in <= 50 ms (Orekit: about 0.1 s).  Orekit's converters report the RMS over
+residual components (its getRMS(): sqrt(sum dr_k^2 / 3N)), so the line prints that per-coordinate
+figure beside the 3D RMS sqrt(mean |dr|^2).  The fit residual is SGP4's own floor (no tesserals:
+C22 alone leaves ~170 m 3D on this orbit); it depends on where the arc starts relative to Greenwich,
+so the RMS is also printed over a sweep of the node.  Also: the SGP4 prediction error
 against the numerical truth over seven days, with B* free and with B* fixed (zero).
 Run: python benchmarks/bench_tle.py
 """
@@ -42,7 +46,8 @@ def main():
             f = fit_trajectory(truth, EPOCH, **kw)
             best = min(best, time.perf_counter() - t0)
         r = f.rms_rtn_m
-        print(f"{label:>13}: fit RMS {f.rms_position_m:.1f} m (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f}) in "
+        print(f"{label:>13}: fit RMS {f.rms_position_m:.1f} m 3D, {f.rms_component_m:.1f} m per coordinate "
+              f"(R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f}) in "
               f"{best * 1e3:.1f} ms; B* {f.tle.bstar:.3e}; mean a {f.mean_sma_m / 1e3:.4f} km +- {f.mean_sma_sigma_m:.2f} m")
         days = np.arange(0.0, 7.01, 0.25)
         tt = days * 86400.0
@@ -50,6 +55,13 @@ def main():
         err = np.linalg.norm(rg[0] - truth.state(tt)[:, :3], axis=1)
         print(f"{'':>15}prediction error vs truth: " + ", ".join(f"day {d:.0f}: {e / 1e3:.2f} km"
                                                                   for d, e in zip(days[::4], err[::4])))
+    rms = []
+    for raan in np.radians(np.arange(0.0, 180.0, 30.0)):
+        x0 = kepler_to_cartesian([6878137.0, 0.0, np.radians(89.0), raan, 0.0, 0.1], field.gm)
+        rms.append(fit_trajectory(Propagator(model).propagate(x0, 0.45 * 86400.0), EPOCH).rms_position_m)
+    rms = np.array(rms)
+    print(f"node sweep 0-150 deg (B* free): 3D RMS {rms.min():.0f}-{rms.max():.0f} m (mean {rms.mean():.0f}); "
+          f"per coordinate {rms.min() / 3 ** 0.5:.0f}-{rms.max() / 3 ** 0.5:.0f} m (mean {rms.mean() / 3 ** 0.5:.0f})")
 
 
 if __name__ == "__main__":

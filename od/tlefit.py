@@ -45,7 +45,7 @@ class TLEFit:
     elements: np.ndarray            # n [rad/min], e, i, raan, argp, M [rad], B* [1/earth radii]
     covariance: np.ndarray
     rms_rtn_m: np.ndarray           # radial, along-track, cross-track RMS over the fit span
-    rms_position_m: float
+    rms_position_m: float           # 3D: sqrt(mean |dr|^2)
     mean_sma_m: float
     mean_sma_sigma_m: float
     iterations: int
@@ -54,9 +54,19 @@ class TLEFit:
     wall_s: float = 0.0
     log: list = field(default_factory=list)
 
+    @property
+    def rms_component_m(self) -> float:
+        """Per-coordinate RMS, sqrt(sum dr_k^2 / (3 N)) = 3D RMS / sqrt(3).
+
+        This is the figure Orekit's propagator converters report as ``getRMS()`` (the RMS over all
+        residual components), so it is the one to hold against Orekit's TLE-generation numbers.
+        """
+        return self.rms_position_m / math.sqrt(3.0)
+
     def summary(self):
         r = self.rms_rtn_m
-        return (f"{self.tle}\nfit RMS: position {self.rms_position_m:.1f} m (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m); "
+        return (f"{self.tle}\nfit RMS: position {self.rms_position_m:.1f} m 3D (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m; "
+                f"per coordinate {self.rms_component_m:.1f} m); "
                 f"mean semi-major axis {self.mean_sma_m / 1e3:.4f} km +- {self.mean_sma_sigma_m:.3f} m; "
                 f"{self.iterations} iterations, {self.wall_s * 1e3:.1f} ms{'' if self.converged else ' (NOT converged: ' + self.message + ')'}")
 

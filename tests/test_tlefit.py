@@ -69,3 +69,48 @@ def test_fit_failures_say_why(pair):
         fit_tle(t, x, EPOCH)
     with pytest.raises(FitError, match="coincide with a sample"):
         fit_tle(t, pair[0].state(t), EPOCH, tle_epoch=123.0)
+
+
+def test_issue_case_rms_is_the_least_squares_minimum_and_within_orekits_figure():
+    """500 km circular, i = 89 deg, 120x120 + Harris-Priester drag + SRP, six orbits at 10 min.
+
+    Orekit's converters report the RMS over residual components (3D RMS / sqrt 3); held against
+    its ~247 m, ours must be at most 250 m.  And no other SGP4 elements fit the samples better:
+    a general-purpose least-squares solver started around our solution finds no lower cost.
+    """
+    from scipy.optimize import least_squares
+
+    from models.atmosphere import HarrisPriester
+    from models.ephemeris import make_ephemeris
+    from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft
+    from models.frames import IAU2006Rotation, gcrf_to_teme
+    from models.gravity import load_field
+    from od import tlefit as T
+
+    field = load_field("GGM05S", 120)
+    sc = Spacecraft(450.0, 1.0, 1.0)
+    model = ForceModel([EarthGravity(field), Drag(HarrisPriester(), sc, 2.3), SolarRadiationPressure(sc, 1.3)],
+                       IAU2006Rotation(EPOCH), make_ephemeris("de421", EPOCH), sc)
+    x0 = kepler_to_cartesian([6878137.0, 0.0, np.radians(89.0), 0.3, 0.0, 0.1], field.gm)
+    truth = Propagator(model).propagate(x0, 0.45 * 86400.0)
+    f = fit_trajectory(truth, EPOCH)
+    assert f.converged
+    assert f.rms_component_m <= 250.0, f.rms_component_m
+    assert abs(f.rms_component_m * np.sqrt(3.0) - f.rms_position_m) < 1e-9
+
+    period = 2 * np.pi * np.sqrt(6878137.0 ** 3 / T.MU_WGS72)
+    t = np.arange(0.0, 6 * period + 1e-6, 600.0)
+    x = truth.state(t)
+    r, _ = gcrf_to_teme(EPOCH, t, x[:, :3], x[:, 3:])
+    ej1, ej2 = EPOCH.jd("UTC")
+    days = float(ej1 - T.JD_1950) + float(ej2)
+    jd1, jd2 = (np.asarray(v, float) for v in (EPOCH + t).jd("UTC"))
+    scale = np.array([1e-6, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3, 1e-4])
+
+    def resid(p):
+        rr, _v, _s = T._propagate(f.elements + p * scale, days, jd1, jd2)
+        return np.full(r.size, 1e6) if rr is None else (rr - r).ravel()
+    p0 = np.random.default_rng(3).normal(0.0, 1.0, 7)
+    sol = least_squares(resid, p0, xtol=1e-12, ftol=1e-12, diff_step=1e-4)
+    other = np.sqrt(np.mean(np.sum(sol.fun.reshape(-1, 3) ** 2, 1)))
+    assert other > f.rms_position_m * (1 - 1e-4), (other, f.rms_position_m)
