@@ -27,11 +27,11 @@ def build_parser():
     fo.add_argument("--cycle-days", type=float, default=None,
                     help="days of the full-force-model drift cycle (0: skip; ~1.1 s per simulated day)")
     fo.add_argument("--density-scale", type=float, default=None,
-                    help="factor on the NRLMSISE-00 density in the drift cycle (default 2.49: the paper's "
-                         "2.35e-12 kg/m3 at 500 km; 1: MSIS with the real 2002 flux)")
+                    help="run one drift cycle with this factor on the NRLMSISE-00 density (2.49: the paper's "
+                         "2.35e-12 kg/m3 at 500 km; 1: MSIS with the real 2002 flux); default: the job's cycles")
     fo.add_argument("--db-model", choices=("constant", "pitch2"), default=None,
-                    help="differential ballistic coefficient: held at its 260 km value (default, reproduces "
-                         "Table 2) or following the pitch angle as c*pitch^2")
+                    help="run one drift cycle with this differential ballistic coefficient: held at its "
+                         "260 km value or following the pitch angle as c*pitch^2; default: the job's cycles")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")

@@ -2,9 +2,10 @@
 
 Writes ``report.json`` (every figure beside the paper's value) and PNGs: relative motion after the
 separation (Fig. 2), the L-Da phase plane (Fig. 4, the analytical cycle) and the TLE-based pitch/yaw
-errors over a week (Fig. 5), the station-keeping planner's proposal, and the full-force-model drift
-cycle (Table 2's simulation row, NRLMSISE-00 with the real 2002 solar flux on a daily grid, the leading
-spacecraft's ballistic coefficient following its pitch).
+errors over a week (Fig. 5), the station-keeping planner's proposal, and full-force-model drift
+cycles for Table 2's simulation row (NRLMSISE-00 with the real 2002 solar flux on a daily grid; by
+default two cases side by side: the paper's mean density with a constant DB, and the plain MSIS density
+with the leading spacecraft's ballistic coefficient following its pitch).
 """
 from __future__ import annotations
 
@@ -43,18 +44,39 @@ def _factory(degree=30):
     return make
 
 
-# the embedded default job (= data/jobs/grace_formation.toml) and the [formation] table's schema
-DEFAULTS = {"cycle_days": 240.0, "density_scale": 2.49, "db_model": "constant", "output_dir": "runs"}
-FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "density_scale": (_NUM, False), "db_model": (str, False),
-                    "output_dir": (str, False)}
+# the embedded default job (= data/jobs/grace_formation.toml) and the [formation] table's schema.
+# Two drift cycles, run side by side (one process each): Table 2's simulation row at the paper's mean
+# density with DB held constant, and the issue's literal setup (plain NRLMSISE-00 with the real flux,
+# DB following the pitch angle).
+DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49, "db_model": "constant"},
+                  {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
+DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}
+CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False)}
+FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cycle": (list, False),
+                    "density_scale": (_NUM, False), "db_model": (str, False)}   # the last two: one-cycle shorthand
+DB_MODELS = ("constant", "pitch2")
+
+
+def _cycle_case(c):
+    """A drift-cycle case with defaults filled in and its values checked."""
+    case = {"density_scale": 2.49, "db_model": "constant", **c}
+    if not case["density_scale"] > 0:
+        raise ValueError(f"od formation: the density scale must be positive, got {case['density_scale']}")
+    if case["db_model"] not in DB_MODELS:
+        raise ValueError(f"od formation: db_model must be 'constant' or 'pitch2', got {case['db_model']!r}")
+    case.setdefault("label", f"density x{float(case['density_scale']):g}, "
+                             f"{'constant' if case['db_model'] == 'constant' else 'pitch-following'} DB")
+    return case
+
+
+def _run_cycle(case, days, progress=None):
+    return fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=days, density_scale=float(case["density_scale"]),
+                                     pitch_following=case["db_model"] == "pitch2", progress=progress)
 
 
 def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DEFAULTS["cycle_days"],
-                  density_scale=DEFAULTS["density_scale"], db_model=DEFAULTS["db_model"]):
-    if not density_scale > 0:
-        raise ValueError(f"od formation: --density-scale must be positive, got {density_scale}")
-    if db_model not in ("constant", "pitch2"):
-        raise ValueError(f"od formation: --db-model must be 'constant' or 'pitch2', got {db_model!r}")
+                  cycles=DEFAULT_CYCLES):
+    cycles = [_cycle_case(c) for c in cycles]
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
@@ -112,31 +134,39 @@ def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DE
                                  **plan}
     progress(f"station keeping: next burn at day {plan['burn']['t_days']:.0f} (exit in {plan['exit_without_burn_days']:.0f} d "
              f"without it), dv {plan['burn']['dv_m_s'] * 100:.2f} cm/s, then {plan['days_in_box_after_burn']:.0f} d in the box")
-    cycle = None
-    if cycle_days > 0:
-        cycle = fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=cycle_days,
-                                          density_scale=density_scale, pitch_following=db_model == "pitch2",
-                                          progress=progress)
-        closed = math.isfinite(cycle["t_cyc_days"])
-        report["table2_simulation"] = {"dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
-                                       "t_cyc_days": cycle["t_cyc_days"] if closed else None,
-                                       "cycle_closed": closed, "t_Lmin_days": cycle["t_Lmin_days"],
-                                       "days_simulated": cycle_days, "density_scale": density_scale,
-                                       "db_model": db_model,
-                                       "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
-                                       "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}}
-        tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
-            f"cycle not closed in {cycle_days:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
-        progress(f"drift cycle: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
-                 f"{tc} (paper 90 km, 15.5 m, 174 d)")
+    results = []
+    if cycle_days > 0 and cycles:
+        progress(f"drift cycles: {len(cycles)} case(s) of {cycle_days:.0f} days "
+                 f"({'in parallel, ' if len(cycles) > 1 else ''}a few minutes each)")
+        if len(cycles) == 1:
+            results = [_run_cycle(cycles[0], cycle_days, progress)]
+        else:
+            import os
+            from concurrent.futures import ProcessPoolExecutor
+            with ProcessPoolExecutor(max_workers=min(len(cycles), os.cpu_count() or 1)) as pool:
+                results = list(pool.map(_run_cycle, cycles, [cycle_days] * len(cycles)))
+        report["table2_simulation"] = []
+        for case, cycle in zip(cycles, results):
+            closed = math.isfinite(cycle["t_cyc_days"])
+            report["table2_simulation"].append({
+                "label": case["label"], "dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
+                "t_cyc_days": cycle["t_cyc_days"] if closed else None, "cycle_closed": closed,
+                "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": cycle_days,
+                "density_scale": float(case["density_scale"]), "db_model": case["db_model"],
+                "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
+                "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}})
+            tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
+                f"cycle not closed in {cycle_days:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
+            progress(f"drift cycle [{case['label']}]: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
+                     f"{tc} (paper 90 km, 15.5 m, 174 d)")
     report["wall_s"] = time.perf_counter() - t_start
     with RunFolder(out_base, "grace-formation") as run:
         write_json(run.path / "report.json", report)
-        _figures(run.path, sep, point, cycle)
+        _figures(run.path, sep, point, list(zip(cycles, results)))
     return run.final, report
 
 
-def _figures(folder, sep, point, cycle=None):
+def _figures(folder, sep, point, cycles=()):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -160,11 +190,9 @@ def _figures(folder, sep, point, cycle=None):
     da, L, _ = fm.phase_plane(1.56e-5, 2.35e-12, 6878e3, 0.0011, 100e3, 170e3)
     fig, ax = plt.subplots(figsize=(6, 4.5))
     ax.plot(L / 1e3, da, label="analytical (eqs. 4-6, Table 2 inputs)")
-    if cycle is not None:
+    for case, cycle in cycles:
         Lc = np.interp(cycle["fit_t"], cycle["t"], cycle["L"])
-        sc = cycle.get("density_scale", 1.0)
-        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3,
-                label="numerical cycle (NRLMSISE-00, 2002" + (f", density x{sc:.2f})" if sc != 1.0 else ")"))
+        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3, label=f"numerical, 2002: {case['label']}")
     ax.legend(fontsize=8)
     ax.set_xlabel("separation L [km]")
     ax.set_ylabel("mean semi-major axis difference [m]")
@@ -201,20 +229,35 @@ def load_formation_job(path):
     if not isinstance(table, dict):
         raise JobError(f"{p}: [formation] must be a table")
     _check(table, FORMATION_SCHEMA, "formation", p)
-    return dict(table)
+    out = dict(table)
+    if "cycle" in out:
+        if "density_scale" in out or "db_model" in out:
+            raise JobError(f"{p}: give either [[formation.cycle]] tables or formation.density_scale/db_model, not both")
+        for i, c in enumerate(out["cycle"]):
+            if not isinstance(c, dict):
+                raise JobError(f"{p}: formation.cycle[{i}] must be a table ([[formation.cycle]])")
+            _check(c, CYCLE_SCHEMA, f"formation.cycle[{i}]", p)
+            if c.get("db_model", "constant") not in DB_MODELS:
+                raise JobError(f"{p}: formation.cycle[{i}].db_model must be one of {', '.join(DB_MODELS)}, "
+                               f"got {c['db_model']!r}")
+    elif "density_scale" in out or "db_model" in out:        # one-cycle shorthand
+        out["cycle"] = [{k: out.pop(k) for k in ("density_scale", "db_model") if k in out}]
+    return out
 
 
 def main(args) -> int:
     settings = dict(DEFAULTS)
     if getattr(args, "job", None):
         settings.update(load_formation_job(args.job))
-    for key, arg in (("cycle_days", "cycle_days"), ("density_scale", "density_scale"), ("db_model", "db_model"),
-                     ("output_dir", "output")):
+    for key, arg in (("cycle_days", "cycle_days"), ("output_dir", "output")):
         if getattr(args, arg, None) is not None:                 # the command line overrides the job
             settings[key] = getattr(args, arg)
+    one = {k: getattr(args, k) for k in ("density_scale", "db_model") if getattr(args, k, None) is not None}
+    if one:                                                      # --density-scale / --db-model: one cycle
+        first = {k: v for k, v in settings["cycle"][0].items() if k != "label"}
+        settings["cycle"] = [{**first, **one}]
     folder, report = run_formation(settings["output_dir"], progress=(lambda *a: None) if args.quiet else print,
-                                   cycle_days=float(settings["cycle_days"]),
-                                   density_scale=float(settings["density_scale"]), db_model=settings["db_model"])
+                                   cycle_days=float(settings["cycle_days"]), cycles=settings["cycle"])
     print(f"od formation: wrote {folder}/")
     for p in sorted(folder.iterdir()):
         print(f"  {p.name}")

@@ -106,7 +106,10 @@ def test_od_formation_writes_the_report(tmp_path):
     assert rep["table1_pitch_deg"]["computed"] == {str(k): v for k, v in rep["table1_pitch_deg"]["paper"].items()}
     assert rep["mean_sma_difference"]["scatter_m"] < 0.5
     assert rep["relative_pointing"]["pitch_max"] < 0.5e-3
-    assert rep["table2_simulation"]["days_simulated"] == 5.0
+    rows = rep["table2_simulation"]                       # the two default cases, run side by side
+    assert [r["db_model"] for r in rows] == ["constant", "pitch2"]
+    assert all(r["days_simulated"] == 5.0 for r in rows)
+    assert rows[0]["mean_density"] > 2.0 * rows[1]["mean_density"]     # x2.49 against plain MSIS
 
 
 def test_station_keeping_planner():
@@ -188,6 +191,14 @@ def test_formation_job_file_and_its_errors(tmp_path, capsys):
     bad.write_text("[formation]\ndensity_scale = \"high\"\n")
     with pytest.raises(JobError, match=r"'formation.density_scale' has the wrong type"):
         load_formation_job(bad)
+    bad.write_text("[formation]\n[[formation.cycle]]\ndensity_scale = 2.0\ndb_mode = \"pitch2\"\n")
+    with pytest.raises(JobError, match=r"unknown key 'formation.cycle\[0\].db_mode'"):
+        load_formation_job(bad)
+    bad.write_text("[formation]\n[[formation.cycle]]\n[[formation.cycle]]\ndb_model = \"linear\"\n")
+    with pytest.raises(JobError, match=r"formation.cycle\[1\].db_model must be one of constant, pitch2"):
+        load_formation_job(bad)
+    bad.write_text("[formation]\ndb_model = \"pitch2\"\n")             # one-cycle shorthand
+    assert load_formation_job(bad)["cycle"] == [{"db_model": "pitch2"}]
     bad.write_text("[formation]\ncycle_days = \n")
     assert main(["formation", "-q", str(bad)]) != 0
     assert "not valid TOML" in capsys.readouterr().err

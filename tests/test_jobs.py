@@ -141,7 +141,10 @@ def test_example_jobs_are_valid():
     from od.formation_job import load_formation_job
     for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
         if path.name == "grace_formation.toml":            # an `od formation` job: its own schema
-            assert load_formation_job(path)["db_model"] in ("constant", "pitch2")
+            from od.formation_job import DEFAULTS
+            job = load_formation_job(path)
+            assert [c["db_model"] for c in job["cycle"]] == ["constant", "pitch2"]
+            assert job == DEFAULTS                          # the file is the embedded default
             continue
         job = load_job(path)
         for sat in job.satellites:
