@@ -192,7 +192,11 @@ def _figures(folder, sep, point, cycles=()):
     ax.plot(L / 1e3, da, label="analytical (eqs. 4-6, Table 2 inputs)")
     for case, cycle in cycles:
         Lc = np.interp(cycle["fit_t"], cycle["t"], cycle["L"])
-        ax.plot(Lc / 1e3, cycle["da"], ".", ms=3, label=f"numerical, 2002: {case['label']}")
+        k = np.ones(Lc.size, bool)
+        if math.isfinite(cycle["t_cyc_days"]):                    # one cycle, as in the paper's figure
+            k = cycle["fit_t"] <= (cycle["t_cyc_days"] + 3.0) * 86400.0
+        closed = "" if math.isfinite(cycle["t_cyc_days"]) else f", not closed in {cycle['t'][-1] / 86400:.0f} d"
+        ax.plot(Lc[k] / 1e3, cycle["da"][k], ".", ms=3, label=f"numerical, 2002: {case['label']}{closed}")
     ax.legend(fontsize=8)
     ax.set_xlabel("separation L [km]")
     ax.set_ylabel("mean semi-major axis difference [m]")
