@@ -96,17 +96,19 @@ def relative_pointing_study(traj_a, traj_b, epoch, days=7.0, step=60.0, fit_kw=N
     """TLEs fitted to both trajectories, SGP4 prediction of both over ``days``, pitch/yaw errors of
     the predicted line of sight against the numerical truth.
 
-    The fits span 16 orbits (about a day) by default: at 300 km a six-orbit fit leaves B* to absorb
+    The fits span 32 orbits (about two days) by default: at 300 km a six-orbit fit leaves B* to absorb
     along-track model differences, and although the common errors still cancel in the line of sight
-    (pitch 0.51 mrad max), the individual positions drift by thousands of kilometres in a week; one
-    day of data pins B* down (positions within ~20 km, as the paper reports, pitch 0.12 mrad max).
+    (pitch 0.51 mrad max), the individual positions drift by thousands of kilometres in a week; a day
+    of data gives positions within ~20 km (pitch 0.12 mrad max), two days within ~7 km (0.10 mrad).
+    The pitch error that remains is mostly the common eccentricity-vector error (SGP4 has zonals to
+    J4 only), which tilts both spacecraft's local horizontal alike: pitch error ~ de.
 
     Returns dict with times, pitch/yaw errors [rad], their maxima and RMS, and the two fits.
     """
     from models.tle import SGP4
 
     from .tlefit import fit_trajectory
-    kw = {"orbits": 16.0}
+    kw = {"orbits": 32.0}
     kw.update(fit_kw or {})
     fa = fit_trajectory(traj_a, epoch, **kw)
     fb = fit_trajectory(traj_b, epoch, **kw)
