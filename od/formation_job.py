@@ -106,8 +106,15 @@ def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DE
     report["drift_stop"] = {"iterations": [{"plan": h["plan"], "separation_m": h["separation_m"],
                                             "drift_per_orbit_m": h["drift_per_orbit_m"]} for h in stop],
                             "paper": {"dv_m_s": 0.3, "duration_min": 25}}
+    # the option: a sequence of three smaller burns (each within 30 % duty over an orbit), same arrival
+    seq = fm.drift_stop(make, x1, x2, da0, 220e3, 3.5 * 86400.0, n_burns=3, duty=0.3)
+    report["drift_stop_sequence"] = {"n_burns": 3, "duty": 0.3,
+                                     "iterations": [{"plan": h["plan"], "separation_m": h["separation_m"],
+                                                     "drift_per_orbit_m": h["drift_per_orbit_m"]} for h in seq]}
     progress(f"separation: {sep['drift_per_orbit_m'] / 1e3:.2f} km/orbit, 220 km after {sep['time_to_target_days']:.2f} d; "
-             f"drift stop {stop[-1]['plan'][0][1]:.3f} m/s, residual drift {stop[-1]['drift_per_orbit_m']:.1f} m/orbit")
+             f"drift stop {stop[-1]['plan'][0][1]:.3f} m/s, residual drift {stop[-1]['drift_per_orbit_m']:.1f} m/orbit; "
+             f"or 3 burns " + " + ".join(f"{b[1]:.3f}" for b in seq[-1]["plan"]) +
+             f" m/s, residual {seq[-1]['drift_per_orbit_m']:.1f} m/orbit")
     # ---------------------------------------------------------------- mean semi-major axes and pointing
     make30 = _factory(30)
     xa = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
