@@ -185,18 +185,16 @@ def test_formation_job_file_and_its_errors(tmp_path, capsys):
     shipped = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"
     assert {k: v for k, v in load_formation_job(shipped).items()} == DEFAULTS
     bad = tmp_path / "bad.toml"
-    bad.write_text("[formation]\ncycle_dayz = 10\n")
-    with pytest.raises(JobError, match=r"bad.toml: unknown key 'formation.cycle_dayz'"):
-        load_formation_job(bad)
-    bad.write_text("[formation]\ndensity_scale = \"high\"\n")
-    with pytest.raises(JobError, match=r"'formation.density_scale' has the wrong type"):
-        load_formation_job(bad)
-    bad.write_text("[formation]\n[[formation.cycle]]\ndensity_scale = 2.0\ndb_mode = \"pitch2\"\n")
-    with pytest.raises(JobError, match=r"unknown key 'formation.cycle\[0\].db_mode'"):
-        load_formation_job(bad)
-    bad.write_text("[formation]\n[[formation.cycle]]\n[[formation.cycle]]\ndb_model = \"linear\"\n")
-    with pytest.raises(JobError, match=r"formation.cycle\[1\].db_model must be one of constant, pitch2"):
-        load_formation_job(bad)
+    cases = [("[formation]\ncycle_dayz = 10\n", r"bad.toml: unknown key 'formation.cycle_dayz'"),
+             ("[formation]\ndensity_scale = \"high\"\n", r"'formation.density_scale' has the wrong type"),
+             ("[formation]\n[[formation.cycle]]\ndensity_scale = 2.0\ndb_mode = \"pitch2\"\n",
+              r"unknown key 'formation.cycle\[0\].db_mode'"),
+             ("[formation]\n[[formation.cycle]]\n[[formation.cycle]]\ndb_model = \"linear\"\n",
+              r"formation.cycle\[1\].db_model must be one of constant, pitch2")]
+    for text, message in cases:
+        bad.write_text(text)
+        with pytest.raises(JobError, match=message):
+            load_formation_job(bad)
     bad.write_text("[formation]\ndb_model = \"pitch2\"\n")             # one-cycle shorthand
     assert load_formation_job(bad)["cycle"] == [{"db_model": "pitch2"}]
     bad.write_text("[formation]\ncycle_days = \n")
