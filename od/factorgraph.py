@@ -60,6 +60,60 @@ class RobustSmoother:
             self._cache_key = key
         return self._comp, self._A
 
+    def _factor(self, i, XK, clk_key, amb_key):
+        """The robust factor of measurement row i: computed (orbit + clock [+ ambiguity]) - observed."""
+        m = self.meas_rows
+        keys = [XK, clk_key[int(self.core.clock_group[i])]]
+        with_amb = m.kind[i] == "gps_phase"
+        if with_amb:
+            keys.append(amb_key[int(m.arc[i])])
+        z = float(m.value[i])
+        solver = self
+
+        def err(this, vals, H):
+            X = vals.atVector(keys[0])
+            c, A = solver._evaluate(X)
+            e = c[i] + vals.atVector(keys[1])[0] + (vals.atVector(keys[2])[0] if with_amb else 0.0) - z
+            if H is not None:
+                H[0] = A[i:i + 1]
+                H[1] = np.ones((1, 1))
+                if with_amb:
+                    H[2] = np.ones((1, 1))
+            return np.array([e])
+        return gtsam.CustomFactor(self._noise(m.sigma[i]), gtsam.KeyVector(keys), err)
+
+    @property
+    def meas_rows(self):
+        return self.core.meas
+
+    def _x0_prior(self, XK, X0):
+        core = self.core
+        sig = np.where(np.isfinite(core.sig0[:self.n_orbit]), core.sig0[:self.n_orbit],
+                       1e6 * np.maximum(np.abs(X0), 1.0))
+        return gtsam.PriorFactorVector(XK, core.apriori[:self.n_orbit], gtsam.noiseModel.Diagonal.Sigmas(sig))
+
+    def _solution(self, X, clk, amb, cov, iterations, converged, message, t0, log_extra=None):
+        """Post-fit residuals, M-estimator weights and the Solution for x0 = X with clocks/ambiguities."""
+        core, m = self.core, self.core.meas
+        comp, _ = self._evaluate(X)
+        post = np.empty(len(m))
+        for i in range(len(m)):
+            e = comp[i] + clk(int(core.clock_group[i]))
+            if m.kind[i] == "gps_phase":
+                e += amb(int(m.arc[i]))
+            post[i] = m.value[i] - e
+        z = np.abs(post) / m.sigma
+        w = np.where(z <= self.k, 1.0, self.k / np.maximum(z, 1e-300)) if self.robust == "huber" else \
+            1.0 / (1.0 + (z / self.k) ** 2)
+        self._apply_final(X)
+        traj = Propagator(self.model, **core.prop_kw).propagate(X[:6], core.t_end)
+        log = {"iterations": iterations, "propagations": self.propagations, "wall_s": time.perf_counter() - t0}
+        log.update(log_extra or {})
+        return Solution(core.names[:self.n_orbit], X.copy(), core.apriori[:self.n_orbit].copy(), cov, core.rows,
+                        m.kind.copy(), post.copy(), post, m.sigma.copy(), np.zeros(len(m), bool), [log],
+                        converged, message, f"factor graph ({self.robust}{', iSAM2' if 'updates' in log else ''})",
+                        traj, extra={"t": m.t.copy(), "weights": w, "measurements": m})
+
     def solve(self) -> Solution:
         core = self.core
         m = core.meas
@@ -69,9 +123,7 @@ class RobustSmoother:
         XK = gtsam.symbol("x", 0)
         X0 = core.values[:self.n_orbit].copy()
         values.insert(XK, X0)
-        sig = np.where(np.isfinite(core.sig0[:self.n_orbit]), core.sig0[:self.n_orbit],
-                       1e6 * np.maximum(np.abs(X0), 1.0))
-        graph.add(gtsam.PriorFactorVector(XK, core.apriori[:self.n_orbit], gtsam.noiseModel.Diagonal.Sigmas(sig)))
+        graph.add(self._x0_prior(XK, X0))
         # initial ambiguities (phase - code) and clocks (median code - geometry per epoch)
         traj = Propagator(self.model, **core.prop_kw).propagate(X0[:6], core.t_end, variational=False)
         core._initialise_ambiguities(traj)
@@ -89,59 +141,126 @@ class RobustSmoother:
             c0 = float(np.median(m.value[rows] - comp[rows])) if rows.size else 0.0
             clk_key[g] = gtsam.symbol("c", g)
             values.insert(clk_key[g], np.array([c0]))
-        solver = self
-
-        def make(i, keys, with_amb):
-            z = float(m.value[i])
-
-            def err(this, vals, H):
-                X = vals.atVector(keys[0])
-                c, A = solver._evaluate(X)
-                e = c[i] + vals.atVector(keys[1])[0] + (vals.atVector(keys[2])[0] if with_amb else 0.0) - z
-                if H is not None:
-                    H[0] = A[i:i + 1]
-                    H[1] = np.ones((1, 1))
-                    if with_amb:
-                        H[2] = np.ones((1, 1))
-                return np.array([e])
-            return err
-
         for i in range(len(m)):
-            keys = [XK, clk_key[int(core.clock_group[i])]]
-            with_amb = m.kind[i] == "gps_phase"
-            if with_amb:
-                keys.append(amb_key[int(m.arc[i])])
-            graph.add(gtsam.CustomFactor(self._noise(m.sigma[i]), gtsam.KeyVector(keys), make(i, keys, with_amb)))
+            graph.add(self._factor(i, XK, clk_key, amb_key))
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.max_iter)
         params.setRelativeErrorTol(1e-7)
         opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
         result = opt.optimize()
         X = result.atVector(XK)
-        comp, _ = self._evaluate(X)
-        post = np.empty(len(m))
-        for i in range(len(m)):
-            e = comp[i] + result.atVector(clk_key[int(core.clock_group[i])])[0]
-            if m.kind[i] == "gps_phase":
-                e += result.atVector(amb_key[int(m.arc[i])])[0]
-            post[i] = m.value[i] - e
         try:
             cov = gtsam.Marginals(graph, result).marginalCovariance(XK)
         except RuntimeError:
             cov = np.full((self.n_orbit, self.n_orbit), np.nan)
-        # weights the M-estimator gave each row (1: full weight)
-        z = np.abs(post) / m.sigma
-        w = np.where(z <= self.k, 1.0, self.k / np.maximum(z, 1e-300)) if self.robust == "huber" else \
-            1.0 / (1.0 + (z / self.k) ** 2)
         converged = opt.iterations() < self.max_iter
-        self._apply_final(X)
-        traj = Propagator(self.model, **core.prop_kw).propagate(X[:6], core.t_end)
-        return Solution(core.names[:self.n_orbit], X.copy(), core.apriori[:self.n_orbit].copy(), cov, core.rows,
-                        m.kind.copy(), post.copy(), post, m.sigma.copy(), np.zeros(len(m), bool),
-                        [{"iterations": opt.iterations(), "error": graph.error(result), "propagations": self.propagations,
-                          "wall_s": time.perf_counter() - t0}],
-                        converged, "" if converged else f"Levenberg-Marquardt stopped after {self.max_iter} iterations",
-                        f"factor graph ({self.robust})", traj, extra={"t": m.t.copy(), "weights": w, "measurements": m})
+        return self._solution(X, lambda g: result.atVector(clk_key[g])[0], lambda a: result.atVector(amb_key[a])[0],
+                              cov, opt.iterations(), converged,
+                              "" if converged else f"Levenberg-Marquardt stopped after {self.max_iter} iterations", t0,
+                              {"error": graph.error(result)})
+
+    def solve_incremental(self, chunk=600.0, relinearize_threshold=1e-3, max_steps=2, final_steps=10, tolerance=1e-3,
+                          progress=None) -> Solution:
+        """The same robust problem processed as the data arrive, with gtsam's iSAM2.
+
+        Measurements are added in ``chunk``-second blocks in time order: each block brings its factors,
+        the clocks of its epochs and the ambiguities of arcs that start in it (initial value: the
+        block's median phase-minus-code; nothing later is looked at).  After each block iSAM2 updates
+        the Bayes tree -- only the cliques the new factors touch, and x0 relinearised only when it
+        moved by more than ``relinearize_threshold`` -- and repeats the update (at most ``max_steps``
+        per block, ``final_steps`` after the last) until x0 changes by less than ``tolerance`` (m for
+        position, mm/s for velocity, parameters as they are).  This is
+        where iSAM2 helps: a near-real-time estimate after every block, at the cost of the new
+        block rather than of a re-solve of everything so far.  ``extra['history']`` holds, per
+        block, its end time, the x0 estimate, the wall time and the propagations so far.
+        """
+        core = self.core
+        m = core.meas
+        t0 = time.perf_counter()
+        XK = gtsam.symbol("x", 0)
+        X = core.values[:self.n_orbit].copy()
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(relinearize_threshold)
+        params.relinearizeSkip = 1
+        isam = gtsam.ISAM2(params)
+        scale = np.ones(self.n_orbit)
+        scale[3:6] = 1e3
+        order = np.argsort(m.t, kind="stable")
+        edges = np.arange(float(m.t[order[0]]) + chunk, float(m.t[order[-1]]) + chunk, chunk)
+        clk_key, amb_key, history = {}, {}, []
+        code_at = {(round(float(m.t[i]), 6), m.other[i]): float(m.value[i]) for i in np.nonzero(m.kind == "gps_code")[0]}
+        start = 0
+        steps_total = 0
+        for edge in edges:
+            stop = int(np.searchsorted(m.t[order], edge, side="right"))
+            rows = order[start:stop]
+            start = stop
+            if rows.size == 0:
+                continue
+            graph = gtsam.NonlinearFactorGraph()
+            values = gtsam.Values()
+            if not history:
+                values.insert(XK, X)
+                graph.add(self._x0_prior(XK, X))
+            comp, _ = self._evaluate(X)
+            for g in np.unique(core.clock_group[rows]):
+                g = int(g)
+                if g not in clk_key:
+                    sel = rows[(core.clock_group[rows] == g) & (m.kind[rows] == "gps_code")]
+                    clk_key[g] = gtsam.symbol("c", g)
+                    values.insert(clk_key[g], np.array([float(np.median(m.value[sel] - comp[sel])) if sel.size else 0.0]))
+            for i in rows[m.kind[rows] == "gps_phase"]:
+                a = int(m.arc[i])
+                if a not in amb_key:
+                    sel = rows[(m.kind[rows] == "gps_phase") & (m.arc[rows] == a)]
+                    d = [m.value[j] - code_at[(round(float(m.t[j]), 6), m.other[j])] for j in sel
+                         if (round(float(m.t[j]), 6), m.other[j]) in code_at]
+                    v0 = float(np.median(d)) if d else 0.0
+                    amb_key[a] = gtsam.symbol("a", a)
+                    values.insert(amb_key[a], np.array([v0]))
+                    graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([v0]),
+                                                      gtsam.noiseModel.Isotropic.Sigma(1, core.amb_sigma)))
+            for i in rows:
+                graph.add(self._factor(int(i), XK, clk_key, amb_key))
+            isam.update(graph, values)
+            steps = 1
+            X_new = isam.calculateEstimate().atVector(XK)
+            while steps < max_steps and np.abs((X_new - X) * scale).max() > tolerance:
+                X = X_new
+                isam.update()
+                steps += 1
+                X_new = isam.calculateEstimate().atVector(XK)
+            X = X_new
+            steps_total += steps
+            history.append({"t": float(edge), "x0": X.copy(), "steps": steps, "wall_s": time.perf_counter() - t0,
+                            "propagations": self.propagations})
+            if progress:
+                progress(f"iSAM2: data to {edge / 60:.0f} min, {steps} update(s), {self.propagations} propagations")
+        # settle: after the last block, update until x0 stops moving (the final, smoothed estimate)
+        settle = 0
+        X_new = isam.calculateEstimate().atVector(XK)
+        while settle < final_steps:
+            isam.update()
+            settle += 1
+            X, X_new = X_new, isam.calculateEstimate().atVector(XK)
+            if np.abs((X_new - X) * scale).max() <= tolerance:
+                break
+        steps_total += settle
+        result = isam.calculateEstimate()
+        X = result.atVector(XK)
+        if not np.all(np.isfinite(X)):
+            raise RuntimeError("iSAM2: the incremental estimate is not finite (diverged)")
+        try:
+            cov = isam.marginalCovariance(XK)
+        except RuntimeError:
+            cov = np.full((self.n_orbit, self.n_orbit), np.nan)
+        converged = settle < final_steps
+        sol = self._solution(X, lambda g: result.atVector(clk_key[g])[0], lambda a: result.atVector(amb_key[a])[0],
+                             cov, steps_total, converged,
+                             "" if converged else f"iSAM2: x0 still moving after {final_steps} final updates",
+                             t0, {"updates": len(history)})
+        sol.extra["history"] = history
+        return sol
 
     def _apply_final(self, X):
         self.core._apply(X)

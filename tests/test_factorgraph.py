@@ -31,6 +31,8 @@ def runs():
         out[f"robust {lab}"] = (rms(sol.trajectory), sol)
         lsq = BatchLeastSquares(est, X0 + ERR, meas, gps=gps, edit_sigma=np.inf).solve()
         out[f"lsq {lab}"] = (rms(lsq.trajectory), lsq)
+    inc = RobustSmoother(est, X0 + ERR, dirty, gps).solve_incremental(chunk=600.0)
+    out["isam2 dirty"] = (rms(inc.trajectory), inc)
     return out
 
 
@@ -55,3 +57,20 @@ def test_outliers_get_small_weights(runs):
     m = sol.extra["measurements"]
     bad = (m.flag & FLAG_OUTLIER) > 0
     assert np.median(sol.extra["weights"][bad]) < 0.2 and np.median(sol.extra["weights"][~bad]) == 1.0
+
+
+def test_isam2_incremental_estimate_matches_the_batch_smoother(runs):
+    """The robust problem fed to iSAM2 in 10-minute blocks: an estimate after every block, and at
+    the end the batch (Levenberg-Marquardt) answer to a small fraction of its sigma."""
+    r, inc = runs["isam2 dirty"]
+    _, batch = runs["robust dirty"]
+    assert inc.converged, inc.message
+    hist = inc.extra["history"]
+    assert len(hist) == 12 and all(b["t"] > a["t"] for a, b in zip(hist, hist[1:]))
+    sig = np.sqrt(np.diag(batch.covariance))[:6]
+    assert np.all(np.abs(inc.values[:6] - batch.values[:6]) < 0.3 * sig), (inc.values[:6] - batch.values[:6]) / sig
+    assert r < 1.5 * runs["robust clean"][0]                              # still robust to the gross errors
+    assert np.all(np.isfinite(inc.covariance)) and np.all(np.diag(inc.covariance) > 0)
+    # the running estimate approaches the final one as data arrive
+    err = [np.linalg.norm(h["x0"][:3] - inc.values[:3]) for h in hist]
+    assert err[-1] < 0.2 * err[0] or err[0] < 1e-3
