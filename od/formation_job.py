@@ -51,7 +51,8 @@ def _factory(degree=30):
 DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49, "db_model": "constant"},
                   {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
 DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}
-CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False)}
+CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False),
+                "days": (_NUM, False)}        # days: this case's length (default: formation.cycle_days)
 FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cycle": (list, False),
                     "density_scale": (_NUM, False), "db_model": (str, False)}   # the last two: one-cycle shorthand
 DB_MODELS = ("constant", "pitch2")
@@ -64,12 +65,15 @@ def _cycle_case(c):
         raise ValueError(f"od formation: the density scale must be positive, got {case['density_scale']}")
     if case["db_model"] not in DB_MODELS:
         raise ValueError(f"od formation: db_model must be 'constant' or 'pitch2', got {case['db_model']!r}")
+    if "days" in case and not case["days"] > 0:
+        raise ValueError(f"od formation: a drift cycle's days must be positive, got {case['days']}")
     case.setdefault("label", f"density x{float(case['density_scale']):g}, "
                              f"{'constant' if case['db_model'] == 'constant' else 'pitch-following'} DB")
     return case
 
 
 def _run_cycle(case, days, progress=None):
+    days = float(case.get("days", days))
     return fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=days, density_scale=float(case["density_scale"]),
                                      pitch_following=case["db_model"] == "pitch2", progress=progress)
 
@@ -158,12 +162,12 @@ def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DE
             report["table2_simulation"].append({
                 "label": case["label"], "dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
                 "t_cyc_days": cycle["t_cyc_days"] if closed else None, "cycle_closed": closed,
-                "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": cycle_days,
+                "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": float(case.get("days", cycle_days)),
                 "density_scale": float(case["density_scale"]), "db_model": case["db_model"],
                 "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
                 "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}})
             tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
-                f"cycle not closed in {cycle_days:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
+                f"cycle not closed in {case.get('days', cycle_days):.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
             progress(f"drift cycle [{case['label']}]: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
                      f"{tc} (paper 90 km, 15.5 m, 174 d)")
     report["wall_s"] = time.perf_counter() - t_start

@@ -112,6 +112,20 @@ def test_od_formation_writes_the_report(tmp_path):
     assert rows[0]["mean_density"] > 2.0 * rows[1]["mean_density"]     # x2.49 against plain MSIS
 
 
+def test_od_formation_job_with_its_own_cycles(tmp_path):
+    import json
+
+    from od.cli import main
+    job = tmp_path / "two.toml"
+    job.write_text('[formation]\ncycle_days = 4\n[[formation.cycle]]\nlabel = "A"\ndb_model = "pitch2"\n'
+                   '[[formation.cycle]]\nlabel = "B"\ndensity_scale = 1.5\ndays = 3\n')
+    assert main(["formation", "-q", "-o", str(tmp_path / "out"), str(job)]) == 0
+    rep = json.loads(next((tmp_path / "out").iterdir()).joinpath("report.json").read_text())
+    rows = rep["table2_simulation"]
+    assert [(r["label"], r["db_model"], r["density_scale"], r["days_simulated"]) for r in rows] == \
+        [("A", "pitch2", 2.49, 4.0), ("B", "constant", 1.5, 3.0)]
+
+
 def test_station_keeping_planner():
     rho = lambda t: 2.35e-12                                            # noqa: E731 (Table 2 conditions)
     a, n, dB = 6878e3, 0.0011, 1.56e-5
