@@ -114,3 +114,49 @@ def test_issue_case_rms_is_the_least_squares_minimum_and_within_orekits_figure()
     sol = least_squares(resid, p0, xtol=1e-12, ftol=1e-12, diff_step=1e-4)
     other = np.sqrt(np.mean(np.sum(sol.fun.reshape(-1, 3) ** 2, 1)))
     assert other > f.rms_position_m * (1 - 1e-4), (other, f.rms_position_m)
+
+
+def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
+    """`od tle fit --ephemeris` on the two ephemeris formats the toolkit writes: the same TLE from
+    both, close to a fit of the live trajectory; a malformed file names its line."""
+    from od.cli import main
+    from od.output import write_ephemeris_csv, write_oem
+    t = np.arange(0.0, 40000.0, 60.0)
+    x = pair[0].state(t)
+    write_oem(tmp_path / "a.oem", EPOCH, t, x, "A")
+    write_ephemeris_csv(tmp_path / "a.csv", EPOCH, t, x, "A")
+    tles = []
+    for name in ("a.oem", "a.csv"):
+        assert main(["tle", "fit", "--ephemeris", str(tmp_path / name)]) == 0
+        out = capsys.readouterr().out.splitlines()
+        l1, l2 = (ln for ln in out if ln[:2] in ("1 ", "2 "))
+        tles.append(TLE.from_lines(l1, l2))
+        assert any("fit RMS" in ln and "per coordinate" in ln for ln in out)
+    live = fit_trajectory(pair[0], EPOCH).tle
+    for tle in tles:
+        assert abs(tle.mean_motion - live.mean_motion) < 1e-7            # rev/day
+        assert abs(tle.inclination_deg - live.inclination_deg) < 1e-4    # deg
+        assert abs(tle.epoch - live.epoch) < 1e-3
+    bad = (tmp_path / "a.oem").read_text().splitlines()
+    k = next(i for i, ln in enumerate(bad) if ln[:4].isdigit())
+    bad[k + 5] = bad[k + 5].rsplit(" ", 1)[0] + " 7.6x"
+    (tmp_path / "bad.oem").write_text("\n".join(bad) + "\n")
+    assert main(["tle", "fit", "--ephemeris", str(tmp_path / "bad.oem")]) == 2
+    assert f"bad.oem:{k + 6}: non-numeric state" in capsys.readouterr().err
+
+
+def test_od_tle_fit_from_a_job(tmp_path, capsys):
+    """`od tle fit --job`: the job's satellite propagated and fitted; B* fixed from the command line."""
+    from od.cli import main
+    from od.jobs import DEFAULT_SIMULATE
+    text = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 10.0").replace(
+        "degree = 120", "degree = 20").replace("order = 120", "order = 20")
+    job = tmp_path / "job.toml"
+    job.write_text(text)
+    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-B", "--bstar", "0", "--satnum", "28377"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    l1, l2 = (ln for ln in out if ln[:2] in ("1 ", "2 "))
+    tle = TLE.from_lines(l1, l2)
+    assert tle.satnum == 28377 and tle.bstar == 0.0 and abs(tle.inclination_deg - 89.0) < 0.1
+    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-C"]) == 2
+    assert "no satellite 'GRACE-C'" in capsys.readouterr().err
