@@ -24,6 +24,7 @@ def build_parser():
     fo.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     fo.add_argument("job", nargs="?", help="TOML job with a [formation] table (default: the paper's scenario)")
+    fo.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
     fo.add_argument("--cycle-days", type=float, default=None,
                     help="days of the full-force-model drift cycle (0: skip; ~1.1 s per simulated day)")
     fo.add_argument("--density-scale", type=float, default=None,
@@ -62,7 +63,10 @@ def main(argv=None) -> int:
             from .simulate import main as simulate_main
             return simulate_main(args)
         if args.command == "formation":
-            from .formation_job import main as formation_main
+            from .formation_job import DEFAULT_FORMATION, main as formation_main
+            if args.print_default:
+                print(DEFAULT_FORMATION.read_text())
+                return 0
             return formation_main(args)
         if args.command == "tle":
             from .tlefit import main as tle_main

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -51,6 +52,7 @@ def _factory(degree=30):
 DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49, "db_model": "constant"},
                   {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
 DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}
+DEFAULT_FORMATION = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"   # the same, as a file
 CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False),
                 "days": (_NUM, False)}        # days: this case's length (default: formation.cycle_days)
 FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cycle": (list, False),

@@ -198,6 +198,8 @@ def test_formation_job_file_and_its_errors(tmp_path, capsys):
     from od.jobs import JobError
     shipped = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"
     assert {k: v for k, v in load_formation_job(shipped).items()} == DEFAULTS
+    assert main(["formation", "--print-default"]) == 0
+    assert capsys.readouterr().out.strip() == shipped.read_text().strip()
     bad = tmp_path / "bad.toml"
     cases = [("[formation]\ncycle_dayz = 10\n", r"bad.toml: unknown key 'formation.cycle_dayz'"),
              ("[formation]\ndensity_scale = \"high\"\n", r"'formation.density_scale' has the wrong type"),
