@@ -337,20 +337,25 @@ class BatchLeastSquares:
             a = e
         return bounds
 
-    def _initialise_ambiguities(self, traj):
-        """Start each arc's ambiguity from the mean phase-minus-code difference (removes ~100 m biases)."""
+    def phase_minus_code(self, rows=None):
+        """Median phase-minus-code difference per phase arc over ``rows`` (default: all): the start
+        value of the arc's ambiguity (removes ~100 m biases)."""
         m = self.meas
-        code = {}
-        for i in np.nonzero(m.kind == "gps_code")[0]:
-            code[(round(m.t[i], 6), m.other[i])] = m.value[i]
+        rows = np.arange(len(m)) if rows is None else np.asarray(rows)
+        code = {(round(m.t[i], 6), m.other[i]): m.value[i] for i in rows[m.kind[rows] == "gps_code"]}
         diffs = {}
-        for i in np.nonzero(m.kind == "gps_phase")[0]:
+        for i in rows[m.kind[rows] == "gps_phase"]:
             c = code.get((round(m.t[i], 6), m.other[i]))
             if c is not None:
                 diffs.setdefault(int(m.arc[i]), []).append(m.value[i] - c)
+        return {a: float(np.median(d)) for a, d in diffs.items()}
+
+    def _initialise_ambiguities(self, traj):
+        """Start each arc's ambiguity from the median phase-minus-code difference."""
+        start = self.phase_minus_code()
         for a, col in self.arc_col.items():
-            if a in diffs:
-                self.values[col] = float(np.median(diffs[a]))
+            if a in start:
+                self.values[col] = start[a]
                 self.apriori[col] = self.values[col]
         self._amb_init = False
 

@@ -62,7 +62,7 @@ class RobustSmoother:
 
     def _factor(self, i, XK, clk_key, amb_key):
         """The robust factor of measurement row i: computed (orbit + clock [+ ambiguity]) - observed."""
-        m = self.meas_rows
+        m = self.core.meas
         keys = [XK, clk_key[int(self.core.clock_group[i])]]
         with_amb = m.kind[i] == "gps_phase"
         if with_amb:
@@ -81,10 +81,6 @@ class RobustSmoother:
                     H[2] = np.ones((1, 1))
             return np.array([e])
         return gtsam.CustomFactor(self._noise(m.sigma[i]), gtsam.KeyVector(keys), err)
-
-    @property
-    def meas_rows(self):
-        return self.core.meas
 
     def _x0_prior(self, XK, X0):
         core = self.core
@@ -188,9 +184,22 @@ class RobustSmoother:
         order = np.argsort(m.t, kind="stable")
         edges = np.arange(float(m.t[order[0]]) + chunk, float(m.t[order[-1]]) + chunk, chunk)
         clk_key, amb_key, history = {}, {}, []
-        code_at = {(round(float(m.t[i]), 6), m.other[i]): float(m.value[i]) for i in np.nonzero(m.kind == "gps_code")[0]}
         start = 0
         steps_total = 0
+
+        def until_still(X_prev, limit):
+            """iSAM2 updates (at most ``limit``) until x0 moves by less than ``tolerance`` from X_prev;
+            returns (x0, updates made, still moving)."""
+            n = 0
+            X_now = isam.calculateEstimate().atVector(XK)
+            moving = np.abs((X_now - X_prev) * scale).max() > tolerance
+            while moving and n < limit:
+                isam.update()
+                n += 1
+                X_prev, X_now = X_now, isam.calculateEstimate().atVector(XK)
+                moving = np.abs((X_now - X_prev) * scale).max() > tolerance
+            return X_now, n, moving
+
         for edge in edges:
             stop = int(np.searchsorted(m.t[order], edge, side="right"))
             rows = order[start:stop]
@@ -209,13 +218,13 @@ class RobustSmoother:
                     sel = rows[(core.clock_group[rows] == g) & (m.kind[rows] == "gps_code")]
                     clk_key[g] = gtsam.symbol("c", g)
                     values.insert(clk_key[g], np.array([float(np.median(m.value[sel] - comp[sel])) if sel.size else 0.0]))
-            for i in rows[m.kind[rows] == "gps_phase"]:
-                a = int(m.arc[i])
+            start_values = None
+            for a in np.unique(m.arc[rows[m.kind[rows] == "gps_phase"]]):
+                a = int(a)
                 if a not in amb_key:
-                    sel = rows[(m.kind[rows] == "gps_phase") & (m.arc[rows] == a)]
-                    d = [m.value[j] - code_at[(round(float(m.t[j]), 6), m.other[j])] for j in sel
-                         if (round(float(m.t[j]), 6), m.other[j]) in code_at]
-                    v0 = float(np.median(d)) if d else 0.0
+                    if start_values is None:                       # this block's data only
+                        start_values = core.phase_minus_code(rows)
+                    v0 = start_values.get(a, 0.0)
                     amb_key[a] = gtsam.symbol("a", a)
                     values.insert(amb_key[a], np.array([v0]))
                     graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([v0]),
@@ -223,28 +232,17 @@ class RobustSmoother:
             for i in rows:
                 graph.add(self._factor(int(i), XK, clk_key, amb_key))
             isam.update(graph, values)
-            steps = 1
-            X_new = isam.calculateEstimate().atVector(XK)
-            while steps < max_steps and np.abs((X_new - X) * scale).max() > tolerance:
-                X = X_new
-                isam.update()
-                steps += 1
-                X_new = isam.calculateEstimate().atVector(XK)
-            X = X_new
+            X, extra, _moving = until_still(X, max_steps - 1)
+            steps = 1 + extra
             steps_total += steps
             history.append({"t": float(edge), "x0": X.copy(), "steps": steps, "wall_s": time.perf_counter() - t0,
                             "propagations": self.propagations})
             if progress:
                 progress(f"iSAM2: data to {edge / 60:.0f} min, {steps} update(s), {self.propagations} propagations")
         # settle: after the last block, update until x0 stops moving (the final, smoothed estimate)
-        settle = 0
-        X_new = isam.calculateEstimate().atVector(XK)
-        while settle < final_steps:
-            isam.update()
-            settle += 1
-            X, X_new = X_new, isam.calculateEstimate().atVector(XK)
-            if np.abs((X_new - X) * scale).max() <= tolerance:
-                break
+        isam.update()
+        _X, settle, moving = until_still(X, final_steps - 1)
+        settle += 1
         steps_total += settle
         result = isam.calculateEstimate()
         X = result.atVector(XK)
@@ -254,7 +252,7 @@ class RobustSmoother:
             cov = isam.marginalCovariance(XK)
         except RuntimeError:
             cov = np.full((self.n_orbit, self.n_orbit), np.nan)
-        converged = settle < final_steps
+        converged = not moving
         sol = self._solution(X, lambda g: result.atVector(clk_key[g])[0], lambda a: result.atVector(amb_key[a])[0],
                              cov, steps_total, converged,
                              "" if converged else f"iSAM2: x0 still moving after {final_steps} final updates",
