@@ -55,14 +55,14 @@ def main():
         err = np.linalg.norm(rg[0] - truth.state(tt)[:, :3], axis=1)
         print(f"{'':>15}prediction error vs truth: " + ", ".join(f"day {d:.0f}: {e / 1e3:.2f} km"
                                                                   for d, e in zip(days[::4], err[::4])))
-    rms = []
+    fits = []
     for raan in np.radians(np.arange(0.0, 180.0, 30.0)):
         x0 = kepler_to_cartesian([6878137.0, 0.0, np.radians(89.0), raan, 0.0, 0.1], field.gm)
-        rms.append(fit_trajectory(Propagator(model).propagate(x0, 0.45 * 86400.0), EPOCH).rms_position_m)
-    rms = np.array(rms)
-    print(f"node sweep 0-150 deg (B* free): 3D RMS {rms.min():.0f}-{rms.max():.0f} m (mean {rms.mean():.0f}); "
-          f"per coordinate {rms.min() / 3 ** 0.5:.0f}-{rms.max() / 3 ** 0.5:.0f} m (mean {rms.mean() / 3 ** 0.5:.0f})")
-
+        fits.append(fit_trajectory(Propagator(model).propagate(x0, 0.45 * 86400.0), EPOCH))
+    d3 = np.array([f.rms_position_m for f in fits])
+    dc = np.array([f.rms_component_m for f in fits])
+    print(f"node sweep 0-150 deg (B* free): 3D RMS {d3.min():.0f}-{d3.max():.0f} m (mean {d3.mean():.0f}); "
+          f"per coordinate {dc.min():.0f}-{dc.max():.0f} m (mean {dc.mean():.0f})")
 
 if __name__ == "__main__":
     main()

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 
+from models import DATA_DIR
 from models.atmosphere import HarrisPriester
 from models.elements import kepler_to_cartesian
 from models.ephemeris import make_ephemeris
@@ -52,7 +52,7 @@ def _factory(degree=30):
 DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49, "db_model": "constant"},
                   {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
 DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}
-DEFAULT_FORMATION = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"   # the same, as a file
+DEFAULT_FORMATION = DATA_DIR / "jobs" / "grace_formation.toml"        # the same, as a file
 CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False),
                 "days": (_NUM, False)}        # days: this case's length (default: formation.cycle_days)
 FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cycle": (list, False),
@@ -60,29 +60,37 @@ FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cy
 DB_MODELS = ("constant", "pitch2")
 
 
-def _cycle_case(c):
-    """A drift-cycle case with defaults filled in and its values checked."""
-    case = {"density_scale": 2.49, "db_model": "constant", **c}
+def _cycle_case(c, days=None):
+    """A drift-cycle case with defaults (those of the first default case; ``days`` if it sets none)
+    filled in and its values checked (ValueError naming the key)."""
+    case = {**{k: v for k, v in DEFAULT_CYCLES[0].items() if k != "label"}, **c}
+    if days is not None:
+        case.setdefault("days", float(days))
     if not case["density_scale"] > 0:
-        raise ValueError(f"od formation: the density scale must be positive, got {case['density_scale']}")
+        raise ValueError(f"density_scale must be positive, got {case['density_scale']}")
     if case["db_model"] not in DB_MODELS:
-        raise ValueError(f"od formation: db_model must be 'constant' or 'pitch2', got {case['db_model']!r}")
+        raise ValueError(f"db_model must be one of {', '.join(DB_MODELS)}, got {case['db_model']!r}")
     if "days" in case and not case["days"] > 0:
-        raise ValueError(f"od formation: a drift cycle's days must be positive, got {case['days']}")
+        raise ValueError(f"days must be positive, got {case['days']}")
     case.setdefault("label", f"density x{float(case['density_scale']):g}, "
                              f"{'constant' if case['db_model'] == 'constant' else 'pitch-following'} DB")
     return case
 
 
-def _run_cycle(case, days, progress=None):
-    days = float(case.get("days", days))
-    return fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=days, density_scale=float(case["density_scale"]),
+def _run_cycle(case, progress=None):
+    return fm.drift_cycle_simulation(Epoch("2002-04-15T00:00:00"), days=float(case["days"]),
+                                     density_scale=float(case["density_scale"]),
                                      pitch_following=case["db_model"] == "pitch2", progress=progress)
+
+
+def _stop_history(history):
+    return [{"plan": h["plan"], "separation_m": h["separation_m"], "drift_per_orbit_m": h["drift_per_orbit_m"]}
+            for h in history]
 
 
 def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DEFAULTS["cycle_days"],
                   cycles=DEFAULT_CYCLES):
-    cycles = [_cycle_case(c) for c in cycles]
+    cycles = [_cycle_case(c, cycle_days if cycle_days > 0 else None) for c in cycles]
     t_start = time.perf_counter()
     report = {"paper": "Kirschner, Montenbruck, Bettadpur: Flight dynamics aspects of the GRACE formation flying"}
     # ---------------------------------------------------------------- Table 1 and Table 2
@@ -109,14 +117,10 @@ def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DE
                                                 "first_peak_min", "first_peak_m")}
     report["separation"]["paper"] = {"drift_per_orbit_m": "~5000 (10 km/orbit halved by the pitch)",
                                      "time_to_target_days": "3-4", "distance": "~5 km after ~80 min"}
-    report["drift_stop"] = {"iterations": [{"plan": h["plan"], "separation_m": h["separation_m"],
-                                            "drift_per_orbit_m": h["drift_per_orbit_m"]} for h in stop],
-                            "paper": {"dv_m_s": 0.3, "duration_min": 25}}
+    report["drift_stop"] = {"iterations": _stop_history(stop), "paper": {"dv_m_s": 0.3, "duration_min": 25}}
     # the option: a sequence of three smaller burns (each within 30 % duty over an orbit), same arrival
     seq = fm.drift_stop(make, x1, x2, da0, 220e3, 3.5 * 86400.0, n_burns=3, duty=0.3)
-    report["drift_stop_sequence"] = {"n_burns": 3, "duty": 0.3,
-                                     "iterations": [{"plan": h["plan"], "separation_m": h["separation_m"],
-                                                     "drift_per_orbit_m": h["drift_per_orbit_m"]} for h in seq]}
+    report["drift_stop_sequence"] = {"n_burns": 3, "duty": 0.3, "iterations": _stop_history(seq)}
     progress(f"separation: {sep['drift_per_orbit_m'] / 1e3:.2f} km/orbit, 220 km after {sep['time_to_target_days']:.2f} d; "
              f"drift stop {stop[-1]['plan'][0][1]:.3f} m/s, residual drift {stop[-1]['drift_per_orbit_m']:.1f} m/orbit; "
              f"or 3 burns " + " + ".join(f"{b[1]:.3f}" for b in seq[-1]["plan"]) +
@@ -149,27 +153,27 @@ def run_formation(out_base=DEFAULTS["output_dir"], progress=print, cycle_days=DE
              f"without it), dv {plan['burn']['dv_m_s'] * 100:.2f} cm/s, then {plan['days_in_box_after_burn']:.0f} d in the box")
     results = []
     if cycle_days > 0 and cycles:
-        progress(f"drift cycles: {len(cycles)} case(s) of {cycle_days:.0f} days "
-                 f"({'in parallel, ' if len(cycles) > 1 else ''}a few minutes each)")
+        progress(f"drift cycles: {len(cycles)} case(s) of " + ", ".join(f"{c['days']:.0f}" for c in cycles) +
+                 f" days ({'in parallel, ' if len(cycles) > 1 else ''}a few minutes each)")
         if len(cycles) == 1:
-            results = [_run_cycle(cycles[0], cycle_days, progress)]
+            results = [_run_cycle(cycles[0], progress)]
         else:
             import os
             from concurrent.futures import ProcessPoolExecutor
             with ProcessPoolExecutor(max_workers=min(len(cycles), os.cpu_count() or 1)) as pool:
-                results = list(pool.map(_run_cycle, cycles, [cycle_days] * len(cycles)))
+                results = list(pool.map(_run_cycle, cycles))
         report["table2_simulation"] = []
         for case, cycle in zip(cycles, results):
             closed = math.isfinite(cycle["t_cyc_days"])
             report["table2_simulation"].append({
                 "label": case["label"], "dL_max_km": cycle["dL_max_km"], "da_max_m": cycle["da_max_m"],
                 "t_cyc_days": cycle["t_cyc_days"] if closed else None, "cycle_closed": closed,
-                "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": float(case.get("days", cycle_days)),
+                "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": float(case["days"]),
                 "density_scale": float(case["density_scale"]), "db_model": case["db_model"],
                 "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
                 "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}})
             tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
-                f"cycle not closed in {case.get('days', cycle_days):.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
+                f"cycle not closed in {case['days']:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
             progress(f"drift cycle [{case['label']}]: DL_max {cycle['dL_max_km']:.1f} km, Da_max {cycle['da_max_m']:.1f} m, "
                      f"{tc} (paper 90 km, 15.5 m, 174 d)")
     report["wall_s"] = time.perf_counter() - t_start
@@ -254,11 +258,14 @@ def load_formation_job(path):
             if not isinstance(c, dict):
                 raise JobError(f"{p}: formation.cycle[{i}] must be a table ([[formation.cycle]])")
             _check(c, CYCLE_SCHEMA, f"formation.cycle[{i}]", p)
-            if c.get("db_model", "constant") not in DB_MODELS:
-                raise JobError(f"{p}: formation.cycle[{i}].db_model must be one of {', '.join(DB_MODELS)}, "
-                               f"got {c['db_model']!r}")
     elif "density_scale" in out or "db_model" in out:        # one-cycle shorthand
         out["cycle"] = [{k: out.pop(k) for k in ("density_scale", "db_model") if k in out}]
+    for i, c in enumerate(out.get("cycle", [])):
+        try:
+            _cycle_case(c)
+        except ValueError as exc:
+            where = f"formation.cycle[{i}]" if "cycle" in table else "formation"
+            raise JobError(f"{p}: {where}.{exc}") from None
     return out
 
 
