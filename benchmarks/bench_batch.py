@@ -18,7 +18,7 @@ from models.ephemeris import make_ephemeris
 from models.forces import Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
 from models.frames import IAU2006Rotation
 from models.gravity import load_field
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.time import Epoch
 from od.batch import BatchLeastSquares
 from od.calibrate import load_calibration_job, run_calibration

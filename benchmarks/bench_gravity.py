@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from models.gravity import _accel_grad_point, _accel_point, acceleration_reference, load_field
+from models.gravity import field_acceleration_and_gradient, field_acceleration, acceleration_reference, load_field
 
 
 def per_call(fn, n):
@@ -32,8 +32,8 @@ def main():
         off, rec, ca, cg = f.tables
         out = np.empty(3)
         hs = np.empty((3, 3))
-        ta = per_call(lambda: _accel_point(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, out), 2000)
-        tg = per_call(lambda: _accel_grad_point(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, cg, out, hs), 2000)
+        ta = per_call(lambda: field_acceleration(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, out), 2000)
+        tg = per_call(lambda: field_acceleration_and_gradient(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, cg, out, hs), 2000)
         tr = per_call(lambda: acceleration_reference(r, f.gm, f.radius, f.C, f.S, N, N), 1) if N <= 180 else np.nan
         print(f"{N:>6}x{N:<3} {ta * 1e6:11.1f} {tg * 1e6:14.1f} {tg / ta:6.2f} {tr * 1e3:15.1f} {tr / ta:9.0f}")
 

@@ -10,9 +10,9 @@ import numpy as np
 
 from measurements.models import integrated_doppler, isl_instantaneous
 from measurements.simulator import simulate
-from models import DATA_DIR
+from models.files import DATA_DIR
 from models.elements import kepler_to_cartesian
-from models.propagator import Propagator, SampledTrajectory
+from models.propagation import Propagator, SampledTrajectory
 from od.jobs import load_job
 
 

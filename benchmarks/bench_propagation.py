@@ -18,7 +18,7 @@ from models.ephemeris import make_ephemeris
 from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
 from models.frames import IAU2006Rotation
 from models.gravity import load_field
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.time import Epoch
 
 EPOCH = Epoch("2004-09-29T00:00:00")

@@ -20,7 +20,7 @@ from models.ephemeris import make_ephemeris
 from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft
 from models.frames import IAU2006Rotation
 from models.gravity import load_field
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.tle import SGP4
 from models.time import Epoch
 from od.tlefit import fit_trajectory

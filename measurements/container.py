@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from models.files import atomic_write_text
 from models.time import Epoch
 
 KINDS = ("gps_code", "gps_phase", "nav_x", "nav_y", "nav_z", "nav_vx", "nav_vy", "nav_vz", "slr_range",
@@ -105,7 +106,6 @@ class Measurements:
         for i in range(len(self)):
             lines.append(f"{float(self.t[i])!r},{self.kind[i]},{float(self.value[i])!r},{float(self.sigma[i])!r},"
                          f"{self.sat[i]},{self.other[i]},{int(self.arc[i])},{int(self.flag[i])}")
-        from od.output import atomic_write_text
         atomic_write_text(path, "\n".join(lines) + "\n")
 
     @classmethod
@@ -194,7 +194,6 @@ class Measurements:
             for ti, v in zip(np.atleast_1d(times), m.value[sel]):
                 out.append(f"{self._TDM_KEYWORD[kind]} = {ti} {float(v) / 1e3!r}")
             out += ["DATA_STOP", ""]
-        from od.output import atomic_write_text
         atomic_write_text(path, "\n".join(out))
 
     @classmethod

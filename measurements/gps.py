@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models import DATA_DIR
+from models.files import DATA_DIR
 from models.constants import C_LIGHT
 from models.elements import solve_kepler
 from models.time import Epoch

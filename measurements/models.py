@@ -6,7 +6,7 @@ where the model has them, to its own parameters (clock, ambiguity, bias).  Light
 time is solved in the inertial frame (GCRF), which contains the Sagnac effect;
 the partials include the light-time correction of the geometry.
 
-Trajectories are objects with ``state(t)`` (``models.propagator.Trajectory`` or
+Trajectories are objects with ``state(t)`` (``models.propagation.Trajectory`` or
 ``SampledTrajectory``); times are seconds past the scenario epoch.
 """
 from __future__ import annotations

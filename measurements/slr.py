@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models import DATA_DIR
+from models.files import DATA_DIR
 from models.frames import geodetic_from_itrf
 
 STATIONS_FILE = DATA_DIR / "slr" / "stations.csv"

@@ -24,6 +24,8 @@ import os
 import erfa
 import numpy as np
 
+from models.compiled import kernel_jit
+
 from .constants import OMEGA_EARTH
 from .time import Epoch
 
@@ -317,18 +319,43 @@ def gcrf_to_teme(epoch: Epoch, t, r_gcrf, v_gcrf, eop: EarthOrientation | None =
 
 
 # ----------------------------------------------------------------------------- local frames
+@kernel_jit
+def rtn_rows(r, v, out):
+    """The radial, along-track and cross-track unit vectors of one state as the rows of ``out`` (3,3)."""
+    rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    hx = r[1] * v[2] - r[2] * v[1]
+    hy = r[2] * v[0] - r[0] * v[2]
+    hz = r[0] * v[1] - r[1] * v[0]
+    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+    for a in range(3):
+        out[0, a] = r[a] / rn
+    out[2, 0], out[2, 1], out[2, 2] = hx / hn, hy / hn, hz / hn
+    out[1, 0] = out[2, 1] * out[0, 2] - out[2, 2] * out[0, 1]
+    out[1, 1] = out[2, 2] * out[0, 0] - out[2, 0] * out[0, 2]
+    out[1, 2] = out[2, 0] * out[0, 1] - out[2, 1] * out[0, 0]
+
+
+@kernel_jit
+def _rtn_many(r, v, out):
+    for k in range(r.shape[0]):
+        rtn_rows(r[k], v[k], out[k])
+
+
 def rtn_matrix(r, v):
     """Rows are the radial, along-track (transverse) and cross-track unit vectors.
 
     ``dx_rtn = rtn_matrix(r, v) @ dx_gcrf``; works on (3,) or (N,3) inputs.
+
+    >>> rtn_matrix([7e6, 0.0, 0.0], [0.0, 7.5e3, 0.0])[1]
+    array([0., 1., 0.])
     """
     r = np.asarray(r, float)
     v = np.asarray(v, float)
-    er = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    h = np.cross(r, v)
-    en = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    et = np.cross(en, er)
-    return np.stack([er, et, en], axis=-2)
+    r2 = np.ascontiguousarray(r.reshape(-1, 3))
+    v2 = np.ascontiguousarray(np.broadcast_to(v, r.shape).reshape(-1, 3))
+    out = np.empty((r2.shape[0], 3, 3))
+    _rtn_many(r2, v2, out)
+    return out.reshape(r.shape[:-1] + (3, 3))
 
 
 def to_rtn(r_ref, v_ref, dx):
@@ -342,30 +369,39 @@ def lvlh_matrix(r, v):
     return np.stack([m[..., 1, :], -m[..., 2, :], -m[..., 0, :]], axis=-2)
 
 
-def geodetic_from_itrf(r_itrf, a=6378137.0, f=1.0 / 298.257223563):
-    """Geodetic latitude, longitude [rad] and height [m] (WGS-84 by default).
-
-    One point: Bowring's method with two iterations (sub-micrometre in LEO);
-    arrays go to ERFA's gc2gde.
-    """
-    r = np.asarray(r_itrf, float)
-    if r.ndim > 1:
-        lon, lat, h = erfa.gc2gde(a, f, r)
-        return lat, lon, h
-    x, y, z = float(r[0]), float(r[1]), float(r[2])
+@kernel_jit
+def geodetic_point(x, y, z, a=6378137.0, f=1.0 / 298.257223563):
+    """(latitude, longitude, height) of one ITRF point: Bowring's method, two iterations
+    (sub-micrometre in LEO).  Compiled; the atmosphere models call it from their kernels too."""
     e2 = f * (2.0 - f)
     b = a * (1.0 - f)
     ep2 = e2 / (1.0 - e2)
-    p = math.hypot(x, y)
+    p = math.sqrt(x * x + y * y)
     lon = math.atan2(y, x)
     if p < 1e-9 * a:
         return math.copysign(math.pi / 2, z), lon, abs(z) - b
     beta = math.atan2(z, (1.0 - f) * p)
+    lat = 0.0
     for _ in range(2):
         sb, cb = math.sin(beta), math.cos(beta)
         lat = math.atan2(z + ep2 * b * sb ** 3, p - e2 * a * cb ** 3)
         beta = math.atan2((1.0 - f) * math.sin(lat), math.cos(lat))
     sl, cl = math.sin(lat), math.cos(lat)
     n = a / math.sqrt(1.0 - e2 * sl * sl)
-    h = p * cl + z * sl - a * a / n
-    return lat, lon, h
+    return lat, lon, p * cl + z * sl - a * a / n
+
+
+def geodetic_from_itrf(r_itrf, a=6378137.0, f=1.0 / 298.257223563):
+    """Geodetic latitude, longitude [rad] and height [m] (WGS-84 by default).
+
+    One point: :func:`geodetic_point`; arrays go to ERFA's gc2gde.
+
+    >>> lat, lon, h = geodetic_from_itrf([6378137.0 + 500e3, 0.0, 0.0])
+    >>> round(h)
+    500000
+    """
+    r = np.asarray(r_itrf, float)
+    if r.ndim > 1:
+        lon, lat, h = erfa.gc2gde(a, f, r)
+        return lat, lon, h
+    return geodetic_point(float(r[0]), float(r[1]), float(r[2]), a, f)

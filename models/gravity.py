@@ -37,10 +37,11 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
 
-from . import DATA_DIR
+from models.compiled import kernel_jit
+
+from .files import DATA_DIR
 
 SCALE = 1e280
 
@@ -234,7 +235,7 @@ def _build_tables(C, S, N, M):
 
 # ============================================================================ compiled kernels
 
-_jit = numba.njit(cache=True, fastmath={"contract", "nsz", "arcp"}, error_model="numpy")
+_jit = kernel_jit
 
 
 @_jit
@@ -282,7 +283,7 @@ def _point_geometry(x, y, z, R):
 
 
 @_jit
-def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
+def field_acceleration(x, y, z, gm, R, N, M, off, rec, ca, out):
     """Acceleration at one ITRF point (into out[0:3])."""
     r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
     a1 = 0.0
@@ -310,7 +311,7 @@ def _accel_point(x, y, z, gm, R, N, M, off, rec, ca, out):
 
 
 @_jit
-def _accel_grad_point(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
+def field_acceleration_and_gradient(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
     """Acceleration (out) and gradient (hess, 3x3) at one ITRF point."""
     r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
     a1 = a2 = a3 = a4 = 0.0
@@ -395,13 +396,13 @@ def _accel_grad_point(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
 @_jit
 def _accel_many(pos, gm, R, N, M, off, rec, ca, out):
     for k in range(pos.shape[0]):
-        _accel_point(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, out[k])
+        field_acceleration(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, out[k])
 
 
 @_jit
 def _accel_grad_many(pos, gm, R, N, M, off, rec, ca, cg, out, hess):
     for k in range(pos.shape[0]):
-        _accel_grad_point(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, cg, out[k], hess[k])
+        field_acceleration_and_gradient(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, cg, out[k], hess[k])
 
 
 # ============================================================================ reference implementation

@@ -2,41 +2,73 @@
 
 A :class:`Parameter` has a name, a value, a scale (the typical size of a
 correction, used to normalise the estimation problem), an a-priori sigma and
-an ``estimated`` flag.  Force components, measurement models and the clock /
-ambiguity bookkeeping all expose their parameters this way, so an estimator
-never needs to know what a parameter means.
+an ``estimated`` flag.  Force components and measurement modifiers expose their
+parameters this way, so an estimator never needs to know what a parameter
+means.  Whoever caches a value (a compiled force kernel, a gravity field with
+adjusted coefficients) registers an observer and hears of every change, so no
+"refresh" call is ever needed.
+
+A :class:`ParameterSet` is an ordered collection addressed by name.
 
 >>> cd = Parameter("drag.Cd", 2.3, scale=0.1, sigma=1.0, estimated=True)
+>>> seen = []
+>>> cd.observe(lambda p: seen.append(p.value))
 >>> cd.value += 0.05
+>>> seen
+[2.35]
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+
+__all__ = ["Parameter", "ParameterSet"]
 
 
-@dataclass
 class Parameter:
-    name: str
-    value: float
-    scale: float = 1.0
-    sigma: float = math.inf
-    estimated: bool = False
-    minimum: float = -math.inf
-    maximum: float = math.inf
-    reference: float = field(default=None)
+    """One estimable scalar.  Compared and hashed by identity (two drivers are never "equal")."""
 
-    def __post_init__(self):
-        self.value = float(self.value)
-        if self.reference is None:
-            self.reference = self.value
+    __slots__ = ("name", "_value", "scale", "sigma", "estimated", "minimum", "maximum", "reference", "_observers")
+
+    def __init__(self, name: str, value: float, scale: float = 1.0, sigma: float = math.inf,
+                 estimated: bool = False, minimum: float = -math.inf, maximum: float = math.inf,
+                 reference: float | None = None):
+        self.name = name
+        self._value = float(value)
+        self.scale = float(scale)
+        self.sigma = float(sigma)
+        self.estimated = bool(estimated)
+        self.minimum = float(minimum)
+        self.maximum = float(maximum)
+        self.reference = self._value if reference is None else float(reference)
+        self._observers = []
         if not (self.scale > 0):
             raise ValueError(f"parameter {self.name}: scale must be positive")
 
+    @property
+    def value(self) -> float:
+        return self._value
+
+    @value.setter
+    def value(self, v: float):
+        v = float(v)
+        if v != self._value:
+            self._value = v
+            for callback in self._observers:
+                callback(self)
+
     def set(self, value: float):
+        """Set a finite value, clamped to [minimum, maximum]."""
         if not math.isfinite(value):
             raise ValueError(f"parameter {self.name}: non-finite value {value}")
         self.value = min(max(float(value), self.minimum), self.maximum)
+
+    def observe(self, callback):
+        """Call ``callback(parameter)`` after every change of the value."""
+        self._observers.append(callback)
+
+    def __repr__(self):
+        flag = ", estimated" if self.estimated else ""
+        return f"Parameter({self.name!r}, {self._value!r}, scale={self.scale!r}, sigma={self.sigma!r}{flag})"
 
 
 class ParameterSet:
@@ -58,6 +90,9 @@ class ParameterSet:
             return self._p[name]
         except KeyError:
             raise KeyError(f"no parameter {name!r}; known: {', '.join(self._p)}") from None
+
+    def __contains__(self, name):
+        return name in self._p
 
     def __iter__(self):
         return iter(self._p.values())

@@ -20,7 +20,7 @@ import numpy as np
 from measurements.container import Measurements
 from measurements.models import gps_range, navigation_solution, slr_range
 from measurements.slr import load_stations
-from models.propagator import Propagator
+from models.propagation import Propagator
 
 from .solution import Solution
 

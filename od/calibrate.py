@@ -27,12 +27,12 @@ from measurements.slr import load_stations
 from models.constants import G0
 from models.forces import EmpiricalAcceleration, FiniteBurn, Spacecraft
 from models.frames import make_rotation, to_rtn
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.time import Epoch
 
 from .batch import BatchLeastSquares
 from .jobs import JobError, SatelliteSpec, _satellite, make_force_model, read_toml
-from .output import RunFolder, write_json
+from .output import RunFolder, save_figure, write_json
 
 DEFAULT_CALIBRATE = Path(__file__).with_name("data") / "default_calibrate.toml"
 SECTIONS = {"scenario": {"name", "epoch", "duration_h", "duration", "seed", "output_dir"},
@@ -297,11 +297,6 @@ def _fig():
     return plt
 
 
-def _save(fig, path):
-    from .simulate import _save as save
-    save(fig, path)
-
-
 def _plot_empirical(path, results, t_burn):
     plt = _fig()
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
@@ -316,7 +311,7 @@ def _plot_empirical(path, results, t_burn):
         ax[k].grid(alpha=0.3)
     ax[1].set_xlabel("time since epoch [h]")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_orbit_error(path, results, t_burn):
@@ -333,7 +328,7 @@ def _plot_orbit_error(path, results, t_burn):
     ax[0].legend(loc="best")
     ax[1].set_xlabel("time since epoch [h]")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _plot_slr(path, results, t_burn):
@@ -349,7 +344,7 @@ def _plot_slr(path, results, t_burn):
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def main(args) -> int:

@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from models.forces import ReentryError
     from models.gravity import ICGEMError
-    from models.propagator import PropagationError
+    from models.propagation import PropagationError
 
     from .jobs import DEFAULT_SIMULATE, JobError
     try:

@@ -17,7 +17,7 @@ import time
 import gtsam
 import numpy as np
 
-from models.propagator import Propagator
+from models.propagation import Propagator
 
 from .batch import BatchLeastSquares
 from .solution import Solution

@@ -154,7 +154,7 @@ def separation_study(model_factory, x_stage, dv=0.275, pitch_deg=30.0, days=4.0,
     1 overtakes 2 along track, the drift per orbit and the time to reach ``target``.
     """
     from models.frames import to_rtn
-    from models.propagator import Propagator
+    from models.propagation import Propagator
     x1, x2 = separation_states(x_stage, dv, pitch_deg)
     t1 = Propagator(model_factory()).propagate(x1, days * 86400.0)
     t2 = Propagator(model_factory()).propagate(x2, days * 86400.0)
@@ -233,7 +233,7 @@ def verify_drift_stop(model_factory, x1, x2, plan, t_final, spacecraft_mass=450.
     burns (finite, ``thrust`` on ``spacecraft_mass``, centred on the planned times).  Returns the
     along-track separation at ``t_final`` and the drift per orbit over the last two orbits."""
     from models.forces import FiniteBurn, Spacecraft
-    from models.propagator import Propagator
+    from models.propagation import Propagator
     m1 = model_factory()
     sc = m1.spacecraft or Spacecraft(spacecraft_mass)
     for k, (tb, dv, dur) in enumerate(plan):
@@ -393,7 +393,7 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
     from models.frames import IAU2006Rotation, rtn_matrix
     from models.gravity import load_field
-    from models.propagator import Propagator
+    from models.propagation import Propagator
 
     from .tlefit import fit_trajectory
     say = progress or (lambda *a: None)

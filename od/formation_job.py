@@ -14,14 +14,14 @@ import time
 
 import numpy as np
 
-from models import DATA_DIR
+from models.files import DATA_DIR, save_figure
 from models.atmosphere import HarrisPriester
 from models.elements import kepler_to_cartesian
 from models.ephemeris import make_ephemeris
 from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft, ThirdBody
 from models.frames import IAU2006Rotation
 from models.gravity import load_field
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.time import Epoch
 
 from . import formation as fm
@@ -188,7 +188,6 @@ def _figures(folder, sep, point, cycles=()):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .simulate import _save
     t = sep["t"]
     k = t <= 3 * sep["period"]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
@@ -203,7 +202,7 @@ def _figures(folder, sep, point, cycles=()):
     ax[1].set_ylabel("along-track separation [km]")
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, folder / "separation.png")
+    save_figure(fig, folder / "separation.png")
     da, L, _ = fm.phase_plane(1.56e-5, 2.35e-12, 6878e3, 0.0011, 100e3, 170e3)
     fig, ax = plt.subplots(figsize=(6, 4.5))
     ax.plot(L / 1e3, da, label="analytical (eqs. 4-6, Table 2 inputs)")
@@ -220,7 +219,7 @@ def _figures(folder, sep, point, cycles=()):
     ax.set_title("L - Da phase plane of one cycle (Fig. 4)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, folder / "phase_plane.png")
+    save_figure(fig, folder / "phase_plane.png")
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot(point["t"] / 86400.0, point["pitch_error"] * 1e3, lw=0.6, label="pitch")
     ax.plot(point["t"] / 86400.0, point["yaw_error"] * 1e3, lw=0.6, label="yaw")
@@ -232,7 +231,7 @@ def _figures(folder, sep, point, cycles=()):
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, folder / "pointing_errors.png")
+    save_figure(fig, folder / "pointing_errors.png")
 
 
 def load_formation_job(path):

@@ -26,7 +26,7 @@ from models.forces import (Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadi
                            ThirdBody)
 from models.frames import make_rotation
 from models.gravity import load_field
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.time import Epoch
 
 DEFAULT_SIMULATE = Path(__file__).with_name("data") / "default_simulate.toml"

@@ -30,7 +30,7 @@ from filterpy.kalman import update as kf_update
 
 from measurements.models import gps_range
 from models.forces import EmpiricalAcceleration
-from models.propagator import Propagator
+from models.propagation import Propagator
 
 from .solution import Solution
 
@@ -205,7 +205,7 @@ class ExtendedKalmanFilter:
             for r_i in np.nonzero(m.kind[rows] == "gps_phase")[0]:
                 hx[r_i] += xs[self.n_fixed + h["arcs"].index(int(m.arc[rows[r_i]]))]
             post[rows] = m.value[rows] - hx
-        from models.propagator import SampledTrajectory
+        from models.propagation import SampledTrajectory
         traj = SampledTrajectory(np.array([h["t"] for h in history]), states, order=min(10, len(history)))
         x0s, P0s = smoothed[0]
         names = self._names(history[0]["arcs"])

@@ -7,14 +7,17 @@ leaves no half-written results (the partial folder is removed on failure).
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
+from models.files import atomic_write_text, save_figure, write_json
 from models.time import Epoch
+
+__all__ = ["RunFolder", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
+           "read_ephemeris_csv", "write_oem", "read_oem"]
 
 
 class RunFolder:
@@ -42,27 +45,6 @@ class RunFolder:
         else:
             shutil.rmtree(self.path, ignore_errors=True)
         return False
-
-
-def atomic_write_text(path, text: str):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def write_json(path, obj):
-    atomic_write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def write_ephemeris_csv(path, epoch0: Epoch, t, states, name: str):

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
+from models.files import save_figure
+
 from .output import write_json
 
 
@@ -84,6 +86,5 @@ def write_residual_report(sol, folder, tag, title=None, mark=None):
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    from .simulate import _save
-    _save(fig, folder / f"{tag}_residuals.png")
+    save_figure(fig, folder / f"{tag}_residuals.png")
     return stats

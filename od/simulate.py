@@ -8,7 +8,7 @@ import numpy as np
 from models.frames import to_rtn
 
 from .jobs import Job, load_job
-from .output import RunFolder, write_ephemeris_csv, write_json, write_oem
+from .output import RunFolder, save_figure, write_ephemeris_csv, write_json, write_oem
 
 
 def run_simulation(job: Job, progress: bool = True, out_base=None):
@@ -91,7 +91,7 @@ def plot_pair(path, t, a, b, names):
     ax[1].legend(loc="best")
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_tracking(path, meas, duration):
@@ -120,7 +120,7 @@ def plot_tracking(path, meas, duration):
     ax[1].set_xlim(0, duration / 3600.0)
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_single(path, t, x, name):
@@ -135,17 +135,7 @@ def plot_single(path, t, x, name):
     ax.set_title(name)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
-
-
-def _save(fig, path):
-    import os
-
-    import matplotlib.pyplot as plt
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path)
 
 
 def _bar(total, desc):

@@ -261,7 +261,7 @@ def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, 
 
 def main(args) -> int:
     """`od tle fit`: print the TLE and the fit statistics."""
-    from models.propagator import SampledTrajectory
+    from models.propagation import SampledTrajectory
     if args.ephemeris:
         from pathlib import Path
 
@@ -281,7 +281,7 @@ def main(args) -> int:
         traj = SampledTrajectory(np.asarray(t, float), states)
         name = p.stem
     else:
-        from models.propagator import Propagator
+        from models.propagation import Propagator
 
         from .jobs import load_job
         job = load_job(args.job)

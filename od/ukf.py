@@ -13,7 +13,7 @@ import time
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from models.propagator import Propagator, SampledTrajectory
+from models.propagation import Propagator, SampledTrajectory
 
 from .batch import NAV_KINDS
 from .solution import Solution

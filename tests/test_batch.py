@@ -7,7 +7,7 @@ from measurements.gps import almanac_constellation
 from measurements.simulator import simulate
 from models.elements import kepler_to_cartesian
 from models.forces import FiniteBurn
-from models.propagator import Propagator
+from models.propagation import Propagator
 from od.batch import BatchLeastSquares, Unobservable
 
 T = 6 * 3600.0

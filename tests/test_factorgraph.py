@@ -4,7 +4,7 @@ import pytest
 
 from measurements.gps import almanac_constellation
 from measurements.simulator import simulate
-from models.propagator import Propagator
+from models.propagation import Propagator
 from od.batch import BatchLeastSquares
 from od.factorgraph import RobustSmoother
 from test_batch import ERR, X0, models

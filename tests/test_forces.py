@@ -1,10 +1,13 @@
-"""Force components: partials against central differences, compiled path against the Python reference."""
+"""Force components: partials against central differences; the kernel against the components; each
+compiled term against its interpreted (readable) version; edge values (Cd = 0, Cr = 0, a zero-length
+burn, inside the shadow and at its boundary)."""
 import numpy as np
 import pytest
 
 from conftest import EPOCH, grace_like_model
 from models.atmosphere import ExponentialAtmosphere, HarrisPriester, MSIS, FixedSpaceWeather
 from models.forces import ReentryError, shadow_function
+from models.propagation import CompiledForces
 from models.ephemeris import DE421Ephemeris
 
 R = np.array([6867000.0, 1000.0, -20000.0])   # 489 km: between Harris-Priester table nodes (kinks every 20 km)
@@ -56,7 +59,7 @@ def test_component_partials_against_central_differences(model, t):
 
 @pytest.mark.parametrize("t", TIMES + [20000.0])
 def test_compiled_path_matches_python_components(model, t):
-    fast = model.prepare(0.0, 86400.0)
+    fast = CompiledForces(model, 0.0, 86400.0)
     a1 = model.acceleration(t, R, V)
     a2 = fast.acceleration(t, R, V)
     assert np.abs(a1 - a2).max() < 1e-14 * np.abs(a1).max()
@@ -69,12 +72,12 @@ def test_compiled_path_matches_python_components(model, t):
 
 def test_compiled_path_with_exponential_and_python_fallback():
     m = grace_like_model(degree=20, atmosphere=ExponentialAtmosphere())
-    f = m.prepare(0.0, 86400.0)
+    f = CompiledForces(m, 0.0, 86400.0)
     assert not f.python_components
     a = m.acceleration(100.0, R, V)
     assert np.abs(f.acceleration(100.0, R, V) - a).max() < 1e-14 * np.abs(a).max()
     m2 = grace_like_model(degree=20, atmosphere=MSIS(EPOCH, 0, FixedSpaceWeather(150, 150, 15)))
-    f2 = m2.prepare(0.0, 86400.0)
+    f2 = CompiledForces(m2, 0.0, 86400.0)
     assert len(f2.python_components) == 1          # MSIS drag stays in Python
     a2 = m2.acceleration(100.0, R, V)
     assert np.abs(f2.acceleration(100.0, R, V) - a2).max() < 1e-14 * np.abs(a2).max()

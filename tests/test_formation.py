@@ -46,7 +46,7 @@ def test_relative_pointing_over_a_week_at_300_km():
     """Paper Fig. 5: TLE-based pitch and yaw of the K-band line of sight, 300 km, 170 km apart."""
     from conftest import GM, EPOCH, grace_like_model
     from models.elements import kepler_to_cartesian
-    from models.propagator import Propagator
+    from models.propagation import Propagator
     a = 6378137.0 + 300e3
     xa = kepler_to_cartesian([a, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
     tau = 170e3 / np.linalg.norm(xa[3:])

@@ -5,7 +5,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from models import DATA_DIR
+from models.files import DATA_DIR
 from models.gravity import (GravityField, ICGEMError, acceleration_reference, kaula_extend, load_field,
                             _norm_factor)
 

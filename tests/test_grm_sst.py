@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from measurements.models import integrated_doppler, isl_instantaneous
-from models import DATA_DIR
-from models.propagator import Propagator
+from models.files import DATA_DIR
+from models.propagation import Propagator
 from od.jobs import load_job
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from models.atmosphere import FixedSpaceWeather, make_atmosphere
 from models.ephemeris import DE421Ephemeris
-from models.jacchia import JacchiaRoberts, jacchia_roberts, kp_from_ap, temperature, inflection_temperature
+from models.atmosphere.jacchia import JacchiaRoberts, jacchia_roberts, kp_from_ap, temperature, inflection_temperature
 from models.time import Epoch
 
 HEIGHTS = [100.1, 110.5, 125.0, 125.1, 300.0, 700.0, 1500.0]

@@ -137,7 +137,7 @@ def test_ephemeris_readers_name_bad_lines(tmp_path):
 
 
 def test_example_jobs_are_valid():
-    from models import DATA_DIR
+    from models.files import DATA_DIR
     from od.formation_job import load_formation_job
     for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
         if path.name == "grace_formation.toml":            # an `od formation` job: its own schema
@@ -153,7 +153,7 @@ def test_example_jobs_are_valid():
 
 
 def test_grm_job_uses_the_study_constants():
-    from models import DATA_DIR
+    from models.files import DATA_DIR
     from models.forces import EarthGravity
     job = load_job(DATA_DIR / "jobs" / "grm_true_orbits.toml")
     model = job.force_model(job.satellites[0])

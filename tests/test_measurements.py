@@ -13,7 +13,7 @@ from measurements.simulator import simulate, tracking_config
 from measurements.slr import load_stations, marini_murray, station
 from models.constants import C_LIGHT
 from models.elements import kepler_to_cartesian
-from models.propagator import Propagator
+from models.propagation import Propagator
 
 DAY = 86400.0
 

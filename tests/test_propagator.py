@@ -7,7 +7,7 @@ from models.elements import cartesian_to_kepler, kepler_to_cartesian
 from models.forces import EarthGravity, FiniteBurn, ForceModel, PointMass, ReentryError
 from models.frames import ConstantRateRotation, IAU2006Rotation
 from models.gravity import load_field, potential_reference
-from models.propagator import Propagator
+from models.propagation import Propagator
 
 KEP0 = np.array([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1])
 DAY = 86400.0
@@ -205,7 +205,7 @@ def test_bad_initial_state():
 
 
 def test_propagate_together_matches_separate_runs(leo_state):
-    from models.propagator import propagate_together
+    from models.propagation import propagate_together
     from models.elements import kepler_to_cartesian
     m1 = grace_like_model(degree=20, burns=False, empirical=False, estimate=False)
     m2 = grace_like_model(degree=20, burns=False, empirical=False, estimate=False)

@@ -4,7 +4,7 @@ import pytest
 
 from conftest import EPOCH, GM, grace_like_model
 from models.elements import kepler_to_cartesian
-from models.propagator import Propagator
+from models.propagation import Propagator
 from models.tle import SGP4, TLE
 from od.tlefit import FitError, fit_tle, fit_trajectory
 

@@ -19,7 +19,10 @@ import math
 import numba
 import numpy as np
 
-from .forces import EarthGravity, PointMass
+from models.forces import EarthGravity, PointMass
+
+from .multistep import propagate_abm
+from .tableaux import Step
 
 
 @numba.njit(cache=True)
@@ -59,7 +62,7 @@ def _central_gm(model):
     raise ValueError("Encke formulation needs a central body (EarthGravity or PointMass) in the force model")
 
 
-class _EnckeRHS:
+class EnckeRHS:
     def __init__(self, rhs, gm, rectify=20e3):
         self.rhs = rhs
         self.gm = gm
@@ -111,12 +114,10 @@ class _EnckeRHS:
 
 def propagate_encke(prop, rhs, y0, t_start, t_end, progress=None, rectify: float = 20e3):
     """Encke propagation with dop853 (shared segment loop, events included) or abm."""
-    from .multistep import propagate_abm
-    from .propagator import _Step
     if rhs.emp is not None:
         raise ValueError("Encke propagation does not support estimated piecewise empirical accelerations; "
                          "use the Cowell form (encke=False)")
-    er = _EnckeRHS(rhs, _central_gm(prop.model), rectify)
+    er = EnckeRHS(rhs, _central_gm(prop.model), rectify)
     steps = []
     y = y0.copy()
     events = prop.model.events() if prop.events else []
@@ -128,7 +129,7 @@ def propagate_encke(prop, rhs, y0, t_start, t_end, progress=None, rectify: float
             for s in dsteps:
                 y0f, y1f = er.full(s.t0, s.y0), er.full(s.t0 + s.h, s.y1)
                 f0 = steps[-1].f1 if steps else rhs(s.t0, y0f)
-                steps.append(_Step(s.t0, s.h, y0f, y1f, f0, rhs(s.t0 + s.h, y1f)))
+                steps.append(Step(s.t0, s.h, y0f, y1f, f0, rhs(s.t0 + s.h, y1f)))
             y = steps[-1].y1.copy()
         else:
             y, h = prop._dop853_segment(er, yd, a, b, steps, events, h, progress, encke=er)

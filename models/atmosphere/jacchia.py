@@ -25,9 +25,11 @@ import math
 
 import numpy as np
 
-from .atmosphere import Atmosphere, celestrak_space_weather
-from .frames import geodetic_from_itrf
-from .time import Epoch
+from models.frames import geodetic_from_itrf
+from models.spaceweather import celestrak_space_weather, kp_from_ap
+from models.time import Epoch
+
+from .base import Atmosphere
 
 RSTAR = 8.31432          # J/(K mol)
 AVOGADRO = 6.022045e23
@@ -54,16 +56,6 @@ _D125 = np.array([
     [0.8049405e1, 0.2382822e-2, -0.3391366e-5, 0.2909714e-8, -0.1481702e-11, 0.4127600e-15, -0.4837461e-19],
     [0.7646886e1, -0.4383486e-3, 0.4694319e-6, -0.2894886e-9, 0.9451989e-13, -0.1270838e-16, 0.0]])
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
-
-# ap -> Kp conversion (Kp in thirds: 0o, 0+, 1-, 1o, ... 9o)
-_AP_TABLE = np.array([0, 2, 3, 4, 5, 6, 7, 9, 12, 15, 18, 22, 27, 32, 39, 48, 56, 67, 80, 94, 111, 132, 154, 179,
-                      207, 236, 300, 400], float)
-_KP_TABLE = np.arange(28) / 3.0
-
-
-def kp_from_ap(ap: float) -> float:
-    return float(np.interp(ap, _AP_TABLE, _KP_TABLE))
-
 
 def _poly(x, c):
     s = 0.0
@@ -178,7 +170,7 @@ def jacchia_roberts(jd_utc, lat, height_km, dec_sun, hour_angle, f107, f107a, kp
 class JacchiaRoberts(Atmosphere):
     """Jacchia 1971 / Roberts atmosphere bound to an epoch.
 
-    ``space_weather``: :class:`models.atmosphere.FixedSpaceWeather` (Kp from its Ap)
+    ``space_weather``: :class:`models.spaceweather.FixedSpaceWeather` (Kp from its Ap)
     or the CelesTrak history (default; F10.7 of the previous day, 81-day mean,
     Kp 3 hours earlier).
     """

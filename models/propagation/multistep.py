@@ -14,6 +14,8 @@ import functools
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from .tableaux import N_STAGES, Step, dop853_step
+
 
 @functools.lru_cache(maxsize=None)
 def adams_coefficients(k: int):
@@ -34,7 +36,6 @@ def adams_coefficients(k: int):
 
 
 def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
-    from .propagator import _NS, _dop853_step, _Step
     k = int(prop.order)
     if k < 2 or k > 16:
         raise ValueError("Adams-Bashforth-Moulton order must be within 2..16")
@@ -42,7 +43,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
     h0 = float(prop.step)
     steps = []
     y = y0.copy()
-    K = np.empty((_NS + 1, y.size))
+    K = np.empty((N_STAGES + 1, y.size))
 
     def rk_step(t, y, f, h):
         # DOP853 with sub-steps: accurate start-up (each start-up step split in 4)
@@ -50,7 +51,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
         hs = h / sub
         yy, ff, tt = y, f, t
         for _ in range(sub):
-            yy, ff, _ = _dop853_step(rhs, tt, yy, ff, hs, K, None)
+            yy, ff, _ = dop853_step(rhs, tt, yy, ff, hs, K, None)
             tt += hs
         return yy, ff
 
@@ -71,7 +72,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
                 fp = rhs(t + h, yp)
                 y_new = y + h * (am[0] * fp + sum(bj * fj for bj, fj in zip(am[1:], hist[:k - 1])))
                 f_new = rhs(t + h, y_new)
-            steps.append(_Step(t, h, y.copy(), y_new, f, f_new))
+            steps.append(Step(t, h, y.copy(), y_new, f, f_new))
             t, y, f = t + h, y_new, f_new
             hist.insert(0, f)
             del hist[k:]
@@ -80,7 +81,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
         rest = b - t
         if abs(rest) > 1e-9:
             y_new, f_new = rk_step(t, y, f, rest)
-            steps.append(_Step(t, rest, y.copy(), y_new, f, f_new))
+            steps.append(Step(t, rest, y.copy(), y_new, f, f_new))
             y = y_new
     if hasattr(rhs, "segment_end"):
         rhs.segment_end(t_end, y)

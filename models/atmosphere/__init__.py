@@ -1,0 +1,45 @@
+"""Atmospheric density models: exponential, Harris-Priester, NRLMSISE-00 / MSIS 2.1, Jacchia-Roberts.
+
+Every model offers ``density(t, r_itrf, sun_gcrf=None, r_gcrf=None) -> kg/m^3``
+with ``t`` seconds past the model's epoch; the compiled ones also hand the force
+kernel their ``kernel_form()``.  Solar and geomagnetic activity comes from
+:mod:`models.spaceweather`.
+
+>>> import numpy as np
+>>> from models.atmosphere import make_atmosphere
+>>> from models.time import Epoch
+>>> atm = make_atmosphere("exponential", Epoch("2004-09-29T00:00:00"))
+>>> float(atm.density(0.0, np.array([6378137.0 + 400e3, 0.0, 0.0]))) > 1e-12
+True
+"""
+from __future__ import annotations
+
+from models.spaceweather import CelestrakSpaceWeather, FixedSpaceWeather, celestrak_space_weather
+from models.time import Epoch
+
+from .base import Atmosphere
+from .exponential import ExponentialAtmosphere
+from .harris_priester import HarrisPriester
+from .jacchia import JacchiaRoberts
+from .msis import MSIS, GriddedMSIS
+
+__all__ = ["Atmosphere", "ExponentialAtmosphere", "HarrisPriester", "MSIS", "GriddedMSIS", "JacchiaRoberts",
+           "make_atmosphere", "FixedSpaceWeather", "CelestrakSpaceWeather", "celestrak_space_weather"]
+
+
+def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
+    """The density model named ``kind`` (job files): exponential, harris-priester, jacchia-roberts,
+    nrlmsise-00 or msis2.1."""
+    kind = kind.lower().replace("_", "-")
+    if kind == "exponential":
+        return ExponentialAtmosphere(**kw)
+    if kind in ("harris-priester", "hp"):
+        return HarrisPriester(**kw)
+    if kind in ("nrlmsise-00", "nrlmsise00", "msis00"):
+        return MSIS(epoch, version=0, **kw)
+    if kind in ("msis2.1", "msis21", "msis"):
+        return MSIS(epoch, version=2.1, **kw)
+    if kind in ("jacchia-roberts", "jacchia71", "jacchia-1971", "j71"):
+        return JacchiaRoberts(epoch, **kw)
+    raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, jacchia-roberts, "
+                     "nrlmsise-00 or msis2.1")

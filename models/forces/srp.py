@@ -1,0 +1,108 @@
+"""Solar radiation pressure on a cannonball, with the Earth's conical shadow (penumbra included).
+
+a = nu Cr P0 (AU / |d|)^2 A / m  d / |d|,  d = r - r_sun,  nu the visible fraction of the solar disc.
+
+>>> import numpy as np
+>>> sun = np.array([1.496e11, 0.0, 0.0])
+>>> shadow_function(np.array([7e6, 0.0, 0.0]), sun), shadow_function(np.array([-7e6, 0.0, 0.0]), sun)
+(1.0, 0.0)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from models.compiled import kernel_jit
+
+from models.constants import AU, R_SUN, SOLAR_PRESSURE_1AU
+from models.parameters import Parameter
+
+from .base import CompiledComponent, Spacecraft
+
+__all__ = ["SolarRadiationPressure", "srp_term", "shadow_function", "shadow_geometry", "KIND"]
+
+KIND = 4
+
+
+@kernel_jit
+def shadow_geometry(r, sun, r_earth=6378137.0):
+    """(a, b, c): apparent radii of the Sun and the Earth and their angular separation, seen from r [rad]."""
+    dx, dy, dz = sun[0] - r[0], sun[1] - r[1], sun[2] - r[2]
+    dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    rn = math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
+    a = math.asin(min(R_SUN / dn, 1.0))
+    b = math.asin(min(r_earth / rn, 1.0))
+    c = math.acos(max(-1.0, min(1.0, -(r[0] * dx + r[1] * dy + r[2] * dz) / (rn * dn))))
+    return a, b, c
+
+
+@kernel_jit
+def shadow_function(r, sun, r_earth=6378137.0):
+    """Fraction of the solar disc visible (conical model with penumbra): 1 sunlit, 0 umbra."""
+    a, b, c = shadow_geometry(r, sun, r_earth)
+    if c >= a + b:
+        return 1.0
+    if c <= b - a:
+        return 0.0
+    if c <= a - b:                       # annular (Earth inside the Sun's disc): not for LEO, kept for completeness
+        return 1.0 - (b * b) / (a * a)
+    x = (c * c + a * a - b * b) / (2 * c)
+    y = math.sqrt(max(a * a - x * x, 0.0))
+    area = a * a * math.acos(max(-1.0, min(1.0, x / a))) + b * b * math.acos(max(-1.0, min(1.0, (c - x) / b))) - c * y
+    return 1.0 - area / (math.pi * a * a)
+
+
+@kernel_jit
+def srp_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp):
+    """Record ``par = (Cr, area, shadow on, Earth radius of the shadow)``; dp column: d a / d Cr."""
+    cr, area = par[0], par[1]
+    d0, d1, d2 = r[0] - sun[0], r[1] - sun[1], r[2] - sun[2]
+    dn2 = d0 * d0 + d1 * d1 + d2 * d2
+    dn = math.sqrt(dn2)
+    nu = shadow_function(r, sun, par[3]) if par[2] != 0.0 else 1.0
+    f = nu * SOLAR_PRESSURE_1AU * AU * AU * area / mass / (dn2 * dn)
+    dd = (d0, d1, d2)
+    for i in range(3):
+        a[i] += cr * f * dd[i]
+        dp[i, 0] = f * dd[i]
+    if want:
+        for i in range(3):
+            for j in range(3):
+                Ar[i, j] += cr * f * ((1.0 if i == j else 0.0) - 3.0 * dd[i] * dd[j] / dn2)
+
+
+class SolarRadiationPressure(CompiledComponent):
+    """Cannonball SRP with conical shadow; ``Cr`` (``srp.Cr``) is a parameter."""
+    name = "srp"
+    kind = KIND
+    term = staticmethod(srp_term)
+    uses_sun = uses_mass = True
+    needs_ephemeris = True
+
+    def __init__(self, spacecraft: Spacecraft, cr: float = 1.3, shadow: bool = True, estimate_cr: bool = False,
+                 r_earth: float = 6378137.0):
+        super().__init__()
+        self.sc = spacecraft
+        self.cr = Parameter("srp.Cr", cr, scale=0.1, estimated=estimate_cr, minimum=0.0)
+        self.parameters = [self.cr]
+        self.shadow = shadow
+        self.r_earth = r_earth
+        self._watch()
+
+    def _build_record(self):
+        return np.array([self.cr.value, self.sc.srp_area, 1.0 if self.shadow else 0.0, self.r_earth]), np.zeros((1, 1))
+
+    def events(self):
+        if not self.shadow:
+            return []
+        re = self.r_earth
+
+        def penumbra(t, r, v, env):
+            a, b, c = shadow_geometry(r, env.sun, re)
+            return c - (a + b)
+
+        def umbra(t, r, v, env):
+            a, b, c = shadow_geometry(r, env.sun, re)
+            return c - (b - a)
+        return [penumbra, umbra]
