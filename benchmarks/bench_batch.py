@@ -20,8 +20,8 @@ from models.frames import IAU2006Rotation
 from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
-from od.batch import BatchLeastSquares
-from od.calibrate import load_calibration_job, run_calibration
+from od.estimation import BatchLeastSquares, Problem
+from od.apps.calibrate import load_calibration_job, run_calibration
 
 
 def nav_case():
@@ -44,8 +44,8 @@ def nav_case():
                                            "gps_nav": {"enabled": True, "rate": 30.0, "sigma_position": 1.0}}, seed=3)
     est = model(True)
     t0 = time.perf_counter()
-    sol = BatchLeastSquares(est, x0 + np.array([30.0, -20.0, 10.0, 0.02, 0.01, -0.01]), meas,
-                            sigma_x0=(1e3, 1e3, 1e3, 1.0, 1.0, 1.0)).solve()
+    sol = BatchLeastSquares(Problem(est, x0 + np.array([30.0, -20.0, 10.0, 0.02, 0.01, -0.01]), meas,
+                                    sigma_x0=(1e3, 1e3, 1e3, 1.0, 1.0, 1.0))).solve()
     wall = time.perf_counter() - t0
     dv = sol.value("burn.dv1")
     print(f"6 h of 30 s position fixes ({len(meas)} scalars), state + Cd + burn dv, 70x70: {wall:.2f} s, "

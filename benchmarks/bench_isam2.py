@@ -22,7 +22,7 @@ from models.frames import IAU2006Rotation
 from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
-from od.factorgraph import RobustSmoother
+from od.estimation import Problem, RobustSmoother
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 OUTLIERS = {"outlier_fraction_code": 0.01, "outlier_min": 5.0, "outlier_max": 50.0,
@@ -53,17 +53,18 @@ def main():
         def rms(traj):
             return float(np.sqrt(np.mean(np.sum((traj.state(ts)[:, :3] - truth.state(ts)[:, :3]) ** 2, 1))))
         t0 = time.perf_counter()
-        sm = RobustSmoother(est, x0 + err, meas, gps)
+        sm = RobustSmoother(Problem(est, x0 + err, meas, gps=gps, kinds=("gps_code", "gps_phase")))
         inc = sm.solve_incremental(chunk=600.0)
         t_inc = time.perf_counter() - t0
         t0 = time.perf_counter()
         x, props = x0 + err, 0
         for edge in np.arange(600.0, T + 1.0, 600.0):
-            r = RobustSmoother(model(True), x, meas.subset(meas.t <= edge), gps, t_end=T)
+            r = RobustSmoother(Problem(model(True), x, meas.subset(meas.t <= edge), gps=gps, kinds=("gps_code", "gps_phase"),
+                                       t_end=T))
             sol = r.solve()
             x, props = sol.values[:6], props + r.propagations
         t_re = time.perf_counter() - t0
-        blocks = len(inc.extra["history"])
+        blocks = len(inc.history)
         print(f"{hours:.0f} h, {len(meas)} measurements, {blocks} blocks of 10 min:")
         print(f"  iSAM2 incremental : {t_inc:6.1f} s ({t_inc / blocks:.2f} s per block), {sm.propagations} propagations, "
               f"orbit RMS {rms(inc.trajectory) * 1e3:.2f} mm")

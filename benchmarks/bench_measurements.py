@@ -8,12 +8,12 @@ import time
 
 import numpy as np
 
-from measurements.models import integrated_doppler, isl_instantaneous
+from measurements.geometry import integrated_doppler, isl_instantaneous
 from measurements.simulator import simulate
 from models.files import DATA_DIR
 from models.elements import kepler_to_cartesian
 from models.propagation import Propagator, SampledTrajectory
-from od.jobs import load_job
+from od.apps.jobs import load_job
 
 
 def main():

@@ -23,7 +23,7 @@ from models.gravity import load_field
 from models.propagation import Propagator
 from models.tle import SGP4
 from models.time import Epoch
-from od.tlefit import fit_trajectory
+from od.estimation.tlefit import fit_trajectory
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 

@@ -45,13 +45,13 @@ class GPSConstellation:
         idx = np.asarray(idx)
         t = np.asarray(t, float)
         pe = self.positions_itrf(idx, t)
-        return _rotate_to_gcrf(self.rotation, t, pe)
+        return rotate_to_gcrf(self.rotation, t, pe)
 
     def velocities(self, idx, t, h=0.5):
         return (self.positions(idx, np.asarray(t) + h) - self.positions(idx, np.asarray(t) - h)) / (2 * h)
 
 
-def _rotate_to_gcrf(rotation, t, r_itrf):
+def rotate_to_gcrf(rotation, t, r_itrf):
     """Vectorised ITRF -> GCRF using the rotation's node tables (or per-time matrices)."""
     if hasattr(rotation, "fast_tables"):
         step, k0, Q, W, U, th0, rate = rotation.fast_tables(float(np.min(t)), float(np.max(t)))

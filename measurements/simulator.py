@@ -16,7 +16,7 @@ import numpy as np
 
 from .container import FLAG_OUTLIER, FLAG_SLIP, Measurements, MeasurementError
 from .gps import almanac_constellation, read_sp3
-from .models import gps_range, integrated_doppler, isl_instantaneous, kband_range, navigation_solution, slr_range
+from .geometry import gps_range, integrated_doppler, isl_instantaneous, kband_range, navigation_solution, slr_range
 from .slr import load_stations
 
 DEFAULTS = {

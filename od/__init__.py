@@ -1,1 +1,12 @@
-"""Estimators and applications: jobs, command line (``od``), and later the estimators."""
+"""Estimation and applications.
+
+``od.estimation``: the Problem every estimator consumes, the estimators, the
+Solution they return and its residual report.  ``od.apps``: job files and the
+commands (``od simulate``, ``od calibrate``, ``od formation``, ``od tle fit``);
+``od.cli`` is the command line.
+
+>>> import od.estimation
+>>> "Problem" in od.estimation.__all__
+True
+"""
+__all__ = ["estimation", "apps", "cli"]

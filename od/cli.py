@@ -54,25 +54,25 @@ def main(argv=None) -> int:
     from models.gravity import ICGEMError
     from models.propagation import PropagationError
 
-    from .jobs import DEFAULT_SIMULATE, JobError
+    from od.apps.jobs import DEFAULT_SIMULATE, JobError
     try:
         if args.command == "simulate":
             if args.print_default:
                 print(DEFAULT_SIMULATE.read_text())
                 return 0
-            from .simulate import main as simulate_main
+            from od.apps.simulate import main as simulate_main
             return simulate_main(args)
         if args.command == "formation":
-            from .formation_job import DEFAULT_FORMATION, main as formation_main
+            from od.apps.formation_job import DEFAULT_FORMATION, main as formation_main
             if args.print_default:
                 print(DEFAULT_FORMATION.read_text())
                 return 0
             return formation_main(args)
         if args.command == "tle":
-            from .tlefit import main as tle_main
+            from od.apps.tle import main as tle_main
             return tle_main(args)
         if args.command == "calibrate":
-            from .calibrate import DEFAULT_CALIBRATE, main as calibrate_main
+            from od.apps.calibrate import DEFAULT_CALIBRATE, main as calibrate_main
             if args.print_default:
                 print(DEFAULT_CALIBRATE.read_text())
                 return 0

@@ -8,7 +8,7 @@ from measurements.simulator import simulate
 from models.elements import kepler_to_cartesian
 from models.forces import FiniteBurn
 from models.propagation import Propagator
-from od.batch import BatchLeastSquares, Unobservable
+from od.estimation import BatchLeastSquares, Problem, Unobservable
 
 T = 6 * 3600.0
 X0 = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
@@ -38,7 +38,7 @@ def case():
 
 def test_estimates_match_the_truth_and_residuals_the_noise(case):
     truth, est, meas = case
-    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    sol = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))).solve()
     assert sol.converged, sol.message
     ts = np.linspace(0.0, T, 300)
     err = np.linalg.norm(sol.trajectory.state(ts)[:, :3] - truth.state(ts)[:, :3], axis=1)
@@ -55,9 +55,9 @@ def test_gross_errors_are_edited(case):
     truth, est, _ = case
     meas, _ = simulate({"S": truth}, est.rotation, {"slr": {"enabled": False},
                                                     "gps": {"outlier_fraction_code": 0.01}}, seed=22)
-    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    sol = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))).solve()
     from measurements.container import FLAG_OUTLIER
-    m = sol.extra["measurements"]
+    m = sol.measurements
     injected = (m.flag & FLAG_OUTLIER) > 0
     assert sol.converged
     assert np.mean(sol.edited[injected]) > 0.9                 # nearly all gross errors edited
@@ -66,7 +66,7 @@ def test_gross_errors_are_edited(case):
 
 def test_non_convergence_is_reported_with_the_last_iterate(case):
     truth, est, meas = case
-    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation), max_iterations=1).solve()
+    sol = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)), max_iterations=1).solve()
     assert not sol.converged and "not converged after 1 iterations" in sol.message
     assert np.all(np.isfinite(sol.values))
 
@@ -78,7 +78,7 @@ def test_a_burn_without_data_is_named_unobservable(case):
     try:
         early = meas.subset(meas.t < T - 1800.0)
         with pytest.raises(Unobservable, match="late.dv"):
-            BatchLeastSquares(est, X0 + ERR, early, gps=almanac_constellation(est.rotation), t_end=T).solve()
+            BatchLeastSquares(Problem(est, X0 + ERR, early, gps=almanac_constellation(est.rotation), t_end=T)).solve()
     finally:
         est.components.remove(burn)
 
@@ -94,7 +94,7 @@ def test_covariance_realism_over_20_seeds():
     nees, chis = [], []
     for seed in range(20):
         meas, _ = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}}, seed=100 + seed)
-        sol = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
+        sol = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps)).solve()
         e = sol.values[:6] - X0
         nees.append(e @ np.linalg.solve(sol.covariance[:6, :6], e))
         chis.append(sol.statistics()["chi2"]["normalised"])
@@ -105,9 +105,10 @@ def test_covariance_realism_over_20_seeds():
 
 
 def test_residual_report_and_whiteness(case, tmp_path):
-    from od.report import ljung_box, write_residual_report
+    from od.estimation.report import write_residual_report
+    from od.estimation.statistics import ljung_box
     truth, est, meas = case
-    sol = BatchLeastSquares(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation)).solve()
+    sol = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))).solve()
     stats = write_residual_report(sol, tmp_path, "fit", mark=1000.0)
     assert (tmp_path / "fit_residuals.png").exists() and (tmp_path / "fit_statistics.json").exists()
     assert stats["whiteness"]["gps_code"]["p_value"] > 1e-3
@@ -118,7 +119,7 @@ def test_residual_report_and_whiteness(case, tmp_path):
 
 
 def test_ukf_on_navigation_fixes():
-    from od.ukf import UnscentedNavigationFilter
+    from od.estimation.ukf import UnscentedNavigationFilter
     truth_model, est = models()
     for c in est.components:
         if c.name == "srp":
@@ -127,16 +128,16 @@ def test_ukf_on_navigation_fixes():
     truth = Propagator(truth_model).propagate(X0, Tn)
     meas, _ = simulate({"S": truth}, truth_model.rotation, {"gps": {"enabled": False}, "slr": {"enabled": False},
                                                             "gps_nav": {"enabled": True, "sigma_position": 1.0}}, seed=5)
-    sol = UnscentedNavigationFilter(est, X0 + ERR, meas).run()
-    te, xs = sol.extra["epoch_times"], sol.extra["epoch_states"]
+    sol = UnscentedNavigationFilter(Problem(est, X0 + ERR, meas, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03))).run()
+    te, xs = sol.epoch_times, sol.epoch_states
     err = np.linalg.norm(xs[:, :3] - truth.state(te)[:, :3], axis=1)
     assert np.sqrt(np.mean(err[te > 3600.0] ** 2)) < 0.6          # 1 m fixes, filter (not smoothed)
-    assert 0.6 < np.mean(sol.extra["nis"]) < 1.4
+    assert 0.6 < np.mean(sol.nis) < 1.4
     assert 0.8 < sol.statistics()["chi2"]["normalised"] < 1.2
 
 
 def test_diverging_filter_stops_and_says_so(case):
-    from od.kalman import ExtendedKalmanFilter, FilterDiverged
+    from od.estimation.ekf import ExtendedKalmanFilter, FilterDiverged
     from models.forces import EmpiricalAcceleration
     truth, est, meas = case
     est.components.append(EmpiricalAcceleration([(0.0, T + 1.0)], estimated=True, sigma=5e-9))
@@ -144,8 +145,10 @@ def test_diverging_filter_stops_and_says_so(case):
         bad = meas.subset(meas.t < 3600.0)
         # a 30 km a-priori error with a 1 m a-priori sigma: the filter cannot follow, and must say so
         with pytest.raises(FilterDiverged, match="diverged"):
-            ExtendedKalmanFilter(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad, almanac_constellation(est.rotation),
-                                 sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), gate=1e12, max_nis=1e3).run()
+            ExtendedKalmanFilter(Problem(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad,
+                                         gps=almanac_constellation(est.rotation), kinds=("gps_code", "gps_phase"),
+                                         sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), ambiguity_sigma=10.0),
+                                 gate=1e12, max_nis=1e3).run()
     finally:
         est.components.pop()
 
@@ -153,17 +156,17 @@ def test_diverging_filter_stops_and_says_so(case):
 def test_equinoctial_epoch_state(case):
     truth, est, meas = case
     gps = almanac_constellation(est.rotation)
-    cart = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
-    eq = BatchLeastSquares(est, X0 + ERR, meas, gps=gps, state="equinoctial").solve()
+    cart = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps)).solve()
+    eq = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps, state="equinoctial")).solve()
     assert eq.converged and eq.names[:6] == ["a", "h", "k", "p", "q", "lambda"]
-    assert np.linalg.norm(eq.extra["cartesian_state"][:3] - cart.values[:3]) < 2e-3
+    assert np.linalg.norm(eq.cartesian_state[:3] - cart.values[:3]) < 2e-3
     # the same information: Cartesian covariance from the equinoctial fit matches the Cartesian fit's
-    assert np.allclose(np.sqrt(np.diag(eq.extra["cartesian_covariance"]))[:3], np.sqrt(np.diag(cart.covariance))[:3],
+    assert np.allclose(np.sqrt(np.diag(eq.cartesian_covariance))[:3], np.sqrt(np.diag(cart.covariance))[:3],
                        rtol=0.05)
 
 
 def test_sequential_least_squares_reaches_the_batch_solution(case):
-    from od.batch import SequentialLeastSquares
+    from od.estimation.batch import SequentialLeastSquares
     truth, est, meas = case
     gps = almanac_constellation(est.rotation)
     for c in est.components:          # fresh starting values for both runs
@@ -181,6 +184,6 @@ def test_sequential_least_squares_reaches_the_batch_solution(case):
             c.cd.value = 2.0
         if c.name == "srp":
             c.cr.value = 1.0
-    full = BatchLeastSquares(est, X0 + ERR, meas, gps=gps).solve()
+    full = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps)).solve()
     assert np.linalg.norm(final[:3] - full.values[:3]) < 1e-3
     assert seq.history[-1]["iterations"] <= seq.history[0]["iterations"]      # warm starts

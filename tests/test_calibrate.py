@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from od.calibrate import empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
+from od.apps.calibrate import empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +80,8 @@ def test_tsiolkovsky():
 
 
 def test_calibration_job_errors_name_the_key(tmp_path):
-    from od.calibrate import DEFAULT_CALIBRATE
-    from od.jobs import JobError
+    from od.apps.calibrate import DEFAULT_CALIBRATE
+    from od.apps.jobs import JobError
     text = DEFAULT_CALIBRATE.read_text()
     for edit, message in ((("\n[burn]\n", "\n[burn]\nthrust_mN = 80\n"), "burn.thrust_mN"),
                           (("\n[estimation]\n", "\n[estimation]\nempirical_sigma_nm = 5\n"), "estimation.empirical_sigma_nm"),

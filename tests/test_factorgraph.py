@@ -5,8 +5,7 @@ import pytest
 from measurements.gps import almanac_constellation
 from measurements.simulator import simulate
 from models.propagation import Propagator
-from od.batch import BatchLeastSquares
-from od.factorgraph import RobustSmoother
+from od.estimation import BatchLeastSquares, Problem, RobustSmoother
 from test_batch import ERR, X0, models
 
 T = 2 * 3600.0
@@ -27,11 +26,11 @@ def runs():
     dirty, rep = simulate({"S": truth}, truth_model.rotation, {"slr": {"enabled": False}, "gps": OUTLIERS}, seed=31)
     out = {"outliers": rep.corrupted}
     for lab, meas in (("clean", clean), ("dirty", dirty)):
-        sol = RobustSmoother(est, X0 + ERR, meas, gps).solve()
+        sol = RobustSmoother(Problem(est, X0 + ERR, meas, gps=gps, kinds=("gps_code", "gps_phase"))).solve()
         out[f"robust {lab}"] = (rms(sol.trajectory), sol)
-        lsq = BatchLeastSquares(est, X0 + ERR, meas, gps=gps, edit_sigma=np.inf).solve()
+        lsq = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps), edit_sigma=np.inf).solve()
         out[f"lsq {lab}"] = (rms(lsq.trajectory), lsq)
-    inc = RobustSmoother(est, X0 + ERR, dirty, gps).solve_incremental(chunk=600.0)
+    inc = RobustSmoother(Problem(est, X0 + ERR, dirty, gps=gps, kinds=("gps_code", "gps_phase"))).solve_incremental(chunk=600.0)
     out["isam2 dirty"] = (rms(inc.trajectory), inc)
     return out
 
@@ -54,9 +53,9 @@ def test_unedited_least_squares_degrades_at_least_fivefold(runs):
 def test_outliers_get_small_weights(runs):
     from measurements.container import FLAG_OUTLIER
     _, sol = runs["robust dirty"]
-    m = sol.extra["measurements"]
+    m = sol.measurements
     bad = (m.flag & FLAG_OUTLIER) > 0
-    assert np.median(sol.extra["weights"][bad]) < 0.2 and np.median(sol.extra["weights"][~bad]) == 1.0
+    assert np.median(sol.weights[bad]) < 0.2 and np.median(sol.weights[~bad]) == 1.0
 
 
 def test_isam2_incremental_estimate_matches_the_batch_smoother(runs):
@@ -65,7 +64,7 @@ def test_isam2_incremental_estimate_matches_the_batch_smoother(runs):
     r, inc = runs["isam2 dirty"]
     _, batch = runs["robust dirty"]
     assert inc.converged, inc.message
-    hist = inc.extra["history"]
+    hist = inc.history
     assert len(hist) == 12 and all(b["t"] > a["t"] for a, b in zip(hist, hist[1:]))
     sig = np.sqrt(np.diag(batch.covariance))[:6]
     assert np.all(np.abs(inc.values[:6] - batch.values[:6]) < 0.3 * sig), (inc.values[:6] - batch.values[:6]) / sig

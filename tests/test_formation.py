@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-import od.formation as fm
+import od.apps.formation as fm
 
 
 def test_table1_pitch_angles_to_two_decimals():
@@ -194,8 +194,8 @@ def test_formation_job_file_and_its_errors(tmp_path, capsys):
     from pathlib import Path
 
     from od.cli import main
-    from od.formation_job import DEFAULTS, load_formation_job
-    from od.jobs import JobError
+    from od.apps.formation_job import DEFAULTS, load_formation_job
+    from od.apps.jobs import JobError
     shipped = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"
     assert {k: v for k, v in load_formation_job(shipped).items()} == DEFAULTS
     assert main(["formation", "--print-default"]) == 0

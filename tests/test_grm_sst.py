@@ -7,10 +7,10 @@ to degree 180 stands in (the data/jobs/grm_true_orbits.toml job).  One day at h 
 import numpy as np
 import pytest
 
-from measurements.models import integrated_doppler, isl_instantaneous
+from measurements.geometry import integrated_doppler, isl_instantaneous
 from models.files import DATA_DIR
 from models.propagation import Propagator
-from od.jobs import load_job
+from od.apps.jobs import load_job
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from od.cli import main
-from od.jobs import DEFAULT_SIMULATE, JobError, load_job
-from od.output import RunFolder, read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
-from od.simulate import run_simulation
+from od.apps.jobs import DEFAULT_SIMULATE, JobError, load_job
+from od.apps.output import RunFolder, read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
+from od.apps.simulate import run_simulation
 from models.time import Epoch
 
 SHORT = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 1.0").replace(
@@ -106,7 +106,7 @@ def test_cli_reports_job_errors(tmp_path, capsys):
 
 def test_interrupted_run_leaves_no_results(tmp_path, monkeypatch):
     job = load_job(write(tmp_path, SHORT))
-    import od.simulate as sim
+    import od.apps.simulate as sim
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -138,13 +138,17 @@ def test_ephemeris_readers_name_bad_lines(tmp_path):
 
 def test_example_jobs_are_valid():
     from models.files import DATA_DIR
-    from od.formation_job import load_formation_job
+    from od.apps.formation_job import load_formation_job
     for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
         if path.name == "grace_formation.toml":            # an `od formation` job: its own schema
-            from od.formation_job import DEFAULTS
+            from od.apps.formation_job import DEFAULTS
             job = load_formation_job(path)
             assert [c["db_model"] for c in job["cycle"]] == ["constant", "pitch2"]
             assert job == DEFAULTS                          # the file is the embedded default
+            continue
+        if path.name == "default_calibrate.toml":          # an `od calibrate` job
+            from od.apps.calibrate import load_calibration_job
+            assert load_calibration_job(path)["burn"]["duration"] > 0
             continue
         job = load_job(path)
         for sat in job.satellites:

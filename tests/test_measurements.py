@@ -7,7 +7,7 @@ import pytest
 from conftest import EPOCH, GM, grace_like_model
 from measurements.container import FLAG_OUTLIER, Measurements, MeasurementError
 from measurements.gps import almanac_constellation, light_time, read_sp3, read_yuma, write_sp3
-from measurements.models import (gps_code, gps_range, integrated_doppler, isl_instantaneous, kband_range,
+from measurements.geometry import (gps_code, gps_range, integrated_doppler, isl_instantaneous, kband_range,
                                  navigation_solution, slr_range)
 from measurements.simulator import simulate, tracking_config
 from measurements.slr import load_stations, marini_murray, station

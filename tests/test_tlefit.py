@@ -6,7 +6,7 @@ from conftest import EPOCH, GM, grace_like_model
 from models.elements import kepler_to_cartesian
 from models.propagation import Propagator
 from models.tle import SGP4, TLE
-from od.tlefit import FitError, fit_tle, fit_trajectory
+from od.estimation.tlefit import FitError, fit_tle, fit_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_issue_case_rms_is_the_least_squares_minimum_and_within_orekits_figure()
     from models.forces import Drag, EarthGravity, ForceModel, SolarRadiationPressure, Spacecraft
     from models.frames import IAU2006Rotation, gcrf_to_teme
     from models.gravity import load_field
-    from od import tlefit as T
+    from od.estimation import tlefit as T
 
     field = load_field("GGM05S", 120)
     sc = Spacecraft(450.0, 1.0, 1.0)
@@ -108,7 +108,7 @@ def test_issue_case_rms_is_the_least_squares_minimum_and_within_orekits_figure()
     scale = np.array([1e-6, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3, 1e-4])
 
     def resid(p):
-        rr, _v, _s = T._propagate(f.elements + p * scale, days, jd1, jd2)
+        rr, _v, _s = T.propagate_elements(f.elements + p * scale, days, jd1, jd2)
         return np.full(r.size, 1e6) if rr is None else (rr - r).ravel()
     p0 = np.random.default_rng(3).normal(0.0, 1.0, 7)
     sol = least_squares(resid, p0, xtol=1e-12, ftol=1e-12, diff_step=1e-4)
@@ -120,7 +120,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
     """`od tle fit --ephemeris` on the two ephemeris formats the toolkit writes: the same TLE from
     both, close to a fit of the live trajectory; a malformed file names its line."""
     from od.cli import main
-    from od.output import write_ephemeris_csv, write_oem
+    from od.apps.output import write_ephemeris_csv, write_oem
     t = np.arange(0.0, 40000.0, 60.0)
     x = pair[0].state(t)
     write_oem(tmp_path / "a.oem", EPOCH, t, x, "A")
@@ -148,7 +148,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
 def test_od_tle_fit_from_a_job(tmp_path, capsys):
     """`od tle fit --job`: the job's satellite propagated and fitted; B* fixed from the command line."""
     from od.cli import main
-    from od.jobs import DEFAULT_SIMULATE
+    from od.apps.jobs import DEFAULT_SIMULATE
     text = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 10.0").replace(
         "degree = 120", "degree = 20").replace("order = 120", "order = 20")
     job = tmp_path / "job.toml"

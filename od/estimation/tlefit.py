@@ -24,6 +24,10 @@ from models.frames import gcrf_to_teme, rtn_matrix
 from models.time import Epoch
 from models.tle import TLE
 
+from .solution import Solution
+
+__all__ = ["TLEFit", "FitError", "fit_tle", "fit_trajectory", "osculating_to_mean", "ELEMENT_NAMES"]
+
 MU_WGS72 = 398600.8e9                 # m^3/s^2 (SGP4's WGS-72 constants)
 XKE = 60.0 / math.sqrt(6378.135 ** 3 / 398600.8)
 R_WGS72 = 6378135.0
@@ -53,6 +57,7 @@ class TLEFit:
     message: str = ""
     wall_s: float = 0.0
     log: list = field(default_factory=list)
+    solution: Solution | None = None    #: the fit as a Solution (elements, covariance, TEME position residuals)
 
     @property
     def rms_component_m(self) -> float:
@@ -77,7 +82,7 @@ def _satrec(el, epoch_days, satnum=99999):
     return s
 
 
-def _propagate(el, epoch_days, jd1, jd2):
+def propagate_elements(el, epoch_days, jd1, jd2):
     s = _satrec(el, epoch_days)
     if s.error:
         return None, None, s
@@ -114,7 +119,7 @@ def osculating_to_mean(x_teme, epoch_days, bstar=0.0, iterations=15):
         return np.array([math.sqrt(MU_WGS72 / a ** 3) * 60.0, e, i, O, w, M, bstar])
     ns = target.copy()
     for _ in range(iterations):
-        r, v, _s = _propagate(to_el(ns), epoch_days, jd, z)
+        r, v, _s = propagate_elements(to_el(ns), epoch_days, jd, z)
         if r is None:
             break
         got = _nonsingular(cartesian_to_kepler(np.concatenate([r[0], v[0]]), MU_WGS72))
@@ -124,6 +129,118 @@ def osculating_to_mean(x_teme, epoch_days, bstar=0.0, iterations=15):
         if np.abs(d[0]) < 1e-4 and np.abs(d[1:]).max() < 1e-12:
             break
     return to_el(ns)
+
+
+ELEMENT_NAMES = ["n_rad_min", "e", "i", "raan", "argp", "M", "bstar"]
+_STEPS = np.array([1e-8, 1e-7, 1e-7, 1e-7, 1e-6, 1e-6, 1e-6])
+
+
+@dataclass
+class _Setup:
+    """The fit's fixed inputs: TEME observations, SGP4 epoch and time tags."""
+    t: np.ndarray
+    r_teme: np.ndarray
+    v_teme: np.ndarray
+    obs: np.ndarray
+    weights: np.ndarray
+    epoch_days: float
+    jd1: np.ndarray
+    jd2: np.ndarray
+    tle_epoch: Epoch
+    use_velocity: bool
+
+    def model(self, el):
+        r, v, _s = propagate_elements(el, self.epoch_days, self.jd1, self.jd2)
+        if r is None:
+            return None
+        return np.concatenate([r, v * 1e3], 1) if self.use_velocity else r
+
+
+def _setup(t, states_gcrf, epoch, tle_epoch, use_velocity, weights, rotation):
+    t = np.asarray(t, float)
+    x = np.asarray(states_gcrf, float)
+    if t.size < 4:
+        raise FitError(f"a TLE fit needs at least 4 samples, got {t.size}")
+    if np.any(np.linalg.norm(x[:, :3], axis=1) < 6.3e6):
+        raise FitError("the trajectory to fit goes below the Earth's surface (re-entry)")
+    r_teme, v_teme = gcrf_to_teme(epoch, t, x[:, :3], x[:, 3:], rotation=rotation)
+    ep = epoch + tle_epoch
+    ej1, ej2 = ep.jd("UTC")
+    jd1, jd2 = (epoch + t).jd("UTC")
+    obs = np.concatenate([r_teme, v_teme * 1e3], 1) if use_velocity else r_teme       # velocities weighted as mm/s ~ m
+    w = np.ones(t.size) if weights is None else np.asarray(weights, float)
+    return _Setup(t, r_teme, v_teme, obs, w, float(ej1 - JD_1950) + float(ej2), np.asarray(jd1, float),
+                  np.asarray(jd2, float), ep, use_velocity)
+
+
+def _gauss_newton(su, el, free, fit_bstar, bstar, bstar_sigma, max_iterations, tolerance):
+    """Gauss-Newton on the free elements: dx = (A^T W A)^-1 A^T W r, partials by central differences.
+    Returns (elements, covariance (7,7), log, converged, message)."""
+    log, converged, msg = [], False, ""
+    cov = np.full((7, 7), np.nan)
+    for it in range(1, max_iterations + 1):
+        y0 = su.model(el)
+        if y0 is None:
+            msg = f"SGP4 failed for the elements of iteration {it} (error {_satrec(el, su.epoch_days).error})"
+            break
+        res = (su.obs - y0).ravel()                          # r = z - h(x)
+        W = np.repeat(su.weights, su.obs.shape[1])
+        A = np.empty((res.size, len(free)))
+        for j, p in enumerate(free):
+            d = np.zeros(7)
+            d[p] = _STEPS[p] * (1.0 if p != 0 else el[0] * 1e3)
+            yp, ym = su.model(el + d), su.model(el - d)
+            if yp is None or ym is None:
+                msg = "SGP4 failed while differentiating (elements out of range)"
+                return el, cov, log, False, msg
+            A[:, j] = ((yp - ym) / (2 * d[p])).ravel()
+        N = A.T @ (A * W[:, None])                            # N = A' W A
+        b = A.T @ (W * res)                                   # b = A' W r
+        if fit_bstar and bstar_sigma is not None:
+            # the residuals are model error (~100 m), not 1 m noise: weigh the a-priori against the
+            # current residual variance so that both are in the same units
+            var = max(float(W @ res ** 2) / max(res.size - len(free), 1), 1.0)
+            j = free.index(6)
+            N[j, j] += var / bstar_sigma ** 2
+            b[j] += var * (bstar - el[6]) / bstar_sigma ** 2
+        try:
+            dx = np.linalg.solve(N, b)
+        except np.linalg.LinAlgError:
+            msg = "normal matrix singular: the span is too short to determine the elements"
+            break
+        el = el.copy()
+        el[free] += dx
+        el[1] = min(max(el[1], 1e-7), 0.99)
+        rms = math.sqrt(np.mean(res ** 2))
+        sigma2 = float(W @ res ** 2) / max(res.size - len(free), 1)
+        cov = np.zeros((7, 7))
+        cov[np.ix_(free, free)] = np.linalg.inv(N) * sigma2
+        log.append({"iteration": it, "rms_m": rms, "correction": dx.tolist()})
+        # convergence: the position change the correction makes, at most `tolerance` metres
+        if np.abs(A @ dx).max() < tolerance:
+            converged = True
+            break
+        if fit_bstar and abs(el[6]) > 0.5:
+            msg = f"B* = {el[6]:.3e} at its bound: drag is not determinable from this span"
+            el[6] = math.copysign(0.5, el[6])
+            break
+    if not converged and not msg:
+        msg = f"not converged after {max_iterations} iterations"
+    return el, cov, log, converged, msg
+
+
+def _residual_solution(su, el0, el, cov, log, converged, msg):
+    """The fit as a Solution: TEME position residual rows (pos_x, pos_y, pos_z per sample)."""
+    y0, y = su.model(el0), su.model(el)
+    n = su.t.size
+    kinds = np.tile(np.array(["pos_x", "pos_y", "pos_z"], object), n)
+    pre = (su.r_teme - y0[:, :3]).ravel() if y0 is not None else None
+    post = (su.r_teme - y[:, :3]).ravel()
+    sig = np.repeat(1.0 / np.sqrt(su.weights), 3)
+    return Solution(estimator="sgp4 fit", epoch=0.0, names=list(ELEMENT_NAMES), values=el.copy(), apriori=el0.copy(),
+                    covariance=cov, t=np.repeat(su.t, 3), kinds=kinds, postfit=post, prefit=pre, sigma=sig,
+                    edited=np.zeros(3 * n, bool), converged=converged, message=msg, iterations=log,
+                    state_representation="sgp4")
 
 
 def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit_bstar: bool = True,
@@ -140,110 +257,37 @@ def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit
     """
     t0_wall = time.perf_counter()
     t = np.asarray(t, float)
-    x = np.asarray(states_gcrf, float)
-    if t.size < 4:
-        raise FitError(f"a TLE fit needs at least 4 samples, got {t.size}")
-    if np.any(np.linalg.norm(x[:, :3], axis=1) < 6.3e6):
-        raise FitError("the trajectory to fit goes below the Earth's surface (re-entry)")
     tle_epoch = float(t[0]) if tle_epoch is None else float(tle_epoch)
-    r_teme, v_teme = gcrf_to_teme(epoch, t, x[:, :3], x[:, 3:], rotation=rotation)
-    ep = epoch + tle_epoch
-    ej1, ej2 = ep.jd("UTC")
-    epoch_days = float(ej1 - JD_1950) + float(ej2)
-    jd1, jd2 = (epoch + t).jd("UTC")
-    jd1 = np.asarray(jd1, float)
-    jd2 = np.asarray(jd2, float)
+    su = _setup(t, states_gcrf, epoch, tle_epoch, use_velocity, weights, rotation)
     # start: the osculating state at the TLE epoch converted to mean elements
     k0 = int(np.argmin(np.abs(t - tle_epoch)))
     if abs(t[k0] - tle_epoch) > 1.0:
         raise FitError("the TLE epoch must coincide with a sample (use tle_epoch equal to one of the times)")
-    el = osculating_to_mean(np.concatenate([r_teme[k0], v_teme[k0]]), epoch_days, bstar)
-    obs = np.concatenate([r_teme, v_teme * 1e3], 1) if use_velocity else r_teme       # velocities weighted as mm/s ~ m
-    w = np.ones(t.size) if weights is None else np.asarray(weights, float)
+    el0 = osculating_to_mean(np.concatenate([su.r_teme[k0], su.v_teme[k0]]), su.epoch_days, bstar)
     free = list(range(7 if fit_bstar else 6))
-    steps = np.array([1e-8, 1e-7, 1e-7, 1e-7, 1e-6, 1e-6, 1e-6])
-    log = []
-    converged = False
-    msg = ""
-    cov = np.full((7, 7), np.nan)
-
-    def model(e):
-        r, v, _s = _propagate(e, epoch_days, jd1, jd2)
-        if r is None:
-            return None
-        return np.concatenate([r, v * 1e3], 1) if use_velocity else r
-    for it in range(1, max_iterations + 1):
-        y0 = model(el)
-        if y0 is None:
-            msg = f"SGP4 failed for the elements of iteration {it} (error {_satrec(el, epoch_days).error})"
-            break
-        res = (obs - y0).ravel()
-        W = np.repeat(w, obs.shape[1])
-        A = np.empty((res.size, len(free)))
-        for j, p in enumerate(free):
-            d = np.zeros(7)
-            d[p] = steps[p] * (1.0 if p != 0 else el[0] * 1e3)
-            yp, ym = model(el + d), model(el - d)
-            if yp is None or ym is None:
-                msg = "SGP4 failed while differentiating (elements out of range)"
-                break
-            A[:, j] = ((yp - ym) / (2 * d[p])).ravel()
-        else:
-            N = A.T @ (A * W[:, None])
-            b = A.T @ (W * res)
-            if fit_bstar and bstar_sigma is not None:
-                # the residuals are model error (~100 m), not 1 m noise: weigh the a-priori against the
-                # current residual variance so that both are in the same units
-                var = max(float(W @ res ** 2) / max(res.size - len(free), 1), 1.0)
-                j = free.index(6)
-                N[j, j] += var / bstar_sigma ** 2
-                b[j] += var * (bstar - el[6]) / bstar_sigma ** 2
-            try:
-                dx = np.linalg.solve(N, b)
-            except np.linalg.LinAlgError:
-                msg = "normal matrix singular: the span is too short to determine the elements"
-                break
-            el = el.copy()
-            el[free] += dx
-            el[1] = min(max(el[1], 1e-7), 0.99)
-            rms = math.sqrt(np.mean(res ** 2))
-            dof = max(res.size - len(free), 1)
-            sigma2 = float(W @ res ** 2) / dof
-            cov = np.zeros((7, 7))
-            cov[np.ix_(free, free)] = np.linalg.inv(N) * sigma2
-            log.append({"iteration": it, "rms_m": rms, "correction": dx.tolist()})
-            # convergence: the position change the correction makes, at most `tolerance` metres
-            dpos = np.abs(A @ dx).max()
-            if dpos < tolerance:
-                converged = True
-                break
-            if fit_bstar and abs(el[6]) > 0.5:
-                msg = f"B* = {el[6]:.3e} at its bound: drag is not determinable from this span"
-                el[6] = math.copysign(0.5, el[6])
-                break
-            continue
-        break
-    if not converged and not msg:
-        msg = f"not converged after {max_iterations} iterations"
+    el, cov, log, converged, msg = _gauss_newton(su, el0, free, fit_bstar, bstar, bstar_sigma, max_iterations,
+                                                 tolerance)
     # statistics
-    y = model(el)
+    y = su.model(el)
     if y is None:
         raise FitError(msg or "SGP4 failed for the fitted elements")
-    dr = r_teme - y[:, :3]
-    R = rtn_matrix(r_teme, v_teme)
+    dr = su.r_teme - y[:, :3]
+    R = rtn_matrix(su.r_teme, su.v_teme)
     d_rtn = np.einsum("nij,nj->ni", R, dr)
     rms_rtn = np.sqrt(np.mean(d_rtn ** 2, axis=0))
-    sat = _satrec(el, epoch_days)
+    sat = _satrec(el, su.epoch_days)
     n_unkozai = getattr(sat, "no_unkozai", None) or sat.no     # rad/min, Brouwer (un-Kozai) mean motion
     a_mean = R_WGS72 * (XKE / n_unkozai) ** (2.0 / 3.0)
     sig_n = math.sqrt(cov[0, 0]) if np.isfinite(cov[0, 0]) else float("nan")
     a_sig = abs(2.0 / 3.0 * a_mean / el[0] * sig_n)
-    tle = TLE(satnum, ep, math.degrees(el[2]), math.degrees(el[3]) % 360, float(el[1]), math.degrees(el[4]) % 360,
-              math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0, "U", intl_designator,
-              0, 999, 0, name)
+    tle = TLE(satnum, su.tle_epoch, math.degrees(el[2]), math.degrees(el[3]) % 360, float(el[1]),
+              math.degrees(el[4]) % 360, math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0,
+              "U", intl_designator, 0, 999, 0, name)
     tle.lines()            # refuses overflowing fields
+    solution = _residual_solution(su, el0, el, cov, log, converged, msg)
+    solution.epoch = tle_epoch
     result = TLEFit(tle, el, cov, rms_rtn, float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), a_mean, a_sig, len(log),
-                    converged, msg, time.perf_counter() - t0_wall, log)
+                    converged, msg, time.perf_counter() - t0_wall, log, solution)
     if not converged:
         raise FitError(f"TLE fit: {msg}; the best iterate is in .result (flagged)", result)
     return result
@@ -257,47 +301,3 @@ def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, 
     end = min(start + orbits * period, traj.span[1])
     t = np.arange(start, end + 1e-6, step)
     return fit_tle(t, traj.state(t), epoch, **kw)
-
-
-def main(args) -> int:
-    """`od tle fit`: print the TLE and the fit statistics."""
-    from models.propagation import SampledTrajectory
-    if args.ephemeris:
-        from pathlib import Path
-
-        from .output import read_ephemeris_csv, read_oem
-        p = Path(args.ephemeris)
-        if p.suffix.lower() == ".oem":
-            epochs, states, _meta = read_oem(p)
-            epoch = epochs[0]
-            t = epochs - epoch
-        else:
-            t, states = read_ephemeris_csv(p)
-            with open(p) as fh:
-                first = fh.readline()
-            if "seconds past" not in first:
-                raise ValueError(f"{p}: first line must name the epoch ('t_s = seconds past ... UTC')")
-            epoch = Epoch(first.split("seconds past ")[1].split(" UTC")[0], "UTC")
-        traj = SampledTrajectory(np.asarray(t, float), states)
-        name = p.stem
-    else:
-        from models.propagation import Propagator
-
-        from .jobs import load_job
-        job = load_job(args.job)
-        sats = [s for s in job.satellites if args.satellite in (None, s.name)]
-        if not sats:
-            raise ValueError(f"no satellite {args.satellite!r} in {args.job}")
-        sat = sats[0]
-        traj = Propagator(job.force_model(sat)).propagate(sat.x0, job.duration)
-        epoch, name = job.epoch, sat.name
-    kw = {"fit_bstar": args.bstar is None, "bstar": args.bstar or 0.0, "satnum": args.satnum, "name": name}
-    try:
-        fit = fit_trajectory(traj, epoch, start=args.start, orbits=args.orbits, step=args.step, **kw)
-    except FitError as exc:
-        print(f"od tle fit: {exc}")
-        if exc.result is not None:
-            print(exc.result.summary())
-        return 3
-    print(fit.summary())
-    return 0

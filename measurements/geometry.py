@@ -16,7 +16,7 @@ import numpy as np
 from models.constants import C_LIGHT
 from models.frames import rtn_matrix
 
-from .gps import light_time
+from .gps import light_time, rotate_to_gcrf
 from .slr import Station, marini_murray
 
 
@@ -89,28 +89,27 @@ def navigation_solution(traj, rotation, t, with_velocity=False):
 # ============================================================================ SLR
 
 
-def slr_range(traj, station: Station, rotation, t, bias=0.0, troposphere=True):
-    """Two-way laser range at receive times t, tagged at reception.
+def slr_geometry(traj, station: Station, rotation, t):
+    """The bare two-way laser range at receive times t, tagged at reception (no troposphere, no bias).
 
     Up and down legs are solved iteratively with the station moving with the Earth
-    (inertial frame); value = c (tau_up + tau_down) / 2 + troposphere + bias.
-    Returns dict: value, H (N,6) w.r.t. the satellite state at t, d_bias, elevation, tau.
+    (inertial frame); value = c (tau_up + tau_down) / 2.  Returns dict: value, H (N,6)
+    w.r.t. the satellite state at t, elevation, tau, and the ITRF line of sight and
+    rotation matrices the modifiers (troposphere) need.
     """
     t = np.asarray(t, float)
-    from measurements.gps import _rotate_to_gcrf
-    s_rx = _rotate_to_gcrf(rotation, t, np.repeat(station.r_itrf[None], t.size, 0))
+    s_rx = rotate_to_gcrf(rotation, t, np.repeat(station.r_itrf[None], t.size, 0))
     # down leg: satellite at bounce time t_b = t - tau_d
     rho_d, tau_d, r_b, it1, res1 = light_time(s_rx, t, lambda tt: traj.state(tt)[:, :3])
     t_b = t - tau_d
     # up leg: station at transmit time t_t = t_b - tau_u
-    rho_u, tau_u, s_tx, it2, res2 = light_time(r_b, t_b, lambda tt: _rotate_to_gcrf(
+    rho_u, tau_u, s_tx, it2, res2 = light_time(r_b, t_b, lambda tt: rotate_to_gcrf(
         rotation, tt, np.repeat(station.r_itrf[None], tt.size, 0)))
     geom = 0.5 * (rho_d + rho_u)
     # elevation at the station (ITRF, geodetic up)
     Ms = np.stack([rotation.matrix(float(ti)) for ti in t])
     los_itrf = np.einsum("nij,nj->ni", Ms, r_b - s_rx)
     elev = np.arcsin(np.clip(_unit(los_itrf) @ station.up(), -1, 1))
-    tropo = marini_murray(elev, station.lat, station.height) if troposphere else np.zeros(t.size)
     # partials with the light-time terms of both legs (satellite velocity v, station velocity w x s)
     v_b = traj.state(t_b)[:, 3:]
     w = np.array([0.0, 0.0, rotation.omega])
@@ -119,23 +118,47 @@ def slr_range(traj, station: Station, rotation, t, bias=0.0, troposphere=True):
     u_u = _unit(r_b - s_tx)
     g_d = u_d / (1.0 + np.sum(u_d * v_b, 1) / C_LIGHT)[:, None]          # d rho_down / d r
     # r_b moves with tau_down: d r_b = d r - v_b d rho_down / c
-    uu_db = g_d * 0.0 + u_u - (np.sum(u_u * v_b, 1) / C_LIGHT)[:, None] * g_d
+    uu_db = u_u - (np.sum(u_u * v_b, 1) / C_LIGHT)[:, None] * g_d
     g_u = (uu_db + (np.sum(u_u * v_s, 1) / C_LIGHT)[:, None] * g_d) / (1.0 - np.sum(u_u * v_s, 1) / C_LIGHT)[:, None]
-    g = 0.5 * (g_d + g_u)
-    if troposphere:
-        # the correction depends on the elevation: d tropo/dE * dE/dr (ITRF geometry, rotated back)
-        hE = 1e-6
-        dT = (marini_murray(elev + hE, station.lat, station.height)
-              - marini_murray(elev - hE, station.lat, station.height)) / (2 * hE)
-        u_itrf = _unit(los_itrf)
-        rng_ = np.linalg.norm(los_itrf, axis=1)
-        dE_itrf = (station.up()[None, :] - np.sin(elev)[:, None] * u_itrf) / (rng_ * np.cos(elev))[:, None]
-        g = g + dT[:, None] * np.einsum("nji,nj->ni", Ms, dE_itrf)
     H = np.zeros((t.size, 6))
+    H[:, :3] = 0.5 * (g_d + g_u)
+    H[:, 3:] = -tau_d[:, None] * H[:, :3]       # r(t_b) = r(t) - tau_d v(t)
+    return {"value": geom, "H": H, "elevation": elev, "tau": tau_u + tau_d, "tau_down": tau_d,
+            "los_itrf": los_itrf, "rotations": Ms, "iterations": max(it1, it2), "residual": max(res1, res2)}
+
+
+def slr_range(traj, station: Station, rotation, t, bias=0.0, troposphere=True):
+    """Two-way laser range: :func:`slr_geometry` plus the Marini-Murray troposphere (with its
+    partials) and a constant bias.  Returns the geometry's dict with ``troposphere``, ``d_bias``."""
+    out = slr_geometry(traj, station, rotation, t)
+    n = out["value"].size
+    if troposphere:
+        delay, dH = marini_murray_delay(out, station)
+        out["H"] = out["H"] + dH
+    else:
+        delay = np.zeros(n)
+    out["troposphere"] = delay
+    out["value"] = out["value"] + delay + bias
+    out["d_bias"] = np.ones(n)
+    return out
+
+
+def marini_murray_delay(geometry, station: Station):
+    """(delay (N,), partials (N,6)) of the Marini-Murray correction for an :func:`slr_geometry` result:
+    the delay depends on the elevation, so d delay / d r = d delay / dE * dE / dr."""
+    elev, Ms, los = geometry["elevation"], geometry["rotations"], geometry["los_itrf"]
+    delay = marini_murray(elev, station.lat, station.height)
+    hE = 1e-6
+    dT = (marini_murray(elev + hE, station.lat, station.height)
+          - marini_murray(elev - hE, station.lat, station.height)) / (2 * hE)
+    u_itrf = _unit(los)
+    rng_ = np.linalg.norm(los, axis=1)
+    dE_itrf = (station.up()[None, :] - np.sin(elev)[:, None] * u_itrf) / (rng_ * np.cos(elev))[:, None]
+    g = dT[:, None] * np.einsum("nji,nj->ni", Ms, dE_itrf)
+    H = np.zeros((elev.size, 6))
     H[:, :3] = g
-    H[:, 3:] = -tau_d[:, None] * g              # r(t_b) = r(t) - tau_d v(t)
-    return {"value": geom + tropo + bias, "H": H, "d_bias": np.ones(t.size), "elevation": elev,
-            "tau": tau_u + tau_d, "troposphere": tropo, "iterations": max(it1, it2), "residual": max(res1, res2)}
+    H[:, 3:] = -geometry["tau_down"][:, None] * g
+    return delay, H
 
 
 # ============================================================================ inter-satellite

@@ -7,8 +7,8 @@ import numpy as np
 
 from models.frames import to_rtn
 
-from .jobs import Job, load_job
-from .output import RunFolder, save_figure, write_ephemeris_csv, write_json, write_oem
+from od.apps.jobs import Job, load_job
+from od.apps.output import RunFolder, save_figure, write_ephemeris_csv, write_json, write_oem
 
 
 def run_simulation(job: Job, progress: bool = True, out_base=None):

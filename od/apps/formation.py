@@ -107,7 +107,7 @@ def relative_pointing_study(traj_a, traj_b, epoch, days=7.0, step=60.0, fit_kw=N
     """
     from models.tle import SGP4
 
-    from .tlefit import fit_trajectory
+    from od.estimation.tlefit import fit_trajectory
     kw = {"orbits": 32.0}
     kw.update(fit_kw or {})
     fa = fit_trajectory(traj_a, epoch, **kw)
@@ -395,7 +395,7 @@ def drift_cycle_simulation(epoch, days=200.0, L0=260e3, width=90e3, altitude=500
     from models.gravity import load_field
     from models.propagation import Propagator
 
-    from .tlefit import fit_trajectory
+    from od.estimation.tlefit import fit_trajectory
     say = progress or (lambda *a: None)
     gm = 3.986004415e14
     a = R_EARTH + altitude

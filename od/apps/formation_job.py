@@ -24,10 +24,10 @@ from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
 
-from . import formation as fm
-from .jobs import _NUM
-from .output import RunFolder, write_json
-from .tlefit import fit_trajectory
+from od.apps import formation as fm
+from od.apps.jobs import NUMBER
+from od.apps.output import RunFolder, write_json
+from od.estimation.tlefit import fit_trajectory
 
 EPOCH = Epoch("2002-03-17T09:21:00")      # GRACE launch day
 GM = 3.986004415e14
@@ -53,10 +53,10 @@ DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49,
                   {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
 DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}
 DEFAULT_FORMATION = DATA_DIR / "jobs" / "grace_formation.toml"        # the same, as a file
-CYCLE_SCHEMA = {"label": (str, False), "density_scale": (_NUM, False), "db_model": (str, False),
-                "days": (_NUM, False)}        # days: this case's length (default: formation.cycle_days)
-FORMATION_SCHEMA = {"cycle_days": (_NUM, False), "output_dir": (str, False), "cycle": (list, False),
-                    "density_scale": (_NUM, False), "db_model": (str, False)}   # the last two: one-cycle shorthand
+CYCLE_SCHEMA = {"label": (str, False), "density_scale": (NUMBER, False), "db_model": (str, False),
+                "days": (NUMBER, False)}        # days: this case's length (default: formation.cycle_days)
+FORMATION_SCHEMA = {"cycle_days": (NUMBER, False), "output_dir": (str, False), "cycle": (list, False),
+                    "density_scale": (NUMBER, False), "db_model": (str, False)}   # the last two: one-cycle shorthand
 DB_MODELS = ("constant", "pitch2")
 
 
@@ -239,7 +239,7 @@ def load_formation_job(path):
     ``data/jobs/grace_formation.toml``); unknown keys and wrong types are JobErrors naming the file."""
     from pathlib import Path
 
-    from .jobs import JobError, _check, read_toml
+    from od.apps.jobs import JobError, check_table, read_toml
     p = Path(path)
     raw = read_toml(p)
     for section in raw:
@@ -248,7 +248,7 @@ def load_formation_job(path):
     table = raw.get("formation", {})
     if not isinstance(table, dict):
         raise JobError(f"{p}: [formation] must be a table")
-    _check(table, FORMATION_SCHEMA, "formation", p)
+    check_table(table, FORMATION_SCHEMA, "formation", p)
     out = dict(table)
     if "cycle" in out:
         if "density_scale" in out or "db_model" in out:
@@ -256,7 +256,7 @@ def load_formation_job(path):
         for i, c in enumerate(out["cycle"]):
             if not isinstance(c, dict):
                 raise JobError(f"{p}: formation.cycle[{i}] must be a table ([[formation.cycle]])")
-            _check(c, CYCLE_SCHEMA, f"formation.cycle[{i}]", p)
+            check_table(c, CYCLE_SCHEMA, f"formation.cycle[{i}]", p)
     elif "density_scale" in out or "db_model" in out:        # one-cycle shorthand
         out["cycle"] = [{k: out.pop(k) for k in ("density_scale", "db_model") if k in out}]
     for i, c in enumerate(out.get("cycle", [])):

@@ -16,33 +16,38 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from measurements.gps import almanac_constellation
-from measurements.models import slr_range
+from measurements.geometry import slr_range
 from measurements.simulator import simulate
 from measurements.slr import load_stations
 from models.constants import G0
+from models.files import DATA_DIR
 from models.forces import EmpiricalAcceleration, FiniteBurn, Spacecraft
 from models.frames import make_rotation, to_rtn
 from models.propagation import Propagator
 from models.time import Epoch
 
-from .batch import BatchLeastSquares
-from .jobs import JobError, SatelliteSpec, _satellite, make_force_model, read_toml
+from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, Problem, write_residual_report
+
+from .jobs import (JobError, ParameterSetting, SatelliteSpec, apply_parameter_settings, make_force_model,
+                   parameter_setting, read_toml, satellite_spec)
 from .output import RunFolder, save_figure, write_json
 
-DEFAULT_CALIBRATE = Path(__file__).with_name("data") / "default_calibrate.toml"
+DEFAULT_CALIBRATE = DATA_DIR / "jobs" / "default_calibrate.toml"
 SECTIONS = {"scenario": {"name", "epoch", "duration_h", "duration", "seed", "output_dir"},
             "satellite": None, "burn": {"start", "start_s", "duration", "thrust", "direction_rtn", "isp",
                                         "telemetry_scale"},
             "truth": None, "tracking": None,
             "estimation": {"gravity", "degree", "order", "third_bodies", "atmosphere", "space_weather", "srp",
-                           "shadow", "empirical_interval_min", "empirical_sigma", "cd_apriori", "cd_sigma",
-                           "cr_apriori", "cr_sigma", "dv_sigma", "x0_error", "sigma_x0", "edit_sigma",
-                           "max_iterations", "harris_priester_n"}}
+                           "shadow", "empirical_interval_min", "empirical_sigma", "cd", "cr", "dv", "x0_error",
+                           "sigma_x0", "edit_sigma", "max_iterations", "harris_priester_n"}}
+FORCE_KEYS = ("gravity", "degree", "order", "third_bodies", "atmosphere", "space_weather", "srp", "shadow",
+              "harris_priester_n")
 
 
 def load_calibration_job(path=None) -> dict:
@@ -96,164 +101,209 @@ def tsiolkovsky_dv(thrust, isp, mass, duration, scale=1.0, offset_deg=0.0):
     return scale * isp * G0 * math.cos(math.radians(offset_deg)) * math.log(mass / (mass - mdot * duration))
 
 
-def run_calibration(job: dict, progress=print, out_base=None):
+@dataclass
+class _Case:
+    """The calibration case read from the job: the arc, the burn and the parameter settings."""
+    path: str
+    epoch: Epoch
+    duration: float
+    seed: int
+    truth_sat: SatelliteSpec
+    t_burn: float
+    dur: float
+    thrust: float
+    isp: float
+    direction: np.ndarray
+    est: dict
+    cd: ParameterSetting
+    cr: ParameterSetting
+    dv: ParameterSetting
+
+    def satellite(self, x0):
+        """A fresh estimation satellite (own spacecraft) starting from x0 with the a-priori Cd and Cr."""
+        t = self.truth_sat.spacecraft
+        return SatelliteSpec(self.truth_sat.name, Spacecraft(t.mass0, t.drag_area, t.srp_area, self.truth_sat.name),
+                             self.cd.value, self.cr.value, x0, settings={"drag.Cd": self.cd, "srp.Cr": self.cr})
+
+    def burn(self, dv_tel):
+        """The estimation model's burn: dv components from the telemetry value, settings from the job."""
+        burn = FiniteBurn(self.t_burn, self.t_burn + self.dur, mode="dv", dv=tuple(self.direction * dv_tel),
+                          frame="RTN", name="burn", estimated=self.dv.estimate)
+        for p in burn.parameters:
+            p.sigma = self.dv.sigma
+        return burn
+
+
+def _case(job) -> _Case:
     path = job["_path"]
     sc = job["scenario"]
     epoch = Epoch(sc["epoch"], "UTC")
     duration = float(sc.get("duration", sc.get("duration_h", 24.0) * 3600.0))
-    seed = int(sc.get("seed", 1))
     sat_raw = dict(job["satellite"])
     sat_raw.pop("burns", None)
-    truth_sat = _satellite(sat_raw, 0, path)
+    truth_sat = satellite_spec(sat_raw, 0, path)
     b = job["burn"]
     t_burn = (Epoch(b["start"], "UTC") - epoch) if "start" in b else float(b["start_s"])
     dur = float(b["duration"])
     if not 0 < t_burn < duration - dur:
         raise JobError(f"{path}: burn.start must be inside the arc (0..{duration:.0f} s), got {t_burn:.1f} s")
-    thrust, isp = float(b["thrust"]), float(b["isp"])
     direction = np.asarray(b.get("direction_rtn", [0, 1, 0]), float)
-    direction /= np.linalg.norm(direction)
-    timing = {}
-    # ------------------------------------------------------------------ truth
-    rotation = make_rotation("iau2006", epoch)
-    truth_burn = FiniteBurn(t_burn, t_burn + dur, spacecraft=truth_sat.spacecraft, mode="thrust", thrust=thrust,
-                            direction=direction, frame="RTN", isp=isp, name="burn")
-    truth_model = make_force_model(job["truth"], {}, epoch, truth_sat, path, extra=[truth_burn], rotation=rotation)
+    est = job["estimation"]
+    return _Case(path, epoch, duration, int(sc.get("seed", 1)), truth_sat, t_burn, dur, float(b["thrust"]),
+                 float(b["isp"]), direction / np.linalg.norm(direction), est,
+                 parameter_setting(est.get("cd"), "estimation.cd", path, 2.0),
+                 parameter_setting(est.get("cr"), "estimation.cr", path, 1.0),
+                 parameter_setting(est.get("dv", {"estimate": True, "sigma": 0.005}), "estimation.dv", path, 0.0))
+
+
+def _truth(case, job, rotation, timing, progress):
+    """The truth orbit with the finite burn (thrust and mass flow), and the simulated tracking."""
+    truth_sat = case.truth_sat
+    truth_burn = FiniteBurn(case.t_burn, case.t_burn + case.dur, spacecraft=truth_sat.spacecraft, mode="thrust",
+                            thrust=case.thrust, direction=case.direction, frame="RTN", isp=case.isp, name="burn")
+    truth_model = make_force_model(job["truth"], {}, case.epoch, truth_sat, case.path, extra=[truth_burn],
+                                   rotation=rotation)
     t0 = time.perf_counter()
-    truth = Propagator(truth_model).propagate(truth_sat.x0, duration)
+    truth = Propagator(truth_model).propagate(truth_sat.x0, case.duration)
     timing["truth_propagation_s"] = time.perf_counter() - t0
-    m_after = truth_sat.spacecraft.mass(t_burn + dur)
-    dv_true_mag = isp * G0 * math.log(truth_sat.spacecraft.mass0 / m_after)
-    progress(f"truth: {len(truth.steps)} steps in {timing['truth_propagation_s']:.1f} s; burn at {t_burn:.1f} s, "
-             f"true dv {dv_true_mag * 100:.4f} cm/s")
+    m_after = truth_sat.spacecraft.mass(case.t_burn + case.dur)
+    dv_true = case.isp * G0 * math.log(truth_sat.spacecraft.mass0 / m_after)
+    progress(f"truth: {len(truth.steps)} steps in {timing['truth_propagation_s']:.1f} s; burn at {case.t_burn:.1f} s, "
+             f"true dv {dv_true * 100:.4f} cm/s")
     t0 = time.perf_counter()
-    tracking = dict(job.get("tracking", {}))
-    meas, report = simulate({truth_sat.name: truth}, rotation, tracking, seed=seed, epoch=epoch)
+    meas, report = simulate({truth_sat.name: truth}, rotation, dict(job.get("tracking", {})), seed=case.seed,
+                            epoch=case.epoch)
     timing["simulation_s"] = time.perf_counter() - t0
     progress(f"tracking: {len(meas)} measurements in {timing['simulation_s']:.1f} s")
-    gps = almanac_constellation(rotation)
-    # ------------------------------------------------------------------ estimation
-    est = job["estimation"]
-    rng = np.random.default_rng(seed + 1000)
-    x0_apriori = truth_sat.x0 + np.asarray(est.get("x0_error", [20, -15, 10, 0.02, -0.015, 0.01]), float)
-    dv_tel = tsiolkovsky_dv(thrust, isp, truth_sat.spacecraft.mass0, dur, float(b.get("telemetry_scale", 1.0)))
-    fm = {k: v for k, v in est.items() if k in ("gravity", "degree", "order", "third_bodies", "atmosphere",
-                                                 "space_weather", "srp", "shadow", "harris_priester_n")}
-    # bootstrap: the epoch state from a 3-hour fit of the same GPS data (the a-priori state may be
-    # kilometres off along track after a day; Gauss-Newton on the full arc would not converge from it)
+    return truth, meas, report, dv_true
+
+
+def _bootstrap(case, meas, gps, fm, rotation, timing, progress):
+    """The epoch state from a 3-hour fit of the same GPS data (the a-priori state may be kilometres
+    off along track after a day; Gauss-Newton on the full arc would not converge from it)."""
+    est = case.est
+    x0_apriori = case.truth_sat.x0 + np.asarray(est.get("x0_error", [20, -15, 10, 0.02, -0.015, 0.01]), float)
     t0 = time.perf_counter()
-    boot_sat = SatelliteSpec(truth_sat.name, Spacecraft(truth_sat.spacecraft.mass0, truth_sat.spacecraft.drag_area,
-                                                        truth_sat.spacecraft.srp_area, truth_sat.name),
-                             float(est.get("cd_apriori", 2.0)), float(est.get("cr_apriori", 1.0)), x0_apriori)
-    boot_model = make_force_model(fm, {}, epoch, boot_sat, path, rotation=rotation)
-    short = meas.subset(meas.t <= min(3 * 3600.0, t_burn))
-    boot = BatchLeastSquares(boot_model, x0_apriori, short, gps=gps, kinds=("gps_code", "gps_phase"),
-                             sigma_x0=est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]),
-                             t_end=float(short.t.max()) + 1.0).solve()
-    x0_start = boot.values[:6]
+    model = make_force_model(fm, {}, case.epoch, case.satellite(x0_apriori), case.path, rotation=rotation)
+    for p in model.parameters():
+        p.estimated = False                           # the state only
+    short = meas.subset(meas.t <= min(3 * 3600.0, case.t_burn))
+    problem = Problem(model, x0_apriori, short, gps=gps, kinds=("gps_code", "gps_phase"),
+                      sigma_x0=est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]), t_end=float(short.t.max()) + 1.0)
+    x0_start = BatchLeastSquares(problem).solve().values[:6]
     timing["bootstrap_s"] = time.perf_counter() - t0
     progress(f"bootstrap: 3 h state fit in {timing['bootstrap_s']:.1f} s, "
-             f"{np.linalg.norm(x0_start[:3] - truth_sat.x0[:3]):.2f} m from the truth epoch position")
+             f"{np.linalg.norm(x0_start[:3] - case.truth_sat.x0[:3]):.2f} m from the truth epoch position")
+    return x0_start
+
+
+def _batch_runs(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress):
+    """Reduced-dynamic batch with the burn calibrated, and without the burn modelled."""
+    est = case.est
     results = {}
     for label, with_burn in (("calibrated", True), ("no burn modelled", False)):
-        sat = SatelliteSpec(truth_sat.name, Spacecraft(truth_sat.spacecraft.mass0, truth_sat.spacecraft.drag_area,
-                                                       truth_sat.spacecraft.srp_area, truth_sat.name),
-                            float(est.get("cd_apriori", 2.0)), float(est.get("cr_apriori", 1.0)), x0_start)
         step = float(est.get("empirical_interval_min", 15.0)) * 60.0
-        ivals = empirical_intervals(0.0, duration + 1.0, step, t_burn, t_burn + dur)
-        emp = EmpiricalAcceleration(ivals, sigma=float(est.get("empirical_sigma", 5e-9)), estimated=True)
-        extra = [emp]
+        ivals = empirical_intervals(0.0, case.duration + 1.0, step, case.t_burn, case.t_burn + case.dur)
+        extra = [EmpiricalAcceleration(ivals, sigma=float(est.get("empirical_sigma", 5e-9)), estimated=True)]
         if with_burn:
-            burn = FiniteBurn(t_burn, t_burn + dur, mode="dv", dv=tuple(direction * dv_tel), frame="RTN",
-                              name="burn", estimated=True)
-            for p in burn.parameters:
-                p.sigma = float(est.get("dv_sigma", 0.005))
-            extra.append(burn)
-        model = make_force_model(fm, {}, epoch, sat, path, extra=extra, rotation=rotation)
-        for c in model.components:
-            if c.name == "drag":
-                c.cd.estimated, c.cd.sigma = True, float(est.get("cd_sigma", 1.0))
-            if c.name == "srp":
-                c.cr.estimated, c.cr.sigma = True, float(est.get("cr_sigma", 0.5))
+            extra.append(case.burn(dv_tel))
+        model = make_force_model(fm, {}, case.epoch, case.satellite(x0_start), case.path, extra=extra,
+                                 rotation=rotation)
         t0 = time.perf_counter()
-        bls = BatchLeastSquares(model, x0_start, meas, gps=gps, kinds=("gps_code", "gps_phase"),
-                                sigma_x0=est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]),
-                                edit_sigma=float(est.get("edit_sigma", 5.0)),
-                                max_iterations=int(est.get("max_iterations", 10)), t_end=duration,
+        problem = Problem(model, x0_start, meas, gps=gps, kinds=("gps_code", "gps_phase"),
+                          sigma_x0=est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]), t_end=case.duration)
+        bls = BatchLeastSquares(problem, edit_sigma=float(est.get("edit_sigma", 5.0)),
+                                max_iterations=int(est.get("max_iterations", 10)),
                                 progress=lambda row: progress(f"  {label}: iteration {row['iteration']}: weighted RMS "
                                                               f"{row['weighted_rms']:.3f}, edited {row['edited']}, "
                                                               f"{row['wall_s']:.1f} s"))
         sol = bls.solve()
         wall = time.perf_counter() - t0
-        results[label] = _assess(sol, truth, meas, rotation, duration, t_burn, dur, wall, with_burn, direction)
-        results[label]["solution"] = sol
-        results[label]["intervals"] = ivals
+        res = _assess(sol, truth, meas, rotation, case.duration, case.t_burn, case.dur, wall, with_burn)
+        res["solution"], res["intervals"] = sol, ivals
+        results[label] = res
         progress(f"{label}: {'converged' if sol.converged else sol.message} in {wall:.1f} s; 3D orbit RMS "
-                 f"{results[label]['orbit_rms_m']['3d'] * 100:.2f} cm; SLR RMS {results[label]['slr']['rms_all_m'] * 100:.2f} cm")
-    # the extended Kalman filter with RTS smoother on the same data: DMC empirical accelerations
+                 f"{res['orbit_rms_m']['3d'] * 100:.2f} cm; SLR RMS {res['slr']['rms_all_m'] * 100:.2f} cm")
+    return results
+
+
+def _ekf_run(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress):
+    """The extended Kalman filter with RTS smoother on the same data: DMC empirical accelerations."""
+    est = case.est
     t0 = time.perf_counter()
-    from .kalman import ExtendedKalmanFilter
-    sat = SatelliteSpec(truth_sat.name, Spacecraft(truth_sat.spacecraft.mass0, truth_sat.spacecraft.drag_area,
-                                                   truth_sat.spacecraft.srp_area, truth_sat.name),
-                        float(est.get("cd_apriori", 2.0)), float(est.get("cr_apriori", 1.0)), x0_start)
-    burn = FiniteBurn(t_burn, t_burn + dur, mode="dv", dv=tuple(direction * dv_tel), frame="RTN", name="burn",
-                      estimated=True)
-    for p in burn.parameters:
-        p.sigma = float(est.get("dv_sigma", 0.005))
-    dmc = EmpiricalAcceleration([(0.0, duration + 1.0)], estimated=True, sigma=float(est.get("empirical_sigma", 5e-9)))
-    model = make_force_model(fm, {}, epoch, sat, path, extra=[dmc, burn], rotation=rotation)
-    for comp in model.components:
-        if comp.name == "drag":
-            comp.cd.estimated, comp.cd.sigma = True, float(est.get("cd_sigma", 1.0))
-    ekf = ExtendedKalmanFilter(model, x0_start, meas, gps, sigma_dmc=float(est.get("empirical_sigma", 5e-9)),
+    dmc = EmpiricalAcceleration([(0.0, case.duration + 1.0)], estimated=True,
+                                sigma=float(est.get("empirical_sigma", 5e-9)))
+    model = make_force_model(fm, {}, case.epoch, case.satellite(x0_start), case.path, extra=[dmc, case.burn(dv_tel)],
+                             rotation=rotation)
+    apply_parameter_settings(model, {"srp.Cr": ParameterSetting(case.cr.value)})   # the filter carries Cd only
+    problem = Problem(model, x0_start, meas, gps=gps, kinds=("gps_code", "gps_phase"),
+                      sigma_x0=(10.0, 10.0, 10.0, 0.01, 0.01, 0.01), ambiguity_sigma=10.0)
+    ekf = ExtendedKalmanFilter(problem, sigma_dmc=float(est.get("empirical_sigma", 5e-9)),
                                tau=float(est.get("empirical_interval_min", 15.0)) * 60.0).run()
-    te = ekf.extra["epoch_times"]
-    d = to_rtn(truth.state(te)[:, :3], truth.state(te)[:, 3:], ekf.extra["epoch_states"][:, :3] - truth.state(te)[:, :3])
+    te = ekf.epoch_times
+    d = to_rtn(truth.state(te)[:, :3], truth.state(te)[:, 3:], ekf.epoch_states[:, :3] - truth.state(te)[:, :3])
     rms = np.sqrt(np.mean(d ** 2, axis=0))
-    fp = ekf.extra["final_parameters"]
+    fp = ekf.final_parameters
     dv_ekf = float(np.linalg.norm([fp[f"burn.dv{i}"] for i in range(3)]))
-    results["ekf+rts"] = {"wall_s": time.perf_counter() - t0, "epochs": len(te),
-                          "orbit_rms_m": {"radial": float(rms[0]), "along": float(rms[1]), "cross": float(rms[2]),
-                                          "3d": float(np.sqrt(np.sum(rms ** 2)))},
-                          "residuals": ekf.statistics(), "nis_median": float(np.nanmedian(ekf.extra["nis"])),
-                          "dv_cm_s": dv_ekf * 100, "dv_error_percent": 100 * (dv_ekf - dv_true_mag) / dv_true_mag,
-                          "measurements_per_s": float(len(ekf.kinds) / (time.perf_counter() - t0))}
-    progress(f"ekf+rts: {len(te)} epochs in {results['ekf+rts']['wall_s']:.1f} s; 3D orbit RMS "
-             f"{results['ekf+rts']['orbit_rms_m']['3d'] * 100:.2f} cm; dv error {results['ekf+rts']['dv_error_percent']:+.3f} %")
+    out = {"wall_s": time.perf_counter() - t0, "epochs": len(te), "converged": ekf.converged, "message": ekf.message,
+           "orbit_rms_m": {"radial": float(rms[0]), "along": float(rms[1]), "cross": float(rms[2]),
+                           "3d": float(np.sqrt(np.sum(rms ** 2)))},
+           "residuals": ekf.statistics(), "nis_median": float(np.nanmedian(ekf.nis)),
+           "dv_cm_s": dv_ekf * 100, "dv_error_percent": 100 * (dv_ekf - dv_true) / dv_true,
+           "measurements_per_s": float(len(ekf.kinds) / (time.perf_counter() - t0))}
+    progress(f"ekf+rts: {len(te)} epochs in {out['wall_s']:.1f} s; 3D orbit RMS "
+             f"{out['orbit_rms_m']['3d'] * 100:.2f} cm; dv error {out['dv_error_percent']:+.3f} %")
+    return ekf, out
+
+
+def run_calibration(job: dict, progress=print, out_base=None):
+    case = _case(job)
+    timing = {}
+    rotation = make_rotation("iau2006", case.epoch)
+    truth, meas, report, dv_true = _truth(case, job, rotation, timing, progress)
+    gps = almanac_constellation(rotation)
+    fm = {k: v for k, v in case.est.items() if k in FORCE_KEYS}
+    b = job["burn"]
+    dv_tel = tsiolkovsky_dv(case.thrust, case.isp, case.truth_sat.spacecraft.mass0, case.dur,
+                            float(b.get("telemetry_scale", 1.0)))
+    x0_start = _bootstrap(case, meas, gps, fm, rotation, timing, progress)
+    results = _batch_runs(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress)
+    ekf, results["ekf+rts"] = _ekf_run(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress)
     cal = results["calibrated"]
     dv_est = cal["dv_rtn"]
     dv_est_mag = float(np.linalg.norm(dv_est))
     summary = {
-        "job": path, "epoch_utc": epoch.iso("UTC"), "burn": {"start_s": t_burn, "duration_s": dur, "thrust_N": thrust,
-                                                              "isp_s": isp},
-        "dv": {"true_cm_s": dv_true_mag * 100, "telemetry_apriori_cm_s": dv_tel * 100,
+        "job": case.path, "epoch_utc": case.epoch.iso("UTC"),
+        "burn": {"start_s": case.t_burn, "duration_s": case.dur, "thrust_N": case.thrust, "isp_s": case.isp},
+        "dv": {"true_cm_s": dv_true * 100, "telemetry_apriori_cm_s": dv_tel * 100,
                "calibrated_cm_s": dv_est_mag * 100, "calibrated_rtn_cm_s": list(np.asarray(dv_est) * 100),
                "sigma_cm_s": cal["dv_sigma_cm_s"],
-               "error_percent": 100 * (dv_est_mag - dv_true_mag) / dv_true_mag,
-               "telemetry_error_percent": 100 * (dv_tel - dv_true_mag) / dv_true_mag},
+               "error_percent": 100 * (dv_est_mag - dv_true) / dv_true,
+               "telemetry_error_percent": 100 * (dv_tel - dv_true) / dv_true},
         "tracking": report.as_dict(), "timing_s": timing,
         "runs": {k: {kk: vv for kk, vv in v.items() if kk not in ("solution", "intervals", "series")}
                  for k, v in results.items()},
     }
+    sc = job["scenario"]
     with RunFolder(out_base or sc.get("output_dir", "runs"), sc.get("name", "calibration")) as run:
         write_json(run.path / "report.json", summary)
         meas.to_csv(run.path / "measurements.csv")
-        from .report import write_residual_report
         batch_runs = {k: v for k, v in results.items() if k != "ekf+rts"}
         for label, res in batch_runs.items():
             tag = "calibrated" if label == "calibrated" else "no_burn"
             summary["runs"][label]["statistics"] = write_residual_report(
-                res["solution"], run.path, tag, f"ionosphere-free residuals, batch, {label}", mark=t_burn)
+                res["solution"], run.path, tag, f"ionosphere-free residuals, batch, {label}", mark=case.t_burn)
         summary["runs"]["ekf+rts"]["statistics"] = write_residual_report(ekf, run.path, "ekf_rts",
-                                                                         "residuals, EKF + RTS smoother", mark=t_burn)
+                                                                         "residuals, EKF + RTS smoother",
+                                                                         mark=case.t_burn)
         write_json(run.path / "report.json", summary)
-        _plot_empirical(run.path / "empirical_along_track.png", batch_runs, t_burn)
-        _plot_orbit_error(run.path / "orbit_error_rtn.png", batch_runs, t_burn)
-        _plot_slr(run.path / "slr_residuals.png", batch_runs, t_burn)
+        _plot_empirical(run.path / "empirical_along_track.png", batch_runs, case.t_burn)
+        _plot_orbit_error(run.path / "orbit_error_rtn.png", batch_runs, case.t_burn)
+        _plot_slr(run.path / "slr_residuals.png", batch_runs, case.t_burn)
     return run.final, summary, results
 
 
-def _assess(sol, truth, meas, rotation, duration, t_burn, dur, wall, with_burn, direction):
+def _assess(sol, truth, meas, rotation, duration, t_burn, dur, wall, with_burn):
     ts = np.arange(0.0, duration + 1e-9, 30.0)
     xe = sol.trajectory.state(ts)
     xt = truth.state(ts)

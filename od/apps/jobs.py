@@ -20,6 +20,7 @@ else:                                   # pragma: no cover
     import tomli as tomllib
 
 from models.atmosphere import FixedSpaceWeather, make_atmosphere
+from models.files import DATA_DIR
 from models.elements import kepler_to_cartesian
 from models.ephemeris import make_ephemeris
 from models.forces import (Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadiationPressure, Spacecraft,
@@ -29,7 +30,7 @@ from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
 
-DEFAULT_SIMULATE = Path(__file__).with_name("data") / "default_simulate.toml"
+DEFAULT_SIMULATE = DATA_DIR / "jobs" / "default_simulate.toml"
 
 
 class JobError(ValueError):
@@ -37,40 +38,77 @@ class JobError(ValueError):
 
 
 # ---------------------------------------------------------------- schema: key -> (type, required)
-_NUM = (int, float)
+NUMBER = (int, float)
 SCHEMA = {
-    "scenario": {"name": (str, False), "epoch": (str, True), "duration": (_NUM, False), "duration_h": (_NUM, False),
-                 "output_step": (_NUM, False), "output_dir": (str, False)},
-    "frames": {"earth_rotation": (str, False), "gha0_deg": (_NUM, False), "omega": (_NUM, False)},
+    "scenario": {"name": (str, False), "epoch": (str, True), "duration": (NUMBER, False), "duration_h": (NUMBER, False),
+                 "output_step": (NUMBER, False), "output_dir": (str, False)},
+    "frames": {"earth_rotation": (str, False), "gha0_deg": (NUMBER, False), "omega": (NUMBER, False)},
     "force_model": {"gravity": (str, False), "degree": (int, False), "order": (int, False), "synthetic": (bool, False),
                     "seed": (int, False), "third_bodies": (list, False), "ephemeris": (str, False),
-                    "atmosphere": (str, False), "space_weather": ((str, dict), False), "harris_priester_n": (_NUM, False),
+                    "atmosphere": (str, False), "space_weather": ((str, dict), False), "harris_priester_n": (NUMBER, False),
                     "srp": (bool, False), "shadow": (bool, False), "constants": (str, False)},
-    "integrator": {"method": (str, False), "rtol": (_NUM, False), "atol": (_NUM, False), "h_max": (_NUM, False),
-                   "step": (_NUM, False), "order": (int, False), "encke": (bool, False)},
+    "integrator": {"method": (str, False), "rtol": (NUMBER, False), "atol": (NUMBER, False), "h_max": (NUMBER, False),
+                   "step": (NUMBER, False), "order": (int, False), "encke": (bool, False)},
     "tracking": None,        # free-form: measurements (issue 3)
 }
-SAT_KEYS = {"name": (str, True), "mass": (_NUM, True), "drag_area": (_NUM, False), "srp_area": (_NUM, False),
-            "cd": (_NUM, False), "cr": (_NUM, False), "keplerian": (dict, False), "cartesian": (dict, False),
+_PARAM = (int, float, dict)     # a parameter: a number (fixed) or a table {value, estimate, sigma}
+PARAMETER_KEYS = {"value": (NUMBER, False), "estimate": (bool, False), "sigma": (NUMBER, False)}
+SAT_KEYS = {"name": (str, True), "mass": (NUMBER, True), "drag_area": (NUMBER, False), "srp_area": (NUMBER, False),
+            "cd": (_PARAM, False), "cr": (_PARAM, False), "keplerian": (dict, False), "cartesian": (dict, False),
             "burns": (list, False)}
-KEP_KEYS = {"a": _NUM, "a_km": _NUM, "e": _NUM, "i_deg": _NUM, "raan_deg": _NUM, "argp_deg": _NUM,
-            "mean_anomaly_deg": _NUM}
+KEP_KEYS = {"a": NUMBER, "a_km": NUMBER, "e": NUMBER, "i_deg": NUMBER, "raan_deg": NUMBER, "argp_deg": NUMBER,
+            "mean_anomaly_deg": NUMBER}
 CART_KEYS = {"r": list, "v": list, "r_km": list, "v_km_s": list, "frame": str}
-BURN_KEYS = {"start": _NUM, "end": _NUM, "duration": _NUM, "mode": str, "dv": list, "thrust": _NUM,
-             "direction": list, "frame": str, "isp": _NUM, "name": str}
+BURN_KEYS = {"start": NUMBER, "end": NUMBER, "duration": NUMBER, "mode": str, "dv": list, "thrust": NUMBER,
+             "direction": list, "frame": str, "isp": NUMBER, "name": str, "estimate": bool, "sigma": NUMBER}
 
 
-def _check(table: dict, schema: dict, where: str, path):
+def check_table(table: dict, schema: dict, where: str, path):
     for k, v in table.items():
         if k not in schema:
             raise JobError(f"{path}: unknown key '{where}.{k}'; allowed: {', '.join(schema)}")
         spec = schema[k]
         typ = spec[0] if isinstance(spec, tuple) else spec
-        if typ is _NUM and isinstance(v, bool) or not isinstance(v, typ):
+        types = typ if isinstance(typ, tuple) else (typ,)
+        if isinstance(v, bool) and bool not in types or not isinstance(v, typ):
             raise JobError(f"{path}: '{where}.{k}' has the wrong type ({type(v).__name__}: {v!r})")
     for k, spec in schema.items():
         if isinstance(spec, tuple) and spec[1] and k not in table:
             raise JobError(f"{path}: missing required key '{where}.{k}'")
+
+
+@dataclass(frozen=True)
+class ParameterSetting:
+    """What a job says of one parameter: its value, whether it is estimated, its a-priori sigma."""
+    value: float
+    estimate: bool = False
+    sigma: float = math.inf
+
+
+def parameter_setting(v, where, path, default) -> ParameterSetting:
+    """A job's parameter entry: a number (a fixed value) or a table {value, estimate, sigma}."""
+    if v is None:
+        return ParameterSetting(float(default))
+    if isinstance(v, dict):
+        check_table(v, PARAMETER_KEYS, where, path)
+        value = float(v.get("value", default))
+        sigma = float(v.get("sigma", math.inf))
+        if not (sigma > 0):
+            raise JobError(f"{path}: '{where}.sigma' must be positive, got {sigma}")
+        return ParameterSetting(value, bool(v.get("estimate", False)), sigma)
+    return ParameterSetting(float(v))
+
+
+def apply_parameter_settings(model: ForceModel, settings: dict, path="job"):
+    """Set ``estimated`` and ``sigma`` of the model's parameters named in ``settings`` (name -> setting)."""
+    params = model.parameters()
+    for name, st in settings.items():
+        hits = [q for q in params if q.name == name]
+        if not hits:
+            raise JobError(f"{path}: no parameter {name!r} in the force model "
+                           f"(it has: {', '.join(q.name for q in params) or 'none'})")
+        for q in hits:
+            q.estimated, q.sigma = st.estimate, st.sigma
 
 
 @dataclass
@@ -81,6 +119,7 @@ class SatelliteSpec:
     cr: float
     x0: np.ndarray
     burns: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)      #: parameter name -> ParameterSetting
 
 
 @dataclass
@@ -173,7 +212,10 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
     comps += list(sat.burns) + list(extra)
     needs_eph = bodies or fm.get("srp", True) or atm_kind in ("harris-priester", "hp")
     eph = make_ephemeris(fm.get("ephemeris", "de421"), epoch) if needs_eph else None
-    return ForceModel(comps, rot, eph, sc)
+    model = ForceModel(comps, rot, eph, sc)
+    apply_parameter_settings(model, {n: st for n, st in sat.settings.items()
+                                     if any(q.name == n for q in model.parameters())}, path)
+    return model
 
 
 def read_toml(p: Path) -> dict:
@@ -198,7 +240,7 @@ def load_job(path=None) -> Job:
         if SCHEMA[section] is not None:
             if not isinstance(value, dict):
                 raise JobError(f"{p}: [{section}] must be a table")
-            _check(value, SCHEMA[section], section, p)
+            check_table(value, SCHEMA[section], section, p)
     if "scenario" not in raw:
         raise JobError(f"{p}: missing section [scenario]")
     if "tracking" in raw:
@@ -224,7 +266,7 @@ def load_job(path=None) -> Job:
     sats_raw = raw.get("satellites", [])
     if not sats_raw:
         raise JobError(f"{p}: no [[satellites]] given")
-    sats = [_satellite(s, k, p) for k, s in enumerate(sats_raw)]
+    sats = [satellite_spec(s, k, p) for k, s in enumerate(sats_raw)]
     names = [s.name for s in sats]
     if len(set(names)) != len(names):
         raise JobError(f"{p}: satellite names must be unique: {names}")
@@ -232,15 +274,15 @@ def load_job(path=None) -> Job:
                Path(sc.get("output_dir", "runs")), sats)
 
 
-def _satellite(s, k, p) -> SatelliteSpec:
+def satellite_spec(s, k, p) -> SatelliteSpec:
     where = f"satellites[{k}]"
-    _check(s, SAT_KEYS, where, p)
+    check_table(s, SAT_KEYS, where, p)
     gm = 3.986004415e14
     if ("keplerian" in s) == ("cartesian" in s):
         raise JobError(f"{p}: {where} needs exactly one of 'keplerian' or 'cartesian'")
     if "keplerian" in s:
         kp = s["keplerian"]
-        _check(kp, {k2: (t, False) for k2, t in KEP_KEYS.items()}, f"{where}.keplerian", p)
+        check_table(kp, {k2: (t, False) for k2, t in KEP_KEYS.items()}, f"{where}.keplerian", p)
         if ("a" in kp) == ("a_km" in kp):
             raise JobError(f"{p}: {where}.keplerian needs 'a' (m) or 'a_km'")
         a = kp["a"] if "a" in kp else kp["a_km"] * 1e3
@@ -254,7 +296,7 @@ def _satellite(s, k, p) -> SatelliteSpec:
                                   math.radians(kp.get("argp_deg", 0.0)), math.radians(kp.get("mean_anomaly_deg", 0.0))], gm)
     else:
         c = s["cartesian"]
-        _check(c, {k2: (t, False) for k2, t in CART_KEYS.items()}, f"{where}.cartesian", p)
+        check_table(c, {k2: (t, False) for k2, t in CART_KEYS.items()}, f"{where}.cartesian", p)
         if c.get("frame", "GCRF").upper() != "GCRF":
             raise JobError(f"{p}: {where}.cartesian.frame: only GCRF is supported for initial states")
         if ("r" in c) == ("r_km" in c) or ("v" in c) == ("v_km_s" in c):
@@ -278,15 +320,24 @@ def _satellite(s, k, p) -> SatelliteSpec:
         bw = f"{where}.burns[{j}]"
         if not isinstance(b, dict):
             raise JobError(f"{p}: {bw} must be a table")
-        _check(b, {k2: (t, False) for k2, t in BURN_KEYS.items()}, bw, p)
+        check_table(b, {k2: (t, False) for k2, t in BURN_KEYS.items()}, bw, p)
         if "start" not in b or (("end" in b) == ("duration" in b)):
             raise JobError(f"{p}: {bw} needs 'start' and one of 'end' or 'duration' (s past the epoch)")
         end = b["end"] if "end" in b else b["start"] + b["duration"]
         mode = b.get("mode", "dv")
         try:
-            burns.append(FiniteBurn(b["start"], end, spacecraft=spacecraft, mode=mode, dv=tuple(b.get("dv", (0, 0, 0))),
-                                    thrust=b.get("thrust", 0.0), direction=tuple(b.get("direction", (0, 1, 0))),
-                                    frame=b.get("frame", "RTN"), isp=b.get("isp"), name=b.get("name", f"{s['name']}.burn{j}")))
+            burn = FiniteBurn(b["start"], end, spacecraft=spacecraft, mode=mode, dv=tuple(b.get("dv", (0, 0, 0))),
+                              thrust=b.get("thrust", 0.0), direction=tuple(b.get("direction", (0, 1, 0))),
+                              frame=b.get("frame", "RTN"), isp=b.get("isp"), name=b.get("name", f"{s['name']}.burn{j}"),
+                              estimated=bool(b.get("estimate", False)))
         except (ValueError, IndexError) as exc:
             raise JobError(f"{p}: {bw}: {exc}") from None
-    return SatelliteSpec(s["name"], spacecraft, float(s.get("cd", 2.3)), float(s.get("cr", 1.3)), x0, burns)
+        if "sigma" in b:
+            if not b["sigma"] > 0:
+                raise JobError(f"{p}: '{bw}.sigma' must be positive, got {b['sigma']}")
+            for q in burn.parameters:
+                q.sigma = float(b["sigma"])
+        burns.append(burn)
+    cd = parameter_setting(s.get("cd"), f"{where}.cd", p, 2.3)
+    cr = parameter_setting(s.get("cr"), f"{where}.cr", p, 1.3)
+    return SatelliteSpec(s["name"], spacecraft, cd.value, cr.value, x0, burns, {"drag.Cd": cd, "srp.Cr": cr})

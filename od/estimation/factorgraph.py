@@ -17,22 +17,25 @@ import time
 import gtsam
 import numpy as np
 
-from models.propagation import Propagator
-
-from .batch import BatchLeastSquares
+from .problem import Problem
 from .solution import Solution
+
+__all__ = ["RobustSmoother"]
 
 
 class RobustSmoother:
-    def __init__(self, model, x0, measurements, gps, robust="huber", k=None, sigma_x0=(100.0, 100.0, 100.0, 0.1, 0.1, 0.1),
-                 ambiguity_sigma=1e3, max_iterations=50, t_end=None):
-        self.core = BatchLeastSquares(model, x0, measurements, gps=gps, kinds=("gps_code", "gps_phase"),
-                                      sigma_x0=sigma_x0, ambiguity_sigma=ambiguity_sigma, t_end=t_end)
-        self.model = model
+    """``RobustSmoother(problem, robust="huber").solve()`` (Levenberg-Marquardt) or
+    ``.solve_incremental()`` (iSAM2) -> Solution; ``robust``: "huber", "cauchy" or "none"."""
+
+    def __init__(self, problem: Problem, robust="huber", k=None, max_iterations=50):
+        if problem.state != "cartesian":
+            raise ValueError("the factor graph needs a Cartesian epoch state")
+        self.problem = problem
+        self.model = problem.model
         self.robust = robust.lower()
         self.k = k if k is not None else (1.345 if self.robust == "huber" else 2.3849)
         self.max_iter = max_iterations
-        self.n_orbit = 6 + len(self.core.force_params)
+        self.n_orbit = 6 + len(problem.force_parameters)
         self._cache_key = None
         self.propagations = 0
 
@@ -44,26 +47,29 @@ class RobustSmoother:
                else gtsam.noiseModel.mEstimator.Cauchy.Create(self.k))
         return gtsam.noiseModel.Robust.Create(est, base)
 
+    def _set_orbit(self, X):
+        """Epoch state and force parameters of the problem from the x0 variable."""
+        pb = self.problem
+        x = pb.values()
+        x[:self.n_orbit] = X
+        pb.set_values(x)
+
     def _evaluate(self, X):
         """Geometric predictions (no clock, no ambiguity) and orbit partials for all rows at x0 = X."""
         key = X.tobytes()
         if key != self._cache_key:
-            core = self.core
-            core._apply(X)
-            traj = Propagator(self.model, **core.prop_kw).propagate(X[:6], core.t_end, variational=True)
+            self._set_orbit(X)
+            traj = self.problem.propagate(variational=True)
             self.propagations += 1
-            saved = core.values.copy()
-            core.values[:] = 0.0                       # ambiguities and biases out of the prediction
-            comp, A = core._predict(traj, np.arange(len(core.meas)))
-            core.values[:] = saved
+            comp, A = self.problem.predict(traj, np.arange(len(self.problem.measurements)), with_parameters=False)
             self._comp, self._A, self._traj = comp, A[:, :self.n_orbit], traj
             self._cache_key = key
         return self._comp, self._A
 
     def _factor(self, i, XK, clk_key, amb_key):
         """The robust factor of measurement row i: computed (orbit + clock [+ ambiguity]) - observed."""
-        m = self.core.meas
-        keys = [XK, clk_key[int(self.core.clock_group[i])]]
+        m = self.problem.measurements
+        keys = [XK, clk_key[int(self.problem.clock.group[i])]]
         with_amb = m.kind[i] == "gps_phase"
         if with_amb:
             keys.append(amb_key[int(m.arc[i])])
@@ -83,60 +89,72 @@ class RobustSmoother:
         return gtsam.CustomFactor(self._noise(m.sigma[i]), gtsam.KeyVector(keys), err)
 
     def _x0_prior(self, XK, X0):
-        core = self.core
-        sig = np.where(np.isfinite(core.sig0[:self.n_orbit]), core.sig0[:self.n_orbit],
+        pb = self.problem
+        sig = np.where(np.isfinite(pb.sigma0[:self.n_orbit]), pb.sigma0[:self.n_orbit],
                        1e6 * np.maximum(np.abs(X0), 1.0))
-        return gtsam.PriorFactorVector(XK, core.apriori[:self.n_orbit], gtsam.noiseModel.Diagonal.Sigmas(sig))
+        return gtsam.PriorFactorVector(XK, pb.apriori[:self.n_orbit], gtsam.noiseModel.Diagonal.Sigmas(sig))
 
-    def _solution(self, X, clk, amb, cov, iterations, converged, message, t0, log_extra=None):
-        """Post-fit residuals, M-estimator weights and the Solution for x0 = X with clocks/ambiguities."""
-        core, m = self.core, self.core.meas
-        comp, _ = self._evaluate(X)
+    def _residuals(self, comp, clk, amb):
+        """z - (geometry + clock [+ ambiguity]) per row."""
+        pb, m = self.problem, self.problem.measurements
         post = np.empty(len(m))
         for i in range(len(m)):
-            e = comp[i] + clk(int(core.clock_group[i]))
+            e = comp[i] + clk(int(pb.clock.group[i]))
             if m.kind[i] == "gps_phase":
                 e += amb(int(m.arc[i]))
             post[i] = m.value[i] - e
+        return post
+
+    def _solution(self, X, clk, amb, cov, iterations, converged, message, t0, log_extra=None, prefit=None,
+                  history=None):
+        """Post-fit residuals, M-estimator weights and the Solution for x0 = X with clocks/ambiguities."""
+        pb, m = self.problem, self.problem.measurements
+        comp, _ = self._evaluate(X)
+        post = self._residuals(comp, clk, amb)
         z = np.abs(post) / m.sigma
         w = np.where(z <= self.k, 1.0, self.k / np.maximum(z, 1e-300)) if self.robust == "huber" else \
             1.0 / (1.0 + (z / self.k) ** 2)
-        self._apply_final(X)
-        traj = Propagator(self.model, **core.prop_kw).propagate(X[:6], core.t_end)
+        if self.robust == "none":
+            w = np.ones(len(m))
+        self._set_orbit(X)
+        traj = pb.propagate(variational=False)
         log = {"iterations": iterations, "propagations": self.propagations, "wall_s": time.perf_counter() - t0}
         log.update(log_extra or {})
-        return Solution(core.names[:self.n_orbit], X.copy(), core.apriori[:self.n_orbit].copy(), cov, core.rows,
-                        m.kind.copy(), post.copy(), post, m.sigma.copy(), np.zeros(len(m), bool), [log],
-                        converged, message, f"factor graph ({self.robust}{', iSAM2' if 'updates' in log else ''})",
-                        traj, extra={"t": m.t.copy(), "weights": w, "measurements": m})
+        return Solution(estimator=f"factor graph ({self.robust}{', iSAM2' if history is not None else ''})", epoch=0.0,
+                        names=list(pb.names[:self.n_orbit]), values=X.copy(), apriori=pb.apriori[:self.n_orbit].copy(),
+                        covariance=cov, t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(), measurements=m,
+                        prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=np.zeros(len(m), bool),
+                        iterations=[log], converged=converged, message=message, trajectory=traj,
+                        eliminated_parameters=pb.clock.count + len(pb.ambiguity.parameters), weights=w,
+                        history=history)
 
     def solve(self) -> Solution:
-        core = self.core
-        m = core.meas
+        pb = self.problem
+        m = pb.measurements
         t0 = time.perf_counter()
         graph = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         XK = gtsam.symbol("x", 0)
-        X0 = core.values[:self.n_orbit].copy()
+        X0 = pb.values()[:self.n_orbit].copy()
         values.insert(XK, X0)
         graph.add(self._x0_prior(XK, X0))
         # initial ambiguities (phase - code) and clocks (median code - geometry per epoch)
-        traj = Propagator(self.model, **core.prop_kw).propagate(X0[:6], core.t_end, variational=False)
-        core._initialise_ambiguities(traj)
+        pb.initialise_ambiguities()
         comp, _ = self._evaluate(X0)
-        amb_key = {}
-        for a, col in core.arc_col.items():
-            amb_key[a] = gtsam.symbol("a", a)
-            values.insert(amb_key[a], np.array([core.values[col]]))
-            graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([core.values[col]]),
-                                              gtsam.noiseModel.Isotropic.Sigma(1, core.amb_sigma)))
-        clk_key = {}
+        amb_key, amb0 = {}, {}
+        for a, p in pb.ambiguity.by_arc.items():
+            amb_key[a], amb0[a] = gtsam.symbol("a", a), p.value
+            values.insert(amb_key[a], np.array([p.value]))
+            graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([p.value]),
+                                              gtsam.noiseModel.Isotropic.Sigma(1, pb.ambiguity_sigma)))
+        clk_key, clk0 = {}, {}
         code = m.kind == "gps_code"
-        for g in range(core.n_clocks):
-            rows = np.nonzero((core.clock_group == g) & code)[0]
-            c0 = float(np.median(m.value[rows] - comp[rows])) if rows.size else 0.0
+        for g in range(pb.clock.count):
+            rows = np.nonzero((pb.clock.group == g) & code)[0]
+            clk0[g] = float(np.median(m.value[rows] - comp[rows])) if rows.size else 0.0
             clk_key[g] = gtsam.symbol("c", g)
-            values.insert(clk_key[g], np.array([c0]))
+            values.insert(clk_key[g], np.array([clk0[g]]))
+        prefit = self._residuals(comp, clk0.__getitem__, amb0.__getitem__)
         for i in range(len(m)):
             graph.add(self._factor(i, XK, clk_key, amb_key))
         params = gtsam.LevenbergMarquardtParams()
@@ -153,7 +171,7 @@ class RobustSmoother:
         return self._solution(X, lambda g: result.atVector(clk_key[g])[0], lambda a: result.atVector(amb_key[a])[0],
                               cov, opt.iterations(), converged,
                               "" if converged else f"Levenberg-Marquardt stopped after {self.max_iter} iterations", t0,
-                              {"error": graph.error(result)})
+                              {"error": graph.error(result)}, prefit=prefit)
 
     def solve_incremental(self, chunk=600.0, relinearize_threshold=1e-3, max_steps=2, final_steps=10, tolerance=1e-3,
                           progress=None) -> Solution:
@@ -167,14 +185,14 @@ class RobustSmoother:
         per block, ``final_steps`` after the last) until x0 changes by less than ``tolerance`` (m for
         position, mm/s for velocity, parameters as they are).  This is
         where iSAM2 helps: a near-real-time estimate after every block, at the cost of the new
-        block rather than of a re-solve of everything so far.  ``extra['history']`` holds, per
+        block rather than of a re-solve of everything so far.  ``Solution.history`` holds, per
         block, its end time, the x0 estimate, the wall time and the propagations so far.
         """
-        core = self.core
-        m = core.meas
+        pb = self.problem
+        m = pb.measurements
         t0 = time.perf_counter()
         XK = gtsam.symbol("x", 0)
-        X = core.values[:self.n_orbit].copy()
+        X = pb.values()[:self.n_orbit].copy()
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(relinearize_threshold)
         params.relinearizeSkip = 1
@@ -212,10 +230,10 @@ class RobustSmoother:
                 values.insert(XK, X)
                 graph.add(self._x0_prior(XK, X))
             comp, _ = self._evaluate(X)
-            for g in np.unique(core.clock_group[rows]):
+            for g in np.unique(pb.clock.group[rows]):
                 g = int(g)
                 if g not in clk_key:
-                    sel = rows[(core.clock_group[rows] == g) & (m.kind[rows] == "gps_code")]
+                    sel = rows[(pb.clock.group[rows] == g) & (m.kind[rows] == "gps_code")]
                     clk_key[g] = gtsam.symbol("c", g)
                     values.insert(clk_key[g], np.array([float(np.median(m.value[sel] - comp[sel])) if sel.size else 0.0]))
             start_values = None
@@ -223,12 +241,12 @@ class RobustSmoother:
                 a = int(a)
                 if a not in amb_key:
                     if start_values is None:                       # this block's data only
-                        start_values = core.phase_minus_code(rows)
+                        start_values = pb.phase_minus_code(rows)
                     v0 = start_values.get(a, 0.0)
                     amb_key[a] = gtsam.symbol("a", a)
                     values.insert(amb_key[a], np.array([v0]))
                     graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([v0]),
-                                                      gtsam.noiseModel.Isotropic.Sigma(1, core.amb_sigma)))
+                                                      gtsam.noiseModel.Isotropic.Sigma(1, pb.ambiguity_sigma)))
             for i in rows:
                 graph.add(self._factor(int(i), XK, clk_key, amb_key))
             isam.update(graph, values)
@@ -256,9 +274,5 @@ class RobustSmoother:
         sol = self._solution(X, lambda g: result.atVector(clk_key[g])[0], lambda a: result.atVector(amb_key[a])[0],
                              cov, steps_total, converged,
                              "" if converged else f"iSAM2: x0 still moving after {final_steps} final updates",
-                             t0, {"updates": len(history)})
-        sol.extra["history"] = history
+                             t0, {"updates": len(history)}, history=history)
         return sol
-
-    def _apply_final(self, X):
-        self.core._apply(X)

@@ -1,0 +1,153 @@
+"""Measurement modifiers: corrections layered on a bare geometric model, each owning its Parameters.
+
+A modifier applies to some measurement ``kinds``.  ``apply(ctx, rows, prediction)``
+adds its correction to ``prediction.value`` (and its state partials to
+``prediction.H``) in place and returns the parameter columns it contributes: a
+list of ``(local_rows, parameter, partial)``.  ``with_parameters=False`` (asked by
+an estimator that carries these quantities as its own states or variables)
+applies only the modifiers without parameters.
+
+* :class:`Troposphere` -- Marini-Murray delay for laser ranges (no parameters);
+* :class:`RangeBias` -- one bias per SLR station;
+* :class:`PhaseAmbiguity` -- one float ambiguity per GPS carrier-phase arc;
+* :class:`ReceiverClock` -- one clock per GPS epoch; estimators eliminate it or carry it as a state,
+  so its values are not Parameters (a day holds thousands);
+* :class:`AntennaOffset` -- the GNSS antenna's offset from the centre of mass in RTN.
+
+>>> b = RangeBias(["7090", "7839"], sigma=0.05)
+>>> [p.name for p in b.parameters]
+['slr_bias[7090]', 'slr_bias[7839]']
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from models.frames import rtn_matrix
+from models.parameters import Parameter
+
+from .geometry import marini_murray_delay
+
+__all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset"]
+
+
+class Modifier:
+    kinds: tuple = ()
+    has_parameters = True
+
+    def __init__(self):
+        self.parameters: list[Parameter] = []
+
+    def apply(self, ctx, rows, prediction):
+        raise NotImplementedError
+
+
+class Troposphere(Modifier):
+    """Marini-Murray tropospheric delay of a two-way laser range, standard meteorology at the station."""
+    kinds = ("slr_range",)
+    has_parameters = False
+
+    def apply(self, ctx, rows, prediction):
+        for j, station, geometry in prediction.info["stations"]:
+            delay, dH = marini_murray_delay(geometry, station)
+            prediction.value[j] += delay
+            prediction.H[j] += dH
+        return []
+
+
+class RangeBias(Modifier):
+    """A constant range bias per station (``slr_bias[code]``), a-priori ``sigma``."""
+    kinds = ("slr_range",)
+
+    def __init__(self, stations, sigma=1.0, estimated=True):
+        super().__init__()
+        self.by_station = {}
+        for st in stations:
+            p = Parameter(f"slr_bias[{st}]", 0.0, scale=0.01, sigma=sigma, estimated=estimated)
+            self.by_station[st] = p
+            self.parameters.append(p)
+
+    def apply(self, ctx, rows, prediction):
+        cols = []
+        stations = ctx.measurements.other[rows]
+        for st, p in self.by_station.items():
+            j = np.nonzero(stations == st)[0]
+            if j.size:
+                prediction.value[j] += p.value
+                cols.append((j, p, np.ones(j.size)))
+        return cols
+
+
+class PhaseAmbiguity(Modifier):
+    """One float ambiguity [m] per carrier-phase arc (``amb[arc]``), a-priori ``sigma``."""
+    kinds = ("gps_phase",)
+
+    def __init__(self, arcs, sigma=1e3):
+        super().__init__()
+        self.by_arc = {}
+        for a in arcs:
+            p = Parameter(f"amb[{int(a)}]", 0.0, scale=0.01, sigma=sigma, estimated=True)
+            self.by_arc[int(a)] = p
+            self.parameters.append(p)
+
+    def apply(self, ctx, rows, prediction):
+        arcs = ctx.measurements.arc[rows]
+        cols = []
+        for a in dict.fromkeys(arcs):
+            j = np.nonzero(arcs == a)[0]
+            p = self.by_arc[int(a)]
+            prediction.value[j] += p.value
+            cols.append((j, p, np.ones(j.size)))
+        return cols
+
+
+class ReceiverClock(Modifier):
+    """The receiver clock [m], one per epoch common to the code and phase of that epoch.
+
+    ``group[row]`` numbers the epochs (-1: not a GPS row); ``times`` are their time tags.
+    The clock enters with partial 1; batch least squares eliminates it epoch by epoch, the
+    filters and the factor graph carry it as a state or a variable."""
+    kinds = ("gps_code", "gps_phase")
+    has_parameters = False
+
+    def __init__(self, measurements):
+        super().__init__()
+        m = measurements
+        gps_rows = np.isin(m.kind, self.kinds)
+        self.group = np.full(len(m), -1, np.int64)
+        if gps_rows.any():
+            times, inv = np.unique(np.round(m.t[gps_rows], 6), return_inverse=True)
+            self.group[gps_rows] = inv
+            self.times = times
+        else:
+            self.times = np.zeros(0)
+
+    @property
+    def count(self):
+        return self.times.size
+
+    def apply(self, ctx, rows, prediction):
+        return []                 # the clock's value and column belong to the estimator
+
+
+class AntennaOffset(Modifier):
+    """The GNSS antenna phase centre's offset from the centre of mass, in RTN [m] (``antenna.R|T|N``).
+
+    The geometric model is evaluated at the offset point (``ctx.antenna_rtn``); the partials with
+    respect to the offset are the position partials rotated into RTN."""
+    kinds = ("gps_code", "gps_phase")
+
+    def __init__(self, rtn=(0.0, 0.0, 0.0), sigma=0.01, estimated=False):
+        super().__init__()
+        self.parameters = [Parameter(f"antenna.{ax}", v, scale=0.01, sigma=sigma, estimated=estimated)
+                           for ax, v in zip("RTN", rtn)]
+
+    @property
+    def rtn(self):
+        return np.array([p.value for p in self.parameters])
+
+    def apply(self, ctx, rows, prediction):
+        x = prediction.info["state"]
+        R = rtn_matrix(x[:, :3], x[:, 3:])                       # rows R, T, N
+        d = np.einsum("ni,nji->nj", prediction.H[:, :3], R)     # d value / d offset_rtn
+        j = np.arange(len(rows))
+        return [(j, p, d[:, k]) for k, p in enumerate(self.parameters)]

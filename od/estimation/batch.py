@@ -1,0 +1,259 @@
+"""Batch weighted least squares, and its operational sequential form.
+
+The parameters are the Problem's: the epoch state, the force model's estimated
+parameters (Cd, Cr, empirical accelerations, burn dv, gravity coefficients), one
+float ambiguity per GPS phase arc, one range bias per SLR station when asked.  GPS
+receiver clocks (one per epoch, common to the code and phase of that epoch) are
+eliminated epoch by epoch: the rows of an epoch are projected onto the complement
+of the clock column (the exact Schur complement of a parameter with no a-priori),
+so the 2,880 clocks of a day never form a matrix.  The normal equations are
+accumulated in chunks of rows with the a-priori information, iterated
+(Gauss-Newton) to convergence with n-sigma editing.  An unobservable or
+ill-conditioned system raises :class:`Unobservable` naming the parameters.
+
+>>> # BatchLeastSquares(Problem(model, x0, measurements, gps=gps)).solve() -> Solution
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from measurements.container import Measurements
+
+from .problem import Problem
+from .solution import Solution
+
+__all__ = ["BatchLeastSquares", "SequentialLeastSquares", "Unobservable"]
+
+
+class Unobservable(np.linalg.LinAlgError):
+    """The normal matrix is singular or ill-conditioned; ``names`` lists the culprits."""
+
+    def __init__(self, names, detail):
+        self.names = names
+        super().__init__(f"normal matrix is singular or ill-conditioned ({detail}); unobservable or nearly so: "
+                         + ", ".join(names))
+
+
+def eliminate_clocks(r, A, w, groups):
+    """Project each clock group's rows off their common clock column (weighted): returns (r', A').
+
+    With c the group's clock, r = A dx + c + e: subtracting the weighted group means
+    r' = r - sum(w r) / sum(w) and A' = A - sum(w A) / sum(w) solves for dx exactly as if c
+    were estimated with no a-priori."""
+    ok = groups >= 0
+    if not ok.any():
+        return r, A
+    gi = groups[ok]
+    ng = int(gi.max()) + 1
+    sw = np.bincount(gi, weights=w[ok], minlength=ng)
+    mr = np.bincount(gi, weights=(w * r)[ok], minlength=ng) / np.where(sw > 0, sw, 1)
+    r = r.copy()
+    A = A.copy()
+    r[ok] -= mr[gi]
+    WA = A[ok] * w[ok, None]
+    mA = np.zeros((ng, A.shape[1]))
+    np.add.at(mA, gi, WA)
+    mA /= np.where(sw > 0, sw, 1)[:, None]
+    A[ok] -= mA[gi]
+    return r, A
+
+
+class BatchLeastSquares:
+    """``BatchLeastSquares(problem, edit_sigma=5, max_iterations=10, tolerance=1e-3).solve()`` -> Solution.
+
+    ``tolerance``: the epoch position correction [m] below which the iteration has converged;
+    ``chunk``: rows per block of the normal equations; ``progress(row)``: called per iteration.
+    """
+
+    def __init__(self, problem: Problem, edit_sigma=5.0, max_iterations=10, tolerance=1e-3, chunk=6000,
+                 progress=None):
+        self.problem = problem
+        self.edit_sigma = edit_sigma
+        self.max_iter = max_iterations
+        self.tol = tolerance
+        self.chunk = chunk
+        self.progress = progress
+
+    # ------------------------------------------------------------ blocks of rows
+    def _chunks(self):
+        """Row blocks of about ``chunk`` rows that never split a clock epoch."""
+        groups = self.problem.clock.group
+        n = len(groups)
+        bounds = []
+        a = 0
+        while a < n:
+            e = min(a + self.chunk, n)
+            while e < n and groups[e] >= 0 and groups[e] == groups[e - 1]:
+                e += 1
+            bounds.append((a, e))
+            a = e
+        return bounds
+
+    def _normal_equations(self, traj, residuals, weights, P0, dx_apriori):
+        """N = P0 + sum A'^T W A',  b = P0 (x_apriori - x) + sum A'^T W r'  (clocks eliminated).
+        Returns (N, b, reduced residuals r')."""
+        N = np.diag(P0).astype(float)
+        b = P0 * dx_apriori
+        reduced = np.empty(residuals.size)
+        groups = self.problem.clock.group
+        for a, e in self._chunks():
+            sel = np.arange(a, e)
+            _, A = self.problem.predict(traj, sel)
+            g = groups[sel]
+            g0 = g[g >= 0].min() if np.any(g >= 0) else 0
+            rr, AA = eliminate_clocks(residuals[sel], A, weights[sel], g - g0)
+            reduced[sel] = rr
+            N += AA.T @ (AA * weights[sel, None])
+            b += AA.T @ (weights[sel] * rr)
+        return N, b, reduced
+
+    def _residuals(self, traj):
+        """r = z - h(x) for every row at the current parameter values."""
+        m = self.problem.measurements
+        out = np.empty(len(m))
+        for a, e in self._chunks():
+            sel = np.arange(a, e)
+            out[sel] = m.value[sel] - self.problem.predict(traj, sel, partials=False)[0]
+        return out
+
+    # ------------------------------------------------------------ solve
+    def solve(self) -> Solution:
+        pb = self.problem
+        m = pb.measurements
+        w_all = 1.0 / m.sigma ** 2
+        edited = np.zeros(len(m), bool)
+        log = []
+        prefit = None
+        converged = False
+        P0 = np.where(np.isfinite(pb.sigma0), 1.0 / pb.sigma0 ** 2, 0.0)      # a-priori information
+        prev_corr = np.inf
+        pb.initialise_ambiguities()
+        x = pb.values()
+        for it in range(1, self.max_iter + 1):
+            t_it = time.perf_counter()
+            pb.set_values(x)
+            x_cart = pb.cartesian(x)[0]
+            traj = pb.propagate(variational=True)
+            r = self._residuals(traj)
+            # editing, only once the solution has settled (these residuals are then post-fit):
+            # each epoch's clock is the median of its phase (or code) residuals -- robust to the
+            # outliers being tested -- and the threshold scales with a robust 1.4826 x median |z|
+            previous = edited.copy()
+            if prev_corr < max(10 * self.tol, 0.05):
+                z = np.abs(self._robust_reduced(r)) / m.sigma
+                edited = z > self.edit_sigma * max(1.0, 1.4826 * np.median(z))
+            w = np.where(edited, 0.0, w_all)
+            N, b, reduced = self._normal_equations(traj, r, w, P0, pb.apriori - x)
+            if prefit is None:
+                prefit = reduced.copy()
+            dx = self._solve_normal(N, b)                   # dx = N^-1 b
+            x = x + dx
+            rms_z = float(np.sqrt(np.mean((reduced[~edited] / m.sigma[~edited]) ** 2)))
+            step = np.max(np.abs(dx) / np.where(np.isfinite(pb.sigma0) & (pb.sigma0 > 0), pb.sigma0, 1.0))
+            corr = np.abs(pb.cartesian(x)[0] - x_cart)            # the epoch state's Cartesian correction
+            log.append({"iteration": it, "weighted_rms": rms_z, "edited": int(edited.sum()),
+                        "max_position_correction_m": float(corr[:3].max()), "max_normalised_correction": float(step),
+                        "wall_s": time.perf_counter() - t_it})
+            if self.progress:
+                self.progress(log[-1])
+            if corr[:3].max() < self.tol and prev_corr < max(10 * self.tol, 0.05) and np.array_equal(edited, previous):
+                converged = True
+                break
+            prev_corr = corr[:3].max()
+        message = "" if converged else (
+            f"not converged after {self.max_iter} iterations (last position correction "
+            f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")
+        return self._solution(x, edited, prefit, log, converged, message, P0, w_all)
+
+    def _solution(self, x, edited, prefit, log, converged, message, P0, w_all):
+        """Final residuals and covariance N^-1 at the solution x."""
+        pb = self.problem
+        m = pb.measurements
+        pb.set_values(x)
+        traj = pb.propagate(variational=True)
+        r = self._residuals(traj)
+        N, _, post = self._normal_equations(traj, r, np.where(edited, 0.0, w_all), P0, np.zeros(x.size))
+        cov = np.linalg.inv(N)
+        cart, J = pb.cartesian(x)
+        return Solution(estimator="batch", epoch=0.0, names=list(pb.names), values=x.copy(), apriori=pb.apriori.copy(),
+                        covariance=cov, t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(), measurements=m,
+                        prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=edited, iterations=log,
+                        converged=converged, message=message, trajectory=traj,
+                        eliminated_parameters=pb.clock.count, state_representation=pb.state,
+                        cartesian_state=cart, cartesian_covariance=J @ cov[:6, :6] @ J.T)
+
+    def _robust_reduced(self, r):
+        """Residuals minus a per-epoch clock taken as the median of the epoch's phase (else code) residuals."""
+        m = self.problem.measurements
+        g = self.problem.clock.group
+        out = r.copy()
+        order = np.argsort(g, kind="stable")
+        gs = g[order]
+        starts = np.searchsorted(gs, np.arange(self.problem.clock.count))
+        ends = np.searchsorted(gs, np.arange(self.problem.clock.count), side="right")
+        is_phase = m.kind[order] == "gps_phase"
+        for s, e in zip(starts, ends):
+            idx = order[s:e]
+            ph = idx[is_phase[s:e]]
+            ref = ph if ph.size else idx
+            out[idx] = r[idx] - np.median(r[ref])
+        return out
+
+    def _solve_normal(self, N, b):
+        """Cholesky solve of the equilibrated normal equations; raises Unobservable when singular."""
+        names = self.problem.names
+        d = np.sqrt(np.diag(N))
+        if np.any(d <= 0) or not np.all(np.isfinite(d)):
+            bad = [names[i] for i in np.nonzero(~(d > 0))[0]]
+            raise Unobservable(bad, "zero diagonal")
+        Ns = N / np.outer(d, d)
+        try:
+            L = np.linalg.cholesky(Ns)
+        except np.linalg.LinAlgError:
+            L = None
+        cond = None
+        if L is not None:
+            diag = np.diag(L)
+            cond = (diag.max() / diag.min()) ** 2
+        if L is None or cond > 1e14:
+            evals, evecs = np.linalg.eigh(Ns)
+            weak = evecs[:, np.argmin(evals)]
+            culprits = [names[i] for i in np.argsort(-np.abs(weak))[:4] if abs(weak[i]) > 0.2]
+            raise Unobservable(culprits or [names[int(np.argmax(np.abs(weak)))]],
+                               f"condition number {evals.max() / max(evals.min(), 1e-300):.1e}")
+        y = np.linalg.solve(L, b / d)
+        return np.linalg.solve(L.T, y) / d
+
+
+class SequentialLeastSquares:
+    """Operational (ODEM-style) sequential least squares: a batch over the arc so far, updated as data arrive.
+
+    ``SequentialLeastSquares(model, x0, gps=..., problem_kw={...}, **batch_options)``; ``update(new)``
+    appends the data, builds the :class:`Problem` over everything received and re-solves it from the
+    previous estimate (warm start: the state, and the force parameters, which keep their values),
+    keeping the original a-priori, so the result after the last update is the batch solution over
+    everything received.  Each update returns the Solution; ``history`` keeps the estimates.
+    """
+
+    def __init__(self, model, x0, gps=None, problem_kw=None, **batch_kw):
+        self.model, self.gps = model, gps
+        self.problem_kw = dict(problem_kw or {})
+        self.kw = batch_kw
+        self.x0_apriori = np.asarray(x0, float)
+        self.apriori_params = [p.value for p in model.estimated_parameters()]
+        self.measurements = None
+        self.history = []
+        self._start = self.x0_apriori.copy()
+
+    def update(self, new: Measurements) -> Solution:
+        self.measurements = new if self.measurements is None else Measurements.concat([self.measurements, new])
+        pb = Problem(self.model, self._start, self.measurements, gps=self.gps, **self.problem_kw)
+        n_core = 6 + len(self.apriori_params)
+        pb.apriori[:n_core] = np.concatenate([self.x0_apriori, self.apriori_params])   # the original a-priori
+        sol = BatchLeastSquares(pb, **self.kw).solve()
+        self._start = sol.values[:6].copy()
+        self.history.append({"t_last": float(self.measurements.t.max()), "iterations": len(sol.iterations),
+                             "values": sol.values[:n_core].copy()})
+        return sol

@@ -1,0 +1,270 @@
+"""Extended Kalman filter with a Rauch-Tung-Striebel smoother, for GPS code and phase.
+
+filterpy's ``predict(x, P, F, Q)`` and ``update(x, P, z, R, H)`` (Joseph form)
+carry out the time and measurement updates; the toolkit's propagator provides the
+nonlinear prediction of the orbit and the transition matrix F between epochs
+(state-transition matrix and parameter sensitivities from the variational
+equations); the Problem's measurement models give h(x) and H.
+
+Filter state: position and velocity, the force model's estimated parameters
+(Cd, Cr, the burn dv), three RTN empirical accelerations as first-order
+Gauss-Markov processes (dynamic model compensation, correlation time ``tau``),
+the receiver clock (white noise: re-initialised each epoch) and one float
+ambiguity per *active* phase arc: an arc's ambiguity joins the state at its
+first observation and leaves after its last, so the state stays small (~30).
+State noise compensation adds white acceleration noise ``q_acc`` to the orbit.
+
+Measurement editing: an observation whose normalised innovation exceeds
+``gate`` is rejected.  Divergence (non-finite state, a covariance that is not
+positive definite, or a sustained NIS far above 1) stops the filter with
+:class:`FilterDiverged` carrying the last good state.
+
+>>> # ExtendedKalmanFilter(Problem(model, x0, measurements, gps=gps, kinds=("gps_code", "gps_phase"))).run()
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from filterpy.kalman import update as kf_update
+
+from models.forces import EmpiricalAcceleration
+from models.propagation import Propagator, SampledTrajectory
+
+from .problem import Problem
+from .solution import MAX_EDITED_FRACTION, NIS_BAND, Solution
+
+__all__ = ["ExtendedKalmanFilter", "FilterDiverged", "PointTrajectory", "filter_health"]
+
+
+class FilterDiverged(RuntimeError):
+    def __init__(self, message, t, x, P):
+        super().__init__(message)
+        self.t, self.x, self.P = t, x, P
+
+
+class PointTrajectory:
+    """A filter's state at one epoch, in the interface measurement models use."""
+
+    def __init__(self, t, x):
+        self.t, self.x = t, np.asarray(x, float)
+        self.span = (t, t)
+
+    def state(self, t):
+        t = np.asarray(t, float)
+        if np.any(np.abs(t - self.t) > 1e-6):
+            raise ValueError("point trajectory evaluated away from its epoch")
+        return np.tile(self.x, (t.size, 1)) if t.ndim else self.x.copy()
+
+
+def filter_health(nis, edited, stopped=""):
+    """(converged, message) of a filter run: no divergence stop, median NIS per row inside
+    :data:`NIS_BAND`, fewer than :data:`MAX_EDITED_FRACTION` of the rows edited."""
+    if stopped:
+        return False, stopped
+    med = float(np.nanmedian(nis)) if np.any(np.isfinite(nis)) else float("nan")
+    frac = float(np.mean(edited)) if len(edited) else 0.0
+    problems = []
+    if not (NIS_BAND[0] <= med <= NIS_BAND[1]):
+        problems.append(f"median NIS per row {med:.3g} outside [{NIS_BAND[0]}, {NIS_BAND[1]}]")
+    if frac > MAX_EDITED_FRACTION:
+        problems.append(f"{100 * frac:.1f} % of the rows edited")
+    return (not problems), "; ".join(problems)
+
+
+class ExtendedKalmanFilter:
+    """``ExtendedKalmanFilter(problem, ...).run()`` -> Solution (smoothed with ``smoother=True``).
+
+    The problem's a-priori state sigmas and ambiguity sigma start the filter.  The model should
+    contain an :class:`EmpiricalAcceleration` with one interval over the arc (its three terms
+    become the Gauss-Markov DMC states) when ``sigma_dmc`` > 0.
+    """
+
+    def __init__(self, problem: Problem, sigma_dmc=5e-9, tau=900.0, q_acc=1e-9, sigma_clock=1e3, gate=5.0,
+                 smoother=True, max_nis=1e4):
+        if problem.state != "cartesian":
+            raise ValueError("the EKF needs a Cartesian epoch state")
+        self.problem = problem
+        self.meas = problem.measurements
+        self.model = problem.model
+        self.x0 = problem.cartesian()[0]
+        self.sigma_x0 = problem.sigma_x0
+        self.params = problem.force_parameters
+        self.emp = problem.model.component(EmpiricalAcceleration)
+        if self.emp is not None and len(self.emp.intervals) != 1:
+            raise ValueError("the EKF's empirical accelerations need one interval over the whole arc (DMC states)")
+        dmc = set(self.emp.parameters) if self.emp is not None else set()
+        self.is_dmc = np.array([p in dmc for p in self.params], bool)
+        self.sigma_dmc, self.tau, self.q_acc = sigma_dmc, tau, q_acc
+        self.sigma_clock, self.sigma_amb, self.gate = sigma_clock, problem.ambiguity_sigma, gate
+        self.smoother, self.max_nis = smoother, max_nis
+        self.n_fixed = 6 + len(self.params) + 1           # orbit, parameters, clock
+
+    def _names(self, arcs):
+        return (["x", "y", "z", "vx", "vy", "vz"] + [p.name for p in self.params] + ["clock"]
+                + [f"amb[{a}]" for a in arcs])
+
+    # ------------------------------------------------------------ time update
+    def _time_update(self, x, P, arcs, t_prev, tk, rows, last_of_arc):
+        """x_pred = f(x), P_pred = F P F^T + Q with F rectangular where ambiguity states leave or join."""
+        m, npar = self.meas, len(self.params)
+        new_arcs = [int(a) for a in dict.fromkeys(m.arc[rows][m.kind[rows] == "gps_phase"]) if int(a) not in arcs]
+        keep = [a for a in arcs if last_of_arc[a] >= tk - 1e-6]
+        n_new = self.n_fixed + len(keep) + len(new_arcs)
+        F = np.zeros((n_new, len(x)))
+        Q = np.zeros((n_new, n_new))
+        x_new = np.zeros(n_new)
+        dt = float(tk - t_prev)
+        if dt > 0:
+            for j, p in enumerate(self.params):
+                p.set(x[6 + j])
+            traj = Propagator(self.model, events=False).propagate(x[:6], tk, t_start=t_prev, variational=True)
+            phi, S = traj.stm(tk), traj.sensitivity(tk)
+            x_new[:6] = traj.final_state
+        else:
+            phi, S = np.eye(6), np.zeros((6, npar))
+            x_new[:6] = x[:6]
+        F[:6, :6] = phi
+        F[:6, 6:6 + npar] = S
+        decay = math.exp(-dt / self.tau) if self.tau > 0 else 1.0
+        for j in range(npar):
+            F[6 + j, 6 + j] = decay if self.is_dmc[j] else 1.0
+            x_new[6 + j] = x[6 + j] * F[6 + j, 6 + j]
+            if self.is_dmc[j]:
+                Q[6 + j, 6 + j] = self.sigma_dmc ** 2 * (1 - decay ** 2)     # Gauss-Markov driving noise
+        # white-noise acceleration on the orbit (state noise compensation)
+        q = self.q_acc ** 2
+        Q[:3, :3] += np.eye(3) * q * dt ** 3 / 3
+        Q[:3, 3:6] += np.eye(3) * q * dt ** 2 / 2
+        Q[3:6, :3] += np.eye(3) * q * dt ** 2 / 2
+        Q[3:6, 3:6] += np.eye(3) * q * dt
+        c = 6 + npar
+        Q[c, c] = self.sigma_clock ** 2                    # clock: white noise, F row zero
+        for i, a in enumerate(keep):
+            F[self.n_fixed + i, self.n_fixed + arcs.index(a)] = 1.0
+            x_new[self.n_fixed + i] = x[self.n_fixed + arcs.index(a)]
+        start = self.problem.phase_minus_code(rows) if new_arcs else {}
+        for i, a in enumerate(new_arcs):
+            j = self.n_fixed + len(keep) + i
+            Q[j, j] = self.sigma_amb ** 2
+            x_new[j] = start.get(a, 0.0)
+        P_pred = F @ P @ F.T + Q
+        return x_new, P_pred, F, Q, keep + new_arcs
+
+    # ------------------------------------------------------------ measurement model
+    def _h(self, tk, x, arcs, rows):
+        """h(x) and H for the rows of one epoch: geometry + clock (+ the arc's ambiguity for phase)."""
+        m = self.meas
+        rho, Hs = self.problem.geometry(PointTrajectory(tk, x[:6]), rows)
+        H = np.zeros((rows.size, x.size))
+        H[:, :6] = Hs
+        c = 6 + len(self.params)
+        H[:, c] = 1.0
+        hx = rho + x[c]
+        for r_i in np.nonzero(m.kind[rows] == "gps_phase")[0]:
+            j = self.n_fixed + arcs.index(int(m.arc[rows[r_i]]))
+            H[r_i, j] = 1.0
+            hx[r_i] += x[j]
+        return hx, H
+
+    def _measurement_update(self, k, tk, x_pred, P_pred, arcs, rows):
+        """y = z - h(x_pred), S = H P H^T + R, gate on |y| / sqrt(diag S), then filterpy's update."""
+        m = self.meas
+        hx, H = self._h(tk, x_pred, arcs, rows)
+        y = m.value[rows] - hx                                   # y = z - h(x)
+        R = np.diag(m.sigma[rows] ** 2)
+        S = H @ P_pred @ H.T + R                                 # S = H P H' + R
+        z_norm = np.abs(y) / np.sqrt(np.diag(S))
+        ok = z_norm < self.gate if k > 0 else np.ones(rows.size, bool)
+        if ok.any():
+            Hs, ys, Rs = H[ok], y[ok], R[np.ix_(ok, ok)]
+            # filterpy's linear update applied to the linearised measurement: z' = y + H x_pred
+            x_post, P_post = kf_update(x_pred.copy(), P_pred.copy(), ys + Hs @ x_pred, Rs, Hs)
+            Sk = Hs @ P_pred @ Hs.T + Rs
+            nis = float(ys @ np.linalg.solve(Sk, ys)) / ok.sum()     # NIS = y' S^-1 y per row
+        else:
+            x_post, P_post, nis = x_pred.copy(), P_pred.copy(), float("nan")
+        return x_post, 0.5 * (P_post + P_post.T), y, ~ok, nis
+
+    # ------------------------------------------------------------ run
+    def _initial(self):
+        x = np.concatenate([self.x0, [p.value for p in self.params], [0.0]])
+        sig_p = [self.sigma_dmc if d else (p.sigma if np.isfinite(p.sigma) else 1e3 * p.scale)
+                 for p, d in zip(self.params, self.is_dmc)]
+        P = np.diag(np.concatenate([self.sigma_x0 ** 2, np.square(sig_p), [self.sigma_clock ** 2]]))
+        return x, P
+
+    def run(self) -> Solution:
+        m = self.meas
+        epochs = np.unique(np.round(m.t, 6))
+        last_of_arc = {}
+        for i in np.nonzero(m.kind == "gps_phase")[0]:
+            last_of_arc[int(m.arc[i])] = max(last_of_arc.get(int(m.arc[i]), -1.0), m.t[i])
+        x, P = self._initial()
+        arcs: list[int] = []
+        history, nis_log = [], []
+        prefit = np.full(len(m), np.nan)
+        edited = np.zeros(len(m), bool)
+        t_prev = float(epochs[0])
+        t_start = time.perf_counter()
+        for k, tk in enumerate(epochs):
+            rows = np.nonzero(np.abs(m.t - tk) < 1e-6)[0]
+            x_pred, P_pred, F, Q, arcs = self._time_update(x, P, arcs, t_prev, tk, rows, last_of_arc)
+            x_post, P_post, y, rejected, nis = self._measurement_update(k, tk, x_pred, P_pred, arcs, rows)
+            prefit[rows] = y
+            edited[rows[rejected]] = True
+            nis_log.append(nis)
+            if not np.all(np.isfinite(x_post)) or not np.all(np.isfinite(P_post)) or \
+                    (len(nis_log) > 10 and np.nanmedian(nis_log[-10:]) > self.max_nis):
+                raise FilterDiverged(f"EKF diverged at t = {tk:.1f} s (median NIS of the last 10 epochs "
+                                     f"{np.nanmedian(nis_log[-10:]):.1e}); last good state returned", t_prev,
+                                     history[-1]["x_post"] if history else self.x0,
+                                     history[-1]["P_post"] if history else None)
+            history.append({"t": float(tk), "F": F, "Q": Q, "x_pred": x_pred, "P_pred": P_pred, "x_post": x_post,
+                            "P_post": P_post, "arcs": list(arcs), "rows": rows})
+            x, P, t_prev = x_post, P_post, float(tk)
+        filter_time = time.perf_counter() - t_start
+        smoothed = self._rts(history) if self.smoother else [(h["x_post"], h["P_post"]) for h in history]
+        return self._solution(history, smoothed, prefit, edited, np.array(nis_log), filter_time)
+
+    def _solution(self, history, smoothed, prefit, edited, nis, filter_time):
+        """Post-fit residuals with the smoothed (or filtered) states, and the Solution at the first epoch."""
+        m, npar = self.meas, len(self.params)
+        post = np.full(len(m), np.nan)
+        for h, (xs, _) in zip(history, smoothed):
+            hx, _ = self._h(h["t"], xs, h["arcs"], h["rows"])
+            post[h["rows"]] = m.value[h["rows"]] - hx
+        times = np.array([h["t"] for h in history])
+        states = np.array([s[0][:6] for s in smoothed])
+        traj = SampledTrajectory(times, states, order=min(10, len(history)))
+        x0s, P0s = smoothed[0]
+        n0 = 6 + npar
+        converged, message = filter_health(nis, edited)
+        return Solution(estimator="ekf+rts" if self.smoother else "ekf", epoch=float(times[0]),
+                        names=self._names(history[0]["arcs"])[:n0], values=x0s[:n0].copy(),
+                        apriori=np.concatenate([self.x0, [p.reference for p in self.params]]),
+                        covariance=P0s[:n0, :n0].copy(), t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(),
+                        measurements=m, prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=edited,
+                        iterations=[{"filter_s": filter_time, "epochs": len(history)}], converged=converged,
+                        message=message, trajectory=traj, nis=nis, epoch_times=times, epoch_states=states,
+                        final_parameters=dict(zip([p.name for p in self.params], smoothed[-1][0][6:6 + npar])))
+
+    @staticmethod
+    def _rts(history):
+        """Rauch-Tung-Striebel, backwards over the epochs (F may be rectangular: ambiguity states leave
+        and join between epochs):
+
+        C_k = P_k F^T P_pred^-1,  x_s = x + C (x_s' - x_pred'),  P_s = P + C (P_s' - P_pred') C^T."""
+        n = len(history)
+        out = [None] * n
+        out[-1] = (history[-1]["x_post"], history[-1]["P_post"])
+        for k in range(n - 2, -1, -1):
+            h, h1 = history[k], history[k + 1]
+            F = h1["F"]
+            C = h["P_post"] @ F.T @ np.linalg.inv(h1["P_pred"])
+            xs1, Ps1 = out[k + 1]
+            xs = h["x_post"] + C @ (xs1 - h1["x_pred"])
+            Ps = h["P_post"] + C @ (Ps1 - h1["P_pred"]) @ C.T
+            out[k] = (xs, 0.5 * (Ps + Ps.T))
+        return out

@@ -1,0 +1,228 @@
+"""The estimation problem every estimator consumes: force model, parameters and measurements.
+
+A :class:`Problem` holds
+
+* the force model (the same one the simulator uses, configured for estimation);
+* a :class:`models.parameters.ParameterSet` of families: the epoch state (six
+  Parameters, Cartesian or equinoctial), the force model's estimated parameters,
+  and the measurement modifiers' parameters (one ambiguity per phase arc, one
+  bias per SLR station, antenna offsets); the receiver clocks, one per GPS epoch,
+  are a family of their own that batch least squares eliminates and the filters
+  and the factor graph carry as states (:class:`measurements.modifiers.ReceiverClock`);
+* the measurements, sorted, of the kinds the problem uses, with their models
+  (:mod:`measurements.registry`) and modifiers.
+
+``predict(traj, rows)`` gives the computed values and the design matrix with
+respect to the problem's parameters (in ``names`` order; the clock columns are
+left to the estimator), ``geometry(traj, rows)`` the values and the partials with
+respect to the state at the time tags (what a filter needs).
+
+>>> # problem = Problem(model, x0, measurements, gps=gps)
+>>> # solution = BatchLeastSquares(problem).solve()
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from measurements.modifiers import AntennaOffset, PhaseAmbiguity, RangeBias, ReceiverClock, Troposphere
+from measurements.registry import NAV_KINDS, model_for
+from measurements.slr import load_stations
+from models.elements import cartesian_to_equinoctial, equinoctial_to_cartesian
+from models.parameters import Parameter, ParameterSet
+from models.propagation import Propagator
+
+__all__ = ["Problem", "DEFAULT_KINDS"]
+
+DEFAULT_KINDS = ("gps_code", "gps_phase", "slr_range") + NAV_KINDS
+_CARTESIAN = ("x", "y", "z", "vx", "vy", "vz")
+_EQUINOCTIAL = ("a", "h", "k", "p", "q", "lambda")
+_DEFAULT_SIGMA = (100.0, 100.0, 100.0, 0.1, 0.1, 0.1)
+
+
+class Problem:
+    """``Problem(model, x0, measurements, gps=..., ...)``.
+
+    ``sigma_x0``: a-priori sigmas of the epoch state (the force parameters use their own
+    ``Parameter.sigma``; inf: no a-priori); ``ambiguity_sigma`` [m]; ``slr_bias_sigma``: estimate one
+    range bias per SLR station with this a-priori sigma (None: no biases); ``state``: "cartesian" or
+    "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m).
+    """
+
+    def __init__(self, model, x0, measurements, *, gps=None, stations=None, kinds=None, satellite=None,
+                 sigma_x0=None, ambiguity_sigma=1e3, slr_bias_sigma=None, state="cartesian", t_end=None,
+                 propagator_kw=None, antenna_rtn=None):
+        self.model = model
+        self.rotation = model.rotation
+        self.state = state.lower()
+        if self.state not in ("cartesian", "equinoctial"):
+            raise ValueError("state must be 'cartesian' or 'equinoctial'")
+        self.gm = next((c.field.gm for c in model.components if hasattr(c, "field")), 3.986004415e14)
+        kinds = kinds or DEFAULT_KINDS
+        m = measurements.select(kind=[k for k in kinds if k in set(measurements.kind)])
+        if satellite is not None:
+            m = m.select(sat=satellite)
+        self.measurements = m.sorted()
+        if not len(self.measurements):
+            raise ValueError("no measurements of the kinds this problem uses")
+        for kind in dict.fromkeys(self.measurements.kind):
+            model_for(kind)
+        self.gps = gps
+        if gps is None and np.any(np.isin(self.measurements.kind, ["gps_code", "gps_phase"])):
+            raise ValueError("GPS measurements need the GPS constellation (gps=...)")
+        has_slr = np.any(self.measurements.kind == "slr_range")
+        self.stations = (stations if stations is not None else load_stations()) if has_slr else {}
+        self.t_end = t_end if t_end is not None else float(self.measurements.t.max()) + 1.0
+        self.propagator_kw = dict(propagator_kw or {})
+        self._state_parameters(np.asarray(x0, float), sigma_x0)
+        self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn)
+        self.force_parameters = model.estimated_parameters()
+        est_mod = [p for mod in self.modifiers for p in mod.parameters if p.estimated]
+        self.parameters = ParameterSet(self.state_parameters + self.force_parameters + est_mod)
+        self.families = {"state": self.state_parameters, "force": self.force_parameters,
+                         "ambiguity": self.ambiguity.parameters,
+                         "bias": self.bias.parameters if self.bias is not None else [],
+                         "antenna": [p for p in self.antenna.parameters if p.estimated] if self.antenna else []}
+        plist = list(self.parameters)
+        self.names = [p.name for p in plist]
+        self._column = {p: i for i, p in enumerate(plist)}
+        self.apriori = np.array([p.value for p in plist])
+        self.sigma0 = np.array([p.sigma for p in plist])
+
+    # ------------------------------------------------------------ construction
+    def _state_parameters(self, x0, sigma_x0):
+        if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"the a-priori epoch state must be 6 finite numbers, got {x0}")
+        if self.state == "equinoctial":
+            x0 = cartesian_to_equinoctial(x0, self.gm)
+            sig = (100.0, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4) if sigma_x0 is None else sigma_x0   # a [m], h..lambda [rad]
+            names, scales = _EQUINOCTIAL, (1.0, 1e-7, 1e-7, 1e-7, 1e-7, 1e-7)
+        else:
+            sig = _DEFAULT_SIGMA if sigma_x0 is None else sigma_x0
+            names, scales = _CARTESIAN, (1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3)
+        self.sigma_x0 = np.asarray(sig, float)
+        self.state_parameters = [Parameter(n, v, scale=s, sigma=sg, estimated=True)
+                                 for n, v, s, sg in zip(names, x0, scales, self.sigma_x0)]
+
+    def _modifiers(self, ambiguity_sigma, slr_bias_sigma, antenna_rtn):
+        m = self.measurements
+        self.clock = ReceiverClock(m)
+        self.ambiguity = PhaseAmbiguity(np.unique(m.arc[m.kind == "gps_phase"]), ambiguity_sigma)
+        self.ambiguity_sigma = ambiguity_sigma
+        self.bias = None
+        self.modifiers = [self.clock, self.ambiguity]
+        if np.any(m.kind == "slr_range"):
+            self.modifiers.append(Troposphere())
+            if slr_bias_sigma is not None:
+                self.bias = RangeBias(list(dict.fromkeys(m.other[m.kind == "slr_range"])), slr_bias_sigma)
+                self.modifiers.append(self.bias)
+        self.antenna = AntennaOffset(antenna_rtn) if antenna_rtn is not None else None
+        if self.antenna is not None:
+            self.modifiers.append(self.antenna)
+
+    # ------------------------------------------------------------ values
+    @property
+    def epoch(self):
+        return self.model.epoch
+
+    @property
+    def antenna_rtn(self):
+        return self.antenna.rtn if self.antenna is not None else None
+
+    def values(self) -> np.ndarray:
+        return np.array([p.value for p in self.parameters])
+
+    def set_values(self, x):
+        """Set every parameter (force parameters clamped to their bounds, as ``Parameter.set``)."""
+        for p, v in zip(self.parameters, x):
+            p.set(float(v))
+
+    def cartesian(self, x=None):
+        """(Cartesian epoch state, d cartesian / d state parameters) at the parameter vector x."""
+        x = self.values() if x is None else np.asarray(x, float)
+        if self.state == "cartesian":
+            return x[:6].copy(), np.eye(6)
+        eq = x[:6]
+        J = np.empty((6, 6))
+        steps = np.array([1.0, 1e-7, 1e-7, 1e-7, 1e-7, 1e-7])
+        for i in range(6):
+            d = np.zeros(6)
+            d[i] = steps[i]
+            J[:, i] = (equinoctial_to_cartesian(eq + d, self.gm) - equinoctial_to_cartesian(eq - d, self.gm)) / (2 * steps[i])
+        return equinoctial_to_cartesian(eq, self.gm), J
+
+    def propagate(self, variational=True, t_end=None, **kw):
+        """The trajectory from the current epoch state and force parameters."""
+        x, _ = self.cartesian()
+        opts = {**self.propagator_kw, **kw}
+        return Propagator(self.model, **opts).propagate(x, self.t_end if t_end is None else t_end,
+                                                        variational=variational)
+
+    # ------------------------------------------------------------ predictions
+    def _predict_rows(self, traj, rows, with_parameters):
+        """Per kind: value, H w.r.t. the state at the time tags, and parameter columns of the modifiers."""
+        m = self.measurements
+        t = m.t[rows]
+        kinds = m.kind[rows]
+        value = np.empty(rows.size)
+        H = np.zeros((rows.size, 6))
+        columns = []
+        for kind in dict.fromkeys(kinds):
+            kk = np.nonzero(kinds == kind)[0]
+            pred = model_for(kind).predict(self, traj, t[kk], rows[kk])
+            for mod in self.modifiers:
+                if kind in mod.kinds and (with_parameters or not mod.has_parameters):
+                    for j, p, d in mod.apply(self, rows[kk], pred):
+                        if p in self._column:
+                            columns.append((kk[j], self._column[p], d))
+            value[kk] = pred.value
+            H[kk] = pred.H
+        return value, H, columns
+
+    def predict(self, traj, rows, partials=True, with_parameters=True):
+        """(computed (n,), design matrix (n, len(names)) or None) for measurement ``rows``.
+
+        ``traj`` must carry the variational equations when ``partials``.  With
+        ``with_parameters=False`` the modifiers that own parameters (ambiguities, biases,
+        antenna offsets) are left out: for estimators that carry them themselves."""
+        rows = np.asarray(rows)
+        value, H, columns = self._predict_rows(traj, rows, with_parameters)
+        if not partials:
+            return value, None
+        A_orbit = traj.measurement_partials(self.measurements.t[rows], H)      # (n, 6 + n_force)
+        A = np.zeros((rows.size, len(self.names)))
+        A[:, :A_orbit.shape[1]] = A_orbit
+        if self.state != "cartesian":
+            A[:, :6] = A_orbit[:, :6] @ self.cartesian()[1]
+        for j, col, d in columns:
+            A[j, col] += d
+        return value, A
+
+    def geometry(self, traj, rows, with_parameters=False):
+        """(computed (n,), H (n, 6) w.r.t. the state at each row's time tag), for filters."""
+        value, H, _ = self._predict_rows(traj, np.asarray(rows), with_parameters)
+        return value, H
+
+    # ------------------------------------------------------------ start values
+    def phase_minus_code(self, rows=None):
+        """Median phase-minus-code difference per phase arc over ``rows`` (default: all): the start
+        value of the arc's ambiguity (removes ~100 m biases)."""
+        m = self.measurements
+        rows = np.arange(len(m)) if rows is None else np.asarray(rows)
+        code = {(round(m.t[i], 6), m.other[i]): m.value[i] for i in rows[m.kind[rows] == "gps_code"]}
+        diffs = {}
+        for i in rows[m.kind[rows] == "gps_phase"]:
+            c = code.get((round(m.t[i], 6), m.other[i]))
+            if c is not None:
+                diffs.setdefault(int(m.arc[i]), []).append(m.value[i] - c)
+        return {a: float(np.median(d)) for a, d in diffs.items()}
+
+    def initialise_ambiguities(self):
+        """Start (and centre the a-priori of) each arc's ambiguity at its phase-minus-code median."""
+        start = self.phase_minus_code()
+        for a, p in self.ambiguity.by_arc.items():
+            if a in start:
+                p.value = start[a]
+                self.apriori[self._column[p]] = start[a]
+
+    def column(self, parameter) -> int:
+        return self._column[parameter]
