@@ -1,6 +1,6 @@
 """Batch least-squares speed and memory.
 
-Targets (issue 4): the default day-long calibration batch in at most 60 s and 2 GB; a 6 h arc of
+Targets: the default day-long calibration batch in at most 60 s and 2 GB; a 6 h arc of
 30 s GPS position fixes estimating state, Cd and one burn in at most 3 s (Orekit's
 BatchLSEstimator: 11-22 s on this machine for that case).
 Run: python benchmarks/bench_batch.py

@@ -1,6 +1,6 @@
 """Gravity kernel speed: acceleration and acceleration+gradient per evaluation, one core.
 
-Targets (issue 2): 180x180 <= 50 us, 360x360 <= 250 us, accel+gradient <= 2.5 x accel.
+Targets: 180x180 <= 50 us, 360x360 <= 250 us, accel+gradient <= 2.5 x accel.
 The readable numpy reference is timed too (same process) as the ratio baseline.
 Run: python benchmarks/bench_gravity.py
 """

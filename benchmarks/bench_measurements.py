@@ -1,6 +1,6 @@
 """Tracking simulation speed and the GRM one-way Doppler figures.
 
-Target (issue 3): one day of 30 s GPS code + phase (all visible satellites) plus SLR from the
+Target: one day of 30 s GPS code + phase (all visible satellites) plus SLR from the
 shipped stations for one LEO, from a stored trajectory, in at most 5 s.
 Run: python benchmarks/bench_measurements.py
 """

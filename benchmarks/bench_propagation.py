@@ -1,7 +1,7 @@
 """One day of a GRACE-like orbit: 500 km circular-ish, i = 89 deg, GGM05S 120x120,
 Harris-Priester drag, SRP with conical shadow, Sun and Moon (DE421).
 
-Target (issue 2): millimetre accuracy -- checked against a run with 15 s maximum
+Target: millimetre accuracy -- checked against a run with 15 s maximum
 steps and 1e-14 tolerance, not just set as a tolerance -- in at most 1.5 s.
 Also reported: force evaluations, the run with variational equations (6x6 STM
 plus Cd and Cr sensitivities), the Python-reference force path, and the

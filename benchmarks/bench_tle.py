@@ -1,6 +1,6 @@
 """SGP4 mean-element fitting: accuracy, speed, prediction error growth.
 
-Case (issue 5): 500 km circular, i = 89 deg, GGM05S 120x120 with Harris-Priester drag and SRP
+Case: 500 km circular, i = 89 deg, GGM05S 120x120 with Harris-Priester drag and SRP
 with shadow; six orbits at 10-minute sampling.  Targets: position RMS <= 250 m (Orekit's TLE
 generation: about 247 m) in <= 50 ms (Orekit: about 0.1 s).  Orekit's converters report the RMS over
 residual components (its getRMS(): sqrt(sum dr_k^2 / 3N)), so the line prints that per-coordinate

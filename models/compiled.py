@@ -5,11 +5,10 @@ reciprocal arithmetic; it never assumes finite values, so NaN and infinity
 still propagate and the checks on them hold.  The interpreted version of a
 compiled function is its ``py_func``.
 
->>> @kernel_jit
-... def twice(x):
-...     return 2.0 * x
->>> twice(1.5), twice.py_func(1.5)
-(3.0, 3.0)
+>>> from models.frames import geodetic_point
+>>> compiled = geodetic_point(6878137.0, 0.0, 0.0)
+>>> compiled == geodetic_point.py_func(6878137.0, 0.0, 0.0)
+True
 """
 import numba
 

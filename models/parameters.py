@@ -13,9 +13,9 @@ A :class:`ParameterSet` is an ordered collection addressed by name.
 >>> cd = Parameter("drag.Cd", 2.3, scale=0.1, sigma=1.0, estimated=True)
 >>> seen = []
 >>> cd.observe(lambda p: seen.append(p.value))
->>> cd.value += 0.05
+>>> cd.value = 2.5
 >>> seen
-[2.35]
+[2.5]
 """
 from __future__ import annotations
 

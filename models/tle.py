@@ -25,7 +25,7 @@ line  columns      field
 Every parse error names the line, the columns, the field and what is wrong;
 :meth:`TLE.lines` refuses values that do not fit their columns.
 
->>> t = TLE.from_lines("1 25544U 98067A   04273.50000000  .00016717  00000-0  10270-3 0  9005",
+>>> t = TLE.from_lines("1 25544U 98067A   04273.50000000  .00016717  00000-0  10270-3 0  9008",
 ...                    "2 25544  51.6416 247.4627 0006703 130.5360 325.0288 15.72125391 12345")
 >>> t.lines()[1][:20]
 '2 25544  51.6416 247'

@@ -13,7 +13,7 @@ Parameter values are observed: a change marks the kernel's records stale, and th
 next evaluation re-reads them.
 
 Adding a compiled force: its module in :mod:`models.forces` with a ``KIND`` code
-and a term, and one branch in :func:`_dispatch`.
+and a term, and one branch in :func:`models.forces.registry.dispatch`.
 
 >>> # fast = CompiledForces(model, 0.0, 86400.0); a = fast.acceleration(t, r, v)
 """
@@ -26,8 +26,9 @@ import numpy as np
 from models.compiled import kernel_jit
 
 from models.ephemeris import CachedEphemeris
-from models.forces import burns, drag, empirical, gravity, srp, third_body
+from models.forces import gravity
 from models.forces.base import CompiledComponent, mass_at
+from models.forces.registry import dispatch
 from models.forces.gravity import EarthGravity
 
 __all__ = ["CompiledForces", "evaluate"]
@@ -88,23 +89,6 @@ def _hermite(t, step, k0, P, V, out):
 
 
 @_jit
-def _dispatch(kind, t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp):
-    """The registry of compiled terms: one branch per force kind."""
-    if kind == gravity.KIND_POINT_MASS:
-        gravity.point_mass_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-    elif kind == third_body.KIND:
-        third_body.third_body_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-    elif kind == drag.KIND:
-        drag.drag_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-    elif kind == srp.KIND:
-        srp.srp_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-    elif kind == empirical.KIND:
-        empirical.empirical_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-    elif kind == burns.KIND:
-        burns.burn_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
-
-
-@_jit
 def evaluate(t, t_sw, r, v, want, rot, sun_tab, moon_tab, need_sun, need_moon, m0, flows, omega,
              kinds, poff, par, toff, tshape, tabs, cstart, cend, field, a, Ar, Av, dp):
     """Sum of the records' terms at (t, r, v) into a (and Ar, Av when ``want``) and the parameter
@@ -132,7 +116,7 @@ def evaluate(t, t_sw, r, v, want, rot, sun_tab, moon_tab, need_sun, need_moon, m
                                  want, a, Ar)
             continue
         tab = tabs[toff[k]:toff[k + 1]].reshape((tshape[k, 0], tshape[k, 1]))
-        _dispatch(kinds[k], t, t_sw, r, v, M, sun, moon, mass, omega, p, tab, want, a, Ar, Av,
+        dispatch(kinds[k], t, t_sw, r, v, M, sun, moon, mass, omega, p, tab, want, a, Ar, Av,
                   dp[:, cstart[k]:cend[k]])
     return mass
 

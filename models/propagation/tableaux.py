@@ -6,7 +6,7 @@ and derivatives at both ends, DOP853 stages for dense output).
 
 >>> import numpy as np
 >>> y1, f1, err = dop853_step(lambda t, y: -y, 0.0, np.ones(1), -np.ones(1), 0.1, np.empty((N_STAGES + 1, 1)), None)
->>> abs(y1[0] - np.exp(-0.1)) < 1e-15
+>>> bool(abs(y1[0] - np.exp(-0.1)) < 1e-15)
 True
 """
 from __future__ import annotations

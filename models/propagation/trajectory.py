@@ -8,7 +8,7 @@ parameter sensitivities) at any time in its span, DOP853 steps with their
 
 >>> import numpy as np
 >>> eph = SampledTrajectory(np.arange(12) * 60.0, np.tile(np.arange(6.0), (12, 1)))
->>> eph.state(90.0)[5]
+>>> float(eph.state(90.0)[5])
 5.0
 """
 from __future__ import annotations

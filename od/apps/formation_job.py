@@ -47,8 +47,8 @@ def _factory(degree=30):
 
 # the embedded default job (= data/jobs/grace_formation.toml) and the [formation] table's schema.
 # Two drift cycles, run side by side (one process each): Table 2's simulation row at the paper's mean
-# density with DB held constant, and the issue's literal setup (plain NRLMSISE-00 with the real flux,
-# DB following the pitch angle).
+# density with DB held constant, and plain NRLMSISE-00 with the real flux and DB following the pitch
+# angle.
 DEFAULT_CYCLES = [{"label": "paper density, constant DB", "density_scale": 2.49, "db_model": "constant"},
                   {"label": "NRLMSISE-00 real flux, pitch-following DB", "density_scale": 1.0, "db_model": "pitch2"}]
 DEFAULTS = {"cycle_days": 240.0, "output_dir": "runs", "cycle": DEFAULT_CYCLES}

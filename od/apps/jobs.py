@@ -49,7 +49,7 @@ SCHEMA = {
                     "srp": (bool, False), "shadow": (bool, False), "constants": (str, False)},
     "integrator": {"method": (str, False), "rtol": (NUMBER, False), "atol": (NUMBER, False), "h_max": (NUMBER, False),
                    "step": (NUMBER, False), "order": (int, False), "encke": (bool, False)},
-    "tracking": None,        # free-form: measurements (issue 3)
+    "tracking": None,        # checked by measurements.simulator.tracking_config
 }
 _PARAM = (int, float, dict)     # a parameter: a number (fixed) or a table {value, estimate, sigma}
 PARAMETER_KEYS = {"value": (NUMBER, False), "estimate": (bool, False), "sigma": (NUMBER, False)}

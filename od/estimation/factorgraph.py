@@ -173,6 +173,38 @@ class RobustSmoother:
                               "" if converged else f"Levenberg-Marquardt stopped after {self.max_iter} iterations", t0,
                               {"error": graph.error(result)}, prefit=prefit)
 
+    def _block(self, rows, XK, X, clk_key, amb_key, first):
+        """The factors and new variables of one block of rows: the x0 prior (first block), the clocks of
+        its epochs (median code minus geometry) and the ambiguities of arcs starting in it (the block's
+        median phase minus code: nothing later is looked at)."""
+        pb, m = self.problem, self.problem.measurements
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        if first:
+            values.insert(XK, X)
+            graph.add(self._x0_prior(XK, X))
+        comp, _ = self._evaluate(X)
+        for g in np.unique(pb.clock.group[rows]):
+            g = int(g)
+            if g not in clk_key:
+                sel = rows[(pb.clock.group[rows] == g) & (m.kind[rows] == "gps_code")]
+                clk_key[g] = gtsam.symbol("c", g)
+                values.insert(clk_key[g], np.array([float(np.median(m.value[sel] - comp[sel])) if sel.size else 0.0]))
+        start_values = None
+        for a in np.unique(m.arc[rows[m.kind[rows] == "gps_phase"]]):
+            a = int(a)
+            if a not in amb_key:
+                if start_values is None:
+                    start_values = pb.phase_minus_code(rows)
+                v0 = start_values.get(a, 0.0)
+                amb_key[a] = gtsam.symbol("a", a)
+                values.insert(amb_key[a], np.array([v0]))
+                graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([v0]),
+                                                  gtsam.noiseModel.Isotropic.Sigma(1, pb.ambiguity_sigma)))
+        for i in rows:
+            graph.add(self._factor(int(i), XK, clk_key, amb_key))
+        return graph, values
+
     def solve_incremental(self, chunk=600.0, relinearize_threshold=1e-3, max_steps=2, final_steps=10, tolerance=1e-3,
                           progress=None) -> Solution:
         """The same robust problem processed as the data arrive, with gtsam's iSAM2.
@@ -224,31 +256,7 @@ class RobustSmoother:
             start = stop
             if rows.size == 0:
                 continue
-            graph = gtsam.NonlinearFactorGraph()
-            values = gtsam.Values()
-            if not history:
-                values.insert(XK, X)
-                graph.add(self._x0_prior(XK, X))
-            comp, _ = self._evaluate(X)
-            for g in np.unique(pb.clock.group[rows]):
-                g = int(g)
-                if g not in clk_key:
-                    sel = rows[(pb.clock.group[rows] == g) & (m.kind[rows] == "gps_code")]
-                    clk_key[g] = gtsam.symbol("c", g)
-                    values.insert(clk_key[g], np.array([float(np.median(m.value[sel] - comp[sel])) if sel.size else 0.0]))
-            start_values = None
-            for a in np.unique(m.arc[rows[m.kind[rows] == "gps_phase"]]):
-                a = int(a)
-                if a not in amb_key:
-                    if start_values is None:                       # this block's data only
-                        start_values = pb.phase_minus_code(rows)
-                    v0 = start_values.get(a, 0.0)
-                    amb_key[a] = gtsam.symbol("a", a)
-                    values.insert(amb_key[a], np.array([v0]))
-                    graph.add(gtsam.PriorFactorVector(amb_key[a], np.array([v0]),
-                                                      gtsam.noiseModel.Isotropic.Sigma(1, pb.ambiguity_sigma)))
-            for i in rows:
-                graph.add(self._factor(int(i), XK, clk_key, amb_key))
+            graph, values = self._block(rows, XK, X, clk_key, amb_key, first=not history)
             isam.update(graph, values)
             X, extra, _moving = until_still(X, max_steps - 1)
             steps = 1 + extra

@@ -1,0 +1,54 @@
+"""Run benchmarks of an earlier revision and of the working tree in one invocation, side by side.
+
+Each benchmark script of the earlier revision runs from a temporary ``git worktree`` of it (with its
+own imports: ``PYTHONPATH`` points at the worktree), then the same script of the working tree,
+benchmark by benchmark, so both see the same machine at the same time.
+
+Run: python benchmarks/compare.py --base REV [bench_propagation bench_gravity ...]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ALL = ["bench_gravity", "bench_propagation", "bench_measurements", "bench_tle", "bench_batch", "bench_isam2"]
+
+
+def run(tree: Path, name: str) -> tuple[str, float]:
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, str(tree / "benchmarks" / f"{name}.py")], cwd=tree, env=env,
+                         capture_output=True, text=True)
+    text = out.stdout + (f"\n[exit {out.returncode}]\n{out.stderr[-2000:]}" if out.returncode else "")
+    return text, time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", required=True, help="the earlier revision (commit, tag or branch)")
+    ap.add_argument("benchmarks", nargs="*", default=ALL)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="odkit-base-") as tmp:
+        base = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base], check=True,
+                       capture_output=True)
+        try:
+            for name in args.benchmarks:
+                for label, tree in ((f"before ({args.base})", base), ("after (working tree)", ROOT)):
+                    text, wall = run(tree, name)
+                    print(f"===== {name} -- {label}: {wall:.1f} s wall")
+                    print(text.rstrip())
+                    sys.stdout.flush()
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
