@@ -1,9 +1,10 @@
 """Measurement modifiers: corrections layered on a bare geometric model, each owning its Parameters.
 
-A modifier applies to some measurement ``kinds``.  ``apply(ctx, rows, prediction)``
-adds its correction to ``prediction.value`` (and its state partials to
-``prediction.H``) in place and returns the parameter columns it contributes: a
-list of ``(local_rows, parameter, partial)``.  ``with_parameters=False`` (asked by
+A modifier applies to some measurement ``kinds``.  ``apply(ctx, rows, prediction, sel)``
+adds its correction to the rows ``sel`` of ``prediction.value`` (and its state
+partials to ``prediction.H``) in place -- ``sel`` indexes ``rows``: the rows of its
+kinds -- and returns the parameter columns it contributes: a list of
+``(local_rows, parameter, partial)``.  ``with_parameters=False`` (asked by
 an estimator that carries these quantities as its own states or variables)
 applies only the modifiers without parameters.
 
@@ -37,7 +38,7 @@ class Modifier:
     def __init__(self):
         self.parameters: list[Parameter] = []
 
-    def apply(self, ctx, rows, prediction):
+    def apply(self, ctx, rows, prediction, sel):
         raise NotImplementedError
 
 
@@ -46,7 +47,7 @@ class Troposphere(Modifier):
     kinds = ("slr_range",)
     has_parameters = False
 
-    def apply(self, ctx, rows, prediction):
+    def apply(self, ctx, rows, prediction, sel):
         for j, station, geometry in prediction.info["stations"]:
             delay, dH = marini_murray_delay(geometry, station)
             prediction.value[j] += delay
@@ -66,11 +67,11 @@ class RangeBias(Modifier):
             self.by_station[st] = p
             self.parameters.append(p)
 
-    def apply(self, ctx, rows, prediction):
+    def apply(self, ctx, rows, prediction, sel):
         cols = []
-        stations = ctx.measurements.other[rows]
+        stations = ctx.measurements.other[rows[sel]]
         for st, p in self.by_station.items():
-            j = np.nonzero(stations == st)[0]
+            j = sel[stations == st]
             if j.size:
                 prediction.value[j] += p.value
                 cols.append((j, p, np.ones(j.size)))
@@ -89,11 +90,11 @@ class PhaseAmbiguity(Modifier):
             self.by_arc[int(a)] = p
             self.parameters.append(p)
 
-    def apply(self, ctx, rows, prediction):
-        arcs = ctx.measurements.arc[rows]
+    def apply(self, ctx, rows, prediction, sel):
+        arcs = ctx.measurements.arc[rows[sel]]
         cols = []
         for a in dict.fromkeys(arcs):
-            j = np.nonzero(arcs == a)[0]
+            j = sel[arcs == a]
             p = self.by_arc[int(a)]
             prediction.value[j] += p.value
             cols.append((j, p, np.ones(j.size)))
@@ -125,7 +126,7 @@ class ReceiverClock(Modifier):
     def count(self):
         return self.times.size
 
-    def apply(self, ctx, rows, prediction):
+    def apply(self, ctx, rows, prediction, sel):
         return []                 # the clock's value and column belong to the estimator
 
 
@@ -145,9 +146,8 @@ class AntennaOffset(Modifier):
     def rtn(self):
         return np.array([p.value for p in self.parameters])
 
-    def apply(self, ctx, rows, prediction):
-        x = prediction.info["state"]
+    def apply(self, ctx, rows, prediction, sel):
+        x = prediction.info["state"][sel]
         R = rtn_matrix(x[:, :3], x[:, 3:])                       # rows R, T, N
-        d = np.einsum("ni,nji->nj", prediction.H[:, :3], R)     # d value / d offset_rtn
-        j = np.arange(len(rows))
-        return [(j, p, d[:, k]) for k, p in enumerate(self.parameters)]
+        d = np.einsum("ni,nji->nj", prediction.H[sel, :3], R)   # d value / d offset_rtn
+        return [(sel, p, d[:, k]) for k, p in enumerate(self.parameters)]

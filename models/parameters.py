@@ -20,6 +20,7 @@ A :class:`ParameterSet` is an ordered collection addressed by name.
 from __future__ import annotations
 
 import math
+import weakref
 
 __all__ = ["Parameter", "ParameterSet"]
 
@@ -53,8 +54,13 @@ class Parameter:
         v = float(v)
         if v != self._value:
             self._value = v
-            for callback in self._observers:
-                callback(self)
+            alive = []
+            for ref in self._observers:
+                callback = ref()
+                if callback is not None:
+                    callback(self)
+                    alive.append(ref)
+            self._observers = alive
 
     def set(self, value: float):
         """Set a finite value, clamped to [minimum, maximum]."""
@@ -63,8 +69,13 @@ class Parameter:
         self.value = min(max(float(value), self.minimum), self.maximum)
 
     def observe(self, callback):
-        """Call ``callback(parameter)`` after every change of the value."""
-        self._observers.append(callback)
+        """Call ``callback(parameter)`` after every change of the value.  A bound method is held weakly:
+        an observer that is gone (a compiled kernel after its propagation) is dropped, not kept alive."""
+        if hasattr(callback, "__self__") and hasattr(callback, "__func__"):
+            ref = weakref.WeakMethod(callback)
+        else:
+            ref = (lambda f: (lambda: f))(callback)
+        self._observers.append(ref)
 
     def __repr__(self):
         flag = ", estimated" if self.estimated else ""

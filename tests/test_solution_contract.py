@@ -10,7 +10,7 @@ from models.elements import kepler_to_cartesian
 from models.forces import EmpiricalAcceleration
 from models.propagation import Propagator
 from od.estimation import (BatchLeastSquares, ExtendedKalmanFilter, Problem, RobustSmoother, SequentialLeastSquares,
-                           Solution, UnscentedNavigationFilter, fit_trajectory)
+                           Solution, UnscentedNavigationFilter)
 
 T = 1800.0
 X0 = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
@@ -75,9 +75,9 @@ def _run(name, data, crippled=False):
         return RobustSmoother(_problem(data)).solve_incremental(chunk=600.0, final_steps=1 if crippled else 10,
                                                                  tolerance=1e-12 if crippled else 1e-3)
     if name == "sgp4 fit":
-        from od.estimation import FitError
+        from od.estimation import FitError, fit_problem
         try:
-            fit = fit_trajectory(truth, truth_model.epoch, orbits=0.3, step=60.0, max_iterations=1 if crippled else 20)
+            fit = fit_problem(Problem(_estimation_model(), X0 + ERR, nav), max_iterations=1 if crippled else 20)
         except FitError as exc:
             return exc.result.solution
         return fit.solution

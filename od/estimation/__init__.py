@@ -3,7 +3,8 @@
 * :class:`BatchLeastSquares`, :class:`SequentialLeastSquares` -- weighted least squares;
 * :class:`ExtendedKalmanFilter` (with the RTS smoother), :class:`UnscentedNavigationFilter` -- filterpy;
 * :class:`RobustSmoother` -- the gtsam factor graph (Levenberg-Marquardt or iSAM2);
-* :func:`fit_tle` -- SGP4 mean elements (its result holds a Solution).
+* :func:`fit_tle`, :func:`fit_problem` -- SGP4 mean elements from states or from a Problem's GPS
+  navigation fixes (the result holds a Solution).
 
 >>> import numpy as np
 >>> from models.forces import ForceModel, PointMass
@@ -30,9 +31,9 @@ from .problem import Problem
 from .report import write_residual_report
 from .solution import Solution
 from .statistics import residual_statistics
-from .tlefit import FitError, TLEFit, fit_tle, fit_trajectory
+from .tlefit import FitError, TLEFit, fit_problem, fit_tle, fit_trajectory
 from .ukf import UnscentedNavigationFilter
 
 __all__ = ["Problem", "Solution", "BatchLeastSquares", "SequentialLeastSquares", "Unobservable",
-           "ExtendedKalmanFilter", "FilterDiverged", "UnscentedNavigationFilter", "RobustSmoother", "fit_tle",
+           "ExtendedKalmanFilter", "FilterDiverged", "UnscentedNavigationFilter", "RobustSmoother", "fit_tle", "fit_problem",
            "fit_trajectory", "TLEFit", "FitError", "residual_statistics", "write_residual_report"]

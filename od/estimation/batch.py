@@ -176,6 +176,7 @@ class BatchLeastSquares:
         r = self._residuals(traj)
         N, _, post = self._normal_equations(traj, r, np.where(edited, 0.0, w_all), P0, np.zeros(x.size))
         cov = np.linalg.inv(N)
+        cov = 0.5 * (cov + cov.T)
         cart, J = pb.cartesian(x)
         return Solution(estimator="batch", epoch=0.0, names=list(pb.names), values=x.copy(), apriori=pb.apriori.copy(),
                         covariance=cov, t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(), measurements=m,

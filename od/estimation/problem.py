@@ -159,21 +159,27 @@ class Problem:
 
     # ------------------------------------------------------------ predictions
     def _predict_rows(self, traj, rows, with_parameters):
-        """Per kind: value, H w.r.t. the state at the time tags, and parameter columns of the modifiers."""
+        """Per measurement model (one call for all its kinds): value, H w.r.t. the state at the time tags,
+        then the modifiers of each kind, and the parameter columns the modifiers contribute."""
         m = self.measurements
         t = m.t[rows]
         kinds = m.kind[rows]
         value = np.empty(rows.size)
         H = np.zeros((rows.size, 6))
         columns = []
+        groups = {}
         for kind in dict.fromkeys(kinds):
-            kk = np.nonzero(kinds == kind)[0]
-            pred = model_for(kind).predict(self, traj, t[kk], rows[kk])
+            groups.setdefault(id(model_for(kind)), (model_for(kind), []))[1].append(kind)
+        for model, group_kinds in groups.values():
+            kk = np.nonzero(np.isin(kinds, group_kinds))[0]
+            pred = model.predict(self, traj, t[kk], rows[kk])
             for mod in self.modifiers:
-                if kind in mod.kinds and (with_parameters or not mod.has_parameters):
-                    for j, p, d in mod.apply(self, rows[kk], pred):
-                        if p in self._column:
-                            columns.append((kk[j], self._column[p], d))
+                if with_parameters or not mod.has_parameters:
+                    sel = np.nonzero(np.isin(kinds[kk], mod.kinds))[0]
+                    if sel.size:
+                        for j, p, d in mod.apply(self, rows[kk], pred, sel):
+                            if p in self._column:
+                                columns.append((kk[j], self._column[p], d))
             value[kk] = pred.value
             H[kk] = pred.H
         return value, H, columns

@@ -26,7 +26,7 @@ from models.tle import TLE
 
 from .solution import Solution
 
-__all__ = ["TLEFit", "FitError", "fit_tle", "fit_trajectory", "osculating_to_mean", "ELEMENT_NAMES"]
+__all__ = ["TLEFit", "FitError", "fit_tle", "fit_trajectory", "fit_problem", "osculating_to_mean", "ELEMENT_NAMES"]
 
 MU_WGS72 = 398600.8e9                 # m^3/s^2 (SGP4's WGS-72 constants)
 XKE = 60.0 / math.sqrt(6378.135 ** 3 / 398600.8)
@@ -214,7 +214,8 @@ def _gauss_newton(su, el, free, fit_bstar, bstar, bstar_sigma, max_iterations, t
         rms = math.sqrt(np.mean(res ** 2))
         sigma2 = float(W @ res ** 2) / max(res.size - len(free), 1)
         cov = np.zeros((7, 7))
-        cov[np.ix_(free, free)] = np.linalg.inv(N) * sigma2
+        Ni = np.linalg.inv(N)
+        cov[np.ix_(free, free)] = 0.5 * (Ni + Ni.T) * sigma2
         log.append({"iteration": it, "rms_m": rms, "correction": dx.tolist()})
         # convergence: the position change the correction makes, at most `tolerance` metres
         if np.abs(A @ dx).max() < tolerance:
@@ -301,3 +302,37 @@ def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, 
     end = min(start + orbits * period, traj.span[1])
     t = np.arange(start, end + 1e-6, step)
     return fit_tle(t, traj.state(t), epoch, **kw)
+
+
+def fit_problem(problem, **kw) -> TLEFit:
+    """SGP4 mean elements fitted to a Problem's GPS navigation fixes (the operational TLE from onboard GPS).
+
+    The fixes (ITRF positions ``nav_x``..``nav_z``, with velocities ``nav_vx``..``nav_vz`` when present)
+    are rotated to GCRF with the problem's Earth rotation and weighted by their sigmas; without velocity
+    fixes the start velocity comes from the positions (second-order differences).  ``kw`` as
+    :func:`fit_tle`.  The problem's force model plays no part: SGP4 is the dynamics here.
+    """
+    m = problem.measurements
+    pos = m.kind == "nav_x"
+    if not np.any(pos):
+        raise FitError("fitting a TLE to a Problem needs GPS navigation fixes (nav_x, nav_y, nav_z)")
+    t = np.unique(np.round(m.t[pos], 6))
+    index = {(round(float(ti), 6), k): i for i, (ti, k) in enumerate(zip(m.t, m.kind))}
+
+    def column(kind):
+        rows = [index.get((float(ti), kind)) for ti in t]
+        if any(r is None for r in rows):
+            return None, None
+        return m.value[rows], m.sigma[rows]
+    comps = [column(k) for k in ("nav_x", "nav_y", "nav_z")]
+    if any(c[0] is None for c in comps):
+        raise FitError("every navigation fix needs its three position components")
+    r_itrf = np.stack([c[0] for c in comps], 1)
+    sig = np.sqrt(np.mean(np.stack([c[1] for c in comps], 1) ** 2, axis=1))
+    vel = [column(k) for k in ("nav_vx", "nav_vy", "nav_vz")]
+    if all(c[0] is not None for c in vel):
+        r, v = problem.rotation.itrf_to_gcrf(t, r_itrf, np.stack([c[0] for c in vel], 1))
+    else:
+        r = problem.rotation.itrf_to_gcrf(t, r_itrf)
+        v = np.gradient(r, t, axis=0, edge_order=2)
+    return fit_tle(t, np.concatenate([r, v], 1), problem.epoch, weights=1.0 / sig ** 2, **kw)
