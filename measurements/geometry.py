@@ -47,7 +47,7 @@ def gps_range(traj, gps, t, idx, antenna_rtn=None):
     H = np.zeros((t.size, 6))
     H[:, :3] = d
     elev = np.arcsin(np.clip(np.sum(u * _unit(x[:, :3]), axis=1), -1, 1))
-    return {"rho": rho, "H": H, "elevation": elev, "iterations": iters, "residual": resid, "tau": tau}
+    return {"rho": rho, "H": H, "elevation": elev, "iterations": iters, "residual": resid, "tau": tau, "state": x}
 
 
 def gps_code(traj, gps, t, idx, clock_m, antenna_rtn=None):

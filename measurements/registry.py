@@ -49,7 +49,7 @@ class GPSRange(MeasurementModel):
     def predict(self, ctx, traj, t, rows):
         idx = np.array([ctx.gps.index(p) for p in ctx.measurements.other[rows]])
         g = gps_range(traj, ctx.gps, t, idx, ctx.antenna_rtn)
-        return Prediction(g["rho"], g["H"], {"elevation": g["elevation"], "tau": g["tau"], "state": traj.state(t)})
+        return Prediction(g["rho"], g["H"], {"elevation": g["elevation"], "tau": g["tau"], "state": g["state"]})
 
 
 class SLRRange(MeasurementModel):

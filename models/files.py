@@ -18,10 +18,43 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DATA_DIR", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure"]
+__all__ = ["DATA_DIR", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
+           "UnsafeName"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+
+
+class UnsafeName(ValueError):
+    """A name that cannot become part of a file name without leaving its folder."""
+
+
+def safe_filename(name, what: str = "name") -> str:
+    """``name`` as one file-name component: refused if it is empty, absolute, holds a path separator,
+    starts with a dot (``..``, hidden files) or holds control characters; blanks become underscores.
+
+    >>> safe_filename("GRACE A")
+    'GRACE_A'
+    >>> safe_filename("../../x", "satellite name")
+    Traceback (most recent call last):
+    ...
+    models.files.UnsafeName: satellite name '../../x' cannot be used in a file name: it holds a path separator
+    """
+    text = str(name)
+    bad = None
+    if not text.strip():
+        bad = "it is empty"
+    elif "/" in text or "\\" in text or os.sep in text:
+        bad = "it holds a path separator"
+    elif text.startswith("."):
+        bad = "it starts with a dot"
+    elif any(ord(ch) < 32 or ord(ch) == 127 for ch in text):
+        bad = "it holds control characters"
+    elif os.path.isabs(text):
+        bad = "it is an absolute path"
+    if bad:
+        raise UnsafeName(f"{what} {text!r} cannot be used in a file name: {bad}")
+    return "_".join(text.split())
 
 
 def atomic_write_text(path, text: str):

@@ -60,76 +60,150 @@ class _Raw:
     nmax: int
 
 
-def _parse_icgem(path: Path, epoch_year: float | None) -> _Raw:
+MAX_DEGREE = 10800          #: the highest degree a field file may declare (memory grows as degree squared)
+_COEFF_KEYS = ("gfc", "gfct")
+_TIME_KEYS = ("trnd", "dot", "asin", "acos")
+
+
+def _exponent_digits(token):
+    """Digits of a number's exponent (None without one): a truncated '1.23E-0' has fewer than '1.23E-06'."""
+    for mark in ("E", "e"):
+        if mark in token:
+            exp = token.split(mark, 1)[1].lstrip("+-")
+            return len(exp)
+    return None
+
+
+def _header_number(header, key, where):
+    try:
+        value = float(header[key].replace("D", "E").replace("d", "e"))
+    except ValueError:
+        raise ICGEMError(f"{where}: header value of '{key}' is not a number: {header[key]!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ICGEMError(f"{where}: header value of '{key}' must be positive and finite, got {header[key]!r}")
+    return value
+
+
+def _parse_icgem(path: Path, epoch_year: float | None, zero_fill: bool = False) -> _Raw:
+    """Read an ICGEM file; every malformed line is an ICGEMError naming the file and the line.
+
+    Refused: a header without GM, radius or max_degree (or with non-finite or non-positive values, or a
+    max_degree above :data:`MAX_DEGREE`); unknown line keys; non-numeric or non-finite fields; a line
+    with fewer fields than the first coefficient line, or a number cut short (an exponent with fewer
+    digits than the file's); a duplicated (n, m); an order above the degree or a degree above the
+    header's; and coefficients missing below the highest degree present, unless ``zero_fill``."""
     header: dict[str, str] = {}
     in_head = True
-    C = S = None
     nmax = None
-    seen = None
-    with open(path, "r", errors="replace") as fh:
-        for lineno, line in enumerate(fh, 1):
-            text = line.strip()
-            if not text:
-                continue
-            where = f"{path}:{lineno}"
-            if in_head:
-                if text.startswith("end_of_head"):
-                    in_head = False
-                    for key in ("earth_gravity_constant", "radius", "max_degree"):
-                        if key not in header:
-                            raise ICGEMError(f"{where}: header ends without '{key}'")
-                    try:
-                        nmax = int(header["max_degree"])
-                        float(header["earth_gravity_constant"].replace("D", "E"))
-                        float(header["radius"].replace("D", "E"))
-                    except ValueError as exc:
-                        raise ICGEMError(f"{where}: header value not a number ({exc})") from None
-                    C = np.zeros((nmax + 1, nmax + 1))
-                    S = np.zeros((nmax + 1, nmax + 1))
-                    seen = np.zeros((nmax + 1, nmax + 1), bool)
-                    continue
-                parts = text.split()
-                if len(parts) >= 2:
-                    header[parts[0].lower()] = parts[1]
-                elif len(parts) == 1 and parts[0].lower() in header:
-                    pass
+    coeffs = {}                     # (n, m) -> (C, S, line number)
+    timevar = []
+    width = None                    # fields of the first coefficient line
+    exp_digits = None
+    with open(path, "rb") as fb:
+        raw_bytes = fb.read()
+    if b"\x00" in raw_bytes:
+        raise ICGEMError(f"{path}: binary data (NUL bytes): not an ICGEM text file")
+    try:
+        text_all = raw_bytes.decode("utf-8")
+    except UnicodeDecodeError:
+        text_all = raw_bytes.decode("latin-1")
+    for lineno, line in enumerate(text_all.splitlines(), 1):
+        text = line.strip()
+        if not text:
+            continue
+        where = f"{path}:{lineno}"
+        if in_head:
+            if text.startswith("end_of_head"):
+                in_head = False
+                for key in ("earth_gravity_constant", "radius", "max_degree"):
+                    if key not in header:
+                        raise ICGEMError(f"{where}: header ends without '{key}'")
+                _header_number(header, "earth_gravity_constant", where)
+                _header_number(header, "radius", where)
+                try:
+                    nmax = int(header["max_degree"])
+                except ValueError:
+                    raise ICGEMError(f"{where}: header max_degree is not an integer: {header['max_degree']!r}") from None
+                if not 0 <= nmax <= MAX_DEGREE:
+                    raise ICGEMError(f"{where}: header max_degree {nmax} outside 0..{MAX_DEGREE}")
                 continue
             parts = text.split()
-            key = parts[0].lower()
-            # Fortran double-precision exponents (1.0D-06) in the numeric fields only
-            parts = parts[:1] + [p.replace("D", "E").replace("d", "e") for p in parts[1:]]
-            if key not in ("gfc", "gfct", "trnd", "dot", "asin", "acos"):
-                raise ICGEMError(f"{where}: unknown line key {parts[0]!r}: {text[:80]!r}")
-            if len(parts) < 5:
-                raise ICGEMError(f"{where}: expected '{key} L M C S ...', got {text[:80]!r}")
-            try:
-                n, m = int(parts[1]), int(parts[2])
-                c, s = float(parts[3]), float(parts[4])
-            except ValueError:
-                raise ICGEMError(f"{where}: degree/order/coefficient not numeric: {text[:80]!r}") from None
-            if not (0 <= m <= n):
-                raise ICGEMError(f"{where}: order {m} not in 0..degree {n}: {text[:80]!r}")
-            if n > nmax:
-                raise ICGEMError(f"{where}: degree {n} above max_degree {nmax} of the header")
-            if not (math.isfinite(c) and math.isfinite(s)):
-                raise ICGEMError(f"{where}: non-finite coefficient: {text[:80]!r}")
-            if key in ("gfc", "gfct"):
-                C[n, m], S[n, m] = c, s
-                seen[n, m] = True
-            elif epoch_year is not None:
-                # time-variable terms relative to the gfct reference epoch (simplified: epoch given in years)
-                if key in ("trnd", "dot"):
-                    ref = _gfct_year(parts, 7)
-                    C[n, m] += c * (epoch_year - ref) if ref is not None else 0.0
-                    S[n, m] += s * (epoch_year - ref) if ref is not None else 0.0
-                else:
-                    period = float(parts[-1])
-                    ph = 2 * np.pi * epoch_year / period
-                    f = np.sin(ph) if key == "asin" else np.cos(ph)
-                    C[n, m] += c * f
-                    S[n, m] += s * f
+            if len(parts) >= 2:
+                header[parts[0].lower()] = parts[1]
+            continue
+        parts = text.split()
+        key = parts[0].lower()
+        # Fortran double-precision exponents (1.0D-06) in the numeric fields only
+        parts = parts[:1] + [p.replace("D", "E").replace("d", "e") for p in parts[1:]]
+        if key not in _COEFF_KEYS + _TIME_KEYS:
+            raise ICGEMError(f"{where}: unknown line key {parts[0]!r}: {text[:80]!r}")
+        if len(parts) < 5:
+            raise ICGEMError(f"{where}: expected '{key} L M C S ...', got {text[:80]!r}")
+        try:
+            n, m = int(parts[1]), int(parts[2])
+            c, s_ = float(parts[3]), float(parts[4])
+            if key == "gfc":
+                for extra in parts[5:]:             # the sigmas
+                    float(extra)
+        except ValueError:
+            raise ICGEMError(f"{where}: a field is not a number: {text[:80]!r}") from None
+        if not (0 <= m <= n):
+            raise ICGEMError(f"{where}: order {m} not in 0..degree {n}: {text[:80]!r}")
+        if n > nmax:
+            raise ICGEMError(f"{where}: degree {n} above max_degree {nmax} of the header")
+        if not (math.isfinite(c) and math.isfinite(s_)):
+            raise ICGEMError(f"{where}: non-finite coefficient: {text[:80]!r}")
+        if n >= 1 and max(abs(c), abs(s_)) > 1.0 and header.get("norm", "fully_normalized").lower() == "fully_normalized":
+            raise ICGEMError(f"{where}: |coefficient| > 1 cannot be a fully normalised Stokes coefficient: {text[:80]!r}")
+        if key in _COEFF_KEYS:
+            if width is None:
+                width = len(parts)
+                exp_digits = _exponent_digits(parts[3])
+            elif len(parts) < width:
+                raise ICGEMError(f"{where}: {len(parts)} fields where the file's coefficient lines have {width} "
+                                 f"(truncated line?): {text[:80]!r}")
+            if exp_digits is not None and any(_exponent_digits(tok) != exp_digits for tok in parts[3:5]):
+                raise ICGEMError(f"{where}: a number is cut short (the file writes exponents of {exp_digits} "
+                                 f"digits): {text[:80]!r}")
+            if m == 0 and s_ != 0.0:
+                raise ICGEMError(f"{where}: S({n}, 0) must be zero (columns swapped?): {text[:80]!r}")
+            if (n, m) in coeffs:
+                raise ICGEMError(f"{where}: coefficient ({n}, {m}) given twice (first on line {coeffs[(n, m)][2]})")
+            coeffs[(n, m)] = (c, s_, lineno)
+        else:
+            timevar.append((key, n, m, c, s_, parts))
     if in_head:
         raise ICGEMError(f"{path}: no 'end_of_head' line: not an ICGEM file")
+    if not coeffs:
+        raise ICGEMError(f"{path}: no coefficient lines (gfc/gfct) after the header")
+    top = max(n for n, _ in coeffs)
+    if top < nmax and not zero_fill:
+        raise ICGEMError(f"{path}: header max_degree {nmax} but coefficients only to degree {top} "
+                         f"(pass zero_fill=True to read the missing ones as zero)")
+    missing = [(n, m) for n in range(2, nmax + 1) for m in range(n + 1) if (n, m) not in coeffs]
+    if missing and not zero_fill:
+        shown = ", ".join(f"({n}, {m})" for n, m in missing[:5]) + (" ..." if len(missing) > 5 else "")
+        raise ICGEMError(f"{path}: {len(missing)} coefficients missing below degree {nmax}: {shown} "
+                         f"(pass zero_fill=True to read them as zero)")
+    C = np.zeros((nmax + 1, nmax + 1))
+    S = np.zeros((nmax + 1, nmax + 1))
+    if (0, 0) not in coeffs:
+        C[0, 0] = 1.0
+    for (n, m), (c, s_, _ln) in coeffs.items():
+        C[n, m], S[n, m] = c, s_
+    if epoch_year is not None:
+        # time-variable terms relative to the gfct reference epoch (simplified: epoch given in years)
+        for key, n, m, c, s_, parts in timevar:
+            if key in ("trnd", "dot"):
+                ref = _gfct_year(parts, 7)
+                C[n, m] += c * (epoch_year - ref) if ref is not None else 0.0
+                S[n, m] += s_ * (epoch_year - ref) if ref is not None else 0.0
+            else:
+                period = float(parts[-1])
+                ph = 2 * np.pi * epoch_year / period
+                f = np.sin(ph) if key == "asin" else np.cos(ph)
+                C[n, m] += c * f
+                S[n, m] += s_ * f
     norm = header.get("norm", "fully_normalized").lower()
     if norm == "unnormalized":
         for n in range(nmax + 1):
@@ -493,20 +567,25 @@ class GravityField:
     # ------------------------------------------------------------ construction
     @classmethod
     def from_icgem(cls, path, degree: int | None = None, order: int | None = None, *,
-                   synthetic: bool = False, seed: int = 1, epoch_year: float | None = None) -> "GravityField":
+                   synthetic: bool = False, seed: int = 1, epoch_year: float | None = None,
+                   zero_fill: bool = False) -> "GravityField":
         """Load an ICGEM ``.gfc`` file, truncated to ``degree`` x ``order``.
 
         A degree above the file's maximum is an error unless ``synthetic=True``,
         which extends the field with seeded Kaula-rule coefficients
         (rms 1e-5/n^2 per coefficient) and labels it so in ``name``.
-        A bare file name is looked up in the shipped ``data/gravity`` folder.
+        A bare file name is looked up in the shipped ``data/gravity`` folder.  Coefficients missing
+        from the file are an error unless ``zero_fill=True``.
         """
+        for label, v in (("degree", degree), ("order", order)):
+            if v is not None and (isinstance(v, bool) or not float(v).is_integer() or v < 0):
+                raise ValueError(f"gravity field {label} must be a non-negative integer, got {v!r}")
         p = Path(path)
         if not p.exists() and (DATA_DIR / "gravity" / p.name).exists():
             p = DATA_DIR / "gravity" / p.name
         if not p.exists():
             raise FileNotFoundError(f"gravity field file not found: {path}")
-        raw = _parse_icgem(p, epoch_year)
+        raw = _parse_icgem(p, epoch_year, zero_fill)
         gm = float(raw.header["earth_gravity_constant"].replace("D", "E"))
         radius = float(raw.header["radius"].replace("D", "E"))
         name = raw.header.get("modelname", p.stem)

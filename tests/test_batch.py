@@ -137,18 +137,20 @@ def test_ukf_on_navigation_fixes():
 
 
 def test_diverging_filter_stops_and_says_so(case):
-    from od.estimation.ekf import ExtendedKalmanFilter, FilterDiverged
+    from od.estimation.ekf import ExtendedKalmanFilter
     from models.forces import EmpiricalAcceleration
     truth, est, meas = case
     est.components.append(EmpiricalAcceleration([(0.0, T + 1.0)], estimated=True, sigma=5e-9))
     try:
         bad = meas.subset(meas.t < 3600.0)
-        # a 30 km a-priori error with a 1 m a-priori sigma: the filter cannot follow, and must say so
-        with pytest.raises(FilterDiverged, match="diverged"):
-            ExtendedKalmanFilter(Problem(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad,
-                                         gps=almanac_constellation(est.rotation), kinds=("gps_code", "gps_phase"),
-                                         sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), ambiguity_sigma=10.0),
-                                 gate=1e12, max_nis=1e3).run()
+        # a 30 km a-priori error with a 1 m a-priori sigma: the filter cannot follow, and must say so,
+        # returning the epochs it processed
+        sol = ExtendedKalmanFilter(Problem(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad,
+                                           gps=almanac_constellation(est.rotation), kinds=("gps_code", "gps_phase"),
+                                           sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), ambiguity_sigma=10.0),
+                                   gate=1e12, max_nis=1e3).run()
+        assert not sol.converged and "diverged" in sol.message
+        assert len(sol.epoch_times) >= 1 and np.all(np.isfinite(sol.values))
     finally:
         est.components.pop()
 

@@ -163,13 +163,13 @@ def test_unnormalised_file_and_reference_factor(tmp_path):
     p.write_text("product_type gravity_field\nearth_gravity_constant 3.986004415E+14\nradius 6378136.3\n"
                  "max_degree 2\nnorm unnormalized\nend_of_head\ngfc 0 0 1.0 0.0\n"
                  f"gfc 2 0 {c20:.15e} 0.0\n")
-    f = GravityField.from_icgem(p)
+    f = GravityField.from_icgem(p, zero_fill=True)           # C21..S22 are not in the file
     assert math.isclose(f.C[2, 0], -4.84e-4, rel_tol=1e-13)
 
 
 @pytest.mark.parametrize("body, message", [
     ("gfc 2 0 -4.8D-4\n", "expected 'gfc L M C S"),
-    ("gfc 2 x -4.8E-4 0.0\n", "not numeric"),
+    ("gfc 2 x -4.8E-4 0.0\n", "not a number"),
     ("gfc 2 3 -4.8E-4 0.0\n", "order 3 not in 0..degree 2"),
     ("gfc 5 0 1E-6 0.0\n", "above max_degree"),
     ("xyz 2 0 1E-6 0.0\n", "unknown line key"),
@@ -206,7 +206,7 @@ def test_time_variable_icgem_lines(tmp_path):
                  "gfc 0 0 1.0 0.0\n"
                  "gfct 2 0 -4.8416E-04 0.0 0 0 20050101\n"
                  "trnd 2 0 1.0E-11 0.0 0 0 20050101\n")
-    static = GravityField.from_icgem(p)
+    static = GravityField.from_icgem(p, zero_fill=True)
     assert static.C[2, 0] == -4.8416e-4 and static.tide_system == "tide_free"
-    later = GravityField.from_icgem(p, epoch_year=2015.0)
+    later = GravityField.from_icgem(p, epoch_year=2015.0, zero_fill=True)
     assert abs(later.C[2, 0] - (-4.8416e-4 + 10 * 1e-11)) < 1e-18

@@ -167,3 +167,49 @@ def test_grm_job_uses_the_study_constants():
     assert abs(np.degrees(np.arctan2(m[0, 1], m[0, 0])) - 100.3399460) < 1e-9
     x0 = job.satellites[0].x0
     assert np.allclose(x0[:3], [262.16184162, -150104.5682242, 6515224.696995])
+
+
+@pytest.mark.parametrize("edit, key", [
+    (('name = "grace-like-pair"', 'name = "../../x"'), "scenario.name"),
+    (('name = "GRACE-A"', 'name = "../../../x"'), "satellites[0].name"),
+    (('name = "GRACE-A"', 'name = "/tmp/evil"'), "satellites[0].name"),
+    (('name = "GRACE-A"', 'name = ".hidden"'), "satellites[0].name"),
+])
+def test_names_that_would_leave_the_run_folder_are_refused(tmp_path, edit, key, capsys):
+    text = SHORT.replace(edit[0], edit[1], 1)
+    p = write(tmp_path, text)
+    with pytest.raises(JobError, match=re.escape(key)):
+        load_job(p)
+    out = tmp_path / "out"
+    assert main(["simulate", str(p), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err
+    assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["job.toml"]
+
+
+def test_stale_partial_folders_of_dead_runs_are_swept(tmp_path):
+    import os
+    import subprocess
+    import sys
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()                    # a pid that no longer runs
+    stale = tmp_path / f".partial-old-20260101T000000-{dead}"
+    stale.mkdir()
+    (stale / "half.csv").write_text("1,2\n")
+    mine = tmp_path / f".partial-mine-20260101T000000-{os.getpid()}"
+    mine.mkdir()
+    with RunFolder(tmp_path, "new") as run:
+        assert stale in run.swept
+    assert not stale.exists() and mine.exists()
+
+
+def test_sigterm_during_a_run_leaves_no_partial_folder(tmp_path):
+    import os
+    import signal
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        with RunFolder(tmp_path, "run") as run:
+            (run.path / "a.txt").write_text("x")
+            os.kill(os.getpid(), signal.SIGTERM)
+    assert list(tmp_path.iterdir()) == []
+    assert signal.getsignal(signal.SIGTERM) == before              # the handler is restored

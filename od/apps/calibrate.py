@@ -35,7 +35,7 @@ from models.time import Epoch
 from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, Problem, write_residual_report
 
 from .jobs import (JobError, ParameterSetting, SatelliteSpec, apply_parameter_settings, make_force_model,
-                   parameter_setting, read_toml, satellite_spec)
+                   checked_name, parameter_setting, read_toml, satellite_spec)
 from .output import RunFolder, save_figure, write_json
 
 DEFAULT_CALIBRATE = DATA_DIR / "jobs" / "default_calibrate.toml"
@@ -65,6 +65,7 @@ def load_calibration_job(path=None) -> dict:
     for sec in ("scenario", "satellite", "burn", "truth", "estimation"):
         if sec not in raw:
             raise JobError(f"{p}: missing section [{sec}]")
+    checked_name(raw["scenario"].get("name", "calibration"), "scenario.name", p)
     raw["_path"] = str(p)
     return raw
 

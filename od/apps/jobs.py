@@ -20,7 +20,7 @@ else:                                   # pragma: no cover
     import tomli as tomllib
 
 from models.atmosphere import FixedSpaceWeather, make_atmosphere
-from models.files import DATA_DIR
+from models.files import DATA_DIR, UnsafeName, safe_filename
 from models.elements import kepler_to_cartesian
 from models.ephemeris import make_ephemeris
 from models.forces import (Drag, EarthGravity, FiniteBurn, ForceModel, SolarRadiationPressure, Spacecraft,
@@ -270,13 +270,22 @@ def load_job(path=None) -> Job:
     names = [s.name for s in sats]
     if len(set(names)) != len(names):
         raise JobError(f"{p}: satellite names must be unique: {names}")
-    return Job(str(p), raw, sc.get("name", p.stem), epoch, duration, step,
+    return Job(str(p), raw, checked_name(sc.get("name", p.stem), "scenario.name", p), epoch, duration, step,
                Path(sc.get("output_dir", "runs")), sats)
+
+
+def checked_name(value, key, path) -> str:
+    """A name from a job that becomes part of a file name: refused, with the key, if it is not safe."""
+    try:
+        return safe_filename(value, key)
+    except UnsafeName as exc:
+        raise JobError(f"{path}: {exc}") from None
 
 
 def satellite_spec(s, k, p) -> SatelliteSpec:
     where = f"satellites[{k}]"
     check_table(s, SAT_KEYS, where, p)
+    checked_name(s["name"], f"{where}.name", p)
     gm = 3.986004415e14
     if ("keplerian" in s) == ("cartesian" in s):
         raise JobError(f"{p}: {where} needs exactly one of 'keplerian' or 'cartesian'")

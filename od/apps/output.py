@@ -2,29 +2,62 @@
 
 Everything a job writes goes into a hidden partial folder that is renamed to
 its final name only when the job has finished, so an interrupted or failed run
-leaves no half-written results (the partial folder is removed on failure).
+leaves no half-written results: the partial folder is removed on failure, on
+Ctrl-C and on SIGTERM, and partial folders a killed run left behind (their
+process gone) are swept at the next start.  Names become file names only
+through :func:`models.files.safe_filename`, so nothing lands outside the run
+folder.
 """
 from __future__ import annotations
 
 import datetime as _dt
 import os
 import shutil
+import signal
 from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write_text, save_figure, write_json
+from models.files import atomic_write_text, safe_filename, save_figure, write_json
 from models.time import Epoch
 
-__all__ = ["RunFolder", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
+__all__ = ["RunFolder", "sweep_partial_folders", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
            "read_ephemeris_csv", "write_oem", "read_oem"]
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sweep_partial_folders(base) -> list:
+    """Remove the ``.partial-*-<pid>`` folders under ``base`` whose process no longer runs; returns them."""
+    base = Path(base)
+    removed = []
+    if not base.is_dir():
+        return removed
+    for p in base.glob(".partial-*"):
+        tail = p.name.rsplit("-", 1)[-1]
+        if p.is_dir() and tail.isdigit() and int(tail) != os.getpid() and not _alive(int(tail)):
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
 class RunFolder:
-    """``with RunFolder(base, name) as run: run.path / 'file'`` -> renamed into place on success."""
+    """``with RunFolder(base, name) as run: run.path / 'file'`` -> renamed into place on success.
+
+    ``name`` must be a safe file name (:func:`models.files.safe_filename`); ``run.file(name, suffix)``
+    gives a path inside the folder for a name taken from a job (a satellite name)."""
 
     def __init__(self, base, name: str):
         self.base = Path(base)
+        name = safe_filename(name, "run name")
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
         self.final = self.base / f"{name}-{stamp}"
         k = 1
@@ -32,19 +65,34 @@ class RunFolder:
             k += 1
             self.final = self.base / f"{name}-{stamp}-{k}"
         self.path = self.base / f".partial-{self.final.name}-{os.getpid()}"
+        self._old_term = None
+
+    def file(self, name, suffix="", what="name") -> Path:
+        return self.path / (safe_filename(name, what) + suffix)
 
     def __enter__(self):
         self.base.mkdir(parents=True, exist_ok=True)
+        self.swept = sweep_partial_folders(self.base)
         self.path.mkdir()
+        try:                                  # SIGTERM ends the run as Ctrl-C does: the partial folder goes
+            self._old_term = signal.signal(signal.SIGTERM, _terminate)
+        except ValueError:                    # not the main thread: leave the handler alone
+            self._old_term = None
         return self
 
     def __exit__(self, exc_type, exc, tb):
+        if self._old_term is not None:
+            signal.signal(signal.SIGTERM, self._old_term)
         if exc_type is None:
             os.replace(self.path, self.final)
             self.path = self.final
         else:
             shutil.rmtree(self.path, ignore_errors=True)
         return False
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt("terminated (SIGTERM)")
 
 
 def write_ephemeris_csv(path, epoch0: Epoch, t, states, name: str):

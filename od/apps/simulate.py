@@ -58,8 +58,8 @@ def run_simulation(job: Job, progress: bool = True, out_base=None):
             meas.to_parquet(run.path / "measurements.parquet")
             plot_tracking(run.path / "tracking.png", meas, job.duration)
         for name, states in results.items():
-            write_ephemeris_csv(run.path / f"{name}.csv", job.epoch, t_grid, states, name)
-            write_oem(run.path / f"{name}.oem", job.epoch, t_grid, states, name)
+            write_ephemeris_csv(run.file(name, ".csv", "satellite name"), job.epoch, t_grid, states, name)
+            write_oem(run.file(name, ".oem", "satellite name"), job.epoch, t_grid, states, name)
         if len(names) >= 2:
             plot_pair(run.path / "separation.png", t_grid, results[names[0]], results[names[1]], names[:2])
         else:

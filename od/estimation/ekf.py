@@ -14,10 +14,14 @@ ambiguity per *active* phase arc: an arc's ambiguity joins the state at its
 first observation and leaves after its last, so the state stays small (~30).
 State noise compensation adds white acceleration noise ``q_acc`` to the orbit.
 
-Measurement editing: an observation whose normalised innovation exceeds
-``gate`` is rejected.  Divergence (non-finite state, a covariance that is not
-positive definite, or a sustained NIS far above 1) stops the filter with
-:class:`FilterDiverged` carrying the last good state.
+Measurement editing: per epoch, the row whose standardised post-update residual
+exceeds ``gate`` most is rejected and the update repeated (the epoch's rows
+determine its clock, so one gross error among ten clean ranges stands out).
+Divergence (a non-finite state or covariance, or a sustained NIS far above 1)
+stops the filter: the Solution then holds the epochs processed, ``converged`` is
+False and ``message`` says where and why.  A filter that ran to the end but is
+inconsistent (median NIS outside its band, many rows edited) is not converged
+either (:func:`filter_health`).
 
 >>> # ExtendedKalmanFilter(Problem(model, x0, measurements, gps=gps, kinds=("gps_code", "gps_phase"))).run()
 """
@@ -169,22 +173,33 @@ class ExtendedKalmanFilter:
         return hx, H
 
     def _measurement_update(self, k, tk, x_pred, P_pred, arcs, rows):
-        """y = z - h(x_pred), S = H P H^T + R, gate on |y| / sqrt(diag S), then filterpy's update."""
+        """y = z - h(x_pred), S = H P H^T + R; filterpy's update; then the standardised post-update
+        residuals w = r / sqrt(diag(R - H P_post H^T)) of the epoch: the worst row beyond ``gate`` is
+        rejected and the update repeated.  The epoch's own rows determine its clock, so a gross error
+        among them stands out even though the clock's a-priori sigma is a kilometre."""
         m = self.meas
         hx, H = self._h(tk, x_pred, arcs, rows)
         y = m.value[rows] - hx                                   # y = z - h(x)
         R = np.diag(m.sigma[rows] ** 2)
-        S = H @ P_pred @ H.T + R                                 # S = H P H' + R
-        z_norm = np.abs(y) / np.sqrt(np.diag(S))
-        ok = z_norm < self.gate if k > 0 else np.ones(rows.size, bool)
-        if ok.any():
+        ok = np.ones(rows.size, bool)
+        while True:
             Hs, ys, Rs = H[ok], y[ok], R[np.ix_(ok, ok)]
+            S = Hs @ P_pred @ Hs.T + Rs                          # S = H P H' + R
             # filterpy's linear update applied to the linearised measurement: z' = y + H x_pred
             x_post, P_post = kf_update(x_pred.copy(), P_pred.copy(), ys + Hs @ x_pred, Rs, Hs)
-            Sk = Hs @ P_pred @ Hs.T + Rs
-            nis = float(ys @ np.linalg.solve(Sk, ys)) / ok.sum()     # NIS = y' S^-1 y per row
-        else:
-            x_post, P_post, nis = x_pred.copy(), P_pred.copy(), float("nan")
+            r = y - H @ (x_post - x_pred)                        # post-update residuals of every row
+            var = np.diag(R) - np.einsum("ij,jk,ik->i", H, P_post, H)
+            var = np.where(ok, var, np.diag(R) + np.einsum("ij,jk,ik->i", H, P_post, H))
+            # a row the update fits almost exactly (a new arc's first phase: leverage ~ 1) has no
+            # redundancy and cannot be tested
+            testable = var > 0.01 * np.diag(R)
+            w = np.where(testable, np.abs(r) / np.sqrt(np.where(testable, var, 1.0)), 0.0)
+            candidates = np.where(ok, w, -np.inf)
+            worst = int(np.argmax(candidates))
+            if ok.sum() <= 4 or candidates[worst] <= self.gate:
+                break
+            ok[worst] = False
+        nis = float(ys @ np.linalg.solve(S, ys)) / ok.sum()     # NIS = y' S^-1 y per row
         return x_post, 0.5 * (P_post + P_post.T), y, ~ok, nis
 
     # ------------------------------------------------------------ run
@@ -202,6 +217,7 @@ class ExtendedKalmanFilter:
         for i in np.nonzero(m.kind == "gps_phase")[0]:
             last_of_arc[int(m.arc[i])] = max(last_of_arc.get(int(m.arc[i]), -1.0), m.t[i])
         x, P = self._initial()
+        stopped = ""
         arcs: list[int] = []
         history, nis_log = [], []
         prefit = np.full(len(m), np.nan)
@@ -215,20 +231,29 @@ class ExtendedKalmanFilter:
             prefit[rows] = y
             edited[rows[rejected]] = True
             nis_log.append(nis)
-            if not np.all(np.isfinite(x_post)) or not np.all(np.isfinite(P_post)) or \
-                    (len(nis_log) > 10 and np.nanmedian(nis_log[-10:]) > self.max_nis):
-                raise FilterDiverged(f"EKF diverged at t = {tk:.1f} s (median NIS of the last 10 epochs "
-                                     f"{np.nanmedian(nis_log[-10:]):.1e}); last good state returned", t_prev,
-                                     history[-1]["x_post"] if history else self.x0,
-                                     history[-1]["P_post"] if history else None)
+            stopped = self._diverged(x_post, P_post, nis_log, tk)
+            if stopped:
+                break
             history.append({"t": float(tk), "F": F, "Q": Q, "x_pred": x_pred, "P_pred": P_pred, "x_post": x_post,
                             "P_post": P_post, "arcs": list(arcs), "rows": rows})
             x, P, t_prev = x_post, P_post, float(tk)
         filter_time = time.perf_counter() - t_start
+        if not history:
+            raise FilterDiverged(stopped or "EKF: no epoch could be processed", float(epochs[0]), self.x0, None)
         smoothed = self._rts(history) if self.smoother else [(h["x_post"], h["P_post"]) for h in history]
-        return self._solution(history, smoothed, prefit, edited, np.array(nis_log), filter_time)
+        return self._solution(history, smoothed, prefit, edited, np.array(nis_log), filter_time, stopped)
 
-    def _solution(self, history, smoothed, prefit, edited, nis, filter_time):
+    def _diverged(self, x_post, P_post, nis_log, tk):
+        """Why the filter must stop at tk ("" if it need not): a non-finite state or covariance, or a
+        median NIS of the last ten epochs above ``max_nis``."""
+        if not (np.all(np.isfinite(x_post)) and np.all(np.isfinite(P_post))):
+            return f"EKF diverged at t = {tk:.1f} s (non-finite state or covariance); the epochs before are kept"
+        if len(nis_log) > 10 and np.nanmedian(nis_log[-10:]) > self.max_nis:
+            return (f"EKF diverged at t = {tk:.1f} s (median NIS of the last 10 epochs "
+                    f"{np.nanmedian(nis_log[-10:]):.1e}); the epochs before are kept")
+        return ""
+
+    def _solution(self, history, smoothed, prefit, edited, nis, filter_time, stopped=""):
         """Post-fit residuals with the smoothed (or filtered) states, and the Solution at the first epoch."""
         m, npar = self.meas, len(self.params)
         post = np.full(len(m), np.nan)
@@ -240,7 +265,9 @@ class ExtendedKalmanFilter:
         traj = SampledTrajectory(times, states, order=min(10, len(history)))
         x0s, P0s = smoothed[0]
         n0 = 6 + npar
-        converged, message = filter_health(nis, edited)
+        processed = np.isfinite(prefit)
+        converged, message = filter_health(nis[:len(history)], edited[processed], stopped)
+        edited = edited | ~processed                    # rows after a divergence stop were not used
         return Solution(estimator="ekf+rts" if self.smoother else "ekf", epoch=float(times[0]),
                         names=self._names(history[0]["arcs"])[:n0], values=x0s[:n0].copy(),
                         apriori=np.concatenate([self.x0, [p.reference for p in self.params]]),
