@@ -58,6 +58,43 @@ class Measurements:
     def __len__(self):
         return self.t.size
 
+    def validate(self, source="measurements", lines=None):
+        """Refuse rows that cannot be right, naming the row (or the file line when ``lines`` maps rows to
+        lines): a non-finite time or value, a sigma that is not positive and finite, an arc below -1,
+        and duplicated rows (same time, kind, satellite and transmitter/station)."""
+        def where(i):
+            return f"{source}:{lines[i]}" if lines is not None else f"{source}: row {i}"
+        for name, arr in (("t", self.t), ("value", self.value)):
+            bad = np.nonzero(~np.isfinite(arr))[0]
+            if bad.size:
+                raise MeasurementError(f"{where(bad[0])}: column '{name}' is not finite ({arr[bad[0]]!r})")
+        bad = np.nonzero(~(np.isfinite(self.sigma) & (self.sigma > 0)))[0]
+        if bad.size:
+            raise MeasurementError(f"{where(bad[0])}: sigma must be positive and finite, got {self.sigma[bad[0]]!r}")
+        bad = np.nonzero(self.sigma > 1e4)[0]
+        if bad.size:
+            raise MeasurementError(f"{where(bad[0])}: sigma {self.sigma[bad[0]]!r} is above 10 km: not a tracking "
+                                   "measurement's sigma (columns swapped?)")
+        bad = np.nonzero(self.arc < -1)[0]
+        if bad.size:
+            raise MeasurementError(f"{where(bad[0])}: arc must be -1 (none) or a number >= 0, got {self.arc[bad[0]]}")
+        bad = np.nonzero(self.flag < 0)[0]
+        if bad.size:
+            raise MeasurementError(f"{where(bad[0])}: flag must be a bit set >= 0, got {self.flag[bad[0]]}")
+        gps = np.isin(self.kind, ("gps_code", "gps_phase"))
+        for i in np.nonzero(gps)[0]:
+            o = str(self.other[i])
+            if not (len(o) == 3 and o[0] in "GREC" and o[1:].isdigit()):
+                raise MeasurementError(f"{where(i)}: transmitter {o!r} of a GPS measurement is not a PRN like 'G05'")
+        seen = {}
+        for i, key in enumerate(zip(np.round(self.t, 9), self.kind, self.sat, self.other)):
+            j = seen.setdefault(key, i)
+            if j != i:
+                first = f"line {lines[j]}" if lines is not None else f"row {j}"
+                raise MeasurementError(f"{where(i)}: duplicates {first} (same time, kind, satellite and "
+                                       f"{'station' if key[1] == 'slr_range' else 'transmitter'})")
+        return self
+
     def __repr__(self):
         kinds = {k: int(np.sum(self.kind == k)) for k in dict.fromkeys(self.kind)}
         return f"Measurements({len(self)} rows since {self.epoch.iso('UTC')}: {kinds})"
@@ -106,6 +143,7 @@ class Measurements:
         for i in range(len(self)):
             lines.append(f"{float(self.t[i])!r},{self.kind[i]},{float(self.value[i])!r},{float(self.sigma[i])!r},"
                          f"{self.sat[i]},{self.other[i]},{int(self.arc[i])},{int(self.flag[i])}")
+        lines.append(f"# end: {len(self)} rows")
         atomic_write_text(path, "\n".join(lines) + "\n")
 
     @classmethod
@@ -114,9 +152,31 @@ class Measurements:
         meta = {}
         cols = {c: [] for c in COLUMNS}
         header = None
-        with open(path) as fh:
-            for lineno, line in enumerate(fh, 1):
+        rows_at = []
+        try:
+            text = Path(path).read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise MeasurementError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+        if "\x00" in text:
+            raise MeasurementError(f"{path}: binary data (NUL bytes): not a measurement CSV file")
+        end_rows = None
+        blank = None
+        if True:
+            for lineno, line in enumerate(text.splitlines(), 1):
                 s = line.rstrip("\n")
+                if end_rows is not None and s.strip():
+                    raise MeasurementError(f"{path}:{lineno}: data after the '# end' line")
+                if s.startswith("# end: "):
+                    try:
+                        end_rows = int(s.split()[2])
+                    except (IndexError, ValueError):
+                        raise MeasurementError(f"{path}:{lineno}: malformed end line {s!r}") from None
+                    continue
+                if not s.strip():
+                    blank = blank or lineno
+                    continue
+                if blank is not None and header is not None:
+                    raise MeasurementError(f"{path}:{blank}: blank line inside the data")
                 if s.startswith("# odkit measurements; epoch "):
                     epoch = Epoch(s.split("epoch ")[1].split(" TAI")[0], "TAI")
                     continue
@@ -141,13 +201,22 @@ class Measurements:
                             v = float(v) if c in ("t", "value", "sigma") else int(v)
                         except ValueError:
                             raise MeasurementError(f"{path}:{lineno}: column '{c}' is not numeric: {v!r}") from None
+                    elif c == "kind" and v not in KINDS:
+                        raise MeasurementError(f"{path}:{lineno}: unknown measurement kind {v!r}")
                     cols[c].append(v)
+                rows_at.append(lineno)
         if epoch is None:
             raise MeasurementError(f"{path}: no '# odkit measurements; epoch ...' header line")
         try:
-            return cls(epoch, **cols, meta=meta)
+            out = cls(epoch, **cols, meta=meta)
         except MeasurementError as exc:
             raise MeasurementError(f"{path}: {exc}") from None
+        out.validate(str(path), rows_at)
+        if end_rows is None:
+            raise MeasurementError(f"{path}: no '# end: N rows' line at the end (truncated file?)")
+        if end_rows != len(rows_at):
+            raise MeasurementError(f"{path}: {len(rows_at)} rows, but its end line says {end_rows} (lines lost?)")
+        return out
 
     # ------------------------------------------------------------ Parquet
     def to_parquet(self, path):
@@ -172,7 +241,11 @@ class Measurements:
         if missing:
             raise MeasurementError(f"{path}: missing columns {missing}")
         d = {c: table.column(c).to_numpy(zero_copy_only=False) for c in COLUMNS}
-        return cls(Epoch(md[b"epoch_tai"].decode(), "TAI"), **d, meta=json.loads(md.get(b"meta", b"{}")))
+        try:
+            out = cls(Epoch(md[b"epoch_tai"].decode(), "TAI"), **d, meta=json.loads(md.get(b"meta", b"{}")))
+        except (MeasurementError, ValueError, TypeError) as exc:
+            raise MeasurementError(f"{path}: {exc}") from None
+        return out.validate(str(path))
 
     # ------------------------------------------------------------ CCSDS TDM (range-like kinds)
     _TDM_KEYWORD = {"slr_range": "RANGE", "isl_range": "RANGE", "kband_range": "RANGE",
@@ -192,13 +265,16 @@ class Measurements:
                     f"RANGE_UNITS = km", f"COMMENT odkit kind {kind}", "META_STOP", "DATA_START"]
             times = (m.epoch + m.t[sel]).iso("TAI", 9)
             for ti, v in zip(np.atleast_1d(times), m.value[sel]):
-                out.append(f"{self._TDM_KEYWORD[kind]} = {ti} {float(v) / 1e3!r}")
+                out.append(f"{self._TDM_KEYWORD[kind]} = {ti} {float(v) / 1e3:.12f}")     # km, km/s to 1e-12
             out += ["DATA_STOP", ""]
         atomic_write_text(path, "\n".join(out))
 
     @classmethod
     def from_tdm(cls, path, epoch: Epoch, sigma: float = 0.0) -> "Measurements":
+        """Read a TDM written by :meth:`to_tdm`; ``sigma`` (> 0) is given to every row (a TDM holds none)."""
         rows = {c: [] for c in COLUMNS}
+        lines = []
+        decimals = None
         kind = sat = other = None
         with open(path) as fh:
             for lineno, line in enumerate(fh, 1):
@@ -215,10 +291,23 @@ class Measurements:
                         ts, val = rhs.split()
                         t = Epoch(ts, "TAI") - epoch
                         v = float(val) * 1e3
-                    except ValueError as exc:
+                    except (ValueError, TypeError) as exc:
                         raise MeasurementError(f"{path}:{lineno}: bad data line {s!r}: {exc}") from None
+                    digits = len(val.split(".", 1)[1]) if "." in val and "e" not in val.lower() else None
+                    if not lines:
+                        decimals = digits
+                    elif digits != decimals:
+                        raise MeasurementError(f"{path}:{lineno}: a value with other decimals than the lines above "
+                                               f"(cut short?): {s!r}")
                     if kind is None:
                         kind = "slr_range" if s.startswith("RANGE") else "isl_range_rate"
                     for c, x in zip(COLUMNS, (t, kind, v, sigma, sat, other, -1, 0)):
                         rows[c].append(x)
-        return cls(epoch, **rows)
+                    lines.append(lineno)
+        if not (sigma > 0 and np.isfinite(sigma)):
+            raise MeasurementError(f"{path}: a TDM holds no sigmas: give sigma > 0 (got {sigma!r})")
+        try:
+            out = cls(epoch, **rows)
+        except MeasurementError as exc:
+            raise MeasurementError(f"{path}: {exc}") from None
+        return out.validate(str(path), lines)

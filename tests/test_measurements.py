@@ -246,7 +246,16 @@ def test_sp3_round_trip(leo, gps, tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("t,kind,value,sigma,sat,other,arc\n", "missing columns ['flag']"),
     ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,abc,0.4,S,G01,-1,0\n", "column 'value' is not numeric"),
-    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_cod,1.0,0.4,S,G01,-1,0\n", "unknown measurement kinds"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_cod,1.0,0.4,S,G01,-1,0\n", "unknown measurement kind"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,nan,0.4,S,G01,-1,0\n", "bad.csv:3: column 'value' is not finite"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,0.0,S,G01,-1,0\n", "bad.csv:3: sigma must be positive"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,nan,S,G01,-1,0\n", "bad.csv:3: sigma must be positive"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,-0.4,S,G01,-1,0\n", "bad.csv:3: sigma must be positive"),
+    ("t,kind,value,sigma,sat,other,arc,flag\ninf,gps_code,1.0,0.4,S,G01,-1,0\n", "bad.csv:3: column 't' is not finite"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,0.4,S,G01,-1,0\n1.0,gps_code,2.0,0.4,S,G01,-1,0\n",
+     "bad.csv:4: duplicates line 3"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,0.4,S,G01,-1,0\n", "no '# end: N rows' line"),
+    ("t,kind,value,sigma,sat,other,arc,flag\n1.0,gps_code,1.0,0.4,S,G01,-1,0\n# end: 2 rows\n", "end line says 2"),
 ])
 def test_bad_measurement_files(tmp_path, text, message):
     p = tmp_path / "bad.csv"

@@ -102,32 +102,71 @@ def write_ephemeris_csv(path, epoch0: Epoch, t, states, name: str):
              "utc,t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s"]
     for u, ti, s in zip(np.atleast_1d(utc), t, states):
         lines.append(f"{u},{ti:.3f}," + ",".join(f"{x:.6f}" for x in s[:3]) + "," + ",".join(f"{x:.9f}" for x in s[3:6]))
+    lines.append(f"# end: {len(lines) - 2} rows")
     atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _decimals(token):
+    return len(token.split(".", 1)[1]) if "." in token and "e" not in token.lower() else None
+
+
+def _check_rows(path, lines, t, decimals):
+    """Strictly increasing times, finite values, and each column written with the decimals of its first
+    row (a number cut short at the end of a line would change silently otherwise)."""
+    for k in range(1, len(t)):
+        if not t[k] > t[k - 1]:
+            raise ValueError(f"{path}:{lines[k]}: time {t[k]!r} does not follow {t[k - 1]!r} (duplicated or "
+                             "swapped lines?)")
+    for k, row in enumerate(decimals):
+        if row != decimals[0]:
+            raise ValueError(f"{path}:{lines[k]}: a number has other decimals than the same column above "
+                             "(cut short?)")
 
 
 def read_ephemeris_csv(path):
     """(t_s, states) from a file written by :func:`write_ephemeris_csv`; errors name the line."""
-    t, x = [], []
-    with open(path) as fh:
+    t, x, at, dec = [], [], [], []
+    end_rows = None
+    with open(path, errors="strict") as fh:
         header = None
-        for lineno, line in enumerate(fh, 1):
-            if line.startswith("#") or not line.strip():
-                continue
-            if header is None:
-                header = line.strip().split(",")
-                need = ["t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"]
-                missing = [c for c in need if c not in header]
-                if missing:
-                    raise ValueError(f"{path}:{lineno}: missing columns {missing}")
-                idx = [header.index(c) for c in need]
-                continue
-            parts = line.strip().split(",")
+        try:
+            lines = list(enumerate(fh, 1))
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    for lineno, line in lines:
+        if line.startswith("# end: "):
             try:
-                vals = [float(parts[i]) for i in idx]
-            except (ValueError, IndexError):
-                raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
-            t.append(vals[0])
-            x.append(vals[1:])
+                end_rows = int(line.split()[2])
+            except (IndexError, ValueError):
+                raise ValueError(f"{path}:{lineno}: malformed end line {line.strip()!r}") from None
+            continue
+        if line.startswith("#") or not line.strip():
+            continue
+        if header is None:
+            header = line.strip().split(",")
+            need = ["t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"]
+            missing = [c for c in need if c not in header]
+            if missing:
+                raise ValueError(f"{path}:{lineno}: missing columns {missing}")
+            idx = [header.index(c) for c in need]
+            continue
+        parts = line.strip().split(",")
+        try:
+            vals = [float(parts[i]) for i in idx]
+        except (ValueError, IndexError):
+            raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
+        if not np.all(np.isfinite(vals)):
+            raise ValueError(f"{path}:{lineno}: non-finite value in {line.strip()!r}")
+        t.append(vals[0])
+        x.append(vals[1:])
+        at.append(lineno)
+        dec.append(tuple(_decimals(parts[i]) for i in idx))
+    ours = bool(lines) and lines[0][1].startswith("# ephemeris of")
+    if ours and end_rows is None:
+        raise ValueError(f"{path}: no '# end: N rows' line at the end (truncated file?)")
+    if end_rows is not None and end_rows != len(t):
+        raise ValueError(f"{path}: {len(t)} rows, but its end line says {end_rows} (lines lost?)")
+    _check_rows(path, at, t, dec)
     return np.array(t), np.array(x)
 
 
@@ -146,7 +185,7 @@ def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None =
 
 def read_oem(path):
     """(epochs (Epoch array, UTC), states [m, m/s]) from a KVN OEM with UTC time system and GCRF frame."""
-    times, states = [], []
+    times, states, at, dec = [], [], [], []
     meta = {}
     in_meta = False
     with open(path) as fh:
@@ -169,10 +208,22 @@ def read_oem(path):
             if len(parts) < 7:
                 raise ValueError(f"{path}:{lineno}: expected epoch and 6 numbers, got {s!r}")
             try:
-                states.append([float(x) * 1e3 for x in parts[1:7]])
+                row = [float(x) * 1e3 for x in parts[1:7]]
             except ValueError:
                 raise ValueError(f"{path}:{lineno}: non-numeric state in {s!r}") from None
+            if not np.all(np.isfinite(row)):
+                raise ValueError(f"{path}:{lineno}: non-finite state in {s!r}")
+            states.append(row)
             times.append(parts[0])
+            at.append(lineno)
+            dec.append(tuple(_decimals(x) for x in parts[1:7]))
     if meta.get("TIME_SYSTEM", "UTC") != "UTC" or meta.get("REF_FRAME", "GCRF") not in ("GCRF", "ICRF", "EME2000"):
         raise ValueError(f"{path}: only UTC time system and GCRF/EME2000 frames are read (got {meta})")
-    return Epoch(times, "UTC"), np.array(states), meta
+    if not times:
+        raise ValueError(f"{path}: no ephemeris data lines")
+    try:
+        epochs = Epoch(times, "UTC")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: an epoch is not a valid UTC time: {exc}") from None
+    _check_rows(path, at, np.asarray(epochs - epochs[0], float), dec)
+    return epochs, np.array(states), meta

@@ -59,8 +59,14 @@ class Problem:
         self.gm = next((c.field.gm for c in model.components if hasattr(c, "field")), 3.986004415e14)
         kinds = kinds or DEFAULT_KINDS
         m = measurements.select(kind=[k for k in kinds if k in set(measurements.kind)])
+        sats = sorted(set(str(x) for x in m.sat))
         if satellite is not None:
+            if str(satellite) not in sats:
+                raise ValueError(f"no measurements of satellite {satellite!r} (the data hold {', '.join(sats)})")
             m = m.select(sat=satellite)
+        elif len(sats) > 1:
+            raise ValueError(f"the measurements hold several satellites ({', '.join(sats)}): give satellite=... "
+                             "for the one this problem estimates")
         self.measurements = m.sorted()
         if not len(self.measurements):
             raise ValueError("no measurements of the kinds this problem uses")
@@ -72,6 +78,11 @@ class Problem:
         has_slr = np.any(self.measurements.kind == "slr_range")
         self.stations = (stations if stations is not None else load_stations()) if has_slr else {}
         self.t_end = t_end if t_end is not None else float(self.measurements.t.max()) + 1.0
+        outside = np.nonzero((self.measurements.t < 0.0) | (self.measurements.t > self.t_end))[0]
+        if outside.size:
+            i = outside[0]
+            raise ValueError(f"measurement row {i} ({self.measurements.kind[i]} at t = {self.measurements.t[i]:.3f} s) "
+                             f"is outside the arc [0, {self.t_end:.3f}] s ({outside.size} rows outside)")
         self.propagator_kw = dict(propagator_kw or {})
         self._state_parameters(np.asarray(x0, float), sigma_x0)
         self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn)
