@@ -10,6 +10,7 @@ and satellite in a fixed order.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,9 +50,45 @@ def _merge(base, user, where="tracking"):
     return out
 
 
+_POSITIVE = {"gps_nav": ("rate", "sigma_position", "sigma_velocity"),
+             "gps": ("rate", "sigma_code", "sigma_phase", "channels"),
+             "slr": ("sigma", "normal_point"), "isl": ("rate", "sigma_range", "sigma_range_rate", "sigma_owd",
+                                                      "count_interval")}
+_NON_NEGATIVE = {"gps": ("clock_initial", "clock_random_walk", "ambiguity_range", "outlier_min", "outlier_max",
+                         "phase_outlier_min", "phase_outlier_max"), "slr": ("bias_sigma",)}
+_FRACTIONS = {"gps": ("slip_probability", "outlier_fraction_code", "outlier_fraction_phase"),
+              "slr": ("pass_fraction",)}
+
+
+def _number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def tracking_config(user: dict | None) -> dict:
-    """Defaults overlaid with the user's table; unknown keys are errors naming the key."""
-    return _merge(DEFAULTS, user)
+    """Defaults overlaid with the user's table; unknown keys, and numbers that cannot be right (a rate or
+    sigma that is not positive, a fraction outside [0, 1], an elevation mask outside [-90, 90] deg),
+    are errors naming the key."""
+    cfg = _merge(DEFAULTS, user)
+    for table, keys in _POSITIVE.items():
+        for k in keys:
+            v = cfg[table][k]
+            if not (_number(v) and v > 0):
+                raise MeasurementError(f"'tracking.{table}.{k}' must be a positive number, got {v!r}")
+    for table, keys in _NON_NEGATIVE.items():
+        for k in keys:
+            v = cfg[table][k]
+            if not (_number(v) and v >= 0):
+                raise MeasurementError(f"'tracking.{table}.{k}' must be a number >= 0, got {v!r}")
+    for table, keys in _FRACTIONS.items():
+        for k in keys:
+            v = cfg[table][k]
+            if not (_number(v) and 0 <= v <= 1):
+                raise MeasurementError(f"'tracking.{table}.{k}' must be within [0, 1], got {v!r}")
+    for table in ("gps", "slr"):
+        v = cfg[table]["elevation_mask_deg"]
+        if not (_number(v) and -90 <= v <= 90):
+            raise MeasurementError(f"'tracking.{table}.elevation_mask_deg' must be within [-90, 90], got {v!r}")
+    return cfg
 
 
 @dataclass

@@ -76,6 +76,7 @@ class Epoch:
     # ---------------------------------------------------------------- construction
     @staticmethod
     def _parse_iso(s: str):
+        s = str(s)
         m = _ISO.match(s)
         if not m:
             raise ValueError(f"cannot parse epoch {s!r}: expected ISO 8601 'YYYY-MM-DDTHH:MM:SS[.fff]'")
@@ -84,6 +85,12 @@ class Epoch:
         s_ = float(m[6] or 0.0)
         if not (1 <= mo <= 12 and 1 <= d <= 31 and h < 24 and mi < 60 and s_ < 61):
             raise ValueError(f"epoch {s!r} has a field out of range")
+        leap = y % 4 == 0 and (y % 100 != 0 or y % 400 == 0)
+        days_in_month = (31, 29 if leap else 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31)[mo - 1]
+        if d > days_in_month:
+            raise ValueError(f"epoch {s!r}: {y}-{mo:02d} has {days_in_month} days, not {d}")
+        if s_ >= 60 and not (h == 23 and mi == 59):
+            raise ValueError(f"epoch {s!r}: seconds of 60 or more only in the last minute of a day (a leap second)")
         _, mjd = erfa.cal2jd(y, mo, d)
         return int(round(float(mjd))), h * 3600.0 + mi * 60.0 + s_
 

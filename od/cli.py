@@ -2,13 +2,36 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import numpy as np
 
 
+def _positive(text):
+    v = float(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def _non_negative(text):
+    v = float(text)
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}")
+    return v
+
+
+def _finite(text):
+    v = float(text)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return v
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="od", description="Orbit determination toolkit (odkit)")
+    p.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="propagate the satellites of a job and write ephemerides and plots")
     s.add_argument("job", nargs="?", help="job file (TOML); default: the embedded GRACE-like pair")
@@ -25,9 +48,9 @@ def build_parser():
     fo.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     fo.add_argument("job", nargs="?", help="TOML job with a [formation] table (default: the paper's scenario)")
     fo.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
-    fo.add_argument("--cycle-days", type=float, default=None,
+    fo.add_argument("--cycle-days", type=_non_negative, default=None,
                     help="days of the full-force-model drift cycle (0: skip; ~1.1 s per simulated day)")
-    fo.add_argument("--density-scale", type=float, default=None,
+    fo.add_argument("--density-scale", type=_positive, default=None,
                     help="run one drift cycle with this factor on the NRLMSISE-00 density (2.49: the paper's "
                          "2.35e-12 kg/m3 at 500 km; 1: MSIS with the real 2002 flux); default: the job's cycles")
     fo.add_argument("--db-model", choices=("constant", "pitch2"), default=None,
@@ -40,10 +63,10 @@ def build_parser():
     src.add_argument("--ephemeris", help="ephemeris file: odkit CSV (GCRF, SI) or CCSDS OEM (GCRF/EME2000, UTC)")
     src.add_argument("--job", help="simulate job (TOML): propagate its satellite and fit")
     f.add_argument("--satellite", help="satellite name in the job (default: the first)")
-    f.add_argument("--start", type=float, default=0.0, help="fit start, seconds past the ephemeris/job epoch")
-    f.add_argument("--orbits", type=float, default=6.0, help="fit span in revolutions (default 6, as in the GRACE paper)")
-    f.add_argument("--step", type=float, default=600.0, help="sampling [s] (default 600)")
-    f.add_argument("--bstar", type=float, default=None, help="fix B* at this value instead of fitting it")
+    f.add_argument("--start", type=_non_negative, default=0.0, help="fit start, seconds past the ephemeris/job epoch")
+    f.add_argument("--orbits", type=_positive, default=6.0, help="fit span in revolutions (default 6, as in the GRACE paper)")
+    f.add_argument("--step", type=_positive, default=600.0, help="sampling [s] (default 600)")
+    f.add_argument("--bstar", type=_finite, default=None, help="fix B* at this value instead of fitting it")
     f.add_argument("--satnum", type=int, default=99999)
     return p
 
@@ -77,13 +100,26 @@ def main(argv=None) -> int:
                 print(DEFAULT_CALIBRATE.read_text())
                 return 0
             return calibrate_main(args)
-    except (JobError, ICGEMError, ReentryError, PropagationError, np.linalg.LinAlgError, ValueError,
-            RuntimeError) as exc:
-        print(f"od {args.command}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
+        if args.debug:
+            raise
         print(f"od {args.command}: interrupted; no results were written", file=sys.stderr)
         return 130
+    except (JobError, ICGEMError, ReentryError, PropagationError, np.linalg.LinAlgError, ValueError,
+            RuntimeError, OSError) as exc:
+        if args.debug:
+            raise
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if isinstance(exc, OSError) and getattr(exc, "filename", None):
+            text = f"{exc.strerror or type(exc).__name__}: {exc.filename}"
+        print(f"od {args.command}: error: {text}", file=sys.stderr)
+        return 2
+    except Exception as exc:                     # a fault of the toolkit, not of the input
+        if args.debug:
+            raise
+        print(f"od {args.command}: internal error ({type(exc).__name__}: {exc}); run with --debug for the "
+              "traceback and report it", file=sys.stderr)
+        return 3
     return 1
 
 

@@ -179,8 +179,8 @@ def test_noise_statistics_and_no_unasked_outliers(leo):
     model, traj = leo
     cfg = {"gps": {"sigma_code": 0.4, "sigma_phase": 0.007}, "slr": {"sigma": 0.01}}
     noisy, _ = simulate({"S": traj}, model.rotation, cfg, seed=11)
-    clean, _ = simulate({"S": traj}, model.rotation, {"gps": {"sigma_code": 0.0, "sigma_phase": 0.0},
-                                                      "slr": {"sigma": 0.0}}, seed=11)
+    clean, _ = simulate({"S": traj}, model.rotation, {"gps": {"sigma_code": 1e-9, "sigma_phase": 1e-9},
+                                                      "slr": {"sigma": 1e-9}}, seed=11)
     assert len(noisy) == len(clean)
     for kind, sig in (("gps_code", 0.4), ("gps_phase", 0.007), ("slr_range", 0.01)):
         a, b = noisy.select(kind=kind), clean.select(kind=kind)

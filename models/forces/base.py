@@ -56,6 +56,9 @@ class Spacecraft:
     def __init__(self, mass: float, drag_area: float = 1.0, srp_area: float | None = None, name: str = "sat"):
         if not (mass > 0 and math.isfinite(mass)):
             raise ValueError(f"spacecraft mass must be positive and finite, got {mass}")
+        for label, area in (("drag area", drag_area), ("SRP area", srp_area)):
+            if area is not None and not (math.isfinite(area) and area >= 0):
+                raise ValueError(f"spacecraft {label} must be a number >= 0 (m^2), got {area}")
         self.mass0 = float(mass)
         self.drag_area = float(drag_area)
         self.srp_area = float(drag_area if srp_area is None else srp_area)

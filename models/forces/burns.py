@@ -143,6 +143,8 @@ class FiniteBurn(CompiledComponent):
         self.sc = spacecraft
         self.isp = isp
         self.direction = None
+        if not all(math.isfinite(float(x)) for x in dv):
+            raise ValueError(f"burn {name}: dv must be finite, got {dv!r}")
         if self.mode == "dv":
             self.parameters = [Parameter(f"{name}.dv{i}", dv[i], scale=1e-3, estimated=estimated) for i in range(3)]
         else:
@@ -156,6 +158,8 @@ class FiniteBurn(CompiledComponent):
             else:
                 if spacecraft is None:
                     raise ValueError(f"burn {name}: thrust mode needs the spacecraft (mass)")
+                if not (math.isfinite(thrust) and thrust >= 0):
+                    raise ValueError(f"burn {name}: thrust must be a number >= 0 (N), got {thrust!r}")
                 self.parameters = [Parameter(f"{name}.F", thrust, scale=1e-3, estimated=estimated)]
         self._watch()
         if spacecraft is not None:

@@ -95,6 +95,8 @@ class Drag(CompiledComponent):
     def __init__(self, atmosphere, spacecraft: Spacecraft, cd: float = 2.3, area_function=None,
                  estimate_cd: bool = False, area_scale=None):
         super().__init__()
+        if not (math.isfinite(cd) and cd >= 0):
+            raise ValueError(f"drag coefficient must be a number >= 0, got {cd!r}")
         self.atmosphere = atmosphere
         self.area_scale = None if area_scale is None else (np.asarray(area_scale[0], float),
                                                            np.asarray(area_scale[1], float))

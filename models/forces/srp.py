@@ -83,6 +83,8 @@ class SolarRadiationPressure(CompiledComponent):
     def __init__(self, spacecraft: Spacecraft, cr: float = 1.3, shadow: bool = True, estimate_cr: bool = False,
                  r_earth: float = 6378137.0):
         super().__init__()
+        if not (math.isfinite(cr) and cr >= 0):
+            raise ValueError(f"radiation pressure coefficient must be a number >= 0, got {cr!r}")
         self.sc = spacecraft
         self.cr = Parameter("srp.Cr", cr, scale=0.1, estimated=estimate_cr, minimum=0.0)
         self.parameters = [self.cr]

@@ -197,6 +197,7 @@ class Propagator:
             raise ValueError(f"initial state must be 6 finite numbers, got {x0}")
         if t_end == t_start:
             raise ValueError("propagation span is empty")
+        self._check_settings(x0)
         if self.h_max is None:
             self.h_max = default_max_step(self.model, x0)
         fast = CompiledForces(self.model, t_start, t_end) if self.fast else None
@@ -222,6 +223,27 @@ class Propagator:
         return traj
 
     # ------------------------------------------------------------------ helpers
+    def _check_settings(self, x0):
+        """Refuse integrator settings that cannot work: a step, tolerance or maximum step that is not
+        positive (a zero step never ends), a multistep order outside 2..16, or a fixed step above a
+        twentieth of the orbital period (the result would be meaningless)."""
+        for name in ("rtol", "atol", "step", "h_min"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"integrator {name} must be a positive number, got {v!r}")
+        if self.h_max is not None and not (math.isfinite(self.h_max) and self.h_max > 0):
+            raise ValueError(f"integrator h_max must be a positive number, got {self.h_max!r}")
+        if self.method.lower() == "abm" and not 2 <= int(self.order) <= 16:
+            raise ValueError(f"integrator order must be within 2..16, got {self.order!r}")
+        if self.method.lower() in ("rkf45", "abm"):
+            gm = next((c.field.gm for c in self.model.components if isinstance(c, EarthGravity)), 3.986004415e14)
+            inv_a = 2.0 / np.linalg.norm(x0[:3]) - float(x0[3:] @ x0[3:]) / gm
+            if inv_a > 0:
+                period = 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm)
+                if self.step > period / 20:
+                    raise ValueError(f"integrator step {self.step:g} s is above a twentieth of the orbital period "
+                                     f"({period / 20:.0f} s): the fixed-step result would be meaningless")
+
     def _segments(self, t0, t1):
         """Split [t0, t1] at the model's switch times; while a segment is being integrated
         the model knows it (``model.segment``), see :meth:`ForceModel.switch_clock`."""

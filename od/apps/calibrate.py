@@ -35,36 +35,56 @@ from models.time import Epoch
 from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, Problem, write_residual_report
 
 from .jobs import (JobError, ParameterSetting, SatelliteSpec, apply_parameter_settings, make_force_model,
-                   checked_name, parameter_setting, read_toml, satellite_spec)
+                   FORCE_SCHEMA, NUMBER, PARAMETER, check_force_numbers, check_table, checked_name,
+                   parameter_setting, read_toml, satellite_spec)
 from .output import RunFolder, save_figure, write_json
 
 DEFAULT_CALIBRATE = DATA_DIR / "jobs" / "default_calibrate.toml"
-SECTIONS = {"scenario": {"name", "epoch", "duration_h", "duration", "seed", "output_dir"},
-            "satellite": None, "burn": {"start", "start_s", "duration", "thrust", "direction_rtn", "isp",
-                                        "telemetry_scale"},
-            "truth": None, "tracking": None,
-            "estimation": {"gravity", "degree", "order", "third_bodies", "atmosphere", "space_weather", "srp",
-                           "shadow", "empirical_interval_min", "empirical_sigma", "cd", "cr", "dv", "x0_error",
-                           "sigma_x0", "edit_sigma", "max_iterations", "harris_priester_n"}}
-FORCE_KEYS = ("gravity", "degree", "order", "third_bodies", "atmosphere", "space_weather", "srp", "shadow",
-              "harris_priester_n")
+FORCE_KEYS = tuple(FORCE_SCHEMA)
+#: the calibration job's tables, checked by the same checker (and force-model schema) as every job file
+CALIBRATION_SCHEMA = {
+    "scenario": {"name": (str, False), "epoch": (str, True), "duration_h": (NUMBER, False),
+                 "duration": (NUMBER, False), "seed": (int, False), "output_dir": (str, False)},
+    "burn": {"start": (str, False), "start_s": (NUMBER, False), "duration": (NUMBER, True), "thrust": (NUMBER, True),
+             "direction_rtn": (list, False), "isp": (NUMBER, True), "telemetry_scale": (NUMBER, False)},
+    "truth": FORCE_SCHEMA,
+    "estimation": {**FORCE_SCHEMA, "empirical_interval_min": (NUMBER, False), "empirical_sigma": (NUMBER, False),
+                   "cd": (PARAMETER, False), "cr": (PARAMETER, False), "dv": (dict, False),
+                   "x0_error": (list, False), "sigma_x0": (list, False), "edit_sigma": (NUMBER, False),
+                   "max_iterations": (int, False)},
+    "satellite": None, "tracking": None,
+}
+_POSITIVE = {"scenario": ("duration_h", "duration"), "burn": ("duration", "thrust", "isp", "telemetry_scale"),
+             "estimation": ("empirical_interval_min", "empirical_sigma", "edit_sigma", "max_iterations")}
 
 
 def load_calibration_job(path=None) -> dict:
+    """Read and check a calibration job: unknown sections and keys, wrong types, numbers that cannot be
+    right (a non-positive duration, thrust, Isp or sigma), a burn outside the arc -- each named."""
     p = Path(path) if path is not None else DEFAULT_CALIBRATE
     raw = read_toml(p)
     for sec, val in raw.items():
-        if sec not in SECTIONS:
-            raise JobError(f"{p}: unknown section [{sec}]; allowed: {', '.join(SECTIONS)}")
-        allowed = SECTIONS[sec]
-        if allowed is not None:
-            bad = set(val) - allowed
-            if bad:
-                raise JobError(f"{p}: unknown key(s) {', '.join(f'{sec}.{k}' for k in sorted(bad))}; "
-                               f"allowed: {', '.join(sorted(allowed))}")
+        if sec not in CALIBRATION_SCHEMA:
+            raise JobError(f"{p}: unknown section [{sec}]; allowed: {', '.join(CALIBRATION_SCHEMA)}")
+        if not isinstance(val, dict):
+            raise JobError(f"{p}: [{sec}] must be a table")
+        if CALIBRATION_SCHEMA[sec] is not None:
+            check_table(val, CALIBRATION_SCHEMA[sec], sec, p)
     for sec in ("scenario", "satellite", "burn", "truth", "estimation"):
         if sec not in raw:
             raise JobError(f"{p}: missing section [{sec}]")
+    for sec, keys in _POSITIVE.items():
+        for k in keys:
+            v = raw[sec].get(k)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise JobError(f"{p}: '{sec}.{k}' must be positive and finite, got {v!r}")
+    for sec in ("truth", "estimation"):
+        check_force_numbers(raw[sec], sec, p)
+    d = raw["burn"].get("direction_rtn", [0.0, 1.0, 0.0])
+    if len(d) != 3 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in d) or not any(d):
+        raise JobError(f"{p}: 'burn.direction_rtn' must be three finite numbers, not all zero, got {d!r}")
+    if ("start" in raw["burn"]) == ("start_s" in raw["burn"]):
+        raise JobError(f"{p}: give 'burn.start' (UTC) or 'burn.start_s' (s past the epoch), one of them")
     checked_name(raw["scenario"].get("name", "calibration"), "scenario.name", p)
     raw["_path"] = str(p)
     return raw

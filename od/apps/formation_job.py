@@ -249,6 +249,8 @@ def load_formation_job(path):
     if not isinstance(table, dict):
         raise JobError(f"{p}: [formation] must be a table")
     check_table(table, FORMATION_SCHEMA, "formation", p)
+    if "cycle_days" in table and not (math.isfinite(table["cycle_days"]) and table["cycle_days"] >= 0):
+        raise JobError(f"{p}: 'formation.cycle_days' must be a finite number >= 0, got {table['cycle_days']!r}")
     out = dict(table)
     if "cycle" in out:
         if "density_scale" in out or "db_model" in out:

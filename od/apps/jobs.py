@@ -51,10 +51,30 @@ SCHEMA = {
                    "step": (NUMBER, False), "order": (int, False), "encke": (bool, False)},
     "tracking": None,        # checked by measurements.simulator.tracking_config
 }
-_PARAM = (int, float, dict)     # a parameter: a number (fixed) or a table {value, estimate, sigma}
+PARAMETER = (int, float, dict)  # a parameter: a number (fixed) or a table {value, estimate, sigma}
 PARAMETER_KEYS = {"value": (NUMBER, False), "estimate": (bool, False), "sigma": (NUMBER, False)}
+FORCE_SCHEMA = SCHEMA["force_model"]
+
+
+def check_force_numbers(fm: dict, where: str, path):
+    """Numbers of a force-model table that cannot be right: a negative or huge degree, an order above
+    the degree, a non-positive Harris-Priester exponent or space-weather index."""
+    for k in ("degree", "order"):
+        if k in fm and not 0 <= fm[k] <= 10800:
+            raise JobError(f"{path}: '{where}.{k}' must be within 0..10800, got {fm[k]!r}")
+    if "degree" in fm and "order" in fm and fm["order"] > fm["degree"]:
+        raise JobError(f"{path}: '{where}.order' {fm['order']} is above '{where}.degree' {fm['degree']}")
+    if "harris_priester_n" in fm and not (math.isfinite(fm["harris_priester_n"]) and fm["harris_priester_n"] > 0):
+        raise JobError(f"{path}: '{where}.harris_priester_n' must be positive, got {fm['harris_priester_n']!r}")
+    sw = fm.get("space_weather")
+    if isinstance(sw, dict):
+        for k, v in sw.items():
+            if k in ("f107", "f107a", "ap") and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise JobError(f"{path}: '{where}.space_weather.{k}' must be a finite number >= 0, got {v!r}")
+
+
 SAT_KEYS = {"name": (str, True), "mass": (NUMBER, True), "drag_area": (NUMBER, False), "srp_area": (NUMBER, False),
-            "cd": (_PARAM, False), "cr": (_PARAM, False), "keplerian": (dict, False), "cartesian": (dict, False),
+            "cd": (PARAMETER, False), "cr": (PARAMETER, False), "keplerian": (dict, False), "cartesian": (dict, False),
             "burns": (list, False)}
 KEP_KEYS = {"a": NUMBER, "a_km": NUMBER, "e": NUMBER, "i_deg": NUMBER, "raan_deg": NUMBER, "argp_deg": NUMBER,
             "mean_anomaly_deg": NUMBER}
@@ -221,9 +241,13 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
 def read_toml(p: Path) -> dict:
     """A job file's TOML table; a missing file or a syntax error is a JobError naming the file."""
     try:
-        return tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise JobError(f"job file not found: {p}") from None
+    except IsADirectoryError:
+        raise JobError(f"{p}: is a folder, not a job file") from None
+    except UnicodeDecodeError as exc:
+        raise JobError(f"{p}: not a UTF-8 text (TOML) file ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise JobError(f"{p}: not valid TOML: {exc}") from None
 
@@ -241,6 +265,7 @@ def load_job(path=None) -> Job:
             if not isinstance(value, dict):
                 raise JobError(f"{p}: [{section}] must be a table")
             check_table(value, SCHEMA[section], section, p)
+    check_force_numbers(raw.get("force_model", {}), "force_model", p)
     if "scenario" not in raw:
         raise JobError(f"{p}: missing section [scenario]")
     if "tracking" in raw:
@@ -267,6 +292,17 @@ def load_job(path=None) -> Job:
     if not sats_raw:
         raise JobError(f"{p}: no [[satellites]] given")
     sats = [satellite_spec(s, k, p) for k, s in enumerate(sats_raw)]
+    for k, sat in enumerate(sats):
+        for j, b in enumerate(sat.burns):
+            if b.t0 < 0 or b.t1 > duration:
+                raise JobError(f"{p}: satellites[{k}].burns[{j}] ({b.t0:g}..{b.t1:g} s) is outside the arc "
+                               f"(0..{duration:g} s)")
+    ig = raw.get("integrator", {})
+    for key in ("rtol", "atol", "h_max", "step"):
+        if key in ig and not (math.isfinite(ig[key]) and ig[key] > 0):
+            raise JobError(f"{p}: 'integrator.{key}' must be a positive number, got {ig[key]!r}")
+    if "order" in ig and not 2 <= ig["order"] <= 16:
+        raise JobError(f"{p}: 'integrator.order' must be within 2..16, got {ig['order']!r}")
     names = [s.name for s in sats]
     if len(set(names)) != len(names):
         raise JobError(f"{p}: satellite names must be unique: {names}")
@@ -320,9 +356,14 @@ def satellite_spec(s, k, p) -> SatelliteSpec:
         if np.linalg.norm(v) < 100:
             raise JobError(f"{p}: {where}.cartesian.v has |v| = {np.linalg.norm(v):.3f} m/s: v is in m/s (use v_km_s)")
         x0 = np.concatenate([r, v])
+    if not np.all(np.isfinite(x0)):
+        raise JobError(f"{p}: {where}: the initial state is not finite ({x0})")
     mass = float(s["mass"])
-    if mass <= 0:
+    if not (math.isfinite(mass) and mass > 0):
         raise JobError(f"{p}: {where}.mass must be positive (kg)")
+    for k in ("drag_area", "srp_area"):
+        if k in s and not (math.isfinite(s[k]) and s[k] >= 0):
+            raise JobError(f"{p}: '{where}.{k}' must be a number >= 0 (m^2), got {s[k]!r}")
     spacecraft = Spacecraft(mass, s.get("drag_area", 1.0), s.get("srp_area"), s["name"])
     burns = []
     for j, b in enumerate(s.get("burns", [])):
@@ -349,4 +390,7 @@ def satellite_spec(s, k, p) -> SatelliteSpec:
         burns.append(burn)
     cd = parameter_setting(s.get("cd"), f"{where}.cd", p, 2.3)
     cr = parameter_setting(s.get("cr"), f"{where}.cr", p, 1.3)
+    for key, st in (("cd", cd), ("cr", cr)):
+        if not (math.isfinite(st.value) and st.value >= 0):
+            raise JobError(f"{p}: '{where}.{key}' must be a number >= 0, got {st.value!r}")
     return SatelliteSpec(s["name"], spacecraft, cd.value, cr.value, x0, burns, {"drag.Cd": cd, "srp.Cr": cr})
