@@ -68,6 +68,11 @@ class Measurements:
             bad = np.nonzero(~np.isfinite(arr))[0]
             if bad.size:
                 raise MeasurementError(f"{where(bad[0])}: column '{name}' is not finite ({arr[bad[0]]!r})")
+        for name, arr, limit in (("t", self.t, 1e10), ("value", self.value, 1e12)):
+            bad = np.nonzero(np.abs(arr) > limit)[0]
+            if bad.size:
+                raise MeasurementError(f"{where(bad[0])}: column '{name}' = {arr[bad[0]]!r} is beyond {limit:g}: "
+                                       "not a tracking measurement")
         bad = np.nonzero(~(np.isfinite(self.sigma) & (self.sigma > 0)))[0]
         if bad.size:
             raise MeasurementError(f"{where(bad[0])}: sigma must be positive and finite, got {self.sigma[bad[0]]!r}")

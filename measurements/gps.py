@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import DATA_DIR
+from models.files import DATA_DIR, atomic_write_text
 from models.constants import C_LIGHT
 from models.elements import solve_kepler
 from models.time import Epoch
@@ -159,39 +159,68 @@ class SP3Constellation(GPSConstellation):
 
 
 def read_sp3(path, rotation) -> SP3Constellation:
-    """GPS satellites of an SP3 file (time system GPS assumed unless the header says UTC/TAI)."""
+    """GPS satellites of an SP3 file (time system GPS assumed unless the header says UTC/TAI).
+
+    Refused, naming the line: a malformed or impossible epoch line, epochs that do not increase, a
+    position record before the first epoch, a non-numeric or non-finite position, a satellite given
+    twice at one epoch, and a satellite missing at some epoch (no silent drop)."""
     times, pos = [], {}
     system = "GPS"
     epoch0 = rotation.epoch
     cur = None
-    with open(path) as fh:
-        for lineno, line in enumerate(fh, 1):
-            if line.startswith("%c") and lineno < 20 and len(line) > 12:
-                ts = line[9:12].strip()
-                if ts in ("GPS", "UTC", "TAI"):
-                    system = ts
-            if line.startswith("*"):
-                m = re.match(r"\*\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+([\d.]+)", line)
-                if not m:
-                    raise ValueError(f"{path}:{lineno}: bad SP3 epoch line {line.rstrip()!r}")
-                y, mo, d, h, mi = (int(m[k]) for k in range(1, 6))
-                sec = float(m[6])
-                e = Epoch(f"{y:04d}-{mo:02d}-{d:02d}T{h:02d}:{mi:02d}:00", system) + sec
-                cur = e - epoch0
-                times.append(cur)
-            elif line.startswith("PG"):
-                if cur is None:
-                    raise ValueError(f"{path}:{lineno}: position record before the first epoch line")
-                try:
-                    xyz = [float(line[4 + 14 * k:18 + 14 * k]) * 1e3 for k in range(3)]
-                except ValueError:
-                    raise ValueError(f"{path}:{lineno}: non-numeric position in {line.rstrip()!r}") from None
-                pos.setdefault(line[1:4].replace(" ", "0"), []).append(xyz)
+    seen = set()
+    first_line = {}
+    try:
+        lines = list(enumerate(open(path, encoding="ascii", errors="strict"), 1))
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not an ASCII SP3 file ({exc.reason} at byte {exc.start})") from None
+    for lineno, line in lines:
+        if line.startswith("%c") and lineno < 20 and len(line) > 12:
+            ts = line[9:12].strip()
+            if ts in ("GPS", "UTC", "TAI"):
+                system = ts
+        if line.startswith("*"):
+            m = re.match(r"\*\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+([\d.]+)\s*$", line)
+            if not m:
+                raise ValueError(f"{path}:{lineno}: bad SP3 epoch line {line.rstrip()!r}")
+            y, mo, d, h, mi = (int(m[k]) for k in range(1, 6))
+            try:
+                e = Epoch(f"{y:04d}-{mo:02d}-{d:02d}T{h:02d}:{mi:02d}:00", system) + float(m[6])
+            except ValueError as exc:
+                raise ValueError(f"{path}:{lineno}: {exc}") from None
+            t = e - epoch0
+            if times and not t > times[-1]:
+                raise ValueError(f"{path}:{lineno}: epoch does not follow the one before")
+            cur = t
+            times.append(cur)
+            seen = set()
+        elif line.startswith("PG"):
+            if cur is None:
+                raise ValueError(f"{path}:{lineno}: position record before the first epoch line")
+            fields = [line[4 + 14 * k:18 + 14 * k] for k in range(3)]
+            if any(len(f) < 14 or "." not in f or len(f.split(".")[1].rstrip()) != 6 for f in fields):
+                raise ValueError(f"{path}:{lineno}: a position is not an SP3 field F14.6 (line cut short?): "
+                                 f"{line.rstrip()!r}")
+            try:
+                xyz = [float(f) * 1e3 for f in fields]
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: non-numeric position in {line.rstrip()!r}") from None
+            if not all(math.isfinite(v) for v in xyz):
+                raise ValueError(f"{path}:{lineno}: non-finite position in {line.rstrip()!r}")
+            prn = line[1:4].replace(" ", "0")
+            if prn in seen:
+                raise ValueError(f"{path}:{lineno}: {prn} given twice at this epoch")
+            seen.add(prn)
+            first_line.setdefault(prn, lineno)
+            pos.setdefault(prn, []).append(xyz)
     if not times:
         raise ValueError(f"{path}: no epochs found: not an SP3 file")
-    full = {p: np.array(v) for p, v in pos.items() if len(v) == len(times)}
+    for prn, v in pos.items():
+        if len(v) != len(times):
+            raise ValueError(f"{path}:{first_line[prn]}: {prn} has positions at {len(v)} of the {len(times)} epochs")
+    full = {p: np.array(v) for p, v in pos.items()}
     if not full:
-        raise ValueError(f"{path}: no GPS satellite has a position at every epoch")
+        raise ValueError(f"{path}: no GPS satellite positions")
     return SP3Constellation(epoch0, times, full, rotation)
 
 
@@ -211,7 +240,7 @@ def write_sp3(path, constellation: GPSConstellation, t, epoch0: Epoch):
         for p, xyz in zip(prns, pe):
             lines.append(f"P{p}" + "".join(f"{x / 1e3:14.6f}" for x in xyz) + "      0.000000")
     lines.append("EOF")
-    Path(path).write_text("\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 # ----------------------------------------------------------------------------- light time

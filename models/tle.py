@@ -33,6 +33,7 @@ Every parse error names the line, the columns, the field and what is wrong;
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -157,6 +158,15 @@ class TLE:
                     raise TLEError(f"line {k}, column 69 (checksum): {ln[68]!r} is not a digit")
                 if int(ln[68]) != checksum(ln):
                     raise TLEError(f"line {k}, column 69 (checksum): is {ln[68]}, the line sums to {checksum(ln)}")
+        # the checksum counts digits and minus signs only: check the letters and blanks by their columns
+        for k, ln, cols in ((1, l1, (1, 8, 17, 32, 43, 52, 61, 63)), (2, l2, (1, 7, 16, 25, 33, 42, 51))):
+            for c in cols:
+                if ln[c] != " ":
+                    raise TLEError(f"line {k}, column {c + 1}: expected a blank separator, got {ln[c]!r}")
+        if l1[7] not in "UCS":
+            raise TLEError(f"line 1, column 8 (classification): {l1[7]!r} is not U, C or S")
+        if not re.fullmatch(r"\d{5}[A-Z]{1,3} *| {8}", l1[9:17]):
+            raise TLEError(f"line 1, columns 10-17 (international designator): {l1[9:17]!r} is not YYNNNPPP")
         n1 = _parse_satnum(l1[2:7], "line 1, columns 3-7 (catalogue number)")
         n2 = _parse_satnum(l2[2:7], "line 2, columns 3-7 (catalogue number)")
         if n1 != n2:

@@ -199,3 +199,97 @@ def test_fuzzed_ephemeris_files(tmp_path, op, i, j, junk, fmt):
     assert got <= rows, (op, i, j, junk)
     if fmt == "csv" or op not in ("drop_line", "truncate_line"):
         assert got == rows, (op, i, j, junk)
+
+
+@pytest.fixture(scope="module")
+def sp3_case(tmp_path_factory):
+    from measurements.gps import almanac_constellation, read_sp3, write_sp3
+    from models.frames import ConstantRateRotation
+    rot = ConstantRateRotation(EPOCH, 0.0)
+    gps = almanac_constellation(rot)
+    d = tmp_path_factory.mktemp("sp3")
+    write_sp3(d / "g.sp3", gps, np.arange(6) * 900.0, EPOCH)
+    return rot, (d / "g.sp3").read_text(), read_sp3(d / "g.sp3", rot)
+
+
+@FUZZ
+@given(op=st.sampled_from(["truncate_line", "duplicate_line", "drop_line", "swap_lines", "replace_field"]),
+       i=st.integers(0, 10_000), j=st.integers(0, 10_000), junk=st.sampled_from(JUNK))
+def test_fuzzed_sp3(tmp_path, sp3_case, op, i, j, junk):
+    from measurements.gps import read_sp3
+    rot, text, ref = sp3_case
+    lines = text.split("\n")
+    data = [k for k, s in enumerate(lines) if s.startswith(("PG", "*"))]
+    k = data[i % len(data)]
+    if op == "truncate_line":
+        lines[k] = lines[k][: j % len(lines[k])]
+    elif op == "duplicate_line":
+        lines.insert(k, lines[k])
+    elif op == "drop_line":
+        del lines[k]
+    elif op == "swap_lines":
+        # within one epoch block (a reordering), or epoch lines; one satellite's records swapped between two
+        # epochs would be a valid file with other values
+        block = [q for q in data if q > k - 40 and q < k + 40 and
+                 max([e for e in data if lines[e].startswith("*") and e <= q] or [-1]) ==
+                 max([e for e in data if lines[e].startswith("*") and e <= k] or [-1])]
+        k2 = block[j % len(block)] if not lines[k].startswith("*") else \
+            [e for e in data if lines[e].startswith("*")][j % 6]
+        lines[k], lines[k2] = lines[k2], lines[k]
+    else:
+        parts = lines[k].split()
+        parts[j % len(parts)] = junk or "x"
+        lines[k] = " ".join(parts)
+    bad = tmp_path / "bad.sp3"
+    bad.write_text("\n".join(lines))
+    try:
+        back = read_sp3(bad, rot)
+    except ValueError as exc:
+        assert "bad.sp3" in str(exc)
+        return
+    # swapping two satellites' lines within an epoch only reorders them: the same content
+    assert back.prns == ref.prns and np.array_equal(back.ts, ref.ts)
+    assert np.array_equal(back.P, ref.P), (op, i, j, junk)
+
+
+def test_fuzzed_tle_lines():
+    """Corruptions of a TLE (truncation, a character replaced by junk or by another digit, a line
+    duplicated or swapped, a character deleted) raise TLEError naming the line, or give the same TLE.
+    (A digit pair swapped or a '-' turned into '1' keeps the modulo-10 checksum: no reader can tell.)"""
+    from hypothesis import given as _given
+    from models.tle import TLE, TLEError
+    l1 = "1 25544U 98067A   04273.50000000  .00016717  00000-0  10270-3 0  9008"
+    l2 = "2 25544  51.6416 247.4627 0006703 130.5360 325.0288 15.72125391 12345"
+    ref = TLE.from_lines(l1, l2)
+
+    @FUZZ
+    @_given(op=st.sampled_from(["truncate", "replace", "digit", "delete", "duplicate", "swap"]),
+            which=st.integers(0, 1), k=st.integers(0, 68), junk=st.sampled_from(list("xX.+ #é") + ["nan"]),
+            d=st.integers(1, 9))
+    def run(op, which, k, junk, d):
+        lines = [l1, l2]
+        ln = lines[which]
+        if op == "truncate":
+            ln = ln[:k]
+        elif op == "replace":
+            if which == 0 and 9 <= k < 17 and ln[k].isalpha() and (junk.isalpha() or junk == " "):
+                return                        # another launch piece letter: a valid designator
+            ln = ln[:k] + junk + ln[k + 1:]
+        elif op == "digit":
+            if not ln[k].isdigit():
+                return
+            ln = ln[:k] + str((int(ln[k]) + d) % 10) + ln[k + 1:]
+        elif op == "delete":
+            ln = ln[:k] + ln[k + 1:]
+        lines[which] = ln
+        if op == "duplicate":
+            lines = [lines[which], lines[which]]
+        elif op == "swap":
+            lines = lines[::-1]
+        try:
+            t = TLE.from_lines(*lines)
+        except TLEError as exc:
+            assert "line" in str(exc)
+            return
+        assert t.lines() == ref.lines(), (op, which, k, junk, d)
+    run()
