@@ -206,6 +206,8 @@ class Measurements:
                             v = float(v) if c in ("t", "value", "sigma") else int(v)
                         except ValueError:
                             raise MeasurementError(f"{path}:{lineno}: column '{c}' is not numeric: {v!r}") from None
+                        if c in ("arc", "flag") and abs(v) > 2 ** 62:
+                            raise MeasurementError(f"{path}:{lineno}: column '{c}' is out of range: {v!r}")
                     elif c == "kind" and v not in KINDS:
                         raise MeasurementError(f"{path}:{lineno}: unknown measurement kind {v!r}")
                     cols[c].append(v)

@@ -2,7 +2,10 @@
 no traceback, nothing written."""
 import re
 
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from models.files import DATA_DIR
 from od.apps.jobs import DEFAULT_SIMULATE
@@ -75,3 +78,48 @@ def test_bad_input_is_refused_cleanly(tmp_path, capsys, command, job, extra, key
     assert "Traceback" not in err
     assert re.search(re.escape(key), err), err
     assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == (["job.toml"] if job is not None else [])
+
+
+JOB_JUNK = ["nan", "inf", "-inf", "1e999", '"text"', "[]", "{}", "true", "-1", "0", "1e300", '"../../x"']
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(op=st.sampled_from(["truncate_file", "duplicate_line", "replace_value", "drop_line", "garble_line"]),
+       i=st.integers(0, 10_000), junk=st.sampled_from(JOB_JUNK))
+def test_fuzzed_job_files_raise_a_job_error_or_load_identically(tmp_path, op, i, junk):
+    """A corrupted job: a JobError naming the file, or a job whose tables are the original's -- or one
+    whose changed value is itself a valid setting (a different but legal number)."""
+    from od.apps.jobs import JobError, load_job
+    import tomllib
+    lines = SIMULATE.split("\n")
+    body = [k for k, x in enumerate(lines) if "=" in x and not x.lstrip().startswith("#")]
+    k = body[i % len(body)]
+    if op == "truncate_file":
+        lines = lines[:k]
+    elif op == "duplicate_line":
+        lines.insert(k, lines[k])
+    elif op == "drop_line":
+        del lines[k]
+    elif op == "garble_line":
+        lines[k] = lines[k][: len(lines[k]) // 2]
+    else:
+        key = lines[k].split("=")[0]
+        lines[k] = f"{key}= {junk}"
+    p = tmp_path / "job.toml"
+    p.write_text("\n".join(lines))
+    try:
+        job = load_job(p)
+        for sat in job.satellites:
+            job.force_model(sat)
+    except JobError as exc:
+        assert str(p) in str(exc)
+        return
+    except Exception as exc:                                       # anything else is a finding
+        raise AssertionError(f"{op} {i} {junk}: {type(exc).__name__}: {exc}") from None
+    original = tomllib.loads(SIMULATE)
+    if job.raw != original:
+        # accepted only as a legal job: every satellite propagates to a finite state over a minute
+        from models.propagation import Propagator
+        for sat in job.satellites:
+            x = Propagator(job.force_model(sat)).propagate(sat.x0, 60.0).final_state
+            assert np.all(np.isfinite(x)), (op, i, junk)
