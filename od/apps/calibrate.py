@@ -32,7 +32,8 @@ from models.frames import make_rotation, to_rtn
 from models.propagation import Propagator
 from models.time import Epoch
 
-from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, Problem, write_residual_report
+from od.estimation import (BatchLeastSquares, ExtendedKalmanFilter, FilterDiverged, Problem,
+                           write_residual_report)
 
 from .jobs import (JobError, ParameterSetting, SatelliteSpec, apply_parameter_settings, make_force_model,
                    FORCE_SCHEMA, NUMBER, PARAMETER, check_force_numbers, check_table, checked_name,
@@ -267,12 +268,13 @@ def _ekf_run(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, pr
     fp = ekf.final_parameters
     dv_ekf = float(np.linalg.norm([fp[f"burn.dv{i}"] for i in range(3)]))
     out = {"wall_s": time.perf_counter() - t0, "epochs": len(te), "converged": ekf.converged, "message": ekf.message,
+           "edited": int(ekf.edited.sum()),
            "orbit_rms_m": {"radial": float(rms[0]), "along": float(rms[1]), "cross": float(rms[2]),
                            "3d": float(np.sqrt(np.sum(rms ** 2)))},
            "residuals": ekf.statistics(), "nis_median": float(np.nanmedian(ekf.nis)),
            "dv_cm_s": dv_ekf * 100, "dv_error_percent": 100 * (dv_ekf - dv_true) / dv_true,
            "measurements_per_s": float(len(ekf.kinds) / (time.perf_counter() - t0))}
-    progress(f"ekf+rts: {len(te)} epochs in {out['wall_s']:.1f} s; 3D orbit RMS "
+    progress(f"ekf+rts: {len(te)} epochs in {out['wall_s']:.1f} s, {out['edited']} rows edited; 3D orbit RMS "
              f"{out['orbit_rms_m']['3d'] * 100:.2f} cm; dv error {out['dv_error_percent']:+.3f} %")
     return ekf, out
 
@@ -289,7 +291,11 @@ def run_calibration(job: dict, progress=print, out_base=None):
                             float(b.get("telemetry_scale", 1.0)))
     x0_start = _bootstrap(case, meas, gps, fm, rotation, timing, progress)
     results = _batch_runs(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress)
-    ekf, results["ekf+rts"] = _ekf_run(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress)
+    try:
+        ekf, results["ekf+rts"] = _ekf_run(case, meas, gps, fm, rotation, x0_start, dv_tel, truth, dv_true, progress)
+    except FilterDiverged as exc:                  # the batch fits are kept and written; the filter is marked
+        ekf, results["ekf+rts"] = None, {"converged": False, "message": str(exc)}
+        progress(f"ekf+rts: {exc}")
     cal = results["calibrated"]
     dv_est = cal["dv_rtn"]
     dv_est_mag = float(np.linalg.norm(dv_est))
@@ -314,9 +320,10 @@ def run_calibration(job: dict, progress=print, out_base=None):
             tag = "calibrated" if label == "calibrated" else "no_burn"
             summary["runs"][label]["statistics"] = write_residual_report(
                 res["solution"], run.path, tag, f"ionosphere-free residuals, batch, {label}", mark=case.t_burn)
-        summary["runs"]["ekf+rts"]["statistics"] = write_residual_report(ekf, run.path, "ekf_rts",
-                                                                         "residuals, EKF + RTS smoother",
-                                                                         mark=case.t_burn)
+        if ekf is not None:
+            summary["runs"]["ekf+rts"]["statistics"] = write_residual_report(ekf, run.path, "ekf_rts",
+                                                                             "residuals, EKF + RTS smoother",
+                                                                             mark=case.t_burn)
         write_json(run.path / "report.json", summary)
         _plot_empirical(run.path / "empirical_along_track.png", batch_runs, case.t_burn)
         _plot_orbit_error(run.path / "orbit_error_rtn.png", batch_runs, case.t_burn)

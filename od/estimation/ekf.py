@@ -188,7 +188,7 @@ class ExtendedKalmanFilter:
             # filterpy's linear update applied to the linearised measurement: z' = y + H x_pred
             x_post, P_post = kf_update(x_pred.copy(), P_pred.copy(), ys + Hs @ x_pred, Rs, Hs)
             r = y - H @ (x_post - x_pred)                        # post-update residuals of every row
-            hph = np.einsum("ij,jk,ik->i", H, P_post, H)
+            hph = np.sum((H @ P_post) * H, axis=1)             # diag(H P H')
             var = np.where(ok, np.diag(R) - hph, np.diag(R) + hph)
             # a row the update fits almost exactly (a new arc's first phase: leverage ~ 1) has no
             # redundancy and cannot be tested
