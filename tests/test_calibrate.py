@@ -90,3 +90,27 @@ def test_calibration_job_errors_name_the_key(tmp_path):
         p.write_text(text.replace(*edit, 1))
         with pytest.raises(JobError, match=re.escape(message)):
             load_calibration_job(p)
+
+
+def test_a_filter_that_cannot_run_does_not_lose_the_batch_fits(tmp_path, monkeypatch):
+    """The EKF fails outright: the report and figures of both batch fits are still written, and the
+    filter is marked not converged with its reason."""
+    from od.apps import calibrate as C
+    from od.estimation import FilterDiverged
+    text = C.DEFAULT_CALIBRATE.read_text().replace("duration_h = 24.0", "duration_h = 3.0").replace(
+        'start = "2004-09-29T13:52:33"', 'start = "2004-09-29T01:30:00"').replace(
+        "degree = 120", "degree = 30").replace("order = 120", "order = 30").replace(
+        "degree = 100", "degree = 30").replace("order = 100", "order = 30")     # a short arc, one field degree
+    job = tmp_path / "short.toml"
+    job.write_text(text)
+
+    def broken(*a, **k):
+        raise FilterDiverged("EKF diverged at t = 0.0 s (test)", 0.0, None, None)
+    monkeypatch.setattr(C, "_ekf_run", broken)
+    folder, summary, _ = C.run_calibration(C.load_calibration_job(job), progress=lambda *a: None, out_base=tmp_path)
+    assert summary["runs"]["ekf+rts"] == {"converged": False, "message": "EKF diverged at t = 0.0 s (test)"}
+    report = json.loads((folder / "report.json").read_text())
+    assert report["runs"]["calibrated"]["converged"] and abs(report["dv"]["error_percent"]) < 5
+    for name in ("calibrated_residuals.png", "no_burn_residuals.png", "orbit_error_rtn.png"):
+        assert (folder / name).exists()
+    assert not (folder / "ekf_rts_residuals.png").exists()
