@@ -76,6 +76,11 @@ def test_bad_input_is_refused_cleanly(tmp_path, capsys, command, job, extra, key
     err = capsys.readouterr().err
     assert status == 2, (status, err)
     assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    if extra and extra[0] != "--ephemeris":                 # argparse: its usage, then one line naming the option
+        assert key in lines[-1], err
+    else:
+        assert len(lines) == 1, err
     assert re.search(re.escape(key), err), err
     assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == (["job.toml"] if job is not None else [])
 

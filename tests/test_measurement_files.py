@@ -63,6 +63,27 @@ def _corrupt_text(text, op, i, j, junk):
     return "\n".join(lines)
 
 
+def _corrupt_data_line(lines, data, op, i, j, junk, sep=" ", fields=None, swap_with=None):
+    """One corruption of the data line ``data[i]``: truncate, duplicate, drop, swap (with ``data[j]`` or
+    ``swap_with(k)``), or replace one field (``fields`` restricts which) by ``junk``."""
+    k = data[i % len(data)]
+    if op == "truncate_line":
+        lines[k] = lines[k][: j % max(len(lines[k]), 1)]
+    elif op == "duplicate_line":
+        lines.insert(k, lines[k])
+    elif op == "drop_line":
+        del lines[k]
+    elif op == "swap_lines":
+        k2 = swap_with(k) if swap_with is not None else data[j % len(data)]
+        lines[k], lines[k2] = lines[k2], lines[k]
+    else:
+        parts = lines[k].split(sep) if sep != " " else lines[k].split()
+        idx = fields if fields is not None else range(len(parts))
+        parts[list(idx)[j % len(list(idx))]] = junk or "x"
+        lines[k] = sep.join(parts)
+    return lines
+
+
 def _same_rows(a, b):
     """Same set of rows (order free), exactly."""
     if len(a) != len(b):
@@ -129,18 +150,7 @@ def test_fuzzed_tdm(tmp_path, op, i, j, junk):
     m.to_tdm(src)
     lines = src.read_text().split("\n")
     data = [k for k, x in enumerate(lines) if x.startswith("RANGE =")]
-    k = data[i % len(data)]
-    if op == "truncate_line":
-        lines[k] = lines[k][: j % len(lines[k])]
-    elif op == "duplicate_line":
-        lines.insert(k, lines[k])
-    elif op == "swap_lines":
-        k2 = data[j % len(data)]
-        lines[k], lines[k2] = lines[k2], lines[k]
-    else:
-        parts = lines[k].split()
-        parts[2 + j % 2] = junk or "x"
-        lines[k] = " ".join(parts)
+    lines = _corrupt_data_line(lines, data, op, i, j, junk, fields=(2, 3))
     bad = tmp_path / "bad.tdm"
     bad.write_text("\n".join(lines))
     try:
@@ -167,20 +177,7 @@ def test_fuzzed_ephemeris_files(tmp_path, op, i, j, junk, fmt):
     else:
         data = [k for k, s in enumerate(lines) if s[:4].isdigit()]
         sep = " "
-    k = data[i % len(data)]
-    if op == "truncate_line":
-        lines[k] = lines[k][: j % len(lines[k])]
-    elif op == "duplicate_line":
-        lines.insert(k, lines[k])
-    elif op == "swap_lines":
-        k2 = data[j % len(data)]
-        lines[k], lines[k2] = lines[k2], lines[k]
-    elif op == "drop_line":
-        del lines[k]
-    else:
-        parts = lines[k].split(sep)
-        parts[j % len(parts)] = junk
-        lines[k] = sep.join(parts)
+    lines = _corrupt_data_line(lines, data, op, i, j, junk, sep=sep)
     bad = tmp_path / f"bad.{fmt}"
     bad.write_text("\n".join(lines))
     try:
@@ -220,26 +217,17 @@ def test_fuzzed_sp3(tmp_path, sp3_case, op, i, j, junk):
     rot, text, ref = sp3_case
     lines = text.split("\n")
     data = [k for k, s in enumerate(lines) if s.startswith(("PG", "*"))]
-    k = data[i % len(data)]
-    if op == "truncate_line":
-        lines[k] = lines[k][: j % len(lines[k])]
-    elif op == "duplicate_line":
-        lines.insert(k, lines[k])
-    elif op == "drop_line":
-        del lines[k]
-    elif op == "swap_lines":
-        # within one epoch block (a reordering), or epoch lines; one satellite's records swapped between two
-        # epochs would be a valid file with other values
-        block = [q for q in data if q > k - 40 and q < k + 40 and
-                 max([e for e in data if lines[e].startswith("*") and e <= q] or [-1]) ==
-                 max([e for e in data if lines[e].startswith("*") and e <= k] or [-1])]
-        k2 = block[j % len(block)] if not lines[k].startswith("*") else \
-            [e for e in data if lines[e].startswith("*")][j % 6]
-        lines[k], lines[k2] = lines[k2], lines[k]
-    else:
-        parts = lines[k].split()
-        parts[j % len(parts)] = junk or "x"
-        lines[k] = " ".join(parts)
+    epochs = [e for e in data if lines[e].startswith("*")]
+
+    def same_block(k):
+        """Within one epoch block (a reordering), or another epoch line: one satellite's records swapped
+        between two epochs would be a valid file with other values."""
+        if lines[k].startswith("*"):
+            return epochs[j % len(epochs)]
+        head = max(e for e in epochs if e <= k)
+        block = [q for q in data if max(e for e in epochs if e <= q) == head]
+        return block[j % len(block)]
+    lines = _corrupt_data_line(lines, data, op, i, j, junk, swap_with=same_block)
     bad = tmp_path / "bad.sp3"
     bad.write_text("\n".join(lines))
     try:
