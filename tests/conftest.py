@@ -1,5 +1,14 @@
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI runs the property-based tests on a fixed sequence of cases (reproducible, never flaky); a local run
+# explores new random cases each time (and remembers failures in .hypothesis/).
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from models.atmosphere import HarrisPriester
 from models.ephemeris import make_ephemeris

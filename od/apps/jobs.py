@@ -231,7 +231,10 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
         comps.append(SolarRadiationPressure(sc, sat.cr, shadow=fm.get("shadow", True)))
     comps += list(sat.burns) + list(extra)
     needs_eph = bodies or fm.get("srp", True) or atm_kind in ("harris-priester", "hp")
-    eph = make_ephemeris(fm.get("ephemeris", "de421"), epoch) if needs_eph else None
+    try:
+        eph = make_ephemeris(fm.get("ephemeris", "de421"), epoch) if needs_eph else None
+    except ValueError as exc:
+        raise JobError(f"{path}: force_model.ephemeris: {exc}") from None
     model = ForceModel(comps, rot, eph, sc)
     apply_parameter_settings(model, {n: st for n, st in sat.settings.items()
                                      if any(q.name == n for q in model.parameters())}, path)
@@ -301,6 +304,8 @@ def load_job(path=None) -> Job:
     for key in ("rtol", "atol", "h_max", "step"):
         if key in ig and not (math.isfinite(ig[key]) and ig[key] > 0):
             raise JobError(f"{p}: 'integrator.{key}' must be a positive number, got {ig[key]!r}")
+    if "method" in ig and ig["method"].lower() not in ("dop853", "rkf45", "abm"):
+        raise JobError(f"{p}: 'integrator.method' must be dop853, rkf45 or abm, got {ig['method']!r}")
     if "order" in ig and not 2 <= ig["order"] <= 16:
         raise JobError(f"{p}: 'integrator.order' must be within 2..16, got {ig['order']!r}")
     names = [s.name for s in sats]
@@ -335,6 +340,8 @@ def satellite_spec(s, k, p) -> SatelliteSpec:
             raise JobError(f"{p}: {where}.keplerian.a = {a} m is inside the Earth: a is in metres (use a_km for km)")
         if not 0 <= kp.get("e", 0.0) < 1:
             raise JobError(f"{p}: {where}.keplerian.e must be within [0, 1)")
+        if not a <= 2e9:
+            raise JobError(f"{p}: {where}.keplerian: semi-major axis {a:g} m is beyond the Earth's sphere of influence")
         if a < 6.4e6:
             raise JobError(f"{p}: {where}.keplerian: semi-major axis {a / 1e3:.1f} km is below the Earth's surface")
         x0 = kepler_to_cartesian([a, kp.get("e", 0.0), math.radians(kp.get("i_deg", 0.0)), math.radians(kp.get("raan_deg", 0.0)),
@@ -355,15 +362,20 @@ def satellite_spec(s, k, p) -> SatelliteSpec:
                            "(r is in metres; use r_km for km)")
         if np.linalg.norm(v) < 100:
             raise JobError(f"{p}: {where}.cartesian.v has |v| = {np.linalg.norm(v):.3f} m/s: v is in m/s (use v_km_s)")
+        if not (np.linalg.norm(r) <= 2e9 and np.linalg.norm(v) <= 2e4):
+            raise JobError(f"{p}: {where}.cartesian: |r| = {np.linalg.norm(r):g} m or |v| = {np.linalg.norm(v):g} m/s "
+                           "is beyond an Earth orbit")
         x0 = np.concatenate([r, v])
     if not np.all(np.isfinite(x0)):
         raise JobError(f"{p}: {where}: the initial state is not finite ({x0})")
     mass = float(s["mass"])
     if not (math.isfinite(mass) and mass > 0):
         raise JobError(f"{p}: {where}.mass must be positive (kg)")
+    if mass > 1e6:
+        raise JobError(f"{p}: '{where}.mass' = {mass:g} kg is beyond any spacecraft (at most 1e6 kg)")
     for k in ("drag_area", "srp_area"):
-        if k in s and not (math.isfinite(s[k]) and s[k] >= 0):
-            raise JobError(f"{p}: '{where}.{k}' must be a number >= 0 (m^2), got {s[k]!r}")
+        if k in s and not (math.isfinite(s[k]) and 0 <= s[k] <= 1e4):
+            raise JobError(f"{p}: '{where}.{k}' must be within 0..1e4 m^2, got {s[k]!r}")
     spacecraft = Spacecraft(mass, s.get("drag_area", 1.0), s.get("srp_area"), s["name"])
     burns = []
     for j, b in enumerate(s.get("burns", [])):
@@ -390,7 +402,7 @@ def satellite_spec(s, k, p) -> SatelliteSpec:
         burns.append(burn)
     cd = parameter_setting(s.get("cd"), f"{where}.cd", p, 2.3)
     cr = parameter_setting(s.get("cr"), f"{where}.cr", p, 1.3)
-    for key, st in (("cd", cd), ("cr", cr)):
-        if not (math.isfinite(st.value) and st.value >= 0):
-            raise JobError(f"{p}: '{where}.{key}' must be a number >= 0, got {st.value!r}")
+    for key, st, top in (("cd", cd, 20.0), ("cr", cr, 10.0)):
+        if not (math.isfinite(st.value) and 0 <= st.value <= top):
+            raise JobError(f"{p}: '{where}.{key}' must be within 0..{top:g}, got {st.value!r}")
     return SatelliteSpec(s["name"], spacecraft, cd.value, cr.value, x0, burns, {"drag.Cd": cd, "srp.Cr": cr})
