@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write_text
+from models.files import atomic_write_text, decimals, end_line, end_row_count
 from models.time import Epoch
 
 KINDS = ("gps_code", "gps_phase", "nav_x", "nav_y", "nav_z", "nav_vx", "nav_vy", "nav_vz", "slr_range",
@@ -148,7 +148,7 @@ class Measurements:
         for i in range(len(self)):
             lines.append(f"{float(self.t[i])!r},{self.kind[i]},{float(self.value[i])!r},{float(self.sigma[i])!r},"
                          f"{self.sat[i]},{self.other[i]},{int(self.arc[i])},{int(self.flag[i])}")
-        lines.append(f"# end: {len(self)} rows")
+        lines.append(end_line(len(self)))
         atomic_write_text(path, "\n".join(lines) + "\n")
 
     @classmethod
@@ -166,52 +166,52 @@ class Measurements:
             raise MeasurementError(f"{path}: binary data (NUL bytes): not a measurement CSV file")
         end_rows = None
         blank = None
-        if True:
-            for lineno, line in enumerate(text.splitlines(), 1):
-                s = line.rstrip("\n")
-                if end_rows is not None and s.strip():
-                    raise MeasurementError(f"{path}:{lineno}: data after the '# end' line")
-                if s.startswith("# end: "):
+        for lineno, line in enumerate(text.splitlines(), 1):
+            s = line.rstrip("\n")
+            if end_rows is not None and s.strip():
+                raise MeasurementError(f"{path}:{lineno}: data after the '# end' line")
+            try:
+                count = end_row_count(s, f"{path}:{lineno}")
+            except ValueError as exc:
+                raise MeasurementError(str(exc)) from None
+            if count is not None:
+                end_rows = count
+                continue
+            if not s.strip():
+                blank = blank or lineno
+                continue
+            if blank is not None and header is not None:
+                raise MeasurementError(f"{path}:{blank}: blank line inside the data")
+            if s.startswith("# odkit measurements; epoch "):
+                epoch = Epoch(s.split("epoch ")[1].split(" TAI")[0], "TAI")
+                continue
+            if s.startswith("# meta "):
+                meta = json.loads(s[7:])
+                continue
+            if s.startswith("#") or not s.strip():
+                continue
+            parts = s.split(",")
+            if header is None:
+                missing = [c for c in COLUMNS if c not in parts]
+                if missing:
+                    raise MeasurementError(f"{path}:{lineno}: missing columns {missing}")
+                header = [parts.index(c) for c in COLUMNS]
+                continue
+            if len(parts) < len(COLUMNS):
+                raise MeasurementError(f"{path}:{lineno}: {len(parts)} fields, expected {len(COLUMNS)}")
+            for c, j in zip(COLUMNS, header):
+                v = parts[j]
+                if c in ("t", "value", "sigma", "arc", "flag"):
                     try:
-                        end_rows = int(s.split()[2])
-                    except (IndexError, ValueError):
-                        raise MeasurementError(f"{path}:{lineno}: malformed end line {s!r}") from None
-                    continue
-                if not s.strip():
-                    blank = blank or lineno
-                    continue
-                if blank is not None and header is not None:
-                    raise MeasurementError(f"{path}:{blank}: blank line inside the data")
-                if s.startswith("# odkit measurements; epoch "):
-                    epoch = Epoch(s.split("epoch ")[1].split(" TAI")[0], "TAI")
-                    continue
-                if s.startswith("# meta "):
-                    meta = json.loads(s[7:])
-                    continue
-                if s.startswith("#") or not s.strip():
-                    continue
-                parts = s.split(",")
-                if header is None:
-                    missing = [c for c in COLUMNS if c not in parts]
-                    if missing:
-                        raise MeasurementError(f"{path}:{lineno}: missing columns {missing}")
-                    header = [parts.index(c) for c in COLUMNS]
-                    continue
-                if len(parts) < len(COLUMNS):
-                    raise MeasurementError(f"{path}:{lineno}: {len(parts)} fields, expected {len(COLUMNS)}")
-                for c, j in zip(COLUMNS, header):
-                    v = parts[j]
-                    if c in ("t", "value", "sigma", "arc", "flag"):
-                        try:
-                            v = float(v) if c in ("t", "value", "sigma") else int(v)
-                        except ValueError:
-                            raise MeasurementError(f"{path}:{lineno}: column '{c}' is not numeric: {v!r}") from None
-                        if c in ("arc", "flag") and abs(v) > 2 ** 62:
-                            raise MeasurementError(f"{path}:{lineno}: column '{c}' is out of range: {v!r}")
-                    elif c == "kind" and v not in KINDS:
-                        raise MeasurementError(f"{path}:{lineno}: unknown measurement kind {v!r}")
-                    cols[c].append(v)
-                rows_at.append(lineno)
+                        v = float(v) if c in ("t", "value", "sigma") else int(v)
+                    except ValueError:
+                        raise MeasurementError(f"{path}:{lineno}: column '{c}' is not numeric: {v!r}") from None
+                    if c in ("arc", "flag") and abs(v) > 2 ** 62:
+                        raise MeasurementError(f"{path}:{lineno}: column '{c}' is out of range: {v!r}")
+                elif c == "kind" and v not in KINDS:
+                    raise MeasurementError(f"{path}:{lineno}: unknown measurement kind {v!r}")
+                cols[c].append(v)
+            rows_at.append(lineno)
         if epoch is None:
             raise MeasurementError(f"{path}: no '# odkit measurements; epoch ...' header line")
         try:
@@ -281,7 +281,7 @@ class Measurements:
         """Read a TDM written by :meth:`to_tdm`; ``sigma`` (> 0) is given to every row (a TDM holds none)."""
         rows = {c: [] for c in COLUMNS}
         lines = []
-        decimals = None
+        places = None
         kind = sat = other = None
         with open(path) as fh:
             for lineno, line in enumerate(fh, 1):
@@ -300,10 +300,10 @@ class Measurements:
                         v = float(val) * 1e3
                     except (ValueError, TypeError) as exc:
                         raise MeasurementError(f"{path}:{lineno}: bad data line {s!r}: {exc}") from None
-                    digits = len(val.split(".", 1)[1]) if "." in val and "e" not in val.lower() else None
+                    digits = decimals(val)
                     if not lines:
-                        decimals = digits
-                    elif digits != decimals:
+                        places = digits
+                    elif digits != places:
                         raise MeasurementError(f"{path}:{lineno}: a value with other decimals than the lines above "
                                                f"(cut short?): {s!r}")
                     if kind is None:

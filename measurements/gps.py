@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import DATA_DIR, atomic_write_text
+from models.files import DATA_DIR, atomic_write_text, decimals
 from models.constants import C_LIGHT
 from models.elements import solve_kepler
 from models.time import Epoch
@@ -198,7 +198,7 @@ def read_sp3(path, rotation) -> SP3Constellation:
             if cur is None:
                 raise ValueError(f"{path}:{lineno}: position record before the first epoch line")
             fields = [line[4 + 14 * k:18 + 14 * k] for k in range(3)]
-            if any(len(f) < 14 or "." not in f or len(f.split(".")[1].rstrip()) != 6 for f in fields):
+            if any(len(f) < 14 or decimals(f.strip()) != 6 for f in fields):
                 raise ValueError(f"{path}:{lineno}: a position is not an SP3 field F14.6 (line cut short?): "
                                  f"{line.rstrip()!r}")
             try:

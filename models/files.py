@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["DATA_DIR", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
-           "UnsafeName"]
+           "UnsafeName", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -55,6 +55,31 @@ def safe_filename(name, what: str = "name") -> str:
     if bad:
         raise UnsafeName(f"{what} {text!r} cannot be used in a file name: {bad}")
     return "_".join(text.split())
+
+
+def end_line(rows: int) -> str:
+    """The last line of the toolkit's own text tables: their row count, so that lost lines are seen."""
+    return f"# end: {rows} rows"
+
+
+def end_row_count(line: str, where: str):
+    """The row count of an :func:`end_line` (None if ``line`` is not one); ValueError naming ``where``."""
+    if not line.startswith("# end: "):
+        return None
+    try:
+        return int(line.split()[2])
+    except (IndexError, ValueError):
+        raise ValueError(f"{where}: malformed end line {line.strip()!r}") from None
+
+
+def decimals(token: str):
+    """Digits after the decimal point of a fixed-point number (None for an exponent or an integer):
+    a column written with fixed decimals shows a number cut short at the end of a line.
+
+    >>> decimals("12.345000"), decimals("1.2E-03"), decimals("7")
+    (6, None, None)
+    """
+    return len(token.split(".", 1)[1]) if "." in token and "e" not in token.lower() else None
 
 
 def atomic_write_text(path, text: str):

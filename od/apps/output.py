@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write_text, safe_filename, save_figure, write_json
+from models.files import (atomic_write_text, decimals, end_line, end_row_count, safe_filename, save_figure,
+                          write_json)
 from models.time import Epoch
 
 __all__ = ["RunFolder", "sweep_partial_folders", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
@@ -102,12 +103,8 @@ def write_ephemeris_csv(path, epoch0: Epoch, t, states, name: str):
              "utc,t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s"]
     for u, ti, s in zip(np.atleast_1d(utc), t, states):
         lines.append(f"{u},{ti:.3f}," + ",".join(f"{x:.6f}" for x in s[:3]) + "," + ",".join(f"{x:.9f}" for x in s[3:6]))
-    lines.append(f"# end: {len(lines) - 2} rows")
+    lines.append(end_line(len(lines) - 2))
     atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def _decimals(token):
-    return len(token.split(".", 1)[1]) if "." in token and "e" not in token.lower() else None
 
 
 def _check_rows(path, lines, t, decimals):
@@ -134,11 +131,9 @@ def read_ephemeris_csv(path):
         except UnicodeDecodeError as exc:
             raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
     for lineno, line in lines:
-        if line.startswith("# end: "):
-            try:
-                end_rows = int(line.split()[2])
-            except (IndexError, ValueError):
-                raise ValueError(f"{path}:{lineno}: malformed end line {line.strip()!r}") from None
+        count = end_row_count(line, f"{path}:{lineno}")
+        if count is not None:
+            end_rows = count
             continue
         if line.startswith("#") or not line.strip():
             continue
@@ -160,7 +155,7 @@ def read_ephemeris_csv(path):
         t.append(vals[0])
         x.append(vals[1:])
         at.append(lineno)
-        dec.append(tuple(_decimals(parts[i]) for i in idx))
+        dec.append(tuple(decimals(parts[i]) for i in idx))
     ours = bool(lines) and lines[0][1].startswith("# ephemeris of")
     if ours and end_rows is None:
         raise ValueError(f"{path}: no '# end: N rows' line at the end (truncated file?)")
@@ -216,7 +211,7 @@ def read_oem(path):
             states.append(row)
             times.append(parts[0])
             at.append(lineno)
-            dec.append(tuple(_decimals(x) for x in parts[1:7]))
+            dec.append(tuple(decimals(x) for x in parts[1:7]))
     if meta.get("TIME_SYSTEM", "UTC") != "UTC" or meta.get("REF_FRAME", "GCRF") not in ("GCRF", "ICRF", "EME2000"):
         raise ValueError(f"{path}: only UTC time system and GCRF/EME2000 frames are read (got {meta})")
     if not times:
