@@ -137,15 +137,15 @@ class GriddedMSIS(Atmosphere):
         self._form = None
 
     def kernel_form(self):
-        """(kind, parameter vector, 2-D table) of the compiled density."""
-        nd, nh, nl, ns = self.logrho.shape
-        par = np.array([self.h[0], self.h[1] - self.h[0], nh, self.lat[0], self.lat[1] - self.lat[0], nl, ns,
-                        24.0 / ns, (float(self.epoch.mjd("UTC")) - self.mjd_noon0) * 86400.0,
-                        float(self.epoch.seconds_of_day("UTC")), nd])
-        return KIND, par, np.ascontiguousarray(self.logrho.reshape(nd, -1))
+        """(kind, parameter vector, 2-D table) of the compiled density, built on first use."""
+        if self._form is None:
+            nd, nh, nl, ns = self.logrho.shape
+            par = np.array([self.h[0], self.h[1] - self.h[0], nh, self.lat[0], self.lat[1] - self.lat[0], nl, ns,
+                            24.0 / ns, (float(self.epoch.mjd("UTC")) - self.mjd_noon0) * 86400.0,
+                            float(self.epoch.seconds_of_day("UTC")), nd])
+            self._form = (KIND, par, np.ascontiguousarray(self.logrho.reshape(nd, -1)))
+        return self._form
 
     def density(self, t, r_itrf, sun_gcrf=None, r_gcrf=None):
-        if self._form is None:
-            self._form = self.kernel_form()
-        _, par, tab = self._form
+        _, par, tab = self.kernel_form()
         return float(gridded_density(par, tab, float(t), np.asarray(r_itrf, float), np.zeros(3), np.zeros(3)))
