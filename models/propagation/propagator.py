@@ -236,10 +236,8 @@ class Propagator:
         if self.method.lower() == "abm" and not 2 <= int(self.order) <= 16:
             raise ValueError(f"integrator order must be within 2..16, got {self.order!r}")
         if self.method.lower() in ("rkf45", "abm"):
-            gm = next((c.field.gm for c in self.model.components if isinstance(c, EarthGravity)), 3.986004415e14)
-            inv_a = 2.0 / np.linalg.norm(x0[:3]) - float(x0[3:] @ x0[3:]) / gm
-            if inv_a > 0:
-                period = 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm)
+            period = orbital_period(self.model, x0)
+            if period is not None:
                 if self.step > period / 20:
                     raise ValueError(f"integrator step {self.step:g} s is above a twentieth of the orbital period "
                                      f"({period / 20:.0f} s): the fixed-step result would be meaningless")
@@ -404,12 +402,15 @@ def default_max_step(model: ForceModel, x0) -> float:
     (95 s), 0.1 mm at N = 120 (38 s); N = 30 at 170 s left 0.54 m.
     """
     degrees = [c.field.degree for c in model.components if isinstance(c, EarthGravity)]
-    gm = next((c.field.gm for c in model.components if isinstance(c, EarthGravity)), 3.986004415e14)
-    r = np.linalg.norm(x0[:3])
-    v2 = float(x0[3:] @ x0[3:])
-    inv_a = 2.0 / r - v2 / gm
-    period = 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm) if inv_a > 0 else 1e4
+    period = orbital_period(model, x0)
     n = max(degrees) if degrees else 0
-    return min(300.0, period / (n + 30))
+    return min(300.0, (period if period is not None else 1e4) / (n + 30))
+
+
+def orbital_period(model: ForceModel, x0):
+    """Keplerian period [s] of the state x0 with the model's central GM, or None if x0 is not bound."""
+    gm = next((c.field.gm for c in model.components if isinstance(c, EarthGravity)), 3.986004415e14)
+    inv_a = 2.0 / np.linalg.norm(x0[:3]) - float(x0[3:] @ x0[3:]) / gm
+    return 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm) if inv_a > 0 else None
 
 
