@@ -16,19 +16,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .container import FLAG_OUTLIER, FLAG_SLIP, Measurements, MeasurementError
-from .gps import almanac_constellation, read_sp3
+from .gps import GPSConstellation, almanac_constellation, read_sp3
 from .geometry import gps_range, integrated_doppler, isl_instantaneous, kband_range, navigation_solution, slr_range
 from .slr import load_stations
 
 DEFAULTS = {
     "span": None,                       # [t0, t1] s; default: the trajectories' common span
     "gaps": [],                         # [[t0, t1], ...] s past the epoch: no data of any kind
-    "gps_nav": {"enabled": False, "rate": 30.0, "sigma_position": 1.0, "velocity": False, "sigma_velocity": 0.05},
+    "gps_nav": {"enabled": False, "rate": 30.0, "sigma_position": 1.0, "velocity": False, "sigma_velocity": 0.05,
+                "correlated_sigma": 0.0, "correlation_s": 600.0},
     "gps": {"enabled": True, "rate": 30.0, "sigma_code": 0.4, "sigma_phase": 0.007, "elevation_mask_deg": 5.0,
             "channels": 12, "clock_initial": 300.0, "clock_random_walk": 0.5, "slip_probability": 0.0,
             "ambiguity_range": 100.0, "antenna_rtn": [0.0, 0.0, 0.0], "sp3": None,
             "outlier_fraction_code": 0.0, "outlier_fraction_phase": 0.0, "outlier_min": 5.0, "outlier_max": 50.0,
-            "phase_outlier_min": 0.05, "phase_outlier_max": 0.5},
+            "phase_outlier_min": 0.05, "phase_outlier_max": 0.5,
+            "orbit_error_m": 0.0, "clock_error_ns": 0.0, "error_correlation_s": 3600.0},
     "slr": {"enabled": True, "stations": "all", "sigma": 0.01, "elevation_mask_deg": 10.0, "normal_point": 5.0,
             "bias_sigma": 0.0, "pass_fraction": 1.0, "troposphere": True},
     "isl": {"enabled": False, "pairs": [], "kinds": ["kband_range", "isl_range_rate"], "rate": 5.0,
@@ -50,12 +52,13 @@ def _merge(base, user, where="tracking"):
     return out
 
 
-_POSITIVE = {"gps_nav": ("rate", "sigma_position", "sigma_velocity"),
-             "gps": ("rate", "sigma_code", "sigma_phase", "channels"),
+_POSITIVE = {"gps_nav": ("rate", "sigma_position", "sigma_velocity", "correlation_s"),
+             "gps": ("rate", "sigma_code", "sigma_phase", "channels", "error_correlation_s"),
              "slr": ("sigma", "normal_point"), "isl": ("rate", "sigma_range", "sigma_range_rate", "sigma_owd",
                                                       "count_interval")}
 _NON_NEGATIVE = {"gps": ("clock_initial", "clock_random_walk", "ambiguity_range", "outlier_min", "outlier_max",
-                         "phase_outlier_min", "phase_outlier_max"), "slr": ("bias_sigma",)}
+                         "phase_outlier_min", "phase_outlier_max", "orbit_error_m", "clock_error_ns"),
+                 "gps_nav": ("correlated_sigma",), "slr": ("bias_sigma",)}
 _FRACTIONS = {"gps": ("slip_probability", "outlier_fraction_code", "outlier_fraction_phase"),
               "slr": ("pass_fraction",)}
 
@@ -162,6 +165,55 @@ def simulate(trajectories: dict, rotation, config: dict | None = None, seed: int
     return meas, report
 
 
+# ---------------------------------------------------------------------------- correlated errors
+
+def gauss_markov(rng, t, sigma, tau, n=1):
+    """``n`` first-order Gauss-Markov series (stationary standard deviation ``sigma``, correlation
+    time ``tau`` s) at the times ``t``, shape (len(t), n); exact discretisation for any spacing."""
+    t = np.asarray(t, float)
+    out = np.empty((t.size, n))
+    if not t.size:
+        return out
+    out[0] = rng.normal(size=n) * sigma
+    phi = np.exp(-np.diff(t) / tau)
+    q = sigma * np.sqrt(1.0 - phi ** 2)
+    w = rng.normal(size=(t.size - 1, n))
+    for k in range(1, t.size):
+        out[k] = phi[k - 1] * out[k - 1] + q[k - 1] * w[k - 1]
+    return out
+
+
+class ProductError(GPSConstellation):
+    """A GPS constellation as it really is, against the product the estimators use: each satellite's
+    ITRF position carries a Gauss-Markov orbit error (``orbit_m`` per axis) and its clock an error
+    (``clock_ns``), both correlated over ``tau`` s along the satellite's pass.  The errors are drawn
+    on a 60 s grid over [t0, t1] (with a margin for the light time) and interpolated linearly."""
+
+    def __init__(self, base, rng, t0, t1, orbit_m, clock_ns, tau, step=60.0):
+        super().__init__(base.prns, base.rotation)
+        self.base = base
+        self.grid = np.arange(t0 - 2 * step, t1 + 3 * step, step)
+        ns = len(self.prns)
+        self.orbit = np.stack([gauss_markov(rng, self.grid, orbit_m, tau, 3) for _ in range(ns)]) if orbit_m > 0 \
+            else np.zeros((ns, self.grid.size, 3))
+        self.clock = np.stack([gauss_markov(rng, self.grid, clock_ns * 1e-9 * 299792458.0, tau, 1)[:, 0]
+                               for _ in range(ns)]) if clock_ns > 0 else np.zeros((ns, self.grid.size))
+
+    def _interp(self, table, idx, t):
+        k = np.clip(((t - self.grid[0]) / (self.grid[1] - self.grid[0])).astype(np.int64), 0, self.grid.size - 2)
+        f = (t - self.grid[k]) / (self.grid[1] - self.grid[0])
+        a, b = table[idx, k], table[idx, k + 1]
+        return a + (f[:, None] if a.ndim == 2 else f) * (b - a)
+
+    def positions_itrf(self, idx, t):
+        idx, t = np.asarray(idx), np.asarray(t, float)
+        return self.base.positions_itrf(idx, t) + self._interp(self.orbit, idx, t)
+
+    def clock_m(self, idx, t):
+        """The satellite clock error [m] the product does not hold (signal emitted early when positive)."""
+        return self._interp(self.clock, np.asarray(idx), np.asarray(t, float))
+
+
 # ---------------------------------------------------------------------------- navigation solutions
 
 def _grid(t0, t1, rate, gaps, report, key):
@@ -177,6 +229,9 @@ def _simulate_nav(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     kinds = ["nav_x", "nav_y", "nav_z"] + (["nav_vx", "nav_vy", "nav_vz"] if c["velocity"] else [])
     sig = [c["sigma_position"]] * 3 + ([c["sigma_velocity"]] * 3 if c["velocity"] else [])
     noisy = vals + rng.normal(size=vals.shape) * np.array(sig)
+    if c["correlated_sigma"] > 0:            # the navigation filter's slowly varying error, per axis
+        noisy[:, :3] += gauss_markov(rng, t, c["correlated_sigma"], c["correlation_s"], 3)
+        report.add("corrupted", f"nav {name}: correlated error (sigma {c['correlated_sigma']} m)", t.size)
     n = t.size
     report.add("counts", "nav", n * len(kinds))
     return Measurements(epoch, np.repeat(t, len(kinds)), np.tile(kinds, n), noisy.ravel(), np.tile(sig, n),
@@ -188,6 +243,14 @@ def _simulate_nav(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
 def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     gps = read_sp3(c["sp3"], rotation) if c["sp3"] else almanac_constellation(rotation)
     t = _grid(t0, t1, c["rate"], gaps, report, f"gps {name}")
+    clock_error = None
+    if c["orbit_error_m"] > 0 or c["clock_error_ns"] > 0:
+        # the truth constellation differs from the one the estimators are given by a product error
+        gps = ProductError(gps, np.random.default_rng(rng.integers(2 ** 63)), t0, t1, c["orbit_error_m"],
+                           c["clock_error_ns"], c["error_correlation_s"])
+        clock_error = gps.clock_m
+        report.add("corrupted", f"gps {name}: GPS orbit ({c['orbit_error_m']} m) and clock "
+                                f"({c['clock_error_ns']} ns) product errors", t.size)
     ns, ne = len(gps.prns), t.size
     # visibility from geometric elevation (no light time needed to decide)
     x = traj.state(t)
@@ -244,6 +307,9 @@ def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     report.add("corrupted", f"gps {name}: cycle slips", slips)
     code = g["rho"] + clk + rng.normal(size=n) * c["sigma_code"]
     phase = g["rho"] + clk + amb + rng.normal(size=n) * c["sigma_phase"]
+    if clock_error is not None:
+        code -= clock_error(s_idx, tk)
+        phase -= clock_error(s_idx, tk)
     fc = np.zeros(n, np.int64)
     fp = flag.copy()
     k_out = rng.random(n) < c["outlier_fraction_code"]

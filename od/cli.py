@@ -38,10 +38,11 @@ def build_parser():
     s.add_argument("-o", "--output", help="base folder for the run folder (default: the job's output_dir, 'runs')")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
-    c = sub.add_parser("calibrate", help="maneuver calibration: truth, tracking, batch OD with and without the burn")
+    c = sub.add_parser("calibrate", help="maneuver calibration: truth, tracking, and the telemetry, operational and precise methods")
     c.add_argument("job", nargs="?", help="calibration job (TOML); default: the 29 September 2004 GRACE case")
     c.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    c.add_argument("--seed", type=int, help="the seed of the errors and tracking noise (default: scenario.seed)")
     c.add_argument("--print-default", action="store_true", help="print the embedded default job and exit")
     fo = sub.add_parser("formation", help="the GRACE formation flight-dynamics study (tables, figures, report)")
     fo.add_argument("-o", "--output", help="base folder for the run folder (default: 'runs')")
@@ -56,6 +57,13 @@ def build_parser():
     fo.add_argument("--db-model", choices=("constant", "pitch2"), default=None,
                     help="run one drift cycle with this differential ballistic coefficient: held at its "
                          "260 km value or following the pitch angle as c*pitch^2; default: the job's cycles")
+    ca = sub.add_parser("campaign", help="a maneuver-calibration campaign (cases x methods x seeds) on Dask")
+    ca.add_argument("job", help="campaign job (TOML) with [campaign] and [[cases]], e.g. data/jobs/campaign_table1.toml")
+    ca.add_argument("-o", "--output", help="base folder of the campaign folder (default: the job's output_dir, 'runs')")
+    ca.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
+    ca.add_argument("--workers", type=int, help="local cluster worker processes (default: one per core)")
+    ca.add_argument("--serial", action="store_true", help="run the tasks in this process, one after another")
+    ca.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
@@ -91,6 +99,11 @@ def main(argv=None) -> int:
                 print(DEFAULT_FORMATION.read_text())
                 return 0
             return formation_main(args)
+        if args.command == "campaign":
+            if args.workers is not None and args.workers < 1:
+                raise JobError(f"--workers must be at least 1, got {args.workers}")
+            from od.apps.calibration.campaign import main as campaign_main
+            return campaign_main(args)
         if args.command == "tle":
             from od.apps.tle import main as tle_main
             return tle_main(args)

@@ -1,76 +1,94 @@
-"""The calibration job on its embedded default (the paper's 29 September 2004 case): the figures the
-issue asks for, asserted.  One run (~100 s) serves every test."""
+"""The calibration job on its embedded default (seed 001's 29 September 2004 case, with realistic
+error sources in the truth): the three methods against the truth, the no-calibration baseline,
+the report; the job checks; a two-burn case inside a GPS gap that must come out degraded."""
 import json
 import re
 
+import numpy as np
 import pytest
 
-from od.apps.calibrate import empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
+from od.apps.calibrate import DEFAULT_CALIBRATE, empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
+from od.apps.calibration import intervals_around, run_case
+from od.apps.jobs import JobError
 
 
 @pytest.fixture(scope="module")
 def calibration(tmp_path_factory):
     out = tmp_path_factory.mktemp("cal")
-    folder, summary, results = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base=out)
-    return folder, summary
+    folder, rep, results = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base=out)
+    return folder, rep
 
 
-def test_dv_within_half_a_percent(calibration):
-    _, s = calibration
-    assert abs(s["dv"]["error_percent"]) < 0.5
-    assert abs(s["dv"]["telemetry_error_percent"] + 3.0) < 0.01          # the a-priori was 3 % low
+def _burn(rep, method):
+    return rep["methods"][method]["burns"][0]
 
 
-def test_orbit_within_2_cm_of_the_truth(calibration):
-    _, s = calibration
-    assert s["runs"]["calibrated"]["orbit_rms_m"]["3d"] < 0.02
-    assert s["runs"]["calibrated"]["converged"]
+def test_precise_calibration_against_the_truth(calibration):
+    _, rep = calibration
+    b = _burn(rep, "precise")
+    assert rep["methods"]["precise"]["converged"] and not b["degraded"]
+    assert abs(b["error_percent"]) < 1.5               # the error sources make it imperfect (0.3 % here)
+    assert rep["methods"]["precise"]["orbit"]["rms_3d_m"] < 0.10
+    assert rep["methods"]["precise"]["slr"]["rms_window_m"] < 0.04
 
 
-def test_residuals_match_the_simulated_noise(calibration):
-    _, s = calibration
-    res = s["runs"]["calibrated"]["residuals"]
-    assert abs(res["gps_code"]["rms"] / 0.4 - 1) < 0.1
-    assert abs(res["gps_phase"]["rms"] / 0.007 - 1) < 0.1
-    assert 0.8 < res["chi2"]["normalised"] < 1.2
+def test_precise_beats_operational_beats_nothing(calibration):
+    _, rep = calibration
+    pre, op, tel = (abs(_burn(rep, m)["error_percent"]) for m in ("precise", "operational", "telemetry"))
+    assert rep["methods"]["operational"]["converged"]
+    assert op < 6.0 and tel < 6.0
+    assert pre < op
+    # the formal sigmas are of the right order: operational's is far larger than precise's
+    assert _burn(rep, "operational")["sigma_cm_s"] > 5 * _burn(rep, "precise")["sigma_cm_s"]
 
 
-def test_slr_residuals_with_and_without_calibration(calibration):
-    _, s = calibration
-    cal = s["runs"]["calibrated"]["slr"]
-    raw = s["runs"]["no burn modelled"]["slr"]
-    assert cal["rms_all_m"] < 0.02                                     # simulated noise 1 cm
-    assert raw["rms_all_m"] > 10 * cal["rms_all_m"]
-    assert s["runs"]["no burn modelled"]["residuals"]["gps_phase"]["rms"] > 10 * 0.007
+def test_telemetry_is_tsiolkovsky_of_the_telemetered_fuel(calibration):
+    _, rep = calibration
+    tb = rep["burns"][0]
+    from models.constants import G0
+    mass0 = 450.0 + rep["errors"]["drawn"]["mass_error_kg"]
+    expect = 70.0 * G0 * np.cos(np.radians(9.1)) * np.log(mass0 / (mass0 - tb["telemetry_fuel_kg"]))
+    assert _burn(rep, "telemetry")["dv_cm_s"] == pytest.approx(100 * expect, rel=1e-12)
 
 
-def test_ekf_with_smoother_within_twice_the_batch(calibration):
-    _, s = calibration
-    ekf = s["runs"]["ekf+rts"]
-    assert ekf["orbit_rms_m"]["3d"] < 2 * s["runs"]["calibrated"]["orbit_rms_m"]["3d"]
-    assert abs(ekf["residuals"]["gps_phase"]["rms"] / 0.007 - 1) < 0.2
-    assert 0.5 < ekf["nis_median"] < 1.5
+def test_residuals_match_the_noise_and_errors(calibration):
+    _, rep = calibration
+    res = rep["methods"]["precise"]["residuals"]
+    assert abs(res["gps_code"]["rms"] - 0.4) < 0.04                 # simulated code noise 0.4 m
+    assert 0.007 < res["gps_phase"]["rms"] < 0.02                   # 7 mm noise + cm-level product errors
+
+
+def test_no_calibration_baseline_is_worse(calibration):
+    _, rep = calibration
+    cal, nc = rep["methods"]["precise"], rep["methods"]["no-calibration"]
+    assert nc["burns"] == []
+    assert nc["slr"]["rms_window_m"] > 1.5 * cal["slr"]["rms_window_m"]
+    assert nc["residuals"]["gps_phase"]["rms"] > cal["residuals"]["gps_phase"]["rms"]
 
 
 def test_outputs_written(calibration):
-    folder, s = calibration
+    folder, rep = calibration
     names = {p.name for p in folder.iterdir()}
-    assert {"report.json", "measurements.csv", "calibrated_residuals.png", "no_burn_residuals.png",
-            "ekf_rts_residuals.png", "calibrated_statistics.json", "empirical_along_track.png",
-            "orbit_error_rtn.png", "slr_residuals.png"} <= names
-    white = json.loads((folder / "calibrated_statistics.json").read_text())["whiteness"]["gps_code"]
-    assert white["p_value"] > 1e-3                                      # white code residuals after calibration
-    assert json.loads((folder / "report.json").read_text())["dv"]["true_cm_s"] == pytest.approx(s["dv"]["true_cm_s"])
-    assert s["runs"]["calibrated"]["wall_s"] < 120                     # speed is benchmarked; this only guards
+    assert {"report.json", "calibration.csv", "measurements.csv", "precise_residuals.png",
+            "no_calibration_residuals.png", "empirical_along_track.png", "orbit_error_rtn.png", "slr_residuals.png",
+            "dv_error_by_method.png"} <= names
+    assert json.loads((folder / "report.json").read_text())["burns"][0]["true_dv_cm_s"] == \
+        pytest.approx(rep["burns"][0]["true_dv_cm_s"])
+    rows = (folder / "calibration.csv").read_text().splitlines()
+    assert rows[0].startswith("method,burn,") and len(rows) == 1 + 3          # three methods calibrate the burn
 
 
-def test_intervals_do_not_straddle_the_burn():
+def test_intervals_do_not_straddle_the_burns():
     iv = empirical_intervals(0.0, 86401.0, 900.0, 49953.0, 50017.3)
     assert (49953.0, 50017.3) in iv
-    for a, b in iv:
-        assert not (a < 49953.0 < b) and not (a < 50017.3 < b)
-    assert iv[0][0] == 0.0 and iv[-1][1] == 86401.0
-    assert all(b > a for a, b in iv) and all(iv[k][1] == iv[k + 1][0] for k in range(len(iv) - 1))
+    iv2 = intervals_around(0.0, 86401.0, 900.0, [(21600.0, 22120.0), (54000.0, 54580.0)])
+    for ivals, windows in ((iv, [(49953.0, 50017.3)]), (iv2, [(21600.0, 22120.0), (54000.0, 54580.0)])):
+        for w in windows:
+            assert w in ivals
+            for a, b in ivals:
+                assert not (a < w[0] < b) and not (a < w[1] < b)
+        assert ivals[0][0] == 0.0 and ivals[-1][1] == 86401.0
+        assert all(b > a for a, b in ivals) and all(ivals[k][1] == ivals[k + 1][0] for k in range(len(ivals) - 1))
 
 
 def test_tsiolkovsky():
@@ -79,38 +97,41 @@ def test_tsiolkovsky():
     assert abs(tsiolkovsky_dv(0.08, 70.0, 450.0, 64.3, 0.97) / dv - 0.97) < 1e-12
 
 
-def test_calibration_job_errors_name_the_key(tmp_path):
-    from od.apps.calibrate import DEFAULT_CALIBRATE
-    from od.apps.jobs import JobError
+@pytest.mark.parametrize("edit, message", [
+    (("\n[[burns]]\n", "\n[[burns]]\nthrust_mN = 80\n"), "burns[0].thrust_mN"),
+    (("\nedit_sigma = 5.0\n", "\nedit_sigma = 5.0\nempirical_sigma_nm = 5\n"), "estimation.empirical_sigma_nm"),
+    (("\n[truth]\n", "\n[truht]\n"), "unknown section [truht]"),
+    (('methods = ["telemetry",', 'methods = ["telepathy",'), "unknown method 'telepathy'"),
+    (('start = "2004-09-29T13:52:33"', 'start = "2004-09-30T13:52:33"'), "burns[0].start"),
+    (("[tracking]\n", "[tracking]\ngaps = [[0.0, 90000.0]]\n"), "tracking.gaps"),
+    (("[thrusters]", '[[burns]]\nstart = "2004-09-29T13:52:50"\nduration = 10.0\nthrust = 0.08\n\n[thrusters]'),
+     "overlaps"),
+])
+def test_calibration_job_errors_name_the_key(tmp_path, edit, message):
     text = DEFAULT_CALIBRATE.read_text()
-    for edit, message in ((("\n[burn]\n", "\n[burn]\nthrust_mN = 80\n"), "burn.thrust_mN"),
-                          (("\n[estimation]\n", "\n[estimation]\nempirical_sigma_nm = 5\n"), "estimation.empirical_sigma_nm"),
-                          (("\n[truth]\n", "\n[truht]\n"), "unknown section [truht]")):
-        p = tmp_path / "c.toml"
-        p.write_text(text.replace(*edit, 1))
-        with pytest.raises(JobError, match=re.escape(message)):
-            load_calibration_job(p)
+    assert edit[0] in text
+    p = tmp_path / "c.toml"
+    p.write_text(text.replace(*edit, 1))
+    with pytest.raises(JobError, match=re.escape(message)):
+        load_calibration_job(p)
 
 
-def test_a_filter_that_cannot_run_does_not_lose_the_batch_fits(tmp_path, monkeypatch):
-    """The EKF fails outright: the report and figures of both batch fits are still written, and the
-    filter is marked not converged with its reason."""
-    from od.apps import calibrate as C
-    from od.estimation import FilterDiverged
-    text = C.DEFAULT_CALIBRATE.read_text().replace("duration_h = 24.0", "duration_h = 3.0").replace(
-        'start = "2004-09-29T13:52:33"', 'start = "2004-09-29T01:30:00"').replace(
-        "degree = 120", "degree = 30").replace("order = 120", "order = 30").replace(
-        "degree = 100", "degree = 30").replace("order = 100", "order = 30")     # a short arc, one field degree
-    job = tmp_path / "short.toml"
-    job.write_text(text)
-
-    def broken(*a, **k):
-        raise FilterDiverged("EKF diverged at t = 0.0 s (test)", 0.0, None, None)
-    monkeypatch.setattr(C, "_ekf_run", broken)
-    folder, summary, _ = C.run_calibration(C.load_calibration_job(job), progress=lambda *a: None, out_base=tmp_path)
-    assert summary["runs"]["ekf+rts"] == {"converged": False, "message": "EKF diverged at t = 0.0 s (test)"}
-    report = json.loads((folder / "report.json").read_text())
-    assert report["runs"]["calibrated"]["converged"] and abs(report["dv"]["error_percent"]) < 5
-    for name in ("calibrated_residuals.png", "no_burn_residuals.png", "orbit_error_rtn.png"):
-        assert (folder / name).exists()
-    assert not (folder / "ekf_rts_residuals.png").exists()
+def test_two_burns_in_a_gps_gap_come_out_degraded(tmp_path):
+    """Seed 001's 28 March 2002: two long burns about 9 h apart... here 4 h apart in a 6 h gap of a
+    12 h arc (shortened for the test).  The precise calibration must flag both as degraded with the
+    reason, so that a campaign never averages them in."""
+    text = DEFAULT_CALIBRATE.read_text().replace("duration_h = 24.0", "duration_h = 12.0").replace(
+        'methods = ["telemetry", "operational", "precise", "no-calibration"]', 'methods = ["precise"]').replace(
+        "[tracking]\n", "[tracking]\ngaps = [[10800.0, 32400.0]]\n").replace(
+        'start = "2004-09-29T13:52:33"\nduration = 64.3', 'start = "2004-09-29T04:00:00"\nduration = 520.0').replace(
+        "[thrusters]", '[[burns]]\nstart = "2004-09-29T08:00:00"\nduration = 580.0\nthrust = 0.08\n\n[thrusters]').replace(
+        "degree = 120", "degree = 40").replace("order = 120", "order = 40").replace(
+        "degree = 100", "degree = 30").replace("order = 100", "order = 30")
+    p = tmp_path / "gap.toml"
+    p.write_text(text)
+    sc, res = run_case(load_calibration_job(p))
+    r = res["precise"]
+    assert len(r.burns) == 2 and r.degraded
+    for b in r.burns:
+        assert b["degraded"] and "no tracking" in b["degraded_reason"]
+        assert b["sigma_cm_s"] > 0                                     # a covariance is reported with the flag

@@ -29,8 +29,16 @@ __all__ = ["Atmosphere", "ExponentialAtmosphere", "HarrisPriester", "MSIS", "Gri
 
 def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
     """The density model named ``kind`` (job files): exponential, harris-priester, jacchia-roberts,
-    nrlmsise-00 or msis2.1."""
+    nrlmsise-00 or msis2.1, or nrlmsise-00-gridded / msis2.1-gridded (:class:`GriddedMSIS`, compiled;
+    ``days``: the span it covers from the epoch, 3 by default)."""
     kind = kind.lower().replace("_", "-")
+    if kind.endswith("-gridded"):
+        base = kind[:-len("-gridded")]
+        days = kw.pop("days", 3.0)
+        if base in ("nrlmsise-00", "nrlmsise00", "msis00"):
+            return GriddedMSIS(epoch, days, version=0, **kw)
+        if base in ("msis2.1", "msis21", "msis"):
+            return GriddedMSIS(epoch, days, version=2.1, **kw)
     if kind == "exponential":
         return ExponentialAtmosphere(**kw)
     if kind in ("harris-priester", "hp"):
@@ -42,4 +50,4 @@ def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
     if kind in ("jacchia-roberts", "jacchia71", "jacchia-1971", "j71"):
         return JacchiaRoberts(epoch, **kw)
     raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, jacchia-roberts, "
-                     "nrlmsise-00 or msis2.1")
+                     "nrlmsise-00 or msis2.1 (either with -gridded)")

@@ -167,11 +167,12 @@ class Job:
 
 
 def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path="job", extra=(),
-                     rotation=None) -> ForceModel:
+                     rotation=None, days=3.0) -> ForceModel:
     """The force model described by a job's [force_model] and [frames] tables for one satellite.
 
     ``extra``: further components (empirical accelerations, estimation-model burns); ``rotation``:
-    reuse an Earth-rotation object (truth and estimation then share the frame tables)."""
+    reuse an Earth-rotation object (truth and estimation then share the frame tables); ``days``: the
+    span a gridded atmosphere covers."""
     kind = fr.get("earth_rotation", "iau2006")
     kw = {}
     if kind == "constant":
@@ -210,6 +211,8 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
     sc = sat.spacecraft
     if atm_kind != "none":
         akw = {}
+        if atm_kind.endswith("-gridded"):
+            akw["days"] = days
         if atm_kind.startswith(("nrlmsise", "msis", "jacchia", "j71")):
             sw = fm.get("space_weather", "celestrak")
             if isinstance(sw, dict):

@@ -60,10 +60,16 @@ def eliminate_clocks(r, A, w, groups):
     return r, A
 
 
+#: the edited set has settled when fewer than this fraction of the rows changes between iterations
+EDIT_SETTLED = 1e-3
+
+
 class BatchLeastSquares:
     """``BatchLeastSquares(problem, edit_sigma=5, max_iterations=10, tolerance=1e-3).solve()`` -> Solution.
 
-    ``tolerance``: the epoch position correction [m] below which the iteration has converged;
+    ``tolerance``: the epoch position correction [m] below which the iteration has converged, once no
+    parameter moves by more than its a-priori sigma and the edited rows have settled (fewer than
+    ``EDIT_SETTLED`` of the rows changing between iterations);
     ``chunk``: rows per block of the normal equations; ``progress(row)``: called per iteration.
     """
 
@@ -134,6 +140,7 @@ class BatchLeastSquares:
         for it in range(1, self.max_iter + 1):
             t_it = time.perf_counter()
             pb.set_values(x)
+            x = pb.values()            # parameters with bounds (Cd >= 0) hold the clamped value: use it
             x_cart = pb.cartesian(x)[0]
             traj = pb.propagate(variational=True)
             r = self._residuals(traj)
@@ -148,7 +155,7 @@ class BatchLeastSquares:
             N, b, reduced = self._normal_equations(traj, r, w, P0, pb.apriori - x)
             if prefit is None:
                 prefit = reduced.copy()
-            dx = self._solve_normal(N, b)                   # dx = N^-1 b
+            dx = self._bounded_step(N, b, x)                # dx = N^-1 b, bounds respected
             x = x + dx
             rms_z = float(np.sqrt(np.mean((reduced[~edited] / m.sigma[~edited]) ** 2)))
             step = np.max(np.abs(dx) / np.where(np.isfinite(pb.sigma0) & (pb.sigma0 > 0), pb.sigma0, 1.0))
@@ -158,7 +165,8 @@ class BatchLeastSquares:
                         "wall_s": time.perf_counter() - t_it})
             if self.progress:
                 self.progress(log[-1])
-            if corr[:3].max() < self.tol and prev_corr < max(10 * self.tol, 0.05) and np.array_equal(edited, previous):
+            settled = np.count_nonzero(edited != previous) <= EDIT_SETTLED * len(m)
+            if corr[:3].max() < self.tol and prev_corr < max(10 * self.tol, 0.05) and settled and step < 1.0:
                 converged = True
                 break
             prev_corr = corr[:3].max()
@@ -202,9 +210,31 @@ class BatchLeastSquares:
             out[idx] = r[idx] - np.median(r[ref])
         return out
 
-    def _solve_normal(self, N, b):
+    def _bounded_step(self, N, b, x):
+        """The Gauss-Newton step; a parameter the step would carry past its bound (Cd >= 0) is held at
+        the bound and the others are solved with it fixed (an active set), so that the step the
+        other parameters take is the one that fits with the value the model will really use."""
+        plist = list(self.problem.parameters)
+        lo = np.array([p.minimum for p in plist])
+        hi = np.array([p.maximum for p in plist])
+        dx = self._solve_normal(N, b)
+        fixed = np.zeros(x.size, bool)
+        for _ in range(5):
+            out = ~fixed & ((x + dx < lo) | (x + dx > hi))
+            if not out.any():
+                break
+            fixed |= out
+            dc = np.clip(x + dx, lo, hi)[fixed] - x[fixed]
+            free = ~fixed
+            names = [n for n, f in zip(self.problem.names, free) if f]
+            dx = np.zeros(x.size)
+            dx[fixed] = dc
+            dx[free] = self._solve_normal(N[np.ix_(free, free)], b[free] - N[np.ix_(free, fixed)] @ dc, names)
+        return dx
+
+    def _solve_normal(self, N, b, names=None):
         """Cholesky solve of the equilibrated normal equations; raises Unobservable when singular."""
-        names = self.problem.names
+        names = self.problem.names if names is None else names
         d = np.sqrt(np.diag(N))
         if np.any(d <= 0) or not np.all(np.isfinite(d)):
             bad = [names[i] for i in np.nonzero(~(d > 0))[0]]
