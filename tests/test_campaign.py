@@ -1,0 +1,103 @@
+"""`od campaign`: tasks per case, method and seed on Dask, atomic per-task results, resumable, a failed
+task reported without stopping the others, the report rebuilt from the task files."""
+import json
+
+import pytest
+
+from od.apps.calibration import campaign as C
+from od.apps.jobs import JobError
+
+CAMPAIGN = """
+[campaign]
+name = "mini"
+base = "default_calibrate.toml"
+methods = ["telemetry", "operational"]
+seeds = [1, 2]
+
+[[cases]]
+name = "short-a"
+paper = { slr_points = 10, slr_no_calibration_cm = 47.0, slr_calibrated_cm = 0.7 }
+scenario = { epoch = "2004-09-29T00:00:00", duration_h = 6.0 }
+truth = { degree = 20, order = 20 }
+estimation = { degree = 20, order = 20 }
+[[cases.burns]]
+start = "2004-09-29T03:00:00"
+duration = 64.3
+thrust = 0.08
+
+[[cases]]
+name = "short-b"
+scenario = { epoch = "2004-09-29T00:00:00", duration_h = 6.0 }
+truth = { degree = 20, order = 20 }
+estimation = { degree = 20, order = 20 }
+[[cases.burns]]
+start = "2004-09-29T02:30:00"
+duration = 174.5
+thrust = 0.08
+"""
+
+
+@pytest.fixture
+def campaign_file(tmp_path):
+    p = tmp_path / "mini.toml"
+    p.write_text(CAMPAIGN)
+    return p
+
+
+def test_campaign_on_dask_is_resumable(campaign_file, tmp_path):
+    camp = C.load_campaign(campaign_file)
+    out = C.run_campaign(camp, tmp_path / "runs", workers=2, progress=False, log=lambda *a: None)
+    assert out["ran"] == 8 and not out["failed"] and out["workers"] == 2
+    tasks = sorted((out["folder"] / "tasks").glob("*.json"))
+    assert len(tasks) == 8
+    t = json.loads(tasks[0].read_text())
+    assert t["status"] == "done" and t["result"]["burns"][0]["true_dv_cm_s"] > 0
+    rows = (out["folder"] / "campaign.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8
+    report = (out["folder"] / "report.md").read_text()
+    assert "| operational |" in report and "Table 1" in report and "47.0" in report
+    # the operational calibration of a 6 h arc against the truth: within a few per cent
+    for r in rows[1:]:
+        cells = dict(zip(rows[0].split(","), r.split(",")))
+        if cells["method"] == "operational":
+            assert abs(float(cells["error_percent"])) < 10
+    assert (out["folder"] / "fig2_calibration_vs_duration.png").exists()
+    again = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
+    assert again["ran"] == 0 and again["skipped"] == 8
+
+
+def test_a_failed_task_is_reported_and_the_others_finish(campaign_file, tmp_path, monkeypatch):
+    import od.apps.calibration.methods as M
+    real = M.run_method
+
+    def flaky(name, sc, x0=None, progress=None):
+        if name == "operational" and sc.seed == 2:
+            raise RuntimeError("simulated worker failure")
+        return real(name, sc, x0)
+    monkeypatch.setattr(M, "run_method", flaky)
+    camp = C.load_campaign(campaign_file)
+    camp["order"] = ["short-a"]
+    out = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
+    assert out["ran"] == 4 and len(out["failed"]) == 1
+    assert "simulated worker failure" in out["failed"][0]["error"]
+    assert len(list((out["folder"] / "tasks").glob("*.json"))) == 3
+    assert "FAILED" in (out["folder"] / "report.md").read_text()
+    monkeypatch.setattr(M, "run_method", real)
+    retry = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
+    assert retry["ran"] == 1 and not retry["failed"]                   # only the failed task runs again
+    assert "FAILED" not in (out["folder"] / "report.md").read_text()
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('methods = ["telemetry", "operational"]', 'methods = ["telemetry", "astrology"]'), "unknown method 'astrology'"),
+    (('name = "short-b"', 'name = "short-a"'), "repeats an earlier case"),
+    (('start = "2004-09-29T02:30:00"', 'start = "2004-09-29T07:30:00"'), "short-b"),
+    (('base = "default_calibrate.toml"', 'base = "nowhere.toml"'), "campaign.base"),
+    (('[[cases]]\nname = "short-b"', '[[cases]]\nname = "short-b"\ncolour = "red"'), "colour"),
+])
+def test_campaign_job_errors_name_the_key(tmp_path, edit, message):
+    assert edit[0] in CAMPAIGN
+    p = tmp_path / "bad.toml"
+    p.write_text(CAMPAIGN.replace(*edit, 1))
+    with pytest.raises(JobError, match=message):
+        C.load_campaign(p)
