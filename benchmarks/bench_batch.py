@@ -1,6 +1,7 @@
 """Batch least-squares speed and memory.
 
-Targets: the default day-long calibration batch in at most 60 s and 2 GB; a 6 h arc of
+Targets: `od calibrate` (the default case, every method) end to end in at most 60 s, one precise
+calibration of the day in at most 30 s, 2 GB; a 6 h arc of
 30 s GPS position fixes estimating state, Cd and one burn in at most 3 s (Orekit's
 BatchLSEstimator: 11-22 s on this machine for that case).
 Run: python benchmarks/bench_batch.py
@@ -55,20 +56,31 @@ def nav_case():
 
 def main():
     nav_case()
+    job = load_calibration_job(None)
     t0 = time.perf_counter()
-    folder, s, _ = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base="/tmp/odbench")
+    folder, rep, results = run_calibration(job, progress=lambda *a: None, out_base="/tmp/odbench")
     total = time.perf_counter() - t0
-    cal = s["runs"]["calibrated"]
+    tm = rep["timing_s"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"calibration default: whole job {total:.1f} s (truth propagation {s['timing_s']['truth_propagation_s']:.1f} s, "
-          f"simulation {s['timing_s']['simulation_s']:.1f} s, bootstrap {s['timing_s']['bootstrap_s']:.1f} s)")
-    print(f"  day-long batch solve: {cal['wall_s']:.1f} s, {cal['iterations']} iterations "
-          f"(per iteration {', '.join(f'{x:.1f}' for x in cal['per_iteration_s'])} s, plus the final covariance pass)")
+    print(f"od calibrate default, end to end: {total:.1f} s (target 60 s: {total / 60.0:.2f}x); truth propagation "
+          f"{tm['truth_propagation_s']:.1f} s, tracking simulation {tm['simulation_s']:.1f} s, bootstrap "
+          f"{tm['bootstrap_s']:.1f} s, report and figures {total - tm['total_s']:.1f} s")
+    for name, r in results.items():
+        b = r.burns[0] if r.burns else None
+        print(f"  {name:>15s}: {r.wall_s:5.1f} s" + (f"; dv error {b['error_percent']:+.3f} %" if b else "")
+              + (f"; {r.details['iterations']} iterations" if "iterations" in r.details else ""))
+    precise = tm["bootstrap_s"] + results["precise"].wall_s
+    print(f"  one precise calibration of the day (bootstrap + batch): {precise:.1f} s (target 30 s: "
+          f"{precise / 30.0:.2f}x); with the truth and tracking: {precise + tm['truth_propagation_s'] + tm['simulation_s']:.1f} s")
     print(f"  peak memory of this process: {peak:.0f} MB")
-    print(f"  dv error {s['dv']['error_percent']:+.3f} %, 3D orbit RMS {cal['orbit_rms_m']['3d'] * 100:.2f} cm")
-    ekf = s["runs"]["ekf+rts"]
-    print(f"  EKF + RTS smoother: {ekf['wall_s']:.1f} s, {ekf['measurements_per_s']:.0f} measurements/s, "
-          f"3D orbit RMS {ekf['orbit_rms_m']['3d'] * 100:.2f} cm, dv error {ekf['dv_error_percent']:+.3f} %")
+    from od.apps.calibration import run_method
+    from od.apps.calibration.scenario import make_scenario
+    from od.apps.calibration.methods import bootstrap_state
+    sc = make_scenario(job)
+    ekf = run_method("precise-ekf", sc, bootstrap_state(sc))
+    print(f"  EKF + RTS smoother on the same case: {ekf.wall_s:.1f} s, {ekf.details['measurements_per_s']:.0f} "
+          f"measurements/s, 3D orbit RMS {ekf.orbit['rms_3d_m'] * 100:.2f} cm, dv error "
+          f"{ekf.burns[0]['error_percent']:+.3f} % (batch {results['precise'].burns[0]['error_percent']:+.3f} %)")
 
 
 if __name__ == "__main__":

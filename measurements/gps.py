@@ -51,6 +51,18 @@ class GPSConstellation:
         return (self.positions(idx, np.asarray(t) + h) - self.positions(idx, np.asarray(t) - h)) / (2 * h)
 
 
+class ShiftedConstellation(GPSConstellation):
+    """``base`` read from a later epoch: t = 0 here is ``offset`` s past the base's epoch, and
+    ``rotation`` is the Earth rotation of that later epoch (a short arc inside a longer case)."""
+
+    def __init__(self, base: GPSConstellation, offset: float, rotation):
+        super().__init__(base.prns, rotation)
+        self.base, self.offset = base, float(offset)
+
+    def positions_itrf(self, idx, t):
+        return self.base.positions_itrf(np.asarray(idx), np.asarray(t, float) + self.offset)
+
+
 def rotate_to_gcrf(rotation, t, r_itrf):
     """Vectorised ITRF -> GCRF using the rotation's node tables (or per-time matrices)."""
     if hasattr(rotation, "fast_tables"):

@@ -27,10 +27,12 @@ import numpy as np
 from models.files import atomic_write_text, safe_filename, write_json
 
 from ..jobs import JobError, check_table, checked_name, read_toml
-from .job import METHODS, check_calibration_job
+from .job import ERROR_SOURCES, METHODS, check_calibration_job
 
 CAMPAIGN_SCHEMA = {"name": (str, True), "base": (str, True), "methods": (list, False), "seeds": (list, False),
-                   "output_dir": (str, False)}
+                   "output_dir": (str, False), "budget": (bool, False), "cases_from": (str, False)}
+#: [errors] keys that set how a source behaves rather than its size: kept with the source they shape
+SHAPE_KEYS = {"gps_products": ("gps_error_correlation_s",), "atmosphere": ("density_correlation_h",)}
 CASE_KEYS = {"name", "paper", "scenario", "satellite", "burns", "thrusters", "telemetry", "errors", "truth",
              "estimation", "baseline", "operational", "tracking"}
 PAPER_KEYS = {"slr_points": (int, False), "slr_no_calibration_cm": ((int, float), False),
@@ -76,7 +78,12 @@ def load_campaign(path) -> dict:
                            f"or among the shipped jobs")
         base_path = alt
     base = read_toml(base_path)
-    cases = raw.get("cases", [])
+    cases = list(raw.get("cases", []))
+    if "cases_from" in camp:                       # the cases of another campaign job, then this file's
+        other = p.parent / camp["cases_from"]
+        if not other.exists():
+            raise JobError(f"{p}: 'campaign.cases_from': no campaign job {camp['cases_from']!r} next to this one")
+        cases = list(read_toml(other).get("cases", [])) + cases
     if not isinstance(cases, list) or not cases:
         raise JobError(f"{p}: a campaign needs one or more [[cases]]")
     jobs, papers, names = {}, {}, []
@@ -104,8 +111,39 @@ def load_campaign(path) -> dict:
             jobs[name] = check_calibration_job(job, f"{p} [{where} {name}]")
         except JobError as exc:
             raise JobError(str(exc)) from None
+    variants = {}
+    if camp.get("budget", False):
+        jobs, names, papers = _budget_variants(jobs, names, papers, p, variants)
     return {"path": str(p), "name": camp["name"], "methods": list(methods), "seeds": list(seeds),
-            "output_dir": camp.get("output_dir", "runs"), "jobs": jobs, "paper": papers, "order": names}
+            "output_dir": camp.get("output_dir", "runs"), "jobs": jobs, "paper": papers, "order": names,
+            "variants": variants}
+
+
+def _budget_variants(jobs, names, papers, p, variants):
+    """An error budget: each case once per error source alone, once with all and once with none."""
+    out_jobs, out_names, out_papers = {}, [], {}
+    for name in names:
+        raw = {k: v for k, v in jobs[name].items() if not k.startswith("_")}
+        errors = raw.get("errors", {})
+        for source in ("none", *ERROR_SOURCES, "all"):
+            if source == "all":
+                keep = dict(errors)
+            elif source == "none":
+                keep = {}
+            else:
+                keys = ERROR_SOURCES[source] + SHAPE_KEYS.get(source, ())
+                keep = {k: v for k, v in errors.items() if k in keys}
+                if not any(k in errors for k in ERROR_SOURCES[source]):
+                    continue                              # the base job does not have this source
+            vname = f"{name}+{source}"
+            job = copy.deepcopy(raw)
+            job["errors"] = keep
+            job["scenario"]["name"] = vname
+            out_jobs[vname] = check_calibration_job(job, f"{p} [{vname}]")
+            out_names.append(vname)
+            out_papers[vname] = papers.get(name, {})
+            variants[vname] = (name, source)
+    return out_jobs, out_names, out_papers
 
 
 def task_name(case, method, seed):
@@ -122,7 +160,7 @@ def run_task(job: dict, method: str, seed: int, out_file: str) -> dict:
     case = job["_case"]
     try:
         sc = make_scenario(job, seed)
-        x0 = bootstrap_state(sc) if method in ("precise", "no-calibration", "precise-ekf") else None
+        x0 = bootstrap_state(sc) if method in ("precise", "no-calibration", "precise-ekf", "detection") else None
         res = run_method(method, sc, x0)
         rep = summary(sc, {method: res})
         out = {"status": "done", "case": case.name, "method": method, "seed": seed,

@@ -43,7 +43,7 @@ def campaign_rows(camp, tasks):
         history = []                                     # precise efficiencies of earlier burns (this seed)
         for case in camp["order"]:
             job = camp["jobs"][case]
-            durations = [b.duration for b in job["_case"].burns]
+            durations = {b.name: b.duration for b in job["_case"].burns}
             tel = by.get((case, "telemetry", seed))
             pre = by.get((case, "precise", seed))
             for method in camp["methods"]:
@@ -53,7 +53,7 @@ def campaign_rows(camp, tasks):
                 r = t["result"]
                 for k, b in enumerate(r["burns"]):
                     row = {"case": case, "burn": b["name"], "method": method, "seed": seed,
-                           "duration_s": durations[k], "converged": r["converged"],
+                           "duration_s": durations.get(b["name"]), "converged": r["converged"],
                            "degraded": bool(b.get("degraded")) or not r["converged"],
                            **{c: b.get(c) for c in ("dv_cm_s", "sigma_cm_s", "true_dv_cm_s", "error_percent",
                                                     "degraded_reason")}}
@@ -88,14 +88,128 @@ def write_campaign_report(camp, folder: Path, run_info: dict):
                                                                 "paper_no_calibration_cm", "paper_calibrated_cm",
                                                                 "points", "no_calibration_cm", "calibrated_cm")))
     stats = _method_stats(rows)
+    budget = _budget(camp, rows) if camp.get("variants") else None
     md = _markdown(camp, rows, table1, stats, failed, run_info)
+    if "detection" in camp["methods"]:
+        md += _detection_markdown(camp, tasks)
+    if budget:
+        atomic_write_text(folder / "budget.csv", csv_text(budget, ("case", "method", "source", "seeds",
+                                                                   "rms_error_percent", "mean_error_percent",
+                                                                   "effect_rms_percent", "share_percent")))
+        md += _budget_markdown(budget)
+        _budget_figure(folder / "error_budget.png", budget)
     atomic_write_text(folder / "report.md", md)
     if rows:
         _fig2(folder / "fig2_calibration_vs_duration.png", rows, camp)
     _fig3(folder / "fig3_residuals.png", camp, tasks)
     _fig4(folder / "fig4_empirical_along_track.png", camp, tasks)
     _fig56(folder / "fig5_6_orbit_error_rtn.png", camp, tasks)
-    return {"rows": rows, "table1": table1, "stats": stats, "failed": failed}
+    return {"rows": rows, "table1": table1, "stats": stats, "failed": failed, "budget": budget}
+
+
+def _detection_markdown(camp, tasks):
+    """Hit rate, start-time and dv errors, false alarms of the detection tasks."""
+    det = [t for t in tasks if t["method"] == "detection"]
+    if not det:
+        return ""
+    L = ["", "## Maneuver detection (burn epochs withheld)", "",
+         "| case | seed | burns | found | false alarms | rejected candidates | start error [s] | start sigma [s] | "
+         "duration error [s] | dv error [%] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    hits = total = fa = 0
+    start_err = []
+    for t in sorted(det, key=lambda t: (camp["order"].index(t["case"]) if t["case"] in camp["order"] else 0, t["seed"])):
+        r = t["result"]
+        hits += r["hits"]
+        total += r["burns_count"]
+        fa += r["false_alarms"]
+        for b in r["burns"] if isinstance(r["burns"], list) else []:
+            start_err.append(b["start_error_s"])
+        se = "; ".join(f"{b['start_error_s']:+.1f}" for b in r["burns"]) or "-"
+        ss = "; ".join(_fmt(b["start_sigma_s"], ".1f") for b in r["burns"]) or "-"
+        de = "; ".join(f"{b['duration_error_s']:+.1f}" for b in r["burns"]) or "-"
+        ve = "; ".join(f"{b['error_percent']:+.2f}" for b in r["burns"]) or "-"
+        L.append(f"| {t['case']} | {t['seed']} | {r['burns_count']} | "
+                 f"{r['hits']} | {r['false_alarms']} | {r['rejected_candidates']} | {se} | {ss} | {de} | {ve} |")
+    e = np.abs(np.array(start_err)) if start_err else np.array([np.nan])
+    L += ["", f"Hit rate {hits} of {total}" + (f" ({100 * hits / total:.0f} %)" if total else "")
+          + f"; false alarms {fa}; start error median {np.nanmedian(e):.1f} s, max {np.nanmax(e):.1f} s."]
+    return "\n".join(L) + "\n"
+
+
+def _budget(camp, rows):
+    """Per base case, method and error source: the effect of the source alone on the dv error, seed
+    by seed against the 'none' variant of the same seed (same tracking noise: the difference is the
+    source's), its RMS over the seeds, and its share of the sum of the single-source variances."""
+    out = []
+    err = {}
+    for r in rows:
+        if r["case"] not in camp["variants"] or r["degraded"] or r["error_percent"] is None \
+                or not math.isfinite(r["error_percent"]):
+            continue
+        base, source = camp["variants"][r["case"]]
+        err[(base, r["method"], source, r["seed"])] = r["error_percent"]
+    for base in dict.fromkeys(b for b, _ in camp["variants"].values()):
+        for method in camp["methods"]:
+            sources = list(dict.fromkeys(src for (b, m, src, _) in err if b == base and m == method))
+            if not sources:
+                continue
+            effect, raw = {}, {}
+            for src in sources:
+                seeds = [s for s in camp["seeds"] if (base, method, src, s) in err]
+                raw[src] = np.array([err[(base, method, src, s)] for s in seeds])
+                paired = [err[(base, method, src, s)] - err[(base, method, "none", s)] for s in seeds
+                          if (base, method, "none", s) in err]
+                effect[src] = np.array(paired) if src not in ("none",) and paired else raw[src]
+            singles = {k: float(np.mean(v ** 2)) for k, v in effect.items() if k not in ("all", "none")}
+            total = sum(singles.values()) or 1.0
+            for src in sources:
+                v = raw[src]
+                out.append({"case": base, "method": method, "source": src, "seeds": int(v.size),
+                            "rms_error_percent": float(np.sqrt(np.mean(v ** 2))),
+                            "mean_error_percent": float(np.mean(v)),
+                            "effect_rms_percent": float(np.sqrt(np.mean(effect[src] ** 2))),
+                            "share_percent": 100 * singles[src] / total if src in singles else None})
+    return out
+
+
+def _budget_markdown(budget):
+    L = ["", "## Error budget (Monte Carlo, each source alone)", "",
+         "RMS dv error over the seeds with one error source on; its effect is the difference from the "
+         "'none' run of the same seed (same tracking noise), and the share is the effect's variance over "
+         "the sum of the single-source effect variances. 'none' is what remains without any error source "
+         "(the truth and estimation models still differ, the noise is there); 'all' has every source.", "",
+         "| case | method | source | seeds | RMS error [%] | mean error [%] | effect RMS [%] | share [%] |",
+         "|---|---|---|---|---|---|---|---|"]
+    for b in sorted(budget, key=lambda r: (r["case"], r["method"], -(r["share_percent"] or -1))):
+        L.append(f"| {b['case']} | {b['method']} | {b['source']} | {b['seeds']} | {b['rms_error_percent']:.3f} | "
+                 f"{b['mean_error_percent']:+.3f} | {b['effect_rms_percent']:.3f} | {_fmt(b['share_percent'], '.1f')} |")
+    doms = {}
+    for b in budget:
+        if b["share_percent"] is not None:
+            key = (b["case"], b["method"])
+            if key not in doms or b["share_percent"] > doms[key]["share_percent"]:
+                doms[key] = b
+    L += ["", "Dominant source per method: " + "; ".join(
+        f"{m} ({c}): {b['source']} ({b['share_percent']:.0f} %)" for (c, m), b in sorted(doms.items())) + ".",
+        "Beside the paper: precise 0.96 %, operational 3.81 % mean calibration error (real data, relative to "
+        "the telemetry)."]
+    return "\n".join(L) + "\n"
+
+
+def _budget_figure(path, budget):
+    plt = _plt()
+    methods = list(dict.fromkeys(b["method"] for b in budget))
+    fig, ax = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 4), squeeze=False)
+    for a, m in zip(ax[0], methods):
+        sel = [b for b in budget if b["method"] == m]
+        sel.sort(key=lambda b: b["rms_error_percent"])
+        a.barh([b["source"] for b in sel], [b["rms_error_percent"] for b in sel],
+               color=["grey" if b["source"] in ("all", "none") else "tab:blue" for b in sel])
+        a.set_xscale("log")
+        a.set_title(m)
+        a.set_xlabel("RMS dv error [%]")
+    fig.tight_layout()
+    save_figure(fig, path)
 
 
 def _table1(camp, tasks):

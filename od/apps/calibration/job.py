@@ -24,7 +24,9 @@ from ..jobs import (FORCE_SCHEMA, NUMBER, PARAMETER, JobError, ParameterSetting,
 DEFAULT_CALIBRATE = DATA_DIR / "jobs" / "default_calibrate.toml"
 FORCE_KEYS = tuple(FORCE_SCHEMA)
 #: the calibration methods, in report order: seed 001 section 3, the no-calibration baseline and the filter
-METHODS = ("telemetry", "operational", "precise", "no-calibration", "precise-ekf")
+METHODS = ("telemetry", "operational", "precise", "no-calibration", "precise-ekf", "detection")
+#: the methods that calibrate given burns (the others also run on a day with no burn)
+BURN_METHODS = ("telemetry", "operational", "precise", "precise-ekf")
 DEFAULT_METHODS = ("telemetry", "operational", "precise", "no-calibration")
 
 ERROR_SCHEMA = {
@@ -63,6 +65,10 @@ CALIBRATION_SCHEMA = {
                  "edit_sigma": (NUMBER, False)},
     "operational": {"arc_h": (NUMBER, False), "sigma_position": (NUMBER, False), "dv_sigma": (NUMBER, False),
                     "update_h": (NUMBER, False), "degree": (int, False)},
+    "detection": {"interval_min": (NUMBER, False), "empirical_sigma": (NUMBER, False), "threshold": (NUMBER, False),
+                  "min_acceleration": (NUMBER, False), "arc_min": (NUMBER, False), "thrust": (NUMBER, False),
+                  "grid_s": (NUMBER, False), "min_significance": (NUMBER, False), "min_chi2_drop": (NUMBER, False),
+                  "degree": (int, False)},
     "satellite": None, "tracking": None,
 }
 BURN_SCHEMA = {"start": (str, False), "start_s": (NUMBER, False), "duration": (NUMBER, True),
@@ -73,7 +79,9 @@ _POSITIVE = {"scenario": ("duration_h", "duration"), "thrusters": ("isp",), "tel
                             "sigma_code", "sigma_phase"),
              "baseline": ("empirical_sigma", "empirical_interval_min", "edit_sigma"),
              "operational": ("arc_h", "sigma_position", "dv_sigma", "update_h", "degree"),
-             "errors": ("gps_error_correlation_s", "density_correlation_h")}
+             "errors": ("gps_error_correlation_s", "density_correlation_h"),
+             "detection": ("interval_min", "empirical_sigma", "threshold", "min_acceleration", "arc_min", "thrust",
+                           "grid_s", "min_significance", "min_chi2_drop", "degree")}
 _NON_NEGATIVE = {"errors": ("gps_orbit_m", "gps_clock_ns", "attitude_deg", "thrust_direction_deg", "ramp_s",
                             "timing_ms", "mass_kg", "density_factor", "efficiency_sigma", "mass_flow")}
 
@@ -99,16 +107,22 @@ def check_calibration_job(raw: dict, p) -> dict:
         if sec not in CALIBRATION_SCHEMA:
             raise JobError(f"{p}: unknown section [{sec}]; allowed: {', '.join(CALIBRATION_SCHEMA)}")
         if sec == "burns":
-            if not isinstance(val, list) or not val or not all(isinstance(b, dict) for b in val):
+            if not isinstance(val, list) or not all(isinstance(b, dict) for b in val):
                 raise JobError(f"{p}: 'burns' must be one or more [[burns]] tables")
             continue
         if not isinstance(val, dict):
             raise JobError(f"{p}: [{sec}] must be a table")
         if CALIBRATION_SCHEMA[sec] is not None:
             check_table(val, CALIBRATION_SCHEMA[sec], sec, p)
+    methods = raw.get("scenario", {}).get("methods", list(DEFAULT_METHODS))
+    needs_burns = isinstance(methods, list) and any(m in BURN_METHODS for m in methods)
     for sec in ("scenario", "satellite", "burns", "thrusters", "truth", "estimation"):
+        if sec == "burns" and not needs_burns:
+            raw.setdefault("burns", [])
         if sec not in raw:
-            raise JobError(f"{p}: missing section [{sec}]" if sec != "burns" else f"{p}: missing [[burns]]")
+            raise JobError(f"{p}: missing section [{sec}]" if sec != "burns" else
+                           f"{p}: missing [[burns]] (the methods {', '.join(m for m in methods if m in BURN_METHODS)} "
+                           "calibrate given burns)")
     for sec, keys in _POSITIVE.items():
         for k in keys:
             v = raw.get(sec, {}).get(k)
@@ -174,6 +188,7 @@ class Case:
     dv: ParameterSetting
     baseline: dict = field(default_factory=dict)
     operational: dict = field(default_factory=dict)
+    detection: dict = field(default_factory=dict)
 
     def satellite(self, x0, mass0=None):
         """A fresh estimation satellite (own spacecraft) from x0 with the a-priori Cd and Cr."""
@@ -243,7 +258,7 @@ def make_case(raw) -> Case:
                 parameter_setting(est.get("cd"), "estimation.cd", path, 2.0),
                 parameter_setting(est.get("cr"), "estimation.cr", path, 1.0),
                 parameter_setting(est.get("dv", {"estimate": True, "sigma": 0.005}), "estimation.dv", path, 0.0),
-                dict(raw.get("baseline", {})), dict(raw.get("operational", {})))
+                dict(raw.get("baseline", {})), dict(raw.get("operational", {})), dict(raw.get("detection", {})))
 
 
 def _gaps(gaps, duration, path):

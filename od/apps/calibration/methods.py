@@ -36,7 +36,7 @@ from ..jobs import ParameterSetting, apply_parameter_settings, make_force_model
 from .scenario import Scenario
 
 #: a burn's calibration is flagged degraded when its dv sigma exceeds this fraction of its dv
-DEGRADED_RELATIVE_SIGMA = 0.02
+DEGRADED_RELATIVE_SIGMA = 0.10
 #: ... or when no tracking falls within this many seconds of the burn
 DEGRADED_DATA_WINDOW = 900.0
 #: the orbit error "around the burn": this many seconds either side of its middle
@@ -252,7 +252,7 @@ def bootstrap_state(sc: Scenario, progress=lambda *a: None):
     case, est = sc.case, sc.case.est
     x0_apriori = case.truth_sat.x0 + np.asarray(est.get("x0_error", [20, -15, 10, 0.02, -0.015, 0.01]), float)
     t0 = time.perf_counter()
-    t_cut = min(3 * 3600.0, case.burns[0].start)
+    t_cut = min(3 * 3600.0, case.burns[0].start) if case.burns else 3 * 3600.0
     gps = weighted(sc)
     short = gps.subset(gps.t <= t_cut)
     if len(short) < 200:
@@ -285,7 +285,7 @@ def reduced_dynamic(sc: Scenario, x0, with_burns=True, label="precise", progress
         ivals = intervals_around(0.0, case.duration + 1.0, step, [(b.start, b.end) for b in case.burns])
     else:
         step = float(case.baseline.get("empirical_interval_min", est.get("empirical_interval_min", 15.0))) * 60.0
-        sigma = float(case.baseline.get("empirical_sigma", 1e-7))
+        sigma = float(case.baseline.get("empirical_sigma", 2e-9))
         ivals = intervals_around(0.0, case.duration + 1.0, step, [])
     # the baseline keeps every row unless told otherwise: editing would reject the very data the
     # unmodelled burn disturbs (the residuals of seed 001 Fig. 3a)
@@ -366,6 +366,12 @@ def operational(sc: Scenario, progress=lambda *a: None) -> MethodResult:
             messages.append(f"{plan.name}: no navigation data in the arc")
             continue
         ta, tb = float(nav.t[k].min()), float(nav.t[k].max())      # the arc starts on its first fix
+        if not (ta < plan.start and plan.end < tb):
+            entries.append({"name": plan.name, "dv_cm_s": float("nan"), "sigma_cm_s": float("nan"), "degraded": True,
+                            "degraded_reason": "no navigation fixes on both sides of the burn",
+                            "error_percent": float("nan"), "true_dv_cm_s": 100 * truth.dv})
+            messages.append(f"{plan.name}: no navigation data on both sides of the burn")
+            continue
         epoch = case.epoch + ta
         rot = make_rotation("iau2006", epoch)
         sub = nav.subset(k)
@@ -471,8 +477,13 @@ def precise_ekf(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult
     return res
 
 
+def _detection(sc, x0=None, progress=lambda *a: None):
+    from .detection import detection
+    return detection(sc, x0, progress)
+
+
 RUNNERS = {"telemetry": telemetry, "operational": operational, "precise": precise, "no-calibration": no_calibration,
-           "precise-ekf": precise_ekf}
+           "precise-ekf": precise_ekf, "detection": _detection}
 
 
 def run_method(name: str, sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:

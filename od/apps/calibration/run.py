@@ -29,7 +29,7 @@ def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *
     results = {}
     x0 = None
     for name in methods or case.methods:
-        if name in ("precise", "no-calibration", "precise-ekf") and x0 is None:
+        if name in ("precise", "no-calibration", "precise-ekf", "detection") and x0 is None:
             x0 = bootstrap_state(sc, progress)
         results[name] = run_method(name, sc, x0, progress)
     sc.timing["total_s"] = time.perf_counter() - t0
@@ -85,11 +85,11 @@ def run_calibration(job: dict, progress=print, out_base=None, seed=None):
             r = results.get(name)
             if r is not None and "solution" in r.extra:
                 rep["methods"][name]["statistics"] = write_residual_report(
-                    r.extra["solution"], run.path, tag, f"ionosphere-free residuals, {name}", mark=marks[0])
+                    r.extra["solution"], run.path, tag, f"ionosphere-free residuals, {name}", mark=marks[0] if marks else None)
         r = results.get("precise-ekf")
         if r is not None and "solution" in r.extra:
             rep["methods"]["precise-ekf"]["statistics"] = write_residual_report(
-                r.extra["solution"], run.path, "precise_ekf", "residuals, EKF + RTS smoother", mark=marks[0])
+                r.extra["solution"], run.path, "precise_ekf", "residuals, EKF + RTS smoother", mark=marks[0] if marks else None)
         write_json(run.path / "report.json", rep)
         atomic_write_text(run.path / "calibration.csv", csv_text(calibration_rows(results), CSV_COLUMNS))
         sc.measurements.to_csv(run.path / "measurements.csv")

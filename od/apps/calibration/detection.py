@@ -1,0 +1,212 @@
+"""Maneuver detection: find the burns of an arc whose burn epochs are not given.
+
+1. **Screening.**  The reduced-dynamic batch with no burn modelled, short empirical intervals
+   (``interval_min``, 10 min) and a loose a-priori (``empirical_sigma``, 1e-7 m/s^2) so that a burn
+   shows up as an acceleration spike; no editing (the rows a burn disturbs are the evidence).
+2. **Candidates.**  Intervals whose RTN acceleration magnitude stands ``threshold`` robust sigmas
+   (median + 1.4826 MAD over the arc) above the background and above ``min_acceleration``;
+   neighbouring candidate intervals merge.
+3. **Refinement.**  Per candidate, a short arc of code and phase (``arc_min`` either side) is fitted
+   with a burn of constant RTN acceleration whose duration follows from its dv and the nominal
+   thrust (``thrust``, mass); the start is scanned on a grid (``grid_s``) with the dv the peak
+   interval implies, the duration is set from the dv fitted at the best start, and the start is
+   refined by a parabola through the bracketed chi-square minimum, whose curvature gives the
+   start's sigma (delta chi-square = 1).
+4. **Verdict.**  A candidate is a detection when its dv is significant (``min_significance`` sigmas)
+   and the burn lowers the short arc's chi-square by at least ``min_chi2_drop``; otherwise it is
+   reported as a false alarm.  Detections are matched to the truth burns (within 15 min) to score
+   hits, start errors and dv errors.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from measurements.container import Measurements
+from measurements.gps import ShiftedConstellation
+from models.forces import EmpiricalAcceleration, FiniteBurn
+from models.frames import make_rotation
+
+from od.estimation import BatchLeastSquares, Problem, Unobservable
+
+from ..jobs import ParameterSetting, apply_parameter_settings, make_force_model
+from .methods import MethodResult, burn_entry, intervals_around, weighted
+from .scenario import Scenario
+
+DEFAULTS = {"interval_min": 10.0, "empirical_sigma": 1e-7, "threshold": 8.0, "min_acceleration": 5e-7,
+            "arc_min": 45.0, "thrust": 0.08, "grid_s": 60.0, "min_significance": 10.0, "min_chi2_drop": 100.0,
+            "degree": 40}
+MATCH_WINDOW = 900.0
+
+
+def settings(case):
+    return {**DEFAULTS, **case.detection}
+
+
+def screening(sc: Scenario, x0, progress=lambda *a: None):
+    """The no-burn reduced-dynamic fit with short intervals and a loose a-priori: (solution, intervals)."""
+    case, st = sc.case, settings(sc.case)
+    ivals = intervals_around(0.0, case.duration + 1.0, st["interval_min"] * 60.0, [])
+    model = make_force_model(sc.force_table, {}, case.epoch, case.satellite(x0, sc.mass0_apriori), case.path,
+                             extra=[EmpiricalAcceleration(ivals, sigma=st["empirical_sigma"], estimated=True)],
+                             rotation=sc.rotation)
+    apply_parameter_settings(model, {"drag.Cd": case.cd, "srp.Cr": case.cr}, case.path)
+    pb = Problem(model, x0, weighted(sc), gps=sc.gps, kinds=("gps_code", "gps_phase"),
+                 sigma_x0=case.est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]), t_end=case.duration)
+    sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=int(case.est.get("max_iterations", 10))).solve()
+    progress(f"detection: screening fit {'converged' if sol.converged else 'NOT converged'}, "
+             f"{len(ivals)} intervals of {st['interval_min']:.0f} min")
+    return sol, ivals
+
+
+def candidates(sol, ivals, st):
+    """Merged runs of intervals whose acceleration magnitude stands out:
+    [(t0, t1, peak |a|, peak interval start, peak interval end), ...]."""
+    acc = np.array([[sol.value(f"emp[{k}].{c}") for c in "RTN"] for k in range(len(ivals))])
+    mag = np.linalg.norm(acc, axis=1)
+    med = float(np.median(mag))
+    mad = 1.4826 * float(np.median(np.abs(mag - med))) or 1e-12
+    hit = (mag - med > st["threshold"] * mad) & (mag > st["min_acceleration"])
+    out = []
+    for k in np.nonzero(hit)[0]:
+        a, b = ivals[k]
+        if out and abs(out[-1][1] - a) < 1e-6:
+            t0, _, pk, pa, pb = out[-1]
+            out[-1] = (t0, b, mag[k], a, b) if mag[k] > pk else (t0, b, pk, pa, pb)
+        else:
+            out.append((a, b, float(mag[k]), a, b))
+    return out, {"median_acceleration": med, "robust_sigma": mad, "magnitudes": mag, "accelerations": acc}
+
+
+def _short_arc(sc: Scenario, traj, ta, tb, start, duration, dv0, st):
+    """Chi-square and solution of the short-arc fit with a burn at [start, start + duration]
+    (``duration`` 0: no burn)."""
+    case = sc.case
+    data = weighted(sc)
+    k = (data.t >= ta) & (data.t <= tb)
+    sub = data.subset(k)
+    ta = float(sub.t.min())
+    epoch = case.epoch + ta
+    rot = make_rotation("iau2006", epoch)
+    arc = Measurements(epoch, sub.t - ta, sub.kind, sub.value, sub.sigma, sub.sat, sub.other, sub.arc, sub.flag)
+    x0 = traj.state(np.array([ta]))[0]
+    fm = dict(sc.force_table)
+    fm["degree"], fm["order"] = min(st["degree"], fm.get("degree", 100)), min(st["degree"], fm.get("order", 100))
+    extra = []
+    if duration > 0:
+        b = FiniteBurn(start - ta, start - ta + duration, mode="dv", dv=tuple(dv0), frame="RTN", name="detected",
+                       estimated=True)
+        for p in b.parameters:
+            p.sigma = 0.1
+        extra.append(b)
+    model = make_force_model(fm, {}, epoch, case.satellite(x0, sc.mass0_apriori), case.path, extra=extra,
+                             rotation=rot)
+    apply_parameter_settings(model, {"drag.Cd": ParameterSetting(case.cd.value),
+                                     "srp.Cr": ParameterSetting(case.cr.value)}, case.path)
+    pb = Problem(model, x0, arc, gps=ShiftedConstellation(sc.gps, ta, rot), kinds=("gps_code", "gps_phase"),
+                 sigma_x0=(100.0,) * 3 + (0.1,) * 3)
+    sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=8).solve()
+    r = sol.postfit / sol.sigma
+    return float(np.sum(r ** 2)), sol
+
+
+def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
+    """Start, duration and dv of one candidate with sigmas, and its verdict."""
+    case = sc.case
+    t0, t1, peak, pa, pb = cand
+    ta, tb = max(0.0, pa - st["arc_min"] * 60.0), min(case.duration, pb + st["arc_min"] * 60.0)
+    chi0, _ = _short_arc(sc, traj, ta, tb, 0.0, 0.0, None, st)
+    mass = sc.mass0_apriori
+    dv = np.array([0.0, peak * (pb - pa), 0.0])          # the peak interval holds about the whole dv
+    dur = max(1.0, float(np.linalg.norm(dv)) * mass / st["thrust"])
+    cache = {}
+
+    def chi(s):
+        key = round(float(s), 3)
+        if key not in cache:
+            try:
+                cache[key] = _short_arc(sc, traj, ta, tb, float(s), dur, tuple(dv), st)
+            except Unobservable:
+                cache[key] = (math.inf, None)
+        return cache[key][0]
+    starts = np.arange(pa - dur, pb, st["grid_s"])
+    starts = starts[(starts > ta + 60.0) & (starts + dur < tb - 60.0)]
+    if not starts.size or not np.isfinite(min(chi(s) for s in starts)):
+        return {"start_s": float("nan"), "false_alarm": True, "reason": "no burn fits the candidate",
+                "candidate_s": [t0, t1]}
+    best = float(min(starts, key=chi))
+    sol = cache[round(best, 3)][1]
+    dv = np.array([sol.value(f"detected.dv{i}") for i in range(3)])
+    dur = max(1.0, float(np.linalg.norm(dv)) * mass / st["thrust"])   # the duration the fitted dv implies
+    cache.clear()
+    h = st["grid_s"] / 3.0
+    for _ in range(8):                                   # walk until the minimum is bracketed
+        c = [chi(best - h), chi(best), chi(best + h)]
+        if c[1] <= c[0] and c[1] <= c[2]:
+            break
+        best = best - h if c[0] < c[2] else best + h
+    c2, c1, _ = np.polyfit([-h, 0.0, h], c, 2)
+    start, sigma_t = best, float("nan")
+    if c2 > 0 and abs(c1 / (2 * c2)) <= h:
+        start = best - c1 / (2 * c2)
+        sigma_t = float(1.0 / math.sqrt(c2))
+    chi_best = chi(start)
+    sol = cache[round(float(start), 3)][1]
+    idx = [sol.index(f"detected.dv{i}") for i in range(3)]
+    dv = sol.values[idx]
+    cov = sol.covariance[np.ix_(idx, idx)]
+    mag = float(np.linalg.norm(dv))
+    u = dv / mag if mag > 0 else np.zeros(3)
+    sig = float(np.sqrt(max(u @ cov @ u, 0.0)))
+    signif = mag / sig if sig > 0 else math.inf
+    drop = chi0 - chi_best
+    false_alarm = not (signif >= st["min_significance"] and drop >= st["min_chi2_drop"])
+    out = {"start_s": float(start), "start_sigma_s": sigma_t, "duration_s": dur, "dv_cm_s": 100 * mag,
+           "dv_sigma_cm_s": 100 * sig, "dv_rtn_cm_s": (100 * dv).tolist(), "significance": signif,
+           "chi2_drop": drop, "false_alarm": false_alarm, "candidate_s": [t0, t1],
+           "peak_acceleration_nm_s2": 1e9 * peak, "short_arc_fits": len(cache), "_cov": cov, "_dv": dv}
+    progress(f"detection: candidate {t0:.0f}-{t1:.0f} s -> start {start:.1f} +- {sigma_t:.1f} s, "
+             f"{dur:.1f} s, dv {100 * mag:.4f} +- {100 * sig:.4f} cm/s, {signif:.0f} sigma, "
+             f"chi2 drop {drop:.0f}{' (false alarm)' if false_alarm else ''}")
+    return out
+
+
+def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
+    """Screen, refine each candidate, match to the truth burns; see the module docstring."""
+    from .methods import bootstrap_state
+    t_start = time.perf_counter()
+    st = settings(sc.case)
+    x0 = bootstrap_state(sc, progress) if x0 is None else x0
+    sol, ivals = screening(sc, x0, progress)
+    cands, background = candidates(sol, ivals, st)
+    found = [refine(sc, sol.trajectory, c, st, progress) for c in cands]
+    detections = [d for d in found if not d["false_alarm"]]
+    entries, matched = [], set()
+    for d in detections:
+        best = min(sc.burns, key=lambda b: abs(b.start - d["start_s"]), default=None)
+        if best is not None and abs(best.start - d["start_s"]) < MATCH_WINDOW and best.name not in matched:
+            matched.add(best.name)
+            d["matched"] = best.name
+            d["start_error_s"] = d["start_s"] - best.start
+            d["duration_error_s"] = d["duration_s"] - (best.end - best.start)
+            e = burn_entry(best.name, d["_dv"], d["_cov"], best)
+            e.update({k: d[k] for k in ("start_s", "start_sigma_s", "start_error_s", "duration_s",
+                                        "duration_error_s", "significance")})
+            entries.append(e)
+        else:
+            d["matched"] = None
+    missed = [b.name for b in sc.burns if b.name not in matched]
+    clean = [{k: v for k, v in d.items() if not k.startswith("_")} for d in found]
+    unmatched = [d for d in detections if d.get("matched") is None]
+    res = MethodResult("detection", sol.converged, "" if sol.converged else sol.message,
+                       time.perf_counter() - t_start, entries, None, None, None,
+                       details={"candidates": clean, "hits": len(matched), "burns_count": len(sc.burns), "missed": missed,
+                                "rejected_candidates": sum(1 for d in found if d["false_alarm"]),
+                                "false_alarms": len(unmatched),
+                                "background_acceleration_nm_s2": 1e9 * background["median_acceleration"],
+                                "robust_sigma_nm_s2": 1e9 * background["robust_sigma"]})
+    progress(f"detection: {len(matched)} of {len(sc.burns)} burns found, {len(unmatched)} false alarm(s), "
+             f"{res.details['rejected_candidates']} candidate(s) rejected, in {res.wall_s:.1f} s")
+    return res
