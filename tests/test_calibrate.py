@@ -135,3 +135,40 @@ def test_two_burns_in_a_gps_gap_come_out_degraded(tmp_path):
     for b in r.burns:
         assert b["degraded"] and "no tracking" in b["degraded_reason"]
         assert b["sigma_cm_s"] > 0                                     # a covariance is reported with the flag
+
+
+def _short_job(tmp_path, methods, burns=True, name="short.toml"):
+    """The default case on a 6 h arc with the burn at 3 h and low-degree fields."""
+    text = DEFAULT_CALIBRATE.read_text().replace("duration_h = 24.0", "duration_h = 6.0").replace(
+        'methods = ["telemetry", "operational", "precise", "no-calibration"]', f"methods = {methods!r}".replace("'", '"')).replace(
+        'start = "2004-09-29T13:52:33"', 'start = "2004-09-29T03:02:33"').replace(
+        "degree = 120", "degree = 40").replace("order = 120", "order = 40").replace(
+        "degree = 100", "degree = 30").replace("order = 100", "order = 30")
+    if not burns:
+        a = text.index("[[burns]]")
+        b = text.index("[thrusters]")
+        text = text[:a] + text[b:]
+    p = tmp_path / name
+    p.write_text(text)
+    return load_calibration_job(p)
+
+
+def test_detection_finds_the_burn_without_its_epoch(tmp_path):
+    sc, res = run_case(_short_job(tmp_path, ["detection"]))
+    r = res["detection"]
+    assert r.details["hits"] == 1 and r.details["false_alarms"] == 0
+    b = r.burns[0]
+    assert abs(b["start_error_s"]) < 30.0                  # a 64 s burn, 30 s data: start within half a minute
+    assert abs(b["duration_error_s"]) < 10.0
+    assert abs(b["error_percent"]) < 5.0
+
+
+def test_detection_on_a_day_without_a_burn_finds_nothing(tmp_path):
+    sc, res = run_case(_short_job(tmp_path, ["detection", "no-calibration"], burns=False))
+    assert res["detection"].details["hits"] == 0 and res["detection"].details["false_alarms"] == 0
+    assert res["no-calibration"].converged
+
+
+def test_burn_methods_need_burns(tmp_path):
+    with pytest.raises(JobError, match=r"missing \[\[burns\]\]"):
+        _short_job(tmp_path, ["precise"], burns=False)

@@ -101,3 +101,18 @@ def test_campaign_job_errors_name_the_key(tmp_path, edit, message):
     p.write_text(CAMPAIGN.replace(*edit, 1))
     with pytest.raises(JobError, match=message):
         C.load_campaign(p)
+
+
+def test_budget_campaign_has_one_variant_per_error_source():
+    from models.files import DATA_DIR
+    camp = C.load_campaign(DATA_DIR / "jobs" / "campaign_budget.toml")
+    sources = [camp["variants"][n][1] for n in camp["order"]]
+    assert sources[0] == "none" and sources[-1] == "all" and len(sources) == 10
+    for name in camp["order"]:
+        base, source = camp["variants"][name]
+        errors = camp["jobs"][name]["_case"].errors
+        if source == "none":
+            assert errors == {}
+        elif source != "all":
+            from od.apps.calibration.job import ERROR_SOURCES
+            assert set(errors) - set(C.SHAPE_KEYS.get(source, ())) <= set(ERROR_SOURCES[source])

@@ -139,6 +139,7 @@ def _budget_variants(jobs, names, papers, p, variants):
             job = copy.deepcopy(raw)
             job["errors"] = keep
             job["scenario"]["name"] = vname
+            job["scenario"]["noise_stream"] = name         # the same errors and noise as the base case
             out_jobs[vname] = check_calibration_job(job, f"{p} [{vname}]")
             out_names.append(vname)
             out_papers[vname] = papers.get(name, {})

@@ -113,8 +113,9 @@ def _detection_markdown(camp, tasks):
     if not det:
         return ""
     L = ["", "## Maneuver detection (burn epochs withheld)", "",
-         "| case | seed | burns | found | false alarms | rejected candidates | start error [s] | start sigma [s] | "
-         "duration error [s] | dv error [%] |", "|---|---|---|---|---|---|---|---|---|---|"]
+         "| case | seed | burns | found | false alarms | rejected candidates | gaps with a possible maneuver | "
+         "start error [s] | start sigma [s] | duration error [s] | dv error [%] |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
     hits = total = fa = 0
     start_err = []
     for t in sorted(det, key=lambda t: (camp["order"].index(t["case"]) if t["case"] in camp["order"] else 0, t["seed"])):
@@ -129,7 +130,9 @@ def _detection_markdown(camp, tasks):
         de = "; ".join(f"{b['duration_error_s']:+.1f}" for b in r["burns"]) or "-"
         ve = "; ".join(f"{b['error_percent']:+.2f}" for b in r["burns"]) or "-"
         L.append(f"| {t['case']} | {t['seed']} | {r['burns_count']} | "
-                 f"{r['hits']} | {r['false_alarms']} | {r['rejected_candidates']} | {se} | {ss} | {de} | {ve} |")
+                 f"{r['hits']} | {r['false_alarms']} | {r['rejected_candidates']} | "
+                 f"{'; '.join(f'{a / 3600:.1f}-{b / 3600:.1f} h' for a, b in r.get('in_data_gaps', [])) or '-'} | "
+                 f"{se} | {ss} | {de} | {ve} |")
     e = np.abs(np.array(start_err)) if start_err else np.array([np.nan])
     L += ["", f"Hit rate {hits} of {total}" + (f" ({100 * hits / total:.0f} %)" if total else "")
           + f"; false alarms {fa}; start error median {np.nanmedian(e):.1f} s, max {np.nanmax(e):.1f} s."]
@@ -278,7 +281,9 @@ def _markdown(camp, rows, table1, stats, failed, info):
                 if r is None:
                     cells.append("-" if m != "no-calibration" else "(no burn)")
                 else:
-                    cells.append(f"{_fmt(r['error_percent'], '+.3f')} %" + (" (degraded)" if r["degraded"] else ""))
+                    e = r["error_percent"]
+                    cells.append(("-" if e is None or not math.isfinite(e) else f"{e:+.3f} %")
+                                 + (" (degraded)" if r["degraded"] else ""))
             L.append(f"| {case} | {b.name} | {b.duration:g} | " + " | ".join(cells) + " |")
     L += ["", "## Table 1: SLR residual RMS within 2 h of the burn, above 35 deg", "",
           "| case | dt [s] | paper points | paper no calib. [cm] | paper with calib. [cm] | points | no calib. [cm] | with calib. [cm] |",
@@ -352,7 +357,8 @@ def _fig2(path, rows, camp):
         a.set_ylabel("[%]")
         a.set_xscale("log")
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
 

@@ -11,10 +11,13 @@
    thrust (``thrust``, mass); the start is scanned on a grid (``grid_s``) with the dv the peak
    interval implies, the duration is set from the dv fitted at the best start, and the start is
    refined by a parabola through the bracketed chi-square minimum, whose curvature gives the
-   start's sigma (delta chi-square = 1).
+   start's sigma (delta chi-square = 1).  The burn's radial component has a tight a-priori
+   (``radial_sigma``, 2 mm/s): orbit-trim thrusters fire along and across track, and a free radial
+   dv would trade against the start time.
 4. **Verdict.**  A candidate is a detection when its dv is significant (``min_significance`` sigmas)
    and the burn lowers the short arc's chi-square by at least ``min_chi2_drop``; otherwise it is
-   reported as a false alarm.  Detections are matched to the truth burns (within 15 min) to score
+   rejected.  A candidate inside a data gap is reported as a possible maneuver in that gap, not
+   localisable from the data.  Detections are matched to the truth burns (within 15 min) to score
    hits, start errors and dv errors.
 """
 from __future__ import annotations
@@ -37,7 +40,7 @@ from .scenario import Scenario
 
 DEFAULTS = {"interval_min": 10.0, "empirical_sigma": 1e-7, "threshold": 8.0, "min_acceleration": 5e-7,
             "arc_min": 45.0, "thrust": 0.08, "grid_s": 60.0, "min_significance": 10.0, "min_chi2_drop": 100.0,
-            "degree": 40}
+            "degree": 40, "radial_sigma": 2e-4}
 MATCH_WINDOW = 900.0
 
 
@@ -98,8 +101,8 @@ def _short_arc(sc: Scenario, traj, ta, tb, start, duration, dv0, st):
     if duration > 0:
         b = FiniteBurn(start - ta, start - ta + duration, mode="dv", dv=tuple(dv0), frame="RTN", name="detected",
                        estimated=True)
-        for p in b.parameters:
-            p.sigma = 0.1
+        for i, p in enumerate(b.parameters):   # orbit-trim thrusters fire in the body x-y plane:
+            p.sigma = st["radial_sigma"] if i == 0 else 0.1   # along- and cross-track, hardly radially
         extra.append(b)
     model = make_force_model(fm, {}, epoch, case.satellite(x0, sc.mass0_apriori), case.path, extra=extra,
                              rotation=rot)
@@ -116,8 +119,24 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
     """Start, duration and dv of one candidate with sigmas, and its verdict."""
     case = sc.case
     t0, t1, peak, pa, pb = cand
-    ta, tb = max(0.0, pa - st["arc_min"] * 60.0), min(case.duration, pb + st["arc_min"] * 60.0)
-    chi0, _ = _short_arc(sc, traj, ta, tb, 0.0, 0.0, None, st)
+    # the short arc reaches ``arc_min`` of data either side: across a data gap it reaches further
+    data_t = np.unique(sc.measurements.t[np.isin(sc.measurements.kind, ("gps_code", "gps_phase"))])
+    before, after = data_t[data_t < pa], data_t[data_t > pb]
+    if not before.size or not after.size:
+        return {"start_s": float("nan"), "false_alarm": True, "candidate_s": [t0, t1],
+                "reason": "no tracking on one side of the candidate"}
+    if not np.any((data_t >= pa) & (data_t <= pb)):
+        # inside a data gap the screening accelerations are the a-priori's: a maneuver may be there,
+        # but its epoch cannot be found from these data
+        return {"start_s": float("nan"), "false_alarm": False, "in_gap": [float(before[-1]), float(after[0])],
+                "candidate_s": [t0, t1], "peak_acceleration_nm_s2": 1e9 * peak,
+                "reason": "in a data gap: not localisable"}
+    ta = max(0.0, min(pa, float(before[-1])) - st["arc_min"] * 60.0)
+    tb = min(case.duration, max(pb, float(after[0])) + st["arc_min"] * 60.0)
+    try:
+        chi0, _ = _short_arc(sc, traj, ta, tb, 0.0, 0.0, None, st)
+    except Unobservable:
+        chi0 = math.inf
     mass = sc.mass0_apriori
     dv = np.array([0.0, peak * (pb - pa), 0.0])          # the peak interval holds about the whole dv
     dur = max(1.0, float(np.linalg.norm(dv)) * mass / st["thrust"])
@@ -154,6 +173,10 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
         sigma_t = float(1.0 / math.sqrt(c2))
     chi_best = chi(start)
     sol = cache[round(float(start), 3)][1]
+    # delta chi-square = 1 scaled by the fit's chi-square per degree of freedom (the weights do not
+    # hold every error); still optimistic where the errors are correlated
+    dof = max(1, int(np.count_nonzero(~sol.edited)) - len(sol.values) - sol.eliminated_parameters)
+    sigma_t *= math.sqrt(max(1.0, chi_best / dof))
     idx = [sol.index(f"detected.dv{i}") for i in range(3)]
     dv = sol.values[idx]
     cov = sol.covariance[np.ix_(idx, idx)]
@@ -182,6 +205,8 @@ def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
     sol, ivals = screening(sc, x0, progress)
     cands, background = candidates(sol, ivals, st)
     found = [refine(sc, sol.trajectory, c, st, progress) for c in cands]
+    gaps = [d for d in found if "in_gap" in d]
+    found = [d for d in found if "in_gap" not in d]
     detections = [d for d in found if not d["false_alarm"]]
     entries, matched = [], set()
     for d in detections:
@@ -204,9 +229,12 @@ def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
                        time.perf_counter() - t_start, entries, None, None, None,
                        details={"candidates": clean, "hits": len(matched), "burns_count": len(sc.burns), "missed": missed,
                                 "rejected_candidates": sum(1 for d in found if d["false_alarm"]),
+                                "in_data_gaps": sorted({tuple(d["in_gap"]) for d in gaps}),
+                                "gap_candidates": len(gaps),
                                 "false_alarms": len(unmatched),
                                 "background_acceleration_nm_s2": 1e9 * background["median_acceleration"],
                                 "robust_sigma_nm_s2": 1e9 * background["robust_sigma"]})
     progress(f"detection: {len(matched)} of {len(sc.burns)} burns found, {len(unmatched)} false alarm(s), "
-             f"{res.details['rejected_candidates']} candidate(s) rejected, in {res.wall_s:.1f} s")
+             f"{res.details['rejected_candidates']} candidate(s) rejected, "
+             f"{len(res.details['in_data_gaps'])} data gap(s) with a possible maneuver, in {res.wall_s:.1f} s")
     return res

@@ -51,7 +51,7 @@ ERROR_SOURCES = {
 CALIBRATION_SCHEMA = {
     "scenario": {"name": (str, False), "epoch": (str, True), "duration_h": (NUMBER, False),
                  "duration": (NUMBER, False), "seed": (int, False), "output_dir": (str, False),
-                 "methods": (list, False)},
+                 "methods": (list, False), "noise_stream": (str, False)},
     "burns": None,
     "thrusters": {"isp": (NUMBER, True), "offset_deg": (NUMBER, False)},
     "telemetry": {"scale": (NUMBER, False), "previous_calibrations": (list, False)},
@@ -68,7 +68,7 @@ CALIBRATION_SCHEMA = {
     "detection": {"interval_min": (NUMBER, False), "empirical_sigma": (NUMBER, False), "threshold": (NUMBER, False),
                   "min_acceleration": (NUMBER, False), "arc_min": (NUMBER, False), "thrust": (NUMBER, False),
                   "grid_s": (NUMBER, False), "min_significance": (NUMBER, False), "min_chi2_drop": (NUMBER, False),
-                  "degree": (int, False)},
+                  "degree": (int, False), "radial_sigma": (NUMBER, False)},
     "satellite": None, "tracking": None,
 }
 BURN_SCHEMA = {"start": (str, False), "start_s": (NUMBER, False), "duration": (NUMBER, True),
@@ -81,7 +81,7 @@ _POSITIVE = {"scenario": ("duration_h", "duration"), "thrusters": ("isp",), "tel
              "operational": ("arc_h", "sigma_position", "dv_sigma", "update_h", "degree"),
              "errors": ("gps_error_correlation_s", "density_correlation_h"),
              "detection": ("interval_min", "empirical_sigma", "threshold", "min_acceleration", "arc_min", "thrust",
-                           "grid_s", "min_significance", "min_chi2_drop", "degree")}
+                           "grid_s", "min_significance", "min_chi2_drop", "degree", "radial_sigma")}
 _NON_NEGATIVE = {"errors": ("gps_orbit_m", "gps_clock_ns", "attitude_deg", "thrust_direction_deg", "ramp_s",
                             "timing_ms", "mass_kg", "density_factor", "efficiency_sigma", "mass_flow")}
 
@@ -189,6 +189,14 @@ class Case:
     baseline: dict = field(default_factory=dict)
     operational: dict = field(default_factory=dict)
     detection: dict = field(default_factory=dict)
+    #: the name the random streams derive from with the seed: cases of a campaign draw different
+    #: errors and noise for one seed; the variants of an error budget share their base case's
+    noise_stream: str = ""
+
+    def stream_seed(self, seed: int) -> int:
+        """The integer seed of (seed, noise stream): stable across runs and machines."""
+        import zlib
+        return int(seed) + 1_000_003 * (zlib.crc32(self.noise_stream.encode()) % 1_000_003)
 
     def satellite(self, x0, mass0=None):
         """A fresh estimation satellite (own spacecraft) from x0 with the a-priori Cd and Cr."""
@@ -258,7 +266,8 @@ def make_case(raw) -> Case:
                 parameter_setting(est.get("cd"), "estimation.cd", path, 2.0),
                 parameter_setting(est.get("cr"), "estimation.cr", path, 1.0),
                 parameter_setting(est.get("dv", {"estimate": True, "sigma": 0.005}), "estimation.dv", path, 0.0),
-                dict(raw.get("baseline", {})), dict(raw.get("operational", {})), dict(raw.get("detection", {})))
+                dict(raw.get("baseline", {})), dict(raw.get("operational", {})), dict(raw.get("detection", {})),
+                sc.get("noise_stream", sc.get("name", "calibration")))
 
 
 def _gaps(gaps, duration, path):

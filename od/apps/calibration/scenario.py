@@ -88,7 +88,7 @@ class ErrorDraw:
 def draw_errors(case: Case, seed: int) -> ErrorDraw:
     """The error realisation of ``seed``: its own random stream, independent of the tracking noise."""
     e = case.errors
-    rng = np.random.default_rng([int(seed), 20040929])
+    rng = np.random.default_rng([case.stream_seed(seed), 20040929])
     draw = ErrorDraw()
     draw.mass_error = float(rng.normal() * e.get("mass_kg", 0.0))
     draw.antenna = np.asarray(e.get("antenna_offset_m", [0.0, 0.0, 0.0]), float)
@@ -200,8 +200,8 @@ def make_scenario(job: dict, seed: int | None = None, progress=lambda *a: None) 
     progress(f"truth: {len(truth.steps)} steps in {timing['truth_propagation_s']:.1f} s; "
              + "; ".join(f"{t.name} dv {t.dv * 100:.4f} cm/s" for t in truths))
     t0 = time.perf_counter()
-    meas, report = simulate({truth_sat.name: truth}, rotation, tracking_table(case, job, draw), seed=seed,
-                            epoch=case.epoch)
+    meas, report = simulate({truth_sat.name: truth}, rotation, tracking_table(case, job, draw),
+                            seed=case.stream_seed(seed), epoch=case.epoch)
     timing["simulation_s"] = time.perf_counter() - t0
     progress(f"tracking: {len(meas)} measurements in {timing['simulation_s']:.1f} s")
     return Scenario(case, seed, rotation, truth, meas, report, almanac_constellation(rotation), draw, truths,
