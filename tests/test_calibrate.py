@@ -119,7 +119,7 @@ def test_calibration_job_errors_name_the_key(tmp_path, edit, message):
 def test_two_burns_in_a_gps_gap_come_out_degraded(tmp_path):
     """Seed 001's 28 March 2002: two long burns about 9 h apart... here 4 h apart in a 6 h gap of a
     12 h arc (shortened for the test).  The precise calibration must flag both as degraded with the
-    reason, so that a campaign never averages them in."""
+    reason, so that a campaign never averages them in, and its covariance must show the gap."""
     text = DEFAULT_CALIBRATE.read_text().replace("duration_h = 24.0", "duration_h = 12.0").replace(
         'methods = ["telemetry", "operational", "precise", "no-calibration"]', 'methods = ["precise"]').replace(
         "[tracking]\n", "[tracking]\ngaps = [[10800.0, 32400.0]]\n").replace(
@@ -134,7 +134,10 @@ def test_two_burns_in_a_gps_gap_come_out_degraded(tmp_path):
     assert len(r.burns) == 2 and r.degraded
     for b in r.burns:
         assert b["degraded"] and "no tracking" in b["degraded_reason"]
-        assert b["sigma_cm_s"] > 0                                     # a covariance is reported with the flag
+        # the gap's empirical intervals carry the accelerations the data needed elsewhere: the dv
+        # sigma shows the gap (0.34 % here, against 0.02 % with the data-rich intervals' a-priori)
+        assert b["sigma_cm_s"] > 0.002 * b["dv_cm_s"]
+        assert abs(b["error_percent"]) < 5 * 100 * b["sigma_cm_s"] / b["dv_cm_s"]
 
 
 def _short_job(tmp_path, methods, burns=True, name="short.toml"):

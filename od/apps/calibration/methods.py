@@ -306,6 +306,8 @@ def reduced_dynamic(sc: Scenario, x0, with_burns=True, label="precise", progress
                                                           f"{row['wall_s']:.1f} s"))
     try:
         sol = bls.solve()
+        if with_burns:
+            sol = _gap_allowance(sol, problem, ivals, sigma, bls, progress, label)
     except Unobservable as exc:
         return MethodResult(label, False, f"unobservable: {exc}", wall_s=time.perf_counter() - t0)
     entries = []
@@ -328,6 +330,33 @@ def reduced_dynamic(sc: Scenario, x0, with_burns=True, label="precise", progress
              f"{orbit['rms_3d_m'] * 100:.2f} cm; SLR RMS {slr['rms_all_m'] * 100:.2f} cm"
              + "".join(f"; {e['name']} {e['error_percent']:+.3f} %" for e in entries))
     return res
+
+
+def _gap_allowance(sol, problem, ivals, sigma, bls, progress, label):
+    """Empirical intervals without data hold only their a-priori, which is sized for intervals the
+    data constrain; across a gap the dynamics are really only as good as the accelerations the data
+    needed elsewhere.  When there are such intervals, their a-priori becomes the RMS (per RTN
+    component) of the accelerations fitted where there is data, and the batch is solved again with
+    the original a-priori values, so the covariance of burns in a gap carries the gap."""
+    t = np.unique(problem.measurements.t)
+    empty = [k for k, (a, b) in enumerate(ivals) if not np.any((t >= a) & (t < b))]
+    if not empty:
+        return sol
+    full = [k for k in range(len(ivals)) if k not in empty]
+    acc = np.array([[sol.value(f"emp[{k}].{c}") for c in "RTN"] for k in full])
+    rms = np.maximum(np.sqrt(np.mean(acc ** 2, axis=0)), sigma)
+    by_name = {p.name: p for p in problem.model.parameters()}
+    for k in empty:
+        for j, c in enumerate("RTN"):
+            by_name[f"emp[{k}].{c}"].sigma = float(rms[j])
+    pb = Problem(problem.model, sol.cartesian_state, problem.measurements, gps=problem.gps,
+                 kinds=("gps_code", "gps_phase"), sigma_x0=problem.sigma_x0, t_end=problem.t_end)
+    first = dict(zip(problem.names, problem.apriori))
+    pb.apriori = np.array([first.get(n, a) for n, a in zip(pb.names, pb.apriori)])
+    progress(f"  {label}: {len(empty)} empirical intervals without data: a-priori "
+             f"{', '.join(f'{x * 1e9:.0f}' for x in rms)} nm/s^2 (R, T, N) there, solved again")
+    again = BatchLeastSquares(pb, edit_sigma=bls.edit_sigma, max_iterations=bls.max_iter, progress=bls.progress)
+    return again.solve()
 
 
 def precise(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
