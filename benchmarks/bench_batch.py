@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 
-from measurements.gps import almanac_constellation
 from measurements.simulator import simulate
 from models.atmosphere import HarrisPriester
 from models.elements import kepler_to_cartesian

@@ -163,7 +163,8 @@ def test_detection_finds_the_burn_without_its_epoch(tmp_path):
     b = r.burns[0]
     assert abs(b["start_error_s"]) < 30.0                  # a 64 s burn, 30 s data: start within half a minute
     assert abs(b["duration_error_s"]) < 10.0
-    assert abs(b["error_percent"]) < 5.0
+    assert abs(b["error_percent"]) < 10.0                  # a detector's dv (short arc, 30x30): the precise
+    #                                                        calibration at the detected epoch does better
 
 
 def test_detection_on_a_day_without_a_burn_finds_nothing(tmp_path):

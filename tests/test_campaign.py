@@ -67,7 +67,7 @@ def test_campaign_on_dask_is_resumable(campaign_file, tmp_path):
 
 
 def test_a_failed_task_is_reported_and_the_others_finish(campaign_file, tmp_path, monkeypatch):
-    import od.apps.calibration.methods as M
+    import od.apps.calibration.run as M
     real = M.run_method
 
     def flaky(name, sc, x0=None, progress=None):
@@ -116,3 +116,15 @@ def test_budget_campaign_has_one_variant_per_error_source():
         elif source != "all":
             from od.apps.calibration.job import ERROR_SOURCES
             assert set(errors) - set(C.SHAPE_KEYS.get(source, ())) <= set(ERROR_SOURCES[source])
+
+
+def test_campaign_runs_unchanged_on_a_running_scheduler(campaign_file, tmp_path):
+    """--scheduler ADDRESS: the same tasks on a cluster the campaign did not start."""
+    from dask.distributed import LocalCluster
+    camp = C.load_campaign(campaign_file)
+    camp["order"], camp["methods"], camp["seeds"] = ["short-a"], ["telemetry"], [1]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        out = C.run_campaign(camp, tmp_path / "runs", scheduler=cluster.scheduler_address, progress=False,
+                             log=lambda *a: None)
+        assert out["ran"] == 1 and not out["failed"] and out["workers"] == 1
+        assert len(cluster.scheduler_info["workers"]) == 1               # the cluster outlives the campaign

@@ -150,10 +150,12 @@ def test_example_jobs_are_valid():
             from od.apps.calibrate import load_calibration_job
             assert load_calibration_job(path)["_case"].burns[0].duration == 64.3
             continue
-        if path.name == "campaign_table1.toml":            # an `od campaign` job: every case checked
+        if path.name.startswith("campaign_"):              # an `od campaign` job: every case checked
             from od.apps.calibration.campaign import load_campaign
             camp = load_campaign(path)
-            assert len(camp["order"]) == 9 and len(camp["jobs"]["2002-03-28-gap"]["_case"].burns) == 2
+            assert camp["order"] and all(camp["jobs"][n]["_case"] for n in camp["order"])
+            if path.name == "campaign_table1.toml":
+                assert len(camp["order"]) == 9 and len(camp["jobs"]["2002-03-28-gap"]["_case"].burns) == 2
             continue
         job = load_job(path)
         for sat in job.satellites:

@@ -26,6 +26,14 @@ __all__ = ["RunFolder", "sweep_partial_folders", "atomic_write_text", "write_jso
            "read_ephemeris_csv", "write_oem", "read_oem"]
 
 
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (jobs write PNGs; no display is needed)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

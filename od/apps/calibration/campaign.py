@@ -15,16 +15,12 @@ is rebuilt from the task files at the end of every run.
 from __future__ import annotations
 
 import copy
-import json
-import math
 import os
 import time
 import traceback
 from pathlib import Path
 
-import numpy as np
-
-from models.files import atomic_write_text, safe_filename, write_json
+from models.files import safe_filename, write_json
 
 from ..jobs import JobError, check_table, checked_name, read_toml
 from .job import ERROR_SOURCES, METHODS, check_calibration_job
@@ -154,8 +150,8 @@ def task_name(case, method, seed):
 def run_task(job: dict, method: str, seed: int, out_file: str) -> dict:
     """One task (runs in a worker): the scenario of (case, seed), one method, the result written
     atomically.  Never raises: a failure is returned (and written under ``failed/``)."""
-    from .methods import bootstrap_state, run_method
-    from .run import summary
+    from .methods import bootstrap_state
+    from .run import run_method, summary
     from .scenario import make_scenario
     t0 = time.perf_counter()
     case = job["_case"]

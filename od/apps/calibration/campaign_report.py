@@ -18,6 +18,7 @@ import numpy as np
 
 from models.files import atomic_write_text, save_figure
 
+from ..output import pyplot
 from .run import csv_text
 
 COLUMNS = ("case", "burn", "method", "seed", "duration_s", "converged", "degraded", "dv_cm_s", "sigma_cm_s",
@@ -116,13 +117,15 @@ def _detection_markdown(camp, tasks):
          "| case | seed | burns | found | false alarms | rejected candidates | gaps with a possible maneuver | "
          "start error [s] | start sigma [s] | duration error [s] | dv error [%] |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
-    hits = total = fa = 0
+    hits = total = fa = in_gap = 0
     start_err = []
     for t in sorted(det, key=lambda t: (camp["order"].index(t["case"]) if t["case"] in camp["order"] else 0, t["seed"])):
         r = t["result"]
         hits += r["hits"]
         total += r["burns_count"]
         fa += r["false_alarms"]
+        in_gap += sum(1 for b in t["burns_truth"] if b["name"] in r.get("missed", [])
+                      and any(a <= b["true_start_s"] <= e for a, e in r.get("in_data_gaps", [])))
         for b in r["burns"] if isinstance(r["burns"], list) else []:
             start_err.append(b["start_error_s"])
         se = "; ".join(f"{b['start_error_s']:+.1f}" for b in r["burns"]) or "-"
@@ -134,7 +137,11 @@ def _detection_markdown(camp, tasks):
                  f"{'; '.join(f'{a / 3600:.1f}-{b / 3600:.1f} h' for a, b in r.get('in_data_gaps', [])) or '-'} | "
                  f"{se} | {ss} | {de} | {ve} |")
     e = np.abs(np.array(start_err)) if start_err else np.array([np.nan])
-    L += ["", f"Hit rate {hits} of {total}" + (f" ({100 * hits / total:.0f} %)" if total else "")
+    seen = total - in_gap
+    L += ["", f"Found {hits} of the {seen} burns with tracking around them"
+          + (f" ({100 * hits / seen:.0f} %)" if seen else "")
+          + (f"; the {in_gap} burn(s) inside data gaps are reported as possible maneuvers in their gap, "
+             "not localisable" if in_gap else "")
           + f"; false alarms {fa}; start error median {np.nanmedian(e):.1f} s, max {np.nanmax(e):.1f} s."]
     return "\n".join(L) + "\n"
 
@@ -325,11 +332,7 @@ def _winners(rows, camp):
     return out or ["- no converged calibrations"]
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+_plt = pyplot
 
 
 def _fig2(path, rows, camp):
@@ -356,6 +359,8 @@ def _fig2(path, rows, camp):
         a.set_xlabel("burn duration [s]")
         a.set_ylabel("[%]")
         a.set_xscale("log")
+        a.set_xticks([25, 50, 100, 200, 500], ["25", "50", "100", "200", "500"])
+        a.minorticks_off()
         a.grid(alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=8)
@@ -363,10 +368,14 @@ def _fig2(path, rows, camp):
     save_figure(fig, path)
 
 
+def _first_seed(camp, tasks):
+    """{(case, method): task} of the campaign's first seed (the figures show one realisation)."""
+    return {(t["case"], t["method"]): t for t in tasks if t["seed"] == camp["seeds"][0]}
+
+
 def _fig3(path, camp, tasks):
     plt = _plt()
-    seed = camp["seeds"][0]
-    by = {(t["case"], t["method"]): t for t in tasks if t["seed"] == seed}
+    by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by or (c, "no-calibration") in by]
     if not cases:
         return
@@ -388,8 +397,7 @@ def _fig3(path, camp, tasks):
 
 def _fig4(path, camp, tasks):
     plt = _plt()
-    seed = camp["seeds"][0]
-    by = {(t["case"], t["method"]): t for t in tasks if t["seed"] == seed}
+    by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by and (c, "no-calibration") in by]
     if not cases:
         return
@@ -412,8 +420,7 @@ def _fig4(path, camp, tasks):
 
 def _fig56(path, camp, tasks):
     plt = _plt()
-    seed = camp["seeds"][0]
-    by = {(t["case"], t["method"]): t for t in tasks if t["seed"] == seed}
+    by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by]
     if not cases:
         return

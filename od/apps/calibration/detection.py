@@ -35,7 +35,7 @@ from models.frames import make_rotation
 from od.estimation import BatchLeastSquares, Problem, Unobservable
 
 from ..jobs import ParameterSetting, apply_parameter_settings, make_force_model
-from .methods import MethodResult, burn_entry, intervals_around, weighted
+from .methods import MethodResult, bootstrap_state, burn_entry, intervals_around, weighted
 from .scenario import Scenario
 
 DEFAULTS = {"interval_min": 10.0, "empirical_sigma": 1e-7, "threshold": 8.0, "min_acceleration": 5e-7,
@@ -198,7 +198,6 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
 
 def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
     """Screen, refine each candidate, match to the truth burns; see the module docstring."""
-    from .methods import bootstrap_state
     t_start = time.perf_counter()
     st = settings(sc.case)
     x0 = bootstrap_state(sc, progress) if x0 is None else x0

@@ -1,4 +1,4 @@
-"""The calibration methods of seed 001 section 3, one API: ``run_method(name, scenario)`` returns a
+"""The calibration methods of seed 001 section 3, one API (``run.run_method(name, scenario)``) returning a
 :class:`MethodResult` with, per burn, the dv (RTN) with its sigma and its error against the truth,
 and the orbit error around the burns.
 
@@ -504,21 +504,3 @@ def precise_ekf(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult
              f"{res.orbit['rms_3d_m'] * 100:.2f} cm" + "".join(f"; {e['name']} {e['error_percent']:+.3f} %"
                                                               for e in entries))
     return res
-
-
-def _detection(sc, x0=None, progress=lambda *a: None):
-    from .detection import detection
-    return detection(sc, x0, progress)
-
-
-RUNNERS = {"telemetry": telemetry, "operational": operational, "precise": precise, "no-calibration": no_calibration,
-           "precise-ekf": precise_ekf, "detection": _detection}
-
-
-def run_method(name: str, sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
-    """Run the calibration method ``name`` on a scenario (``x0``: a bootstrap state to share)."""
-    if name not in RUNNERS:
-        raise ValueError(f"unknown calibration method {name!r}; known: {', '.join(RUNNERS)}")
-    if name in ("telemetry", "operational"):
-        return RUNNERS[name](sc, progress=progress)
-    return RUNNERS[name](sc, x0=x0, progress=progress)

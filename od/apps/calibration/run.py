@@ -11,14 +11,27 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
-
 from models.files import atomic_write_text
 from od.estimation import write_residual_report
 
-from ..output import RunFolder, save_figure, write_json
-from .methods import MethodResult, bootstrap_state, run_method
+from ..output import RunFolder, pyplot, save_figure, write_json
+from .detection import detection
+from .methods import (MethodResult, bootstrap_state, no_calibration, operational, precise, precise_ekf,
+                      telemetry)
 from .scenario import Scenario, make_scenario
+
+#: every calibration method by its job name
+RUNNERS = {"telemetry": telemetry, "operational": operational, "precise": precise, "no-calibration": no_calibration,
+           "precise-ekf": precise_ekf, "detection": detection}
+
+
+def run_method(name: str, sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
+    """Run the calibration method ``name`` on a scenario (``x0``: a bootstrap state to share)."""
+    if name not in RUNNERS:
+        raise ValueError(f"unknown calibration method {name!r}; known: {', '.join(RUNNERS)}")
+    if name in ("telemetry", "operational"):
+        return RUNNERS[name](sc, progress=progress)
+    return RUNNERS[name](sc, x0=x0, progress=progress)
 
 
 def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *a: None):
@@ -104,11 +117,7 @@ def run_calibration(job: dict, progress=print, out_base=None, seed=None):
 
 # ------------------------------------------------------------------------------------------- figures
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+_plt = pyplot
 
 
 def plot_empirical(path, fits, marks):

@@ -1,0 +1,54 @@
+"""Campaign throughput: the same small calibration campaign run serially in this process, then on a
+local Dask cluster of 1 and of 2 single-threaded worker processes (fresh folders each time).
+
+Four 6 h cases of the embedded calibration job (burns of 24.5, 64.3, 174.5 and 611.2 s, 40x40
+truth, 30x30 estimation) x telemetry, operational and precise = 12 tasks.  Prints the wall times
+and the speed-up of each cluster over the serial run.  The full Table 1 campaign
+(`od campaign data/jobs/campaign_table1.toml`) prints its own wall time in its report.
+Run: python benchmarks/bench_campaign.py
+"""
+import tempfile
+import time
+from pathlib import Path
+
+from od.apps.calibration.campaign import load_campaign, run_campaign
+
+CASES = "".join(f"""
+[[cases]]
+name = "c{k}"
+scenario = {{ epoch = "2004-09-29T00:00:00", duration_h = 6.0 }}
+truth = {{ degree = 40, order = 40 }}
+estimation = {{ degree = 30, order = 30 }}
+[[cases.burns]]
+start = "2004-09-29T03:00:00"
+duration = {d}
+thrust = 0.08
+""" for k, d in enumerate((24.5, 64.3, 174.5, 611.2)))
+JOB = """
+[campaign]
+name = "bench"
+base = "default_calibrate.toml"
+methods = ["telemetry", "operational", "precise"]
+seeds = [1]
+""" + CASES
+
+
+def main():
+    tmp = Path(tempfile.mkdtemp())
+    job = tmp / "bench.toml"
+    job.write_text(JOB)
+    camp = load_campaign(job)
+    times = {}
+    for label, kw in (("serial", {"serial": True}), ("1 worker", {"workers": 1}), ("2 workers", {"workers": 2})):
+        t0 = time.perf_counter()
+        out = run_campaign(camp, tmp / label.replace(" ", "_"), progress=False, log=lambda *a: None, **kw)
+        times[label] = time.perf_counter() - t0
+        assert not out["failed"], out["failed"]
+        print(f"{label:>9s}: {out['ran']} tasks in {times[label]:.1f} s")
+    print(f"speed-up over serial: 1 worker {times['serial'] / times['1 worker']:.2f}x, "
+          f"2 workers {times['serial'] / times['2 workers']:.2f}x; 2 workers over 1: "
+          f"{times['1 worker'] / times['2 workers']:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
