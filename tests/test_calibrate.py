@@ -176,3 +176,13 @@ def test_detection_on_a_day_without_a_burn_finds_nothing(tmp_path):
 def test_burn_methods_need_burns(tmp_path):
     with pytest.raises(JobError, match=r"missing \[\[burns\]\]"):
         _short_job(tmp_path, ["precise"], burns=False)
+
+
+def test_the_baseline_in_a_helper_process_gives_the_same_result(tmp_path):
+    job = _short_job(tmp_path, ["precise", "no-calibration"])
+    _, par = run_case(job, parallel=True)
+    _, ser = run_case(job, parallel=False)
+    for name in ("precise", "no-calibration"):
+        assert par[name].slr["rms_all_m"] == pytest.approx(ser[name].slr["rms_all_m"], rel=1e-9)
+        assert par[name].orbit["rms_3d_m"] == pytest.approx(ser[name].orbit["rms_3d_m"], rel=1e-9)
+    assert par["precise"].burns[0]["dv_cm_s"] == pytest.approx(ser["precise"].burns[0]["dv_cm_s"], rel=1e-12)

@@ -62,13 +62,17 @@ def eliminate_clocks(r, A, w, groups):
 
 #: the edited set has settled when fewer than this fraction of the rows changes between iterations
 EDIT_SETTLED = 1e-3
+#: ... and the weighted residual RMS when it changes by less than this fraction
+RMS_SETTLED = 0.01
+#: editing passes (iterations that recompute the edited set) before the set is frozen
+EDIT_PASSES = 2
 
 
 class BatchLeastSquares:
     """``BatchLeastSquares(problem, edit_sigma=5, max_iterations=10, tolerance=1e-3).solve()`` -> Solution.
 
-    ``tolerance``: the epoch position correction [m] below which the iteration has converged, once no
-    parameter moves by more than its a-priori sigma and the edited rows have settled (fewer than
+    ``tolerance``: the epoch position correction [m] below which the iteration has converged, once the
+    weighted residual RMS has settled (``RMS_SETTLED``) and so have the edited rows (fewer than
     ``EDIT_SETTLED`` of the rows changing between iterations);
     ``chunk``: rows per block of the normal equations; ``progress(row)``: called per iteration.
     """
@@ -135,6 +139,8 @@ class BatchLeastSquares:
         converged = False
         P0 = np.where(np.isfinite(pb.sigma0), 1.0 / pb.sigma0 ** 2, 0.0)      # a-priori information
         prev_corr = np.inf
+        prev_rms = np.inf
+        passes = 0
         pb.initialise_ambiguities()
         x = pb.values()
         for it in range(1, self.max_iter + 1):
@@ -147,10 +153,13 @@ class BatchLeastSquares:
             # editing, only once the solution has settled (these residuals are then post-fit):
             # each epoch's clock is the median of its phase (or code) residuals -- robust to the
             # outliers being tested -- and the threshold scales with a robust 1.4826 x median |z|
+            # after EDIT_PASSES passes the edited set is frozen (each pass moves the solution a little
+            # and a few more rows cross the threshold: the set would creep rather than settle)
             previous = edited.copy()
-            if prev_corr < max(10 * self.tol, 0.05):
+            if prev_corr < max(10 * self.tol, 0.05) and passes < EDIT_PASSES:
                 z = np.abs(self._robust_reduced(r)) / m.sigma
                 edited = z > self.edit_sigma * max(1.0, 1.4826 * np.median(z))
+                passes += 1
             w = np.where(edited, 0.0, w_all)
             N, b, reduced = self._normal_equations(traj, r, w, P0, pb.apriori - x)
             if prefit is None:
@@ -166,10 +175,12 @@ class BatchLeastSquares:
             if self.progress:
                 self.progress(log[-1])
             settled = np.count_nonzero(edited != previous) <= EDIT_SETTLED * len(m)
-            if corr[:3].max() < self.tol and prev_corr < max(10 * self.tol, 0.05) and settled and step < 1.0:
+            steady = abs(rms_z - prev_rms) <= RMS_SETTLED * rms_z
+            if corr[:3].max() < self.tol and prev_corr < max(10 * self.tol, 0.05) and settled and steady:
                 converged = True
                 break
             prev_corr = corr[:3].max()
+            prev_rms = rms_z
         message = "" if converged else (
             f"not converged after {self.max_iter} iterations (last position correction "
             f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")

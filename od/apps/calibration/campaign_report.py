@@ -59,7 +59,10 @@ def campaign_rows(camp, tasks):
                            **{c: b.get(c) for c in ("dv_cm_s", "sigma_cm_s", "true_dv_cm_s", "error_percent",
                                                     "degraded_reason")}}
                     if method == "telemetry":
-                        f = float(np.mean(history)) if history else 1.0
+                        # operations: f is the running mean of the earlier precise calibrations; the
+                        # variants of an error budget are not a sequence, so they keep the job's f
+                        f = job["_case"].telemetry_scale if camp.get("variants") else \
+                            (float(np.mean(history)) if history else 1.0)
                         row["dv_cm_s"] = b["dv_cm_s"] * f / job["_case"].telemetry_scale
                         row["sigma_cm_s"] = b["sigma_cm_s"] * f / job["_case"].telemetry_scale
                         row["error_percent"] = 100 * (row["dv_cm_s"] - b["true_dv_cm_s"]) / b["true_dv_cm_s"]
@@ -170,7 +173,9 @@ def _budget(camp, rows):
                 paired = [err[(base, method, src, s)] - err[(base, method, "none", s)] for s in seeds
                           if (base, method, "none", s) in err]
                 effect[src] = np.array(paired) if src not in ("none",) and paired else raw[src]
-            singles = {k: float(np.mean(v ** 2)) for k, v in effect.items() if k not in ("all", "none")}
+            # the shares: each source's effect, and the floor that remains without any source (the
+            # tracking noise and the truth-versus-estimation model differences), of their sum
+            singles = {k: float(np.mean(v ** 2)) for k, v in effect.items() if k != "all"}
             total = sum(singles.values()) or 1.0
             for src in sources:
                 v = raw[src]
@@ -186,8 +191,9 @@ def _budget_markdown(budget):
     L = ["", "## Error budget (Monte Carlo, each source alone)", "",
          "RMS dv error over the seeds with one error source on; its effect is the difference from the "
          "'none' run of the same seed (same tracking noise), and the share is the effect's variance over "
-         "the sum of the single-source effect variances. 'none' is what remains without any error source "
-         "(the truth and estimation models still differ, the noise is there); 'all' has every source.", "",
+         "the sum of the single-source effect variances and the 'none' variance. 'none' is the floor that "
+         "remains without any error source (the tracking noise, and the truth and estimation models still "
+         "differ); 'all' has every source at once.", "",
          "| case | method | source | seeds | RMS error [%] | mean error [%] | effect RMS [%] | share [%] |",
          "|---|---|---|---|---|---|---|---|"]
     for b in sorted(budget, key=lambda r: (r["case"], r["method"], -(r["share_percent"] or -1))):
@@ -200,10 +206,15 @@ def _budget_markdown(budget):
             if key not in doms or b["share_percent"] > doms[key]["share_percent"]:
                 doms[key] = b
     L += ["", "Dominant source per method: " + "; ".join(
-        f"{m} ({c}): {b['source']} ({b['share_percent']:.0f} %)" for (c, m), b in sorted(doms.items())) + ".",
+        f"{m} ({c}): {_source_label(b['source'])} ({b['share_percent']:.0f} %)"
+        for (c, m), b in sorted(doms.items())) + ".",
         "Beside the paper: precise 0.96 %, operational 3.81 % mean calibration error (real data, relative to "
-        "the telemetry)."]
+        "the telemetry); 'all' above is this simulation's figure for the same methods."]
     return "\n".join(L) + "\n"
+
+
+def _source_label(source):
+    return "the floor without any error source (tracking noise, model differences)" if source == "none" else source
 
 
 def _budget_figure(path, budget):

@@ -8,8 +8,12 @@ the dv error of each method.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+import multiprocessing as mp
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 from models.files import atomic_write_text
 from od.estimation import write_residual_report
@@ -34,17 +38,64 @@ def run_method(name: str, sc: Scenario, x0=None, progress=lambda *a: None) -> Me
     return RUNNERS[name](sc, x0=x0, progress=progress)
 
 
-def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *a: None):
-    """(scenario, {method: MethodResult}) of one case and seed; the methods share one bootstrap state."""
+#: what a forked helper process works on (set just before the fork; the child inherits it)
+_FORKED = {}
+
+
+def _run_forked(name):
+    """In the child: run one method on the inherited scenario; return it without the unpicklable
+    trajectory (the report needs only the solution's residual arrays)."""
+    sc, x0 = _FORKED["scenario"], _FORKED["x0"]
+    res = run_method(name, sc, x0)
+    sol = res.extra.get("solution")
+    if sol is not None:
+        res.extra["solution"] = dataclasses.replace(sol, trajectory=None, measurements=None)
+    return res
+
+
+def _parallel_ok(names):
+    return (len(names) >= 2 and (os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods()
+            and os.environ.get("ODKIT_SERIAL") is None)
+
+
+def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *a: None, parallel=True):
+    """(scenario, {method: MethodResult}) of one case and seed; the methods share one bootstrap state.
+
+    With two or more cores, the no-calibration baseline runs in a forked helper process while the
+    precise calibration runs here (``parallel=False`` or ``ODKIT_SERIAL=1``: one after the other);
+    the results are the same either way."""
     case = job["_case"]
     t0 = time.perf_counter()
     sc = make_scenario(job, seed, progress)
     results = {}
     x0 = None
-    for name in methods or case.methods:
-        if name in ("precise", "no-calibration", "precise-ekf", "detection") and x0 is None:
-            x0 = bootstrap_state(sc, progress)
-        results[name] = run_method(name, sc, x0, progress)
+    names = list(methods or case.methods)
+    if any(n in ("precise", "no-calibration", "precise-ekf", "detection") for n in names):
+        x0 = bootstrap_state(sc, progress)
+    future, pool = None, None
+    if parallel and "no-calibration" in names and "precise" in names and _parallel_ok(names):
+        _FORKED.update(scenario=sc, x0=x0)
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+        future = pool.submit(_run_forked, "no-calibration")
+    try:
+        for name in names:
+            if future is not None and name == "no-calibration":
+                continue
+            results[name] = run_method(name, sc, x0, progress)
+        if future is not None:
+            try:
+                results["no-calibration"] = future.result()
+                r = results["no-calibration"]
+                progress(f"no-calibration (helper process): {'converged' if r.converged else r.message} in "
+                         f"{r.wall_s:.1f} s")
+            except Exception as exc:           # the helper failed: run it here instead
+                progress(f"no-calibration: helper process failed ({type(exc).__name__}: {exc}); running it here")
+                results["no-calibration"] = run_method("no-calibration", sc, x0, progress)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        _FORKED.clear()
+    results = {n: results[n] for n in names}
     sc.timing["total_s"] = time.perf_counter() - t0
     return sc, results
 
