@@ -192,7 +192,9 @@ def read_sp3(path, rotation) -> SP3Constellation:
             if ts in ("GPS", "UTC", "TAI"):
                 system = ts
         if line.startswith("*"):
-            m = re.match(r"\*\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+([\d.]+)\s*$", line)
+            # the seconds carry their decimals (SP3 writes F11.8): a line cut short inside the seconds
+            # field would otherwise read as another, valid, epoch
+            m = re.match(r"\*\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+\.\d+)\s*$", line)
             if not m:
                 raise ValueError(f"{path}:{lineno}: bad SP3 epoch line {line.rstrip()!r}")
             y, mo, d, h, mi = (int(m[k]) for k in range(1, 6))
