@@ -3,7 +3,10 @@ local Dask cluster of 1 and of 2 single-threaded worker processes (fresh folders
 
 Four 6 h cases of the embedded calibration job (burns of 24.5, 64.3, 174.5 and 611.2 s, 40x40
 truth, 30x30 estimation) x telemetry, operational and precise = 12 tasks.  Prints the wall times
-and the speed-up of each cluster over the serial run.  The full Table 1 campaign
+and the speed-up of each cluster over the serial run.  Dask's workers run NumPy's BLAS on one thread
+each, where the serial run's BLAS uses every core: the batch fits are BLAS-bound, so on one machine
+the cluster's gain is the parallel remainder (truth, tracking, Python) and its isolation, resumability
+and reach to a real cluster rather than raw speed.  The full Table 1 campaign
 (`od campaign data/jobs/campaign_table1.toml`) prints its own wall time in its report.
 Run: python benchmarks/bench_campaign.py
 """

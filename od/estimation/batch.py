@@ -115,8 +115,12 @@ class BatchLeastSquares:
             g0 = g[g >= 0].min() if np.any(g >= 0) else 0
             rr, AA = eliminate_clocks(residuals[sel], A, weights[sel], g - g0)
             reduced[sel] = rr
-            N += AA.T @ (AA * weights[sel, None])
-            b += AA.T @ (weights[sel] * rr)
+            # only the columns this block touches: the empirical intervals after it and the phase arcs
+            # outside it are zero here, and most of the matrix is such columns
+            cols = np.flatnonzero(np.any(AA != 0.0, axis=0))
+            As = AA[:, cols]
+            N[np.ix_(cols, cols)] += As.T @ (As * weights[sel, None])
+            b[cols] += As.T @ (weights[sel] * rr)
         return N, b, reduced
 
     def _residuals(self, traj):
