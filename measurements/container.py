@@ -110,6 +110,12 @@ class Measurements:
         return Measurements(self.epoch, self.t[m], self.kind[m], self.value[m], self.sigma[m], self.sat[m],
                             self.other[m], self.arc[m], self.flag[m], self.meta)
 
+    def rebased(self, offset: float, sigma=None) -> "Measurements":
+        """The same rows referred to the epoch ``offset`` s later (t - offset); ``sigma``: new sigmas."""
+        return Measurements(self.epoch + offset, self.t - offset, self.kind, self.value,
+                            self.sigma if sigma is None else sigma, self.sat, self.other, self.arc, self.flag,
+                            self.meta)
+
     def select(self, kind=None, sat=None, other=None) -> "Measurements":
         m = np.ones(len(self), bool)
         for col, val in (("kind", kind), ("sat", sat), ("other", other)):

@@ -23,7 +23,7 @@ from pathlib import Path
 from models.files import safe_filename, write_json
 
 from ..jobs import JobError, check_table, checked_name, read_toml
-from .job import ERROR_SOURCES, METHODS, check_calibration_job
+from .job import BOOTSTRAP_METHODS, ERROR_SOURCES, METHODS, check_calibration_job
 
 CAMPAIGN_SCHEMA = {"name": (str, True), "base": (str, True), "methods": (list, False), "seeds": (list, False),
                    "output_dir": (str, False), "budget": (bool, False), "cases_from": (str, False)}
@@ -157,7 +157,7 @@ def run_task(job: dict, method: str, seed: int, out_file: str) -> dict:
     case = job["_case"]
     try:
         sc = make_scenario(job, seed)
-        x0 = bootstrap_state(sc) if method in ("precise", "no-calibration", "precise-ekf", "detection") else None
+        x0 = bootstrap_state(sc) if method in BOOTSTRAP_METHODS else None
         res = run_method(method, sc, x0)
         rep = summary(sc, {method: res})
         out = {"status": "done", "case": case.name, "method": method, "seed": seed,

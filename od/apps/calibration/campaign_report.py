@@ -218,7 +218,7 @@ def _source_label(source):
 
 
 def _budget_figure(path, budget):
-    plt = _plt()
+    plt = pyplot()
     methods = list(dict.fromkeys(b["method"] for b in budget))
     fig, ax = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 4), squeeze=False)
     for a, m in zip(ax[0], methods):
@@ -234,7 +234,7 @@ def _budget_figure(path, budget):
 
 
 def _table1(camp, tasks):
-    by = {(t["case"], t["method"]): t for t in tasks if t["seed"] == camp["seeds"][0]}
+    by = _first_seed(camp, tasks)
     out = []
     for case in camp["order"]:
         paper = camp["paper"].get(case, {})
@@ -343,11 +343,10 @@ def _winners(rows, camp):
     return out or ["- no converged calibrations"]
 
 
-_plt = pyplot
 
 
 def _fig2(path, rows, camp):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
     for m, mk in zip(camp["methods"], "osd^v"):
         sel = [r for r in rows if r["method"] == m and r["error_percent"] is not None
@@ -385,7 +384,7 @@ def _first_seed(camp, tasks):
 
 
 def _fig3(path, camp, tasks):
-    plt = _plt()
+    plt = pyplot()
     by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by or (c, "no-calibration") in by]
     if not cases:
@@ -407,7 +406,7 @@ def _fig3(path, camp, tasks):
 
 
 def _fig4(path, camp, tasks):
-    plt = _plt()
+    plt = pyplot()
     by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by and (c, "no-calibration") in by]
     if not cases:
@@ -430,7 +429,7 @@ def _fig4(path, camp, tasks):
 
 
 def _fig56(path, camp, tasks):
-    plt = _plt()
+    plt = pyplot()
     by = _first_seed(camp, tasks)
     cases = [c for c in camp["order"] if (c, "precise") in by]
     if not cases:

@@ -27,6 +27,8 @@ FORCE_KEYS = tuple(FORCE_SCHEMA)
 METHODS = ("telemetry", "operational", "precise", "no-calibration", "precise-ekf", "detection")
 #: the methods that calibrate given burns (the others also run on a day with no burn)
 BURN_METHODS = ("telemetry", "operational", "precise", "precise-ekf")
+#: the methods that start from the bootstrap epoch state (a case's methods share one)
+BOOTSTRAP_METHODS = ("precise", "no-calibration", "precise-ekf", "detection")
 DEFAULT_METHODS = ("telemetry", "operational", "precise", "no-calibration")
 
 ERROR_SCHEMA = {

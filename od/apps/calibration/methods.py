@@ -217,7 +217,7 @@ def weighted(sc: Scenario, kinds=("gps_code", "gps_phase")):
     for kind, key in (("gps_code", "sigma_code"), ("gps_phase", "sigma_phase")):
         if key in est:
             sig[m.kind == kind] = float(est[key])
-    return Measurements(m.epoch, m.t, m.kind, m.value, sig, m.sat, m.other, m.arc, m.flag)
+    return m.rebased(0.0, sig)
 
 
 def _data_gap_reason(sc: Scenario, burn, kinds):
@@ -231,14 +231,23 @@ def _data_gap_reason(sc: Scenario, burn, kinds):
     return f"no tracking within {DEGRADED_DATA_WINDOW / 60:.0f} min {side} the burn"
 
 
-def _estimation_burns(sc: Scenario, dv_tel, sigma, names=None):
-    """The estimators' burns: constant RTN accelerations over the commanded times, a-priori telemetry."""
+def capped_field(sc: Scenario, degree: int) -> dict:
+    """The estimation force-model table with its gravity field cut to ``degree`` (an operational or
+    short-arc field)."""
+    fm = dict(sc.force_table)
+    fm["degree"], fm["order"] = min(degree, fm.get("degree", degree)), min(degree, fm.get("order", degree))
+    return fm
+
+
+def _estimation_burns(sc: Scenario, dv_tel, sigma, names=None, offset=0.0):
+    """The estimators' burns: constant RTN accelerations over the commanded times, a-priori telemetry
+    (``offset``: the time origin of an arc that starts later than the case epoch)."""
     comps = []
     for plan, (dv, _) in zip(sc.case.burns, dv_tel):
         if names is not None and plan.name not in names:
             continue
-        b = FiniteBurn(plan.start, plan.end, mode="dv", dv=tuple(plan.direction * dv), frame="RTN", name=plan.name,
-                       estimated=True)
+        b = FiniteBurn(plan.start - offset, plan.end - offset, mode="dv", dv=tuple(plan.direction * dv), frame="RTN",
+                       name=plan.name, estimated=True)
         for p in b.parameters:
             p.sigma = sigma
         comps.append(b)
@@ -388,37 +397,24 @@ def operational(sc: Scenario, progress=lambda *a: None) -> MethodResult:
         mid = 0.5 * (plan.start + plan.end)
         k = (nav.t >= mid - half) & (nav.t <= mid + half)
         if k.sum() < 30:
-            entries.append({"name": plan.name, "dv_cm_s": float("nan"), "degraded": True,
-                            "degraded_reason": "fewer than 10 navigation fixes in the arc", "error_percent": float("nan"),
-                            "true_dv_cm_s": 100 * truth.dv})
+            entries.append(_not_calibrated(plan, truth, "fewer than 10 navigation fixes in the arc"))
             converged = False
             messages.append(f"{plan.name}: no navigation data in the arc")
             continue
         ta, tb = float(nav.t[k].min()), float(nav.t[k].max())      # the arc starts on its first fix
         if not (ta < plan.start and plan.end < tb):
-            entries.append({"name": plan.name, "dv_cm_s": float("nan"), "sigma_cm_s": float("nan"), "degraded": True,
-                            "degraded_reason": "no navigation fixes on both sides of the burn",
-                            "error_percent": float("nan"), "true_dv_cm_s": 100 * truth.dv})
+            entries.append(_not_calibrated(plan, truth, "no navigation fixes on both sides of the burn"))
             messages.append(f"{plan.name}: no navigation data on both sides of the burn")
             continue
-        epoch = case.epoch + ta
-        rot = make_rotation("iau2006", epoch)
         sub = nav.subset(k)
-        arc = Measurements(epoch, sub.t - ta, sub.kind, sub.value, np.full(len(sub), float(op.get("sigma_position",
-                           sub.sigma[0]))), sub.sat, sub.other, sub.arc, sub.flag)
+        arc = sub.rebased(ta, np.full(len(sub), float(op.get("sigma_position", sub.sigma[0]))))
+        rot = make_rotation("iau2006", arc.epoch)
         x0 = _state_from_fixes(arc, rot)
         inside = [b.name for b in case.burns if b.end > ta and b.start < tb]
-        burns = []
-        for bb in _estimation_burns(sc, dv_tel, float(op.get("dv_sigma", 0.01)), inside):
-            burns.append(FiniteBurn(bb.t0 - ta, bb.t1 - ta, mode="dv", dv=tuple(p.value for p in bb.parameters),
-                                    frame="RTN", name=bb.name, estimated=True))
-            for p in burns[-1].parameters:
-                p.sigma = float(op.get("dv_sigma", 0.01))
-        fm = dict(sc.force_table)
-        deg = int(op.get("degree", 40))             # an operational field: ODEM-class, not the POD's
-        fm["degree"], fm["order"] = min(deg, fm.get("degree", deg)), min(deg, fm.get("order", deg))
-        model = make_force_model(fm, {}, epoch, case.satellite(x0, sc.mass0_apriori), case.path,
-                                 extra=burns, rotation=rot)
+        burns = _estimation_burns(sc, dv_tel, float(op.get("dv_sigma", 0.01)), inside, offset=ta)
+        # an operational field: ODEM-class, not the POD's
+        model = make_force_model(capped_field(sc, int(op.get("degree", 40))), {}, arc.epoch,
+                                 case.satellite(x0, sc.mass0_apriori), case.path, extra=burns, rotation=rot)
         apply_parameter_settings(model, {"drag.Cd": case.cd, "srp.Cr": ParameterSetting(case.cr.value)}, case.path)
         sls = SequentialLeastSquares(model, x0, problem_kw={"kinds": NAV_KINDS, "sigma_x0": (1e3,) * 3 + (1.0,) * 3,
                                                             "t_end": tb - ta}, max_iterations=10)
@@ -448,6 +444,12 @@ def operational(sc: Scenario, progress=lambda *a: None) -> MethodResult:
     progress("operational: " + "; ".join(f"{e['name']} {e['dv_cm_s']:.4f} cm/s ({e['error_percent']:+.2f} %)"
                                          for e in entries) + f" in {res.wall_s:.1f} s")
     return res
+
+
+def _not_calibrated(plan, truth, reason):
+    """The entry of a burn a method could not calibrate: no dv, flagged degraded with the reason."""
+    return {"name": plan.name, "dv_cm_s": float("nan"), "sigma_cm_s": float("nan"), "degraded": True,
+            "degraded_reason": reason, "error_percent": float("nan"), "true_dv_cm_s": 100 * truth.dv}
 
 
 def _state_from_fixes(arc: Measurements, rotation):

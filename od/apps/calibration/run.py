@@ -20,6 +20,7 @@ from od.estimation import write_residual_report
 
 from ..output import RunFolder, pyplot, save_figure, write_json
 from .detection import detection
+from .job import BOOTSTRAP_METHODS
 from .methods import (MethodResult, bootstrap_state, no_calibration, operational, precise, precise_ekf,
                       telemetry)
 from .scenario import Scenario, make_scenario
@@ -53,8 +54,8 @@ def _run_forked(name):
     return res
 
 
-def _parallel_ok(names):
-    return (len(names) >= 2 and (os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods()
+def _parallel_ok():
+    return ((os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods()
             and os.environ.get("ODKIT_SERIAL") is None)
 
 
@@ -70,10 +71,10 @@ def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *
     results = {}
     x0 = None
     names = list(methods or case.methods)
-    if any(n in ("precise", "no-calibration", "precise-ekf", "detection") for n in names):
+    if any(n in BOOTSTRAP_METHODS for n in names):
         x0 = bootstrap_state(sc, progress)
     future, pool = None, None
-    if parallel and "no-calibration" in names and "precise" in names and _parallel_ok(names):
+    if parallel and "no-calibration" in names and "precise" in names and _parallel_ok():
         _FORKED.update(scenario=sc, x0=x0)
         pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
         future = pool.submit(_run_forked, "no-calibration")
@@ -168,12 +169,11 @@ def run_calibration(job: dict, progress=print, out_base=None, seed=None):
 
 # ------------------------------------------------------------------------------------------- figures
 
-_plt = pyplot
 
 
 def plot_empirical(path, fits, marks):
     """Seed 001 Fig. 4: along-track empirical accelerations without (top) and with calibration."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(len(fits), 1, figsize=(9, 3 * len(fits)), sharex=True, squeeze=False)
     for a, (label, r) in zip(ax[:, 0], fits.items()):
         for (t0, t1), v in zip(r.extra["intervals"], r.extra["emp_T"]):
@@ -190,7 +190,7 @@ def plot_empirical(path, fits, marks):
 
 def plot_orbit_error(path, fits, marks):
     """Seed 001 Figs. 5-6 (against the truth here): RTN orbit error of each fit, burns marked."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(len(fits), 1, figsize=(9, 3 * len(fits)), sharex=True, squeeze=False)
     for a, (label, r) in zip(ax[:, 0], fits.items()):
         for j, (lab, col) in enumerate((("radial", "tab:red"), ("along-track", "tab:blue"),
@@ -208,7 +208,7 @@ def plot_orbit_error(path, fits, marks):
 
 
 def plot_slr(path, fits, marks):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4))
     for (label, r), mk in zip(fits.items(), ("x", "o")):
         if "slr_t" in r.extra:
@@ -227,7 +227,7 @@ def plot_slr(path, fits, marks):
 
 def plot_dv_errors(path, results: dict):
     """The dv error of each method and burn, with its 1-sigma."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
     names = [n for n, r in results.items() if r.burns]
     for k, name in enumerate(names):

@@ -105,15 +105,20 @@ def draw_errors(case: Case, seed: int) -> ErrorDraw:
     return draw
 
 
+def as_fired(case: Case, plan, d):
+    """(start, end, RTN direction, effective Isp) of the burn ``plan`` as it really fired with the
+    errors ``d``: the effective Isp folds in the efficiency and the thrusters' offset, so that the
+    fuel flow F_eff / (Isp_eff g0) stays thrust / (Isp g0)."""
+    return (plan.start + d["dt_start"], plan.end + d["dt_end"], d["R"] @ plan.direction,
+            case.isp * d["efficiency"] * math.cos(math.radians(case.offset_deg)))
+
+
 def truth_burns(case: Case, draw: ErrorDraw, spacecraft):
     """The truth model's burns: thrust-mode segments (ramps as four-step staircases) with mass flow."""
     comps = []
     ramp = case.errors.get("ramp_s", 0.0)
-    cos_off = math.cos(math.radians(case.offset_deg))
     for b, d in zip(case.burns, draw.burns):
-        t0, t1 = b.start + d["dt_start"], b.end + d["dt_end"]
-        direction = d["R"] @ b.direction
-        isp_eff = case.isp * d["efficiency"] * cos_off        # F_eff / (isp_eff g0) = thrust / (Isp g0)
+        t0, t1, direction, isp_eff = as_fired(case, b, d)
         r = min(ramp, 0.25 * (t1 - t0))
         pieces = []
         if r > 0:
@@ -125,7 +130,7 @@ def truth_burns(case: Case, draw: ErrorDraw, spacecraft):
             pieces.append((t0, t1, 1.0))
         for k, (a, e, frac) in enumerate(pieces):
             comps.append(FiniteBurn(a, e, spacecraft=spacecraft, mode="thrust",
-                                    thrust=b.thrust * frac * d["efficiency"] * cos_off, direction=direction,
+                                    thrust=b.thrust * frac * isp_eff / case.isp, direction=direction,
                                     frame="RTN", isp=isp_eff, name=f"{b.name}.truth{k}"))
     return comps
 
@@ -192,10 +197,9 @@ def make_scenario(job: dict, seed: int | None = None, progress=lambda *a: None) 
     timing["truth_propagation_s"] = time.perf_counter() - t0
     truths = []
     for b, d in zip(case.burns, draw.burns):
-        t_a, t_b = b.start + d["dt_start"], b.end + d["dt_end"]
+        t_a, t_b, direction, isp_eff = as_fired(case, b, d)
         m_a, m_b = sc.mass(t_a), sc.mass(t_b)
-        isp_eff = case.isp * d["efficiency"] * math.cos(math.radians(case.offset_deg))
-        truths.append(BurnTruth(b.name, t_a, t_b, d["R"] @ b.direction, d["efficiency"],
+        truths.append(BurnTruth(b.name, t_a, t_b, direction, d["efficiency"],
                                 isp_eff * G0 * math.log(m_a / m_b), m_a - m_b, (m_a - m_b) * d["fuel_factor"]))
     progress(f"truth: {len(truth.steps)} steps in {timing['truth_propagation_s']:.1f} s; "
              + "; ".join(f"{t.name} dv {t.dv * 100:.4f} cm/s" for t in truths))
