@@ -27,7 +27,6 @@ import time
 
 import numpy as np
 
-from measurements.container import Measurements
 from measurements.gps import ShiftedConstellation
 from models.forces import EmpiricalAcceleration, FiniteBurn
 from models.frames import make_rotation
@@ -35,7 +34,8 @@ from models.frames import make_rotation
 from od.estimation import BatchLeastSquares, Problem, Unobservable
 
 from ..jobs import ParameterSetting, apply_parameter_settings, make_force_model
-from .methods import MethodResult, bootstrap_state, burn_entry, intervals_around, weighted
+from .methods import (MethodResult, bootstrap_state, burn_entry, capped_field, dv_magnitude, intervals_around,
+                      weighted)
 from .scenario import Scenario
 
 DEFAULTS = {"interval_min": 10.0, "empirical_sigma": 1e-7, "threshold": 8.0, "min_acceleration": 5e-7,
@@ -83,36 +83,41 @@ def candidates(sol, ivals, st):
     return out, {"median_acceleration": med, "robust_sigma": mad, "magnitudes": mag, "accelerations": acc}
 
 
-def _short_arc(sc: Scenario, traj, ta, tb, start, duration, dv0, st):
-    """Chi-square and solution of the short-arc fit with a burn at [start, start + duration]
-    (``duration`` 0: no burn)."""
-    case = sc.case
-    data = weighted(sc)
-    k = (data.t >= ta) & (data.t <= tb)
-    sub = data.subset(k)
-    ta = float(sub.t.min())
-    epoch = case.epoch + ta
-    rot = make_rotation("iau2006", epoch)
-    arc = Measurements(epoch, sub.t - ta, sub.kind, sub.value, sub.sigma, sub.sat, sub.other, sub.arc, sub.flag)
-    x0 = traj.state(np.array([ta]))[0]
-    fm = dict(sc.force_table)
-    fm["degree"], fm["order"] = min(st["degree"], fm.get("degree", 100)), min(st["degree"], fm.get("order", 100))
-    extra = []
-    if duration > 0:
-        b = FiniteBurn(start - ta, start - ta + duration, mode="dv", dv=tuple(dv0), frame="RTN", name="detected",
-                       estimated=True)
-        for i, p in enumerate(b.parameters):   # orbit-trim thrusters fire in the body x-y plane:
-            p.sigma = st["radial_sigma"] if i == 0 else 0.1   # along- and cross-track, hardly radially
-        extra.append(b)
-    model = make_force_model(fm, {}, epoch, case.satellite(x0, sc.mass0_apriori), case.path, extra=extra,
-                             rotation=rot)
-    apply_parameter_settings(model, {"drag.Cd": ParameterSetting(case.cd.value),
-                                     "srp.Cr": ParameterSetting(case.cr.value)}, case.path)
-    pb = Problem(model, x0, arc, gps=ShiftedConstellation(sc.gps, ta, rot), kinds=("gps_code", "gps_phase"),
-                 sigma_x0=(100.0,) * 3 + (0.1,) * 3)
-    sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=8).solve()
-    r = sol.postfit / sol.sigma
-    return float(np.sum(r ** 2)), sol
+class ShortArc:
+    """The code and phase of [ta, tb] referred to the arc's first epoch, with its Earth rotation,
+    GPS constellation, start state (from the screening trajectory) and field: prepared once per
+    candidate, fitted with a burn at each trial start."""
+
+    def __init__(self, sc: Scenario, traj, ta, tb, st):
+        data = weighted(sc)
+        sub = data.subset((data.t >= ta) & (data.t <= tb))
+        self.ta = float(sub.t.min())
+        self.arc = sub.rebased(self.ta)
+        self.rot = make_rotation("iau2006", self.arc.epoch)
+        self.gps = ShiftedConstellation(sc.gps, self.ta, self.rot)
+        self.x0 = traj.state(np.array([self.ta]))[0]
+        self.field = capped_field(sc, st["degree"])
+        self.sc, self.st = sc, st
+
+    def fit(self, start, duration, dv0):
+        """Chi-square and solution with a burn at [start, start + duration] (``duration`` 0: no burn)."""
+        case, st = self.sc.case, self.st
+        extra = []
+        if duration > 0:
+            b = FiniteBurn(start - self.ta, start - self.ta + duration, mode="dv", dv=tuple(dv0), frame="RTN",
+                           name="detected", estimated=True)
+            for i, p in enumerate(b.parameters):   # orbit-trim thrusters fire in the body x-y plane:
+                p.sigma = st["radial_sigma"] if i == 0 else 0.1   # along- and cross-track, hardly radially
+            extra.append(b)
+        model = make_force_model(self.field, {}, self.arc.epoch, case.satellite(self.x0, self.sc.mass0_apriori),
+                                 case.path, extra=extra, rotation=self.rot)
+        apply_parameter_settings(model, {"drag.Cd": ParameterSetting(case.cd.value),
+                                         "srp.Cr": ParameterSetting(case.cr.value)}, case.path)
+        pb = Problem(model, self.x0, self.arc, gps=self.gps, kinds=("gps_code", "gps_phase"),
+                     sigma_x0=(100.0,) * 3 + (0.1,) * 3)
+        sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=8).solve()
+        r = sol.postfit / sol.sigma
+        return float(np.sum(r ** 2)), sol
 
 
 def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
@@ -133,8 +138,9 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
                 "reason": "in a data gap: not localisable"}
     ta = max(0.0, min(pa, float(before[-1])) - st["arc_min"] * 60.0)
     tb = min(case.duration, max(pb, float(after[0])) + st["arc_min"] * 60.0)
+    short = ShortArc(sc, traj, ta, tb, st)
     try:
-        chi0, _ = _short_arc(sc, traj, ta, tb, 0.0, 0.0, None, st)
+        chi0, _ = short.fit(0.0, 0.0, None)
     except Unobservable:
         chi0 = math.inf
     mass = sc.mass0_apriori
@@ -146,7 +152,7 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
         key = round(float(s), 3)
         if key not in cache:
             try:
-                cache[key] = _short_arc(sc, traj, ta, tb, float(s), dur, tuple(dv), st)
+                cache[key] = short.fit(float(s), dur, tuple(dv))
             except Unobservable:
                 cache[key] = (math.inf, None)
         return cache[key][0]
@@ -180,9 +186,7 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
     idx = [sol.index(f"detected.dv{i}") for i in range(3)]
     dv = sol.values[idx]
     cov = sol.covariance[np.ix_(idx, idx)]
-    mag = float(np.linalg.norm(dv))
-    u = dv / mag if mag > 0 else np.zeros(3)
-    sig = float(np.sqrt(max(u @ cov @ u, 0.0)))
+    mag, sig = dv_magnitude(dv, cov)
     signif = mag / sig if sig > 0 else math.inf
     drop = chi0 - chi_best
     false_alarm = not (signif >= st["min_significance"] and drop >= st["min_chi2_drop"])

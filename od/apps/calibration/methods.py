@@ -112,14 +112,19 @@ class MethodResult:
                 "slr": self.slr, "residuals": self.residuals, **self.details}
 
 
+def dv_magnitude(dv_rtn, cov_rtn):
+    """(|dv|, its sigma): the covariance projected on the dv's direction."""
+    mag = float(np.linalg.norm(dv_rtn))
+    u = np.asarray(dv_rtn, float) / mag if mag > 0 else np.zeros(3)
+    return mag, float(np.sqrt(max(u @ np.asarray(cov_rtn, float) @ u, 0.0)))
+
+
 def burn_entry(name, dv_rtn, cov_rtn, truth, telemetry_dv=None, degraded_reason=""):
     """One burn's calibration: dv (RTN, magnitude) with sigmas, its error against the truth and, as
     seed 001 must report it, relative to the telemetry value."""
     dv_rtn = np.asarray(dv_rtn, float)
     cov = np.asarray(cov_rtn, float)
-    mag = float(np.linalg.norm(dv_rtn))
-    u = dv_rtn / mag if mag > 0 else np.zeros(3)
-    sig_mag = float(np.sqrt(max(u @ cov @ u, 0.0)))
+    mag, sig_mag = dv_magnitude(dv_rtn, cov)
     reason = degraded_reason
     if not reason and mag > 0 and sig_mag > DEGRADED_RELATIVE_SIGMA * mag:
         reason = f"dv sigma {100 * sig_mag / mag:.1f} % of the dv (above {100 * DEGRADED_RELATIVE_SIGMA:.0f} %)"
