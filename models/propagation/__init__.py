@@ -13,7 +13,7 @@
 """
 from .kernel import CompiledForces
 from .propagator import PropagationError, Propagator, VariationalRHS, default_max_step, propagate_together
-from .trajectory import SampledTrajectory, Trajectory
+from .trajectory import SampledTrajectory, Trajectory, UniformTrajectory
 
-__all__ = ["Propagator", "PropagationError", "Trajectory", "SampledTrajectory", "CompiledForces",
+__all__ = ["Propagator", "PropagationError", "Trajectory", "SampledTrajectory", "CompiledForces", "UniformTrajectory",
            "VariationalRHS", "propagate_together", "default_max_step"]

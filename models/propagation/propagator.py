@@ -12,8 +12,14 @@ Integrators
   order ``order`` (default 10, the KSG class of the GRM study, 4 s steps),
   started with DOP853 at tight tolerance.
 * Encke formulation (``encke=True``, with dop853 or abm): integrates the
-  deviation from an osculating Keplerian reference orbit, rectified when the
-  deviation grows.
+  deviation from a reference orbit -- an osculating Keplerian orbit rectified when
+  the deviation grows, or a secularly precessing ellipse given as ``reference``
+  elements (the GRM study's Table 2.3).
+
+A fixed-step ``abm`` run over whole steps of a fully compiled model without switch
+times runs in compiled code (:mod:`models.propagation.fixed_abm`: the same PECE
+scheme, no per-step Python, rectifications that keep the multistep history) and
+returns a :class:`UniformTrajectory`.
 
 Every integrator stops exactly at the force model's switch times (burn start
 and end, empirical-acceleration interval boundaries) and dop853 also at shadow
@@ -34,10 +40,11 @@ import numpy as np
 from models.forces import EarthGravity, EmpiricalAcceleration, ForceModel
 
 from .encke import propagate_encke
+from .fixed_abm import run_abm
 from .kernel import CompiledForces
 from .multistep import propagate_abm
 from .tableaux import N_STAGES, Step, dop853_step, rkf45_step
-from .trajectory import Trajectory
+from .trajectory import Trajectory, UniformTrajectory
 
 __all__ = ["Propagator", "PropagationError", "VariationalRHS", "propagate_together", "default_max_step"]
 
@@ -175,7 +182,10 @@ class Propagator:
     ``step``, ``order``).  ``encke=True`` integrates the deviation from a
     Keplerian reference (dop853 and abm).  ``events=False`` skips shadow events.
     ``fast=False`` evaluates the Python reference components instead of the
-    compiled kernel (same results, slower).
+    compiled kernel (same results, slower).  ``reference``: Encke reference elements
+    (a, e, i, node, argp, M0, node rate, argp rate, mean motion, t_ref; SI, rad) instead of
+    the osculating orbit; ``rectify``: the deviation [m] at which the reference is replaced
+    by the osculating orbit (default 20 km for the osculating reference, never for elements).
     """
     model: ForceModel
     method: str = "dop853"
@@ -188,6 +198,8 @@ class Propagator:
     encke: bool = False
     events: bool = True
     fast: bool = True
+    reference: object = None
+    rectify: float | None = None
     max_steps: int = 2_000_000
     stats: dict = field(default_factory=dict)
 
@@ -206,6 +218,18 @@ class Propagator:
         n0 = self.model.evaluations
         self.stats = {}
         m = self.method.lower()
+        compiled = self._compiled_abm(fast, variational, t_start, t_end)
+        if compiled is not None:
+            n_steps, h = compiled
+            ref = (self.reference if self.reference is not None else "osculating") if self.encke else None
+            limit = self.rectify if self.rectify is not None else (20e3 if isinstance(ref, str) else math.inf)
+            run = run_abm(fast, x0, t_start, h, n_steps, self.order, reference=ref, rectify_m=limit,
+                          progress=progress)
+            traj = UniformTrajectory(run.t, run.x, run.a, self.model.epoch)
+            traj.evaluations = self.model.evaluations - n0
+            self.stats.update({"steps": n_steps, "evaluations": traj.evaluations, "compiled": True,
+                               "rectifications": run.rectifications, "max_deviation_m": run.max_deviation_m})
+            return traj
         if self.encke:
                 steps = propagate_encke(self, rhs, y0, t_start, t_end, progress)
         elif m == "dop853":
@@ -223,6 +247,17 @@ class Propagator:
         return traj
 
     # ------------------------------------------------------------------ helpers
+    def _compiled_abm(self, fast, variational, t0, t1):
+        """(n_steps, h) when this run can use the compiled fixed-step loop, else None."""
+        if self.method.lower() != "abm" or fast is None or variational or fast.python_components:
+            return None
+        if any(min(t0, t1) < s < max(t0, t1) for s in self.model.switch_times()):
+            return None
+        n = (t1 - t0) / self.step
+        if abs(n) < 1 or abs(abs(n) - round(abs(n))) > 1e-9:
+            return None
+        return int(round(abs(n))), math.copysign(self.step, t1 - t0)
+
     def _check_settings(self, x0):
         """Refuse integrator settings that cannot work: a step, tolerance or maximum step that is not
         positive (a zero step never ends), a multistep order outside 2..16, or a fixed step above a

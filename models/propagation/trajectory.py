@@ -19,7 +19,7 @@ import numpy as np
 
 from .tableaux import DENSE_A, DENSE_C, DENSE_D, INTERPOLATOR_POWER, N_STAGES, Step, hermite5
 
-__all__ = ["Trajectory", "SampledTrajectory"]
+__all__ = ["Trajectory", "SampledTrajectory", "UniformTrajectory"]
 
 
 class Trajectory:
@@ -246,3 +246,101 @@ class SampledTrajectory:
 
     def __call__(self, t):
         return self.state(t)
+
+
+class UniformTrajectory:
+    """A trajectory on a uniform time grid t0 + i h with position, velocity and acceleration at
+    every node (a fixed-step integration, an ephemeris with accelerations): quintic Hermite
+    interpolation of the position on (r, v, a) at the two nodes around t, and the velocity as
+    that polynomial's derivative.  Same ``state``/``span`` interface as :class:`Trajectory`.
+
+    ``X`` (optional, (n, 6, 6+p)): the variational block [Phi | S] at the nodes, interpolated
+    linearly by ``stm`` and ``sensitivity``.
+
+    >>> t = np.arange(5) * 10.0
+    >>> x = np.zeros((5, 6)); x[:, 0] = 3.0 * t; x[:, 3] = 3.0
+    >>> float(UniformTrajectory(t, x, np.zeros((5, 3))).state(15.0)[0])
+    45.0
+    """
+
+    def __init__(self, t, x, a, epoch=None, X=None, parameter_names=()):
+        t = np.asarray(t, float)
+        if t.size < 2 or x.shape != (t.size, 6) or a.shape != (t.size, 3):
+            raise ValueError("UniformTrajectory needs times (n >= 2,), states (n, 6) and accelerations (n, 3)")
+        h = (t[-1] - t[0]) / (t.size - 1)
+        if not np.allclose(np.diff(t), h, rtol=0, atol=1e-6 * abs(h)):
+            raise ValueError("UniformTrajectory: the times must be equally spaced")
+        self.t, self.x, self.a, self.h, self.epoch = t, np.asarray(x, float), np.asarray(a, float), float(h), epoch
+        self.X = X
+        self.parameter_names = list(parameter_names)
+        self.variational = X is not None
+        self.t_start, self.t_end = float(t[0]), float(t[-1])
+        self.evaluations = 0
+
+    @property
+    def span(self):
+        return self.t_start, self.t_end
+
+    def _locate(self, tq):
+        lo, hi = min(self.t_start, self.t_end), max(self.t_start, self.t_end)
+        if tq.size and (tq.min() < lo - 1e-9 or tq.max() > hi + 1e-9):
+            raise ValueError(f"time outside the trajectory span [{lo:.3f}, {hi:.3f}] s")
+        u = (tq - self.t_start) / self.h
+        i = np.clip(np.floor(u).astype(np.int64), 0, self.t.size - 2)
+        return i, u - i
+
+    def state(self, tq):
+        tq = np.asarray(tq, float)
+        scalar = tq.ndim == 0
+        tq = np.atleast_1d(tq)
+        i, s = self._locate(tq)
+        h = self.h
+        p0, p1 = self.x[i, :3], self.x[i + 1, :3]
+        v0, v1 = self.x[i, 3:], self.x[i + 1, 3:]
+        a0, a1 = self.a[i], self.a[i + 1]
+        s = s[:, None]
+        s2, s3 = s * s, s * s * s
+        s4, s5 = s3 * s, s3 * s2
+        H0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+        H1 = s - 6 * s3 + 8 * s4 - 3 * s5
+        H2 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5
+        H3 = 10 * s3 - 15 * s4 + 6 * s5
+        H4 = -4 * s3 + 7 * s4 - 3 * s5
+        H5 = 0.5 * s3 - s4 + 0.5 * s5
+        dH0 = -30 * s2 + 60 * s3 - 30 * s4
+        dH1 = 1 - 18 * s2 + 32 * s3 - 15 * s4
+        dH2 = s - 4.5 * s2 + 6 * s3 - 2.5 * s4
+        dH3 = 30 * s2 - 60 * s3 + 30 * s4
+        dH4 = -12 * s2 + 28 * s3 - 15 * s4
+        dH5 = 1.5 * s2 - 4 * s3 + 2.5 * s4
+        out = np.empty((tq.size, 6))
+        out[:, :3] = H0 * p0 + H1 * h * v0 + H2 * h * h * a0 + H3 * p1 + H4 * h * v1 + H5 * h * h * a1
+        out[:, 3:] = (dH0 * p0 + dH1 * h * v0 + dH2 * h * h * a0 + dH3 * p1 + dH4 * h * v1 + dH5 * h * h * a1) / h
+        return out[0] if scalar else out
+
+    def __call__(self, t):
+        return self.state(t)
+
+    def _block(self, tq):
+        if self.X is None:
+            raise ValueError("this trajectory was integrated without variational equations")
+        tq = np.asarray(tq, float)
+        scalar = tq.ndim == 0
+        i, s = self._locate(np.atleast_1d(tq))
+        out = self.X[i] + s[:, None, None] * (self.X[i + 1] - self.X[i])
+        return out[0] if scalar else out
+
+    def stm(self, t):
+        return self._block(t)[..., :6]
+
+    def sensitivity(self, t):
+        return self._block(t)[..., 6:]
+
+    def sample(self, step: float):
+        n = int(math.floor(abs(self.t_end - self.t_start) / step + 1e-9))
+        ts = self.t_start + np.sign(self.t_end - self.t_start) * step * np.arange(n + 1)
+        return ts, self.state(ts)
+
+    @property
+    def final_state(self):
+        return self.x[-1].copy()

@@ -1,0 +1,534 @@
+"""Compiled fixed-step Adams-Bashforth-Moulton propagation with an Encke reference orbit.
+
+The whole integration loop runs in compiled code and calls the model's compiled force
+kernel (:func:`models.propagation.kernel.evaluate`) directly, so a step costs its two
+force evaluations and nothing else.  This is the integrator of long fixed-mesh runs (the
+GRM study: order 10, 4 s steps, 32 days): it applies to force models whose components all
+have a compiled form and which have no switch times (burns, empirical intervals) in the
+span; :class:`models.propagation.Propagator` uses it for ``method="abm"`` when that holds
+and the readable Python ABM (:mod:`models.propagation.multistep`) otherwise.  Both run the
+same PECE scheme with the same coefficients.
+
+Encke formulation (GRM eqs. 2.6-2.10).  The integrated variable is the deviation
+eps = r - r_s from a reference orbit r_s(t) whose position, velocity and acceleration are
+analytic:
+
+* a *secularly precessing ellipse* (a, e, i, Omega, omega, M0 and the rates of Omega,
+  omega and M; GRM Table 2.3), ``reference_elements``;
+* after a rectification, the osculating two-body orbit of the state at that time.
+
+eps'' = [-mu r/r^3 + mu r_s/r_s^3] + a_pert(r) - f_s,  f_s = a_s + mu r_s / r_s^3,
+
+the bracket in Battin's form (no cancellation).  A rectification (``rectify_m``: when |eps|
+exceeds it) changes the reference without restarting the multistep method: the stored
+derivative history is re-expressed against the new reference exactly (the references are
+analytic), so rectifying costs no force evaluation.
+
+Variational equations (state transition matrix and parameter sensitivities) are
+integrated in Cowell form alongside, with the kernel's gradient and, for estimated Stokes
+coefficients, :func:`models.gravity.coefficient_partials_at`.
+
+>>> # steps = run_abm(fast, x0, t0=0.0, h=4.0, n_steps=21600, order=10, ref=elements)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from models.compiled import kernel_jit
+from models.gravity import coefficient_partials_at
+
+from .kernel import _rotation, evaluate
+from .multistep import adams_coefficients
+
+__all__ = ["reference_state", "precessing_ellipse", "run_abm", "AbmRun"]
+
+REF_ELEMENTS = 0       #: reference kind: precessing ellipse (a, e, i, Omega0, omega0, M0, dOmega, domega, n, t_ref)
+REF_TWO_BODY = 1       #: reference kind: two-body orbit through (r0, v0) at t_ref (gm)
+
+
+# ============================================================================ references
+
+
+@kernel_jit
+def _kz(v, out):
+    out[0] = -v[1]
+    out[1] = v[0]
+    out[2] = 0.0
+
+
+@kernel_jit
+def _rot(node, inc, argp, v, out):
+    """R3(node) R1(inc) R3(argp) v: perifocal -> inertial."""
+    c, s = math.cos(argp), math.sin(argp)
+    x, y, z = c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]
+    c, s = math.cos(inc), math.sin(inc)
+    y, z = c * y - s * z, s * y + c * z
+    c, s = math.cos(node), math.sin(node)
+    out[0] = c * x - s * y
+    out[1] = s * x + c * y
+    out[2] = z
+
+
+@kernel_jit
+def precessing_ellipse(el, t, out):
+    """Position, velocity, acceleration (out[0:9]) of a secularly precessing ellipse.
+
+    el = (a, e, i, Omega0, omega0, M0, dOmega/dt, domega/dt, n, t_ref): the ellipse is traced
+    with mean motion n (not necessarily Kepler's) while its node and perigee turn at constant
+    rates.  r = R q, r' = R' q + R q', r'' = R'' q + 2 R' q' + R q'' with R = R3(Omega) R1(i)
+    R3(omega) and q the in-plane Kepler motion (q'' = -n^2 a^3 q / |q|^3)."""
+    a, e, inc = el[0], el[1], el[2]
+    dt = t - el[9]
+    node = el[3] + el[6] * dt
+    argp = el[4] + el[7] * dt
+    wn, wp, n = el[6], el[7], el[8]
+    M = el[5] + n * dt
+    E = M
+    for _ in range(30):
+        d = (E - e * math.sin(E) - M) / (1.0 - e * math.cos(E))
+        E -= d
+        if abs(d) < 1e-15:
+            break
+    cE, sE = math.cos(E), math.sin(E)
+    b = math.sqrt(1.0 - e * e)
+    q = np.array([a * (cE - e), a * b * sE, 0.0])
+    edot = n / (1.0 - e * cE)
+    qd = np.array([-a * sE * edot, a * b * cE * edot, 0.0])
+    qn = math.sqrt(q[0] ** 2 + q[1] ** 2)
+    qdd = -(n * n * a ** 3 / qn ** 3) * q
+    Rq = np.empty(3)
+    Rqd = np.empty(3)
+    Rqdd = np.empty(3)
+    _rot(node, inc, argp, q, Rq)
+    _rot(node, inc, argp, qd, Rqd)
+    _rot(node, inc, argp, qdd, Rqdd)
+    kq = np.empty(3)
+    kqd = np.empty(3)
+    kkq = np.empty(3)
+    _kz(q, kq)
+    _kz(qd, kqd)
+    _kz(kq, kkq)
+    Rkq = np.empty(3)
+    Rkqd = np.empty(3)
+    Rkkq = np.empty(3)
+    _rot(node, inc, argp, kq, Rkq)
+    _rot(node, inc, argp, kqd, Rkqd)
+    _rot(node, inc, argp, kkq, Rkkq)
+    kRq = np.empty(3)
+    kRqd = np.empty(3)
+    kkRq = np.empty(3)
+    kRkq = np.empty(3)
+    _kz(Rq, kRq)
+    _kz(Rqd, kRqd)
+    _kz(kRq, kkRq)
+    _kz(Rkq, kRkq)
+    for i in range(3):
+        out[i] = Rq[i]
+        out[3 + i] = wn * kRq[i] + wp * Rkq[i] + Rqd[i]
+        Rdd_q = wn * wn * kkRq[i] + 2.0 * wn * wp * kRkq[i] + wp * wp * Rkkq[i]
+        Rd_qd = wn * kRqd[i] + wp * Rkqd[i]
+        out[6 + i] = Rdd_q + 2.0 * Rd_qd + Rqdd[i]
+
+
+@kernel_jit
+def _two_body(ref, gm, t, out):
+    """Two-body orbit through ref = (r0, v0, t_ref): position, velocity, acceleration (f and g)."""
+    r0 = ref[0:3]
+    v0 = ref[3:6]
+    dt = t - ref[6]
+    rn = math.sqrt(r0[0] ** 2 + r0[1] ** 2 + r0[2] ** 2)
+    v2 = v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2
+    a = 1.0 / (2.0 / rn - v2 / gm)
+    n = math.sqrt(gm / a ** 3)
+    sig = (r0[0] * v0[0] + r0[1] * v0[1] + r0[2] * v0[2]) / math.sqrt(gm * a)
+    ec = 1.0 - rn / a
+    dM = n * dt
+    dE = dM
+    for _ in range(50):
+        f = dE - ec * math.sin(dE) + sig * (1.0 - math.cos(dE)) - dM
+        fp = 1.0 - ec * math.cos(dE) + sig * math.sin(dE)
+        d = f / fp
+        dE -= d
+        if abs(d) < 1e-15:
+            break
+    r = a * (1.0 - ec * math.cos(dE) + sig * math.sin(dE))
+    F = 1.0 - a / rn * (1.0 - math.cos(dE))
+    G = dt - (dE - math.sin(dE)) / n
+    Fd = -math.sqrt(gm * a) / (r * rn) * math.sin(dE)
+    Gd = 1.0 - a / r * (1.0 - math.cos(dE))
+    for i in range(3):
+        out[i] = F * r0[i] + G * v0[i]
+        out[3 + i] = Fd * r0[i] + Gd * v0[i]
+    f3 = -gm / r ** 3
+    for i in range(3):
+        out[6 + i] = f3 * out[i]
+
+
+@kernel_jit
+def reference_state(kind, ref, gm, t, out):
+    """The reference orbit's position, velocity and acceleration at t (out[0:9])."""
+    if kind == REF_ELEMENTS:
+        precessing_ellipse(ref, t, out)
+    else:
+        _two_body(ref, gm, t, out)
+
+
+# ============================================================================ right-hand side
+
+
+@kernel_jit
+def _battin(eps, r, rs, gm, out):
+    """-gm r / |r|^3 + gm rs / |rs|^3 with r = rs + eps, without cancellation (Battin's f(q))."""
+    rn2 = r[0] ** 2 + r[1] ** 2 + r[2] ** 2
+    q = (eps[0] * (eps[0] - 2 * r[0]) + eps[1] * (eps[1] - 2 * r[1]) + eps[2] * (eps[2] - 2 * r[2])) / rn2
+    fq = q * (3.0 + 3.0 * q + q * q) / (1.0 + (1.0 + q) ** 1.5)
+    rsn = math.sqrt(rs[0] ** 2 + rs[1] ** 2 + rs[2] ** 2)
+    g = gm / rsn ** 3
+    for i in range(3):
+        out[i] = -g * (fq * r[i] + eps[i])
+
+
+@kernel_jit
+def from_rotation(t, rot, M):
+    """GCRF -> ITRF matrix from the kernel's rotation tables."""
+    _rotation(t, rot[0], int(rot[1]), rot[2], rot[3], rot[4], rot[5], rot[6], M)
+
+
+@kernel_jit
+def _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc_out, buf):
+    """y' into f.  y = (eps, eps') (Encke) or (r, v), then the 6 x (6 + npar) variational block."""
+    rot, sun, moon, need_sun, need_moon, m0, flows, omega, kinds, poff, par, toff, tshape, tabs, \
+        cstart, cend, field, gfield = kargs
+    r = np.empty(3)
+    v = np.empty(3)
+    if encke:
+        reference_state(kind, ref, gm, t, buf)
+        for i in range(3):
+            r[i] = y[i] + buf[i]
+            v[i] = y[3 + i] + buf[3 + i]
+    else:
+        for i in range(3):
+            r[i] = y[i]
+            v[i] = y[3 + i]
+    want = npar >= 0
+    a = np.empty(3)
+    Ar = np.empty((3, 3))
+    Av = np.empty((3, 3))
+    dp = np.empty((3, max(par.size, 1) if want else 1))
+    evaluate(t, t, r, v, want, rot, sun, moon, need_sun, need_moon, m0, flows, omega, kinds, poff, par, toff,
+             tshape, tabs, cstart, cend, field, a, Ar, Av, dp)
+    for i in range(3):
+        acc_out[i] = a[i]
+    if encke:
+        # a - a_s = [-gm r/r^3 + gm rs/rs^3] + (a + gm r/r^3) - (a_s + gm rs/rs^3)
+        rs = buf[0:3]
+        b = np.empty(3)
+        eps = y[0:3]
+        _battin(eps, r, rs, gm, b)
+        rn = math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
+        rsn = math.sqrt(rs[0] ** 2 + rs[1] ** 2 + rs[2] ** 2)
+        for i in range(3):
+            f[i] = y[3 + i]
+            f[3 + i] = b[i] + (a[i] + gm * r[i] / rn ** 3) - (buf[6 + i] + gm * rs[i] / rsn ** 3)
+    else:
+        for i in range(3):
+            f[i] = v[i]
+            f[3 + i] = a[i]
+    if not want:
+        return
+    p = npar
+    w = 6 + p
+    G = np.zeros((3, p))
+    for j in range(p):
+        if dpcols[j] >= 0:
+            for i in range(3):
+                G[i, j] = dp[i, dpcols[j]]
+    ng = gcols.size
+    if ng > 0:
+        gm_f, rad = gfield[0], gfield[1]
+        M = np.empty((3, 3))
+        from_rotation(t, rot, M)
+        x = np.empty(3)
+        for i in range(3):
+            x[i] = M[i, 0] * r[0] + M[i, 1] * r[1] + M[i, 2] * r[2]
+        Pi = np.empty((3, ng))
+        coefficient_partials_at(x[0], x[1], x[2], gm_f, rad, gcoef, Pi)
+        for k in range(ng):
+            for i in range(3):
+                G[i, gcols[k]] = M[0, i] * Pi[0, k] + M[1, i] * Pi[1, k] + M[2, i] * Pi[2, k]
+    X = y[6:6 + 6 * w].reshape((6, w))
+    dX = f[6:6 + 6 * w].reshape((6, w))
+    for i in range(3):
+        for j in range(w):
+            dX[i, j] = X[3 + i, j]
+            s = 0.0
+            for k in range(3):
+                s += Ar[i, k] * X[k, j] + Av[i, k] * X[3 + k, j]
+            dX[3 + i, j] = s
+        for j in range(p):
+            dX[3 + i, 6 + j] += G[i, j]
+
+
+
+
+# ============================================================================ the loop
+
+
+@kernel_jit
+def _full_state(y, encke, kind, ref, gm, t, buf, out):
+    if encke:
+        reference_state(kind, ref, gm, t, buf)
+        for i in range(6):
+            out[i] = y[i] + buf[i]
+    else:
+        for i in range(6):
+            out[i] = y[i]
+
+
+@kernel_jit
+def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, encke, rect_limit, npar, dpcols,
+              gcols, gcoef, kargs, stride, out_t, out_y, out_a, out_x, j_out, stats):
+    """Steps step_from+1..step_to of an order-``order`` PECE on the mesh t0 + i h; every
+    ``stride``-th node stored from index j_out on (returned: the next free index).
+
+    The integration state lives in the arguments, so a run can be continued chunk by chunk
+    with identical results: y (deviation or state, then the variational block), hist (ring
+    buffer of derivatives, hist[head] = f_n), ctl = [head, number of stored derivatives,
+    reference kind], ref (reference parameters).  Start-up: the first order-1 steps by
+    classical Runge-Kutta with 8 sub-steps each.  stats += [evaluations, rectifications] and
+    stats[2] = max(stats[2], |eps|)."""
+    n = y.size
+    k = order
+    w = 6 + npar if npar >= 0 else 0
+    head = ctl[0]
+    nh = ctl[1]
+    kind = ctl[2]
+    buf = np.empty(9)
+    buf2 = np.empty(9)
+    acc = np.empty(3)
+    full = np.empty(6)
+    f = np.empty(n)
+    evals = 0
+    nrect = 0
+    max_eps = stats[2]
+    yp = np.empty(n)
+    fp = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    ys = np.empty(n)
+    if nh == 0:
+        _derivative(t0, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+        evals += 1
+        hist[0] = f
+        head = 0
+        nh = 1
+        _full_state(y, encke, kind, ref, gm, t0, buf, full)
+        out_t[j_out] = t0
+        for i in range(6):
+            out_y[j_out, i] = full[i]
+        for i in range(3):
+            out_a[j_out, i] = acc[i]
+        if w > 0:
+            out_x[j_out] = y[6:6 + 6 * w].reshape((6, w))
+        j_out += 1
+    for step in range(step_from + 1, step_to + 1):
+        t_prev = t0 + (step - 1) * h
+        t = t0 + step * h
+        if nh < k:
+            # start-up: Runge-Kutta 4 with 8 sub-steps
+            hs = h / 8.0
+            for sub in range(8):
+                tt = t_prev + sub * hs
+                _derivative(tt, y, k1, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+                for i in range(n):
+                    ys[i] = y[i] + 0.5 * hs * k1[i]
+                _derivative(tt + 0.5 * hs, ys, k2, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+                for i in range(n):
+                    ys[i] = y[i] + 0.5 * hs * k2[i]
+                _derivative(tt + 0.5 * hs, ys, k3, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+                for i in range(n):
+                    ys[i] = y[i] + hs * k3[i]
+                _derivative(tt + hs, ys, k4, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+                for i in range(n):
+                    y[i] += hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                evals += 4
+            _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+            evals += 1
+        else:
+            # predict (Adams-Bashforth, k steps), evaluate, correct (Adams-Moulton), evaluate
+            for i in range(n):
+                s = 0.0
+                for j in range(k):
+                    s += ab[j] * hist[(head - j) % k, i]
+                yp[i] = y[i] + h * s
+            _derivative(t, yp, fp, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+            for i in range(n):
+                s = am[0] * fp[i]
+                for j in range(1, k):
+                    s += am[j] * hist[(head - j + 1) % k, i]
+                y[i] = y[i] + h * s
+            _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+            evals += 2
+        head = (head + 1) % k
+        hist[head] = f
+        nh += 1
+        if encke:
+            e = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
+            if e > max_eps:
+                max_eps = e
+            if e > rect_limit:
+                # new reference: the two-body orbit through the current state; the history is
+                # re-expressed against it exactly (no restart, no force evaluation)
+                _full_state(y, encke, kind, ref, gm, t, buf, full)
+                new = np.zeros(ref.size)
+                for i in range(6):
+                    new[i] = full[i]
+                new[6] = t
+                for j in range(min(nh, k)):
+                    tj = t - j * h
+                    reference_state(kind, ref, gm, tj, buf)
+                    reference_state(REF_TWO_BODY, new, gm, tj, buf2)
+                    row = (head - j) % k
+                    for i in range(3):
+                        hist[row, i] += buf[3 + i] - buf2[3 + i]
+                        hist[row, 3 + i] += buf[6 + i] - buf2[6 + i]
+                for i in range(6):
+                    y[i] = 0.0
+                kind = REF_TWO_BODY
+                for i in range(ref.size):
+                    ref[i] = new[i]
+                nrect += 1
+        if step % stride == 0:
+            _full_state(y, encke, kind, ref, gm, t, buf, full)
+            out_t[j_out] = t
+            for i in range(6):
+                out_y[j_out, i] = full[i]
+            for i in range(3):
+                out_a[j_out, i] = acc[i]
+            if w > 0:
+                out_x[j_out] = y[6:6 + 6 * w].reshape((6, w))
+            j_out += 1
+    ctl[0] = head
+    ctl[1] = nh
+    ctl[2] = kind
+    stats[0] += evals
+    stats[1] += nrect
+    stats[2] = max_eps
+    return j_out
+
+
+class AbmRun:
+    """The result of :func:`run_abm`: sample times ``t`` (n,), states ``x`` (n, 6), total
+    accelerations ``a`` (n, 3), variational blocks ``X`` (n, 6, 6 + p) or None, and the
+    figures ``evaluations``, ``rectifications``, ``max_deviation_m`` (largest |eps|)."""
+
+    def __init__(self, t, x, a, X, stats, parameter_names):
+        self.t, self.x, self.a, self.X = t, x, a, X
+        self.evaluations = int(stats[0])
+        self.rectifications = int(stats[1])
+        self.max_deviation_m = float(stats[2])
+        self.parameter_names = list(parameter_names)
+
+
+def kernel_arguments(fast):
+    """The compiled force kernel's arguments as one tuple (see :func:`models.propagation.kernel.evaluate`)."""
+    if fast._stale:
+        fast._pack()
+    g = fast.gravity.field if fast.gravity is not None else None
+    gfield = np.array([g.gm, g.radius]) if g is not None else np.zeros(2)
+    return (fast._rot, fast._sun, fast._moon, fast.need_sun, fast.need_moon, fast._m0, fast._flows, fast.omega,
+            fast._kinds, fast._poff, fast._par, fast._toff, fast._tshape, fast._tabs, fast._cstart, fast._cend,
+            fast._field, gfield)
+
+
+def run_abm(fast, x0, t0: float, h: float, n_steps: int, order: int = 10, reference=None,
+            rectify_m: float = math.inf, params=(), stride: int = 1, progress=None, chunk: int = 5000) -> AbmRun:
+    """Integrate x0 (GCRF, at t0) over n_steps fixed steps of h with the compiled kernel ``fast``.
+
+    ``reference``: None (Cowell), the 10 precessing-ellipse elements (see
+    :func:`precessing_ellipse`; Encke) or "osculating" (Encke about the two-body orbit of x0).
+    ``params``: Parameters whose sensitivities are integrated with the state transition matrix
+    (variational equations; ``()`` integrates the state only, ``None`` too).  Stokes
+    coefficients of the model's field are differentiated by :func:`coefficient_partials_at`.
+    ``progress(t)`` is called every ``chunk`` steps (the loop continues where it stopped).
+    """
+    model = fast.model
+    if fast.python_components:
+        raise ValueError("the compiled fixed-step integrator needs every force component compiled; "
+                         f"{[c.name for c in fast.python_components]} are not")
+    lo, hi = sorted((t0, t0 + n_steps * h))
+    if any(lo < s < hi for s in model.switch_times()):
+        raise ValueError("the compiled fixed-step integrator does not stop at switch times; "
+                         "the force model has some in the span")
+    if not 2 <= int(order) <= 16:
+        raise ValueError(f"integrator order must be within 2..16, got {order!r}")
+    ab, am = adams_coefficients(int(order))
+    gm = fast.gravity.field.gm if fast.gravity is not None else 3.986004415e14
+    variational = params is not None and len(params) > 0
+    params = list(params or [])
+    npar = len(params) if variational else -1
+    dpcols = np.full(max(len(params), 1), -1, np.int64)
+    gcols, gcoef = [], []
+    gparams = {}
+    if fast.gravity is not None:
+        gparams = {p: c for p, c in zip(fast.gravity.parameters, fast.gravity.coefficients)}
+    for j, p in enumerate(params):
+        if p in gparams:
+            kind, n, m = gparams[p]
+            gcols.append(j)
+            gcoef.append((0 if kind == "C" else 1, n, m))
+        else:
+            dpcols[j] = fast.columns([p])[0]
+    gcols = np.array(gcols, np.int64)
+    gcoef = np.array(gcoef, np.int64).reshape(-1, 3)
+    x0 = np.asarray(x0, float)
+    encke = reference is not None
+    ref = np.zeros(10)
+    kind = REF_TWO_BODY
+    y0 = x0.copy()
+    if encke:
+        if isinstance(reference, str):
+            if reference != "osculating":
+                raise ValueError(f"unknown Encke reference {reference!r}")
+            ref[:6], ref[6] = x0, t0
+        else:
+            ref = np.asarray(reference, float).copy()
+            if ref.shape != (10,):
+                raise ValueError("Encke reference elements: (a, e, i, node, argp, M0, node rate, argp rate, n, t_ref)")
+            kind = REF_ELEMENTS
+        buf = np.empty(9)
+        reference_state(kind, ref, gm, t0, buf)
+        y0 = x0 - buf[:6]
+    if variational:
+        X0 = np.zeros((6, 6 + npar))
+        X0[:, :6] = np.eye(6)
+        y0 = np.concatenate([y0, X0.ravel()])
+    nout = n_steps // stride + 1
+    out_t = np.empty(nout)
+    out_y = np.empty((nout, 6))
+    out_a = np.empty((nout, 3))
+    out_x = np.empty((nout, 6, 6 + npar)) if variational else np.empty((1, 6, 1))
+    stats = np.zeros(3)
+    y = y0.copy()
+    hist = np.empty((int(order), y.size))
+    ctl = np.array([0, 0, kind], np.int64)
+    kargs = kernel_arguments(fast)
+    count = 0
+    done = 0
+    while done < n_steps or done == 0:
+        upto = min(n_steps, done + max(int(chunk), 1))
+        count = _abm_loop(float(t0), float(h), done, upto, int(order), ab, am, y, hist, ctl, ref, gm, encke,
+                          float(rectify_m), npar, dpcols, gcols, gcoef, kargs, int(stride), out_t, out_y, out_a,
+                          out_x, count, stats)
+        done = upto
+        if progress is not None:
+            progress(t0 + done * h)
+        if done >= n_steps:
+            break
+    model.evaluations += int(stats[0])
+    return AbmRun(out_t[:count], out_y[:count], out_a[:count], out_x[:count] if variational else None, stats,
+                  [p.name for p in params])
