@@ -468,6 +468,17 @@ def field_acceleration_and_gradient(x, y, z, gm, R, N, M, off, rec, ca, cg, out,
 
 
 @_jit
+def _accel_point(r, gm, R, N, M, off, rec, ca, out):
+    """One point, with the checks of ``_check_positions`` (False: not finite or deep inside the Earth)."""
+    x, y, z = r[0], r[1], r[2]
+    rr = math.sqrt(x * x + y * y + z * z)
+    if not (math.isfinite(rr) and rr >= 0.5 * R):
+        return False
+    field_acceleration(x, y, z, gm, R, N, M, off, rec, ca, out)
+    return True
+
+
+@_jit
 def _accel_many(pos, gm, R, N, M, off, rec, ca, out):
     for k in range(pos.shape[0]):
         field_acceleration(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, out[k])
@@ -718,6 +729,13 @@ class GravityField:
     # ------------------------------------------------------------ evaluation
     def acceleration(self, r_itrf):
         """Acceleration [m/s^2] (central term included) at (3,) or (N,3) ITRF positions."""
+        if type(r_itrf) is np.ndarray and r_itrf.shape == (3,) and r_itrf.dtype == np.float64:
+            # one point: straight into the compiled kernel, which checks the position itself
+            t = self._tables if self._tables is not None else self.tables
+            out = np.empty(3)
+            if not _accel_point(r_itrf, self.gm, self.radius, self.degree, self.order, t[0], t[1], t[2], out):
+                _check_positions(r_itrf[None, :], self.radius)
+            return out
         pos = np.ascontiguousarray(np.atleast_2d(np.asarray(r_itrf, dtype=float)))
         _check_positions(pos, self.radius)
         out = np.empty_like(pos)

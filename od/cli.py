@@ -64,6 +64,13 @@ def build_parser():
     ca.add_argument("--workers", type=int, help="local cluster worker processes (default: one per core)")
     ca.add_argument("--serial", action="store_true", help="run the tasks in this process, one after another")
     ca.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    g = sub.add_parser("grm", help="the GRM orbit simulation study: truth orbits, nominal fit, SST, gravity recovery")
+    g.add_argument("job", nargs="?", help="GRM job (TOML); default: the study's set-up, data/jobs/grm_study.toml")
+    g.add_argument("-o", "--output", help="base folder of the study folder (default: the job's output_dir, 'runs')")
+    g.add_argument("--stage", choices=("truth", "nominal", "sst", "recovery"), help="run this stage only")
+    g.add_argument("--redo", action="store_true", help="run the stage(s) again even if done")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--print-default", action="store_true", help="print the study's default job and exit")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
@@ -104,6 +111,13 @@ def main(argv=None) -> int:
                 raise JobError(f"--workers must be at least 1, got {args.workers}")
             from od.apps.calibration.campaign import main as campaign_main
             return campaign_main(args)
+        if args.command == "grm":
+            from od.apps.grm.job import DEFAULT_GRM
+            if args.print_default:
+                print(DEFAULT_GRM.read_text())
+                return 0
+            from od.apps.grm.run import main as grm_main
+            return grm_main(args)
         if args.command == "tle":
             from od.apps.tle import main as tle_main
             return tle_main(args)

@@ -42,7 +42,7 @@ from models.gravity import coefficient_partials_at
 from .kernel import _rotation, evaluate
 from .multistep import adams_coefficients
 
-__all__ = ["reference_state", "precessing_ellipse", "run_abm", "AbmRun"]
+__all__ = ["reference_state", "precessing_ellipse", "run_abm", "AbmRun", "AbmIntegrator"]
 
 REF_ELEMENTS = 0       #: reference kind: precessing ellipse (a, e, i, Omega0, omega0, M0, dOmega, domega, n, t_ref)
 REF_TWO_BODY = 1       #: reference kind: two-body orbit through (r0, v0) at t_ref (gm)
@@ -320,6 +320,7 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
     k3 = np.empty(n)
     k4 = np.empty(n)
     ys = np.empty(n)
+    rows = np.empty(k, np.int64)
     if nh == 0:
         _derivative(t0, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
         evals += 1
@@ -360,16 +361,18 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
             evals += 1
         else:
             # predict (Adams-Bashforth, k steps), evaluate, correct (Adams-Moulton), evaluate
+            for j in range(k):
+                rows[j] = (head - j) % k
             for i in range(n):
                 s = 0.0
                 for j in range(k):
-                    s += ab[j] * hist[(head - j) % k, i]
+                    s += ab[j] * hist[rows[j], i]
                 yp[i] = y[i] + h * s
             _derivative(t, yp, fp, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
             for i in range(n):
                 s = am[0] * fp[i]
                 for j in range(1, k):
-                    s += am[j] * hist[(head - j + 1) % k, i]
+                    s += am[j] * hist[rows[j - 1], i]
                 y[i] = y[i] + h * s
             _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
             evals += 2
@@ -445,90 +448,115 @@ def kernel_arguments(fast):
             fast._field, gfield)
 
 
+class AbmIntegrator:
+    """The compiled fixed-step integration of one orbit, advanced chunk by chunk.
+
+    ``advance(n)`` integrates n more steps and returns that chunk's nodes as an :class:`AbmRun`
+    (the first call includes the initial node); the multistep history carries over, so the
+    chunks join exactly as one run.  Arguments as :func:`run_abm`.
+    """
+
+    def __init__(self, fast, x0, t0: float, h: float, order: int = 10, reference=None,
+                 rectify_m: float = math.inf, params=None):
+        model = fast.model
+        if fast.python_components:
+            raise ValueError("the compiled fixed-step integrator needs every force component compiled; "
+                             f"{[c.name for c in fast.python_components]} are not")
+        if not 2 <= int(order) <= 16:
+            raise ValueError(f"integrator order must be within 2..16, got {order!r}")
+        self.fast, self.model = fast, model
+        self.t0, self.h, self.order = float(t0), float(h), int(order)
+        self.ab, self.am = adams_coefficients(self.order)
+        self.gm = fast.gravity.field.gm if fast.gravity is not None else 3.986004415e14
+        self.variational = params is not None
+        params = list(params or [])
+        self.params = params
+        self.npar = len(params) if self.variational else -1
+        self.dpcols = np.full(max(len(params), 1), -1, np.int64)
+        gcols, gcoef = [], []
+        gparams = {}
+        if fast.gravity is not None:
+            gparams = {p: c for p, c in zip(fast.gravity.parameters, fast.gravity.coefficients)}
+        for j, p in enumerate(params):
+            if p in gparams:
+                kind, n, m = gparams[p]
+                gcols.append(j)
+                gcoef.append((0 if kind == "C" else 1, n, m))
+            else:
+                self.dpcols[j] = fast.columns([p])[0]
+        self.gcols = np.array(gcols, np.int64)
+        self.gcoef = np.array(gcoef, np.int64).reshape(-1, 3)
+        x0 = np.asarray(x0, float)
+        self.encke = reference is not None
+        self.ref = np.zeros(10)
+        kind = REF_TWO_BODY
+        y0 = x0.copy()
+        if self.encke:
+            if isinstance(reference, str):
+                if reference != "osculating":
+                    raise ValueError(f"unknown Encke reference {reference!r}")
+                self.ref[:6], self.ref[6] = x0, t0
+            else:
+                self.ref = np.asarray(reference, float).copy()
+                if self.ref.shape != (10,):
+                    raise ValueError("Encke reference elements: (a, e, i, node, argp, M0, node rate, argp rate, n, t_ref)")
+                kind = REF_ELEMENTS
+            buf = np.empty(9)
+            reference_state(kind, self.ref, self.gm, t0, buf)
+            y0 = x0 - buf[:6]
+        if self.variational:
+            X0 = np.zeros((6, 6 + self.npar))
+            X0[:, :6] = np.eye(6)
+            y0 = np.concatenate([y0, X0.ravel()])
+        self.y = y0
+        self.hist = np.empty((self.order, y0.size))
+        self.ctl = np.array([0, 0, kind], np.int64)
+        self.stats = np.zeros(3)
+        self.rectify_m = float(rectify_m)
+        self.kargs = kernel_arguments(fast)
+        self.done = 0
+
+    def advance(self, n_steps: int, stride: int = 1) -> AbmRun:
+        lo, hi = sorted((self.t0 + self.done * self.h, self.t0 + (self.done + n_steps) * self.h))
+        if any(lo < s < hi for s in self.model.switch_times()):
+            raise ValueError("the compiled fixed-step integrator does not stop at switch times; "
+                             "the force model has some in the span")
+        first = self.done == 0
+        nout = (self.done + n_steps) // stride - self.done // stride + (1 if first else 0)
+        out_t = np.empty(nout)
+        out_y = np.empty((nout, 6))
+        out_a = np.empty((nout, 3))
+        out_x = np.empty((nout, 6, 6 + self.npar)) if self.variational else np.empty((1, 6, 1))
+        e0 = self.stats[0]
+        count = _abm_loop(self.t0, self.h, self.done, self.done + n_steps, self.order, self.ab, self.am, self.y,
+                          self.hist, self.ctl, self.ref, self.gm, self.encke, self.rectify_m, self.npar, self.dpcols,
+                          self.gcols, self.gcoef, self.kargs, int(stride), out_t, out_y, out_a, out_x, 0, self.stats)
+        self.done += n_steps
+        self.model.evaluations += int(self.stats[0] - e0)
+        return AbmRun(out_t[:count], out_y[:count], out_a[:count], out_x[:count] if self.variational else None,
+                      self.stats.copy(), [p.name for p in self.params])
+
+
 def run_abm(fast, x0, t0: float, h: float, n_steps: int, order: int = 10, reference=None,
-            rectify_m: float = math.inf, params=(), stride: int = 1, progress=None, chunk: int = 5000) -> AbmRun:
+            rectify_m: float = math.inf, params=None, stride: int = 1, progress=None, chunk: int = 5000) -> AbmRun:
     """Integrate x0 (GCRF, at t0) over n_steps fixed steps of h with the compiled kernel ``fast``.
 
     ``reference``: None (Cowell), the 10 precessing-ellipse elements (see
     :func:`precessing_ellipse`; Encke) or "osculating" (Encke about the two-body orbit of x0).
-    ``params``: Parameters whose sensitivities are integrated with the state transition matrix
-    (variational equations; ``()`` integrates the state only, ``None`` too).  Stokes
+    ``params``: None (the state only), or the Parameters whose sensitivities are integrated with the
+    state transition matrix (variational equations; ``[]``: the state transition matrix alone).  Stokes
     coefficients of the model's field are differentiated by :func:`coefficient_partials_at`.
     ``progress(t)`` is called every ``chunk`` steps (the loop continues where it stopped).
     """
-    model = fast.model
-    if fast.python_components:
-        raise ValueError("the compiled fixed-step integrator needs every force component compiled; "
-                         f"{[c.name for c in fast.python_components]} are not")
-    lo, hi = sorted((t0, t0 + n_steps * h))
-    if any(lo < s < hi for s in model.switch_times()):
-        raise ValueError("the compiled fixed-step integrator does not stop at switch times; "
-                         "the force model has some in the span")
-    if not 2 <= int(order) <= 16:
-        raise ValueError(f"integrator order must be within 2..16, got {order!r}")
-    ab, am = adams_coefficients(int(order))
-    gm = fast.gravity.field.gm if fast.gravity is not None else 3.986004415e14
-    variational = params is not None and len(params) > 0
-    params = list(params or [])
-    npar = len(params) if variational else -1
-    dpcols = np.full(max(len(params), 1), -1, np.int64)
-    gcols, gcoef = [], []
-    gparams = {}
-    if fast.gravity is not None:
-        gparams = {p: c for p, c in zip(fast.gravity.parameters, fast.gravity.coefficients)}
-    for j, p in enumerate(params):
-        if p in gparams:
-            kind, n, m = gparams[p]
-            gcols.append(j)
-            gcoef.append((0 if kind == "C" else 1, n, m))
-        else:
-            dpcols[j] = fast.columns([p])[0]
-    gcols = np.array(gcols, np.int64)
-    gcoef = np.array(gcoef, np.int64).reshape(-1, 3)
-    x0 = np.asarray(x0, float)
-    encke = reference is not None
-    ref = np.zeros(10)
-    kind = REF_TWO_BODY
-    y0 = x0.copy()
-    if encke:
-        if isinstance(reference, str):
-            if reference != "osculating":
-                raise ValueError(f"unknown Encke reference {reference!r}")
-            ref[:6], ref[6] = x0, t0
-        else:
-            ref = np.asarray(reference, float).copy()
-            if ref.shape != (10,):
-                raise ValueError("Encke reference elements: (a, e, i, node, argp, M0, node rate, argp rate, n, t_ref)")
-            kind = REF_ELEMENTS
-        buf = np.empty(9)
-        reference_state(kind, ref, gm, t0, buf)
-        y0 = x0 - buf[:6]
-    if variational:
-        X0 = np.zeros((6, 6 + npar))
-        X0[:, :6] = np.eye(6)
-        y0 = np.concatenate([y0, X0.ravel()])
-    nout = n_steps // stride + 1
-    out_t = np.empty(nout)
-    out_y = np.empty((nout, 6))
-    out_a = np.empty((nout, 3))
-    out_x = np.empty((nout, 6, 6 + npar)) if variational else np.empty((1, 6, 1))
-    stats = np.zeros(3)
-    y = y0.copy()
-    hist = np.empty((int(order), y.size))
-    ctl = np.array([0, 0, kind], np.int64)
-    kargs = kernel_arguments(fast)
-    count = 0
-    done = 0
-    while done < n_steps or done == 0:
-        upto = min(n_steps, done + max(int(chunk), 1))
-        count = _abm_loop(float(t0), float(h), done, upto, int(order), ab, am, y, hist, ctl, ref, gm, encke,
-                          float(rectify_m), npar, dpcols, gcols, gcoef, kargs, int(stride), out_t, out_y, out_a,
-                          out_x, count, stats)
-        done = upto
+    integ = AbmIntegrator(fast, x0, t0, h, order, reference, rectify_m, params)
+    parts = []
+    while integ.done < n_steps or not parts:
+        parts.append(integ.advance(min(max(int(chunk), 1), n_steps - integ.done), stride))
         if progress is not None:
-            progress(t0 + done * h)
-        if done >= n_steps:
+            progress(t0 + integ.done * h)
+        if integ.done >= n_steps:
             break
-    model.evaluations += int(stats[0])
-    return AbmRun(out_t[:count], out_y[:count], out_a[:count], out_x[:count] if variational else None, stats,
-                  [p.name for p in params])
+    cat = (lambda name: np.concatenate([getattr(p, name) for p in parts])) if len(parts) > 1 else \
+        (lambda name: getattr(parts[0], name))
+    X = cat("X") if integ.variational else None
+    return AbmRun(cat("t"), cat("x"), cat("a"), X, integ.stats, [p.name for p in integ.params])

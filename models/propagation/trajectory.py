@@ -255,7 +255,9 @@ class UniformTrajectory:
     that polynomial's derivative.  Same ``state``/``span`` interface as :class:`Trajectory`.
 
     ``X`` (optional, (n, 6, 6+p)): the variational block [Phi | S] at the nodes, interpolated
-    linearly by ``stm`` and ``sensitivity``.
+    linearly by ``stm`` and ``sensitivity``.  ``margin`` [s]: times this far outside the span are
+    extrapolated with the first or last interval's polynomial (a light-time solution at the first
+    epoch looks a millisecond before it).
 
     >>> t = np.arange(5) * 10.0
     >>> x = np.zeros((5, 6)); x[:, 0] = 3.0 * t; x[:, 3] = 3.0
@@ -263,7 +265,7 @@ class UniformTrajectory:
     45.0
     """
 
-    def __init__(self, t, x, a, epoch=None, X=None, parameter_names=()):
+    def __init__(self, t, x, a, epoch=None, X=None, parameter_names=(), margin: float = 0.0):
         t = np.asarray(t, float)
         if t.size < 2 or x.shape != (t.size, 6) or a.shape != (t.size, 3):
             raise ValueError("UniformTrajectory needs times (n >= 2,), states (n, 6) and accelerations (n, 3)")
@@ -275,6 +277,7 @@ class UniformTrajectory:
         self.parameter_names = list(parameter_names)
         self.variational = X is not None
         self.t_start, self.t_end = float(t[0]), float(t[-1])
+        self.margin = float(margin)
         self.evaluations = 0
 
     @property
@@ -283,7 +286,8 @@ class UniformTrajectory:
 
     def _locate(self, tq):
         lo, hi = min(self.t_start, self.t_end), max(self.t_start, self.t_end)
-        if tq.size and (tq.min() < lo - 1e-9 or tq.max() > hi + 1e-9):
+        m = self.margin + 1e-9
+        if tq.size and (tq.min() < lo - m or tq.max() > hi + m):
             raise ValueError(f"time outside the trajectory span [{lo:.3f}, {hi:.3f}] s")
         u = (tq - self.t_start) / self.h
         i = np.clip(np.floor(u).astype(np.int64), 0, self.t.size - 2)

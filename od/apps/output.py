@@ -23,7 +23,7 @@ from models.files import (atomic_write_text, decimals, end_line, end_row_count, 
 from models.time import Epoch
 
 __all__ = ["RunFolder", "sweep_partial_folders", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
-           "read_ephemeris_csv", "write_oem", "read_oem"]
+           "read_ephemeris_csv", "write_oem", "read_oem", "iso_many", "write_ephemeris_parquet", "read_ephemeris_parquet"]
 
 
 def pyplot():
@@ -173,14 +173,42 @@ def read_ephemeris_csv(path):
     return np.array(t), np.array(x)
 
 
-def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None = None, originator: str = "odkit"):
-    """CCSDS OEM 2.0 (KVN), GCRF, UTC, km and km/s."""
-    utc = np.atleast_1d((epoch0 + np.asarray(t, float)).iso("UTC", 3))
+def iso_many(epoch0: Epoch, t, digits: int = 3):
+    """ISO UTC strings of epoch0 + t for many times: the calendar date once per day, the time of day by
+    integer arithmetic (the same strings as ``Epoch.iso``; a time that rounds up to midnight or falls in
+    a leap second goes through ``Epoch.iso``)."""
+    t = np.atleast_1d(np.asarray(t, float))
+    ep = epoch0 + t
+    day, sec = ep._in_scale("UTC")
+    day = np.atleast_1d(day)
+    unit = 10 ** digits
+    ticks = np.round(np.atleast_1d(sec) * unit).astype(np.int64)
+    dates = {}
+    out = []
+    for k, (d, q) in enumerate(zip(day.tolist(), ticks.tolist())):
+        if q >= 86400 * unit:
+            out.append((epoch0 + float(t[k])).iso("UTC", digits))
+            continue
+        txt = dates.get(d)
+        if txt is None:
+            txt = dates[d] = (epoch0 + float(t[k]) - float(sec[k])).iso("UTC", 0)[:10]
+        whole, frac = divmod(q, unit)
+        h, rem = divmod(whole, 3600)
+        mi, se = divmod(rem, 60)
+        out.append(f"{txt}T{h:02d}:{mi:02d}:{se:02d}" + (f".{frac:0{digits}d}" if digits else ""))
+    return out
+
+
+def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None = None, originator: str = "odkit",
+              comments=()):
+    """CCSDS OEM 2.0 (KVN), GCRF, UTC, km and km/s; ``comments``: COMMENT lines of the metadata."""
+    utc = iso_many(epoch0, t, 3)
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
     out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", "",
            "META_START", f"OBJECT_NAME = {name}", f"OBJECT_ID = {object_id or name}", "CENTER_NAME = EARTH",
            "REF_FRAME = GCRF", "TIME_SYSTEM = UTC", f"START_TIME = {utc[0]}", f"STOP_TIME = {utc[-1]}",
            "META_STOP", ""]
+    out[6:6] = [f"COMMENT {c}" for c in comments]
     for u, s in zip(utc, states):
         out.append(f"{u} " + " ".join(f"{x / 1e3:.9f}" for x in s[:3]) + " " + " ".join(f"{x / 1e3:.12f}" for x in s[3:6]))
     atomic_write_text(path, "\n".join(out) + "\n")
@@ -230,3 +258,44 @@ def read_oem(path):
         raise ValueError(f"{path}: an epoch is not a valid UTC time: {exc}") from None
     _check_rows(path, at, np.asarray(epochs - epochs[0], float), dec)
     return epochs, np.array(states), meta
+
+
+EPHEMERIS_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "ax_m_s2", "ay_m_s2", "az_m_s2")
+
+
+def write_ephemeris_parquet(path, t, states, accelerations, metadata: dict):
+    """A compact columnar ephemeris (Parquet, zstd): t_s, GCRF state [m, m/s] and acceleration [m/s^2] per row;
+    ``metadata`` (str -> str: epoch, frame, field, ...) in the file's schema.  Written atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    cols = [np.asarray(t, float)] + [states[:, i] for i in range(6)] + [accelerations[:, i] for i in range(3)]
+    table = pa.table(dict(zip(EPHEMERIS_COLUMNS, cols)))
+    table = table.replace_schema_metadata({str(k): str(v) for k, v in metadata.items()})
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def read_ephemeris_parquet(path):
+    """(t, states (n, 6), accelerations (n, 3), metadata) from :func:`write_ephemeris_parquet`'s file;
+    a file without those columns or with non-finite values is an error naming the file."""
+    import pyarrow.parquet as pq
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:                                   # noqa: BLE001 - re-raised with the file named
+        raise ValueError(f"{path}: not a readable Parquet ephemeris ({exc})") from None
+    missing = [c for c in EPHEMERIS_COLUMNS if c not in table.column_names]
+    if missing:
+        raise ValueError(f"{path}: missing ephemeris columns {missing}")
+    cols = [table.column(c).to_numpy() for c in EPHEMERIS_COLUMNS]
+    data = np.column_stack(cols).astype(float)
+    bad = ~np.all(np.isfinite(data), axis=1)
+    if bad.any():
+        raise ValueError(f"{path}: row {int(np.argmax(bad))} holds a non-finite value")
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    return data[:, 0], data[:, 1:7], data[:, 7:10], meta

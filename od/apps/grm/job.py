@@ -1,0 +1,276 @@
+"""The GRM study job (seed 003, chapters 2-3): its schema, the checks at load, and the models it builds.
+
+One job describes the whole study: the truth orbits (Table 2.1 states, Table 2.3 Encke
+references, Table 2.4 constants, a 360x360 field), the nominal orbit fit (Table 2.5
+constants, a smaller field, the coefficients to adjust), the SST measurements and the
+gravity recovery.  Unknown keys, wrong types and impossible values are refused at load
+with the key named; a field degree above the field file's maximum needs ``synthetic = true``
+(the Kaula extension is labelled synthetic in every output).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from models.constants import earth_constants
+from models.files import DATA_DIR
+from models.forces import EarthGravity, ForceModel
+from models.frames import ConstantRateRotation
+from models.gravity import GravityField, load_field
+from models.time import Epoch
+
+from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
+
+DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
+SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
+STAGES = ("truth", "nominal", "sst", "recovery")
+
+FIELD_KEYS = {"gravity": (str, True), "degree": (int, True), "synthetic": (bool, False), "seed": (int, False),
+              "constants": (str, True), "rescale": (bool, False)}
+SCHEMA = {
+    "study": {"name": (str, False), "epoch": (str, True), "duration_days": (NUMBER, True),
+              "repeat_s": (NUMBER, False), "step": (NUMBER, False), "order": (int, False),
+              "output_dir": (str, False), "oem": (bool, False), "workers": (int, False)},
+    "truth": FIELD_KEYS,
+    "nominal": dict(FIELD_KEYS, resonant_orders=(list, False), zonals=(list, False), observation_step=(NUMBER, False),
+                    step=(NUMBER, False), max_iterations=(int, False), arc_days=(list, False),
+                    compare_without_resonant=(bool, False)),
+    "sst": {"noise_um_s": (NUMBER, False), "seed": (int, False)},
+    "recovery": {"degree": (int, False), "resonant": (bool, False), "observation_step": (NUMBER, False),
+                 "step": (NUMBER, False), "state_sigma_m": (NUMBER, False), "iterations": (int, False)},
+    "satellites": None,
+}
+SAT_KEYS = {"name": (str, True), "r": (list, True), "v": (list, True), "reference": (dict, True)}
+REF_KEYS = {"a": (NUMBER, True), "e": (NUMBER, False), "i_deg": (NUMBER, True), "raan_deg": (NUMBER, True),
+            "argp_deg": (NUMBER, False), "mean_anomaly": (NUMBER, True), "mean_motion": (NUMBER, True),
+            "raan_rate": (NUMBER, False), "argp_rate": (NUMBER, False)}
+
+
+@dataclass
+class FieldSpec:
+    gravity: str
+    degree: int
+    constants: str
+    synthetic: bool = False
+    seed: int = 1
+    rescale: bool = False
+
+    def load(self) -> GravityField:
+        """The field with the job's constants; the coefficients rescaled to them when ``rescale``."""
+        cst = earth_constants(self.constants)
+        f = load_field(self.gravity, self.degree, synthetic=self.synthetic, seed=self.seed)
+        return f.with_constants(cst.gm, cst.radius, rescale=self.rescale)
+
+
+@dataclass
+class GrmSatellite:
+    name: str
+    x0: np.ndarray
+    reference: np.ndarray          #: Encke reference elements (see models.propagation.fixed_abm)
+
+
+@dataclass
+class GrmJob:
+    path: Path
+    name: str
+    epoch: Epoch
+    duration: float                 #: s, a whole number of steps
+    repeat: float                   #: s, the epoch of the repeat comparison (Tables 3.2-3.3)
+    step: float
+    order: int
+    output_dir: Path
+    oem: bool
+    workers: int
+    truth: FieldSpec
+    nominal: FieldSpec
+    satellites: list
+    resonant_orders: list = field(default_factory=lambda: [16, 17, 33, 49, 82])
+    zonals: list = field(default_factory=lambda: [2, 3])
+    observation_step: float = 64.0
+    fit_step: float = 8.0
+    max_iterations: int = 8
+    arc_days: list = field(default_factory=lambda: [4.0, 16.0])
+    compare_without_resonant: bool = True
+    sst_noise: float = 1e-6
+    sst_seed: int = 1
+    recovery_degree: int = 36
+    recovery_resonant: bool = True
+    recovery_observation_step: float = 16.0
+    recovery_step: float = 8.0
+    recovery_state_sigma: float = 100.0
+    recovery_iterations: int = 1
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.step))
+
+    def rotation(self):
+        return ConstantRateRotation(self.epoch, earth_constants(self.truth.constants).gha0_deg,
+                                    earth_constants(self.truth.constants).omega)
+
+    def truth_model(self, field_: GravityField | None = None) -> ForceModel:
+        return ForceModel([EarthGravity(field_ if field_ is not None else self.truth.load())], self.rotation())
+
+    def fit_coefficients(self, resonant=True):
+        """The adjusted coefficients: the zonals, then C and S of degrees m and m+1 at each resonant order."""
+        out = [("C", n, 0) for n in self.zonals]
+        if resonant:
+            for m in self.resonant_orders:
+                for n in (m, m + 1):
+                    out += [("C", n, m), ("S", n, m)]
+        return out
+
+    def nominal_field(self, resonant=True) -> GravityField:
+        """The nominal field: the file truncated at the job's degree (Table 2.5 constants), widened to
+        hold the resonant coefficients -- their values from the file where it has them, zero above it."""
+        cst = earth_constants(self.nominal.constants)
+        raw = load_field(self.nominal.gravity)
+        base = raw.with_constants(cst.gm, cst.radius, rescale=self.nominal.rescale)
+        N0 = self.nominal.degree
+        coeffs = self.fit_coefficients(resonant)
+        top = max([N0] + [n for _, n, _ in coeffs])
+        C = np.zeros((top + 1, top + 1))
+        S = np.zeros((top + 1, top + 1))
+        C[:N0 + 1, :N0 + 1] = base.C[:N0 + 1, :N0 + 1]
+        S[:N0 + 1, :N0 + 1] = base.S[:N0 + 1, :N0 + 1]
+        for kind, n, m in coeffs:
+            if n <= base.degree:
+                C[n, m], S[n, m] = base.C[n, m], base.S[n, m]
+        order = max([N0] + [m for _, _, m in coeffs])
+        label = f"{base.name} {N0}x{N0}" + (f" + resonant orders {self.resonant_orders}" if resonant else "")
+        return GravityField(base.gm, base.radius, C, S, top, order, label, base.tide_system, None)
+
+
+def _vector(v, n, where, path):
+    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in v)):
+        raise JobError(f"{path}: '{where}' must be a list of {n} finite numbers, got {v!r}")
+    return np.array(v, float)
+
+
+def _field_spec(t, where, path) -> FieldSpec:
+    spec = FieldSpec(t["gravity"], t["degree"], t["constants"], t.get("synthetic", False), t.get("seed", 1),
+                     t.get("rescale", False))
+    try:
+        earth_constants(spec.constants)
+    except KeyError as exc:
+        raise JobError(f"{path}: '{where}.constants': {exc.args[0]}") from None
+    gpath = DATA_DIR / "gravity" / f"{spec.gravity}.gfc"
+    if not gpath.exists():
+        raise JobError(f"{path}: '{where}.gravity': no shipped field {spec.gravity!r} (data/gravity/*.gfc)")
+    nmax = _file_degree(gpath)
+    if spec.degree < 2:
+        raise JobError(f"{path}: '{where}.degree' must be at least 2, got {spec.degree}")
+    if spec.degree > nmax and not spec.synthetic:
+        raise JobError(f"{path}: '{where}.degree' {spec.degree} is above {spec.gravity}'s maximum degree {nmax}; "
+                       f"set '{where}.synthetic = true' for a Kaula-rule extension (labelled synthetic)")
+    return spec
+
+
+def _file_degree(p: Path) -> int:
+    with open(p, errors="replace") as fh:
+        for line in fh:
+            parts = line.split()
+            if len(parts) >= 2 and parts[0] == "max_degree":
+                return int(parts[1])
+            if parts and parts[0] == "end_of_head":
+                break
+    return load_field(p.stem).degree
+
+
+def load_grm_job(path=None) -> GrmJob:
+    """Read and check a GRM job file (default: the study's set-up, ``data/jobs/grm_study.toml``)."""
+    p = Path(path) if path is not None else DEFAULT_GRM
+    raw = read_toml(p)
+    for k in raw:
+        if k not in SCHEMA:
+            raise JobError(f"{p}: unknown table '{k}'; allowed: {', '.join(SCHEMA)}")
+    for k, schema in SCHEMA.items():
+        if schema is not None and k in raw:
+            if not isinstance(raw[k], dict):
+                raise JobError(f"{p}: '{k}' must be a table")
+            check_table(raw[k], schema, k, p)
+    for k in ("study", "truth", "nominal"):
+        if k not in raw:
+            raise JobError(f"{p}: missing table '[{k}]'")
+    st = raw["study"]
+    try:
+        epoch = Epoch(st["epoch"])
+    except Exception as exc:                                        # noqa: BLE001 - named below
+        raise JobError(f"{p}: 'study.epoch' is not an ISO date ({exc})") from None
+    step = float(st.get("step", 4.0))
+    if not (math.isfinite(step) and 0 < step <= 60):
+        raise JobError(f"{p}: 'study.step' must be within (0, 60] s, got {step!r}")
+    days = float(st["duration_days"])
+    if not (math.isfinite(days) and 0 < days <= 400):
+        raise JobError(f"{p}: 'study.duration_days' must be within (0, 400], got {days!r}")
+    duration = round(days * 86400.0 / step) * step
+    repeat = float(st.get("repeat_s", min(32 * SIDEREAL_DAY, duration)))
+    if not 0 < repeat <= duration:
+        raise JobError(f"{p}: 'study.repeat_s' {repeat} must be within the arc (0, {duration:.0f}] s")
+    order = int(st.get("order", 10))
+    if not 2 <= order <= 16:
+        raise JobError(f"{p}: 'study.order' must be within 2..16, got {order}")
+    sats = raw.get("satellites")
+    if not isinstance(sats, list) or len(sats) != 2:
+        raise JobError(f"{p}: '[[satellites]]' must list the two satellites (lead, trailing)")
+    sat_list = []
+    for k, s in enumerate(sats):
+        where = f"satellites[{k}]"
+        if not isinstance(s, dict):
+            raise JobError(f"{p}: '{where}' must be a table")
+        check_table(s, SAT_KEYS, where, p)
+        check_table(s["reference"], REF_KEYS, f"{where}.reference", p)
+        rf = s["reference"]
+        a = float(rf["a"])
+        e = float(rf.get("e", 0.0))
+        if not (6.2e6 < a < 5e7) or not 0 <= e < 0.5:
+            raise JobError(f"{p}: '{where}.reference': a must be an orbit radius in metres and 0 <= e < 0.5")
+        el = np.array([a, e, math.radians(rf["i_deg"]), math.radians(rf["raan_deg"]),
+                       math.radians(rf.get("argp_deg", 0.0)), float(rf["mean_anomaly"]), float(rf.get("raan_rate", 0.0)),
+                       float(rf.get("argp_rate", 0.0)), float(rf["mean_motion"]), 0.0])
+        x0 = np.concatenate([_vector(s["r"], 3, f"{where}.r", p), _vector(s["v"], 3, f"{where}.v", p)])
+        if not 6.2e6 < np.linalg.norm(x0[:3]) < 5e7:
+            raise JobError(f"{p}: '{where}.r' must be a GCRF position in metres")
+        sat_list.append(GrmSatellite(checked_name(s["name"], f"{where}.name", p), x0, el))
+    nm = raw["nominal"]
+    orders = nm.get("resonant_orders", [16, 17, 33, 49, 82])
+    zonals = nm.get("zonals", [2, 3])
+    for key, vals, lo in (("resonant_orders", orders, 1), ("zonals", zonals, 2)):
+        if not all(isinstance(v, int) and not isinstance(v, bool) and lo <= v <= 300 for v in vals):
+            raise JobError(f"{p}: 'nominal.{key}' must list integers within {lo}..300, got {vals!r}")
+    arc_days = nm.get("arc_days", [4.0, 16.0])
+    if not all(isinstance(v, (int, float)) and 0 < v for v in arc_days):
+        raise JobError(f"{p}: 'nominal.arc_days' must list positive numbers of days, got {arc_days!r}")
+    rec = raw.get("recovery", {})
+    sst = raw.get("sst", {})
+    job = GrmJob(
+        path=p, name=checked_name(st.get("name", "grm-study"), "study.name", p), epoch=epoch, duration=duration,
+        repeat=repeat, step=step, order=order,
+        output_dir=Path(st.get("output_dir", "runs")), oem=bool(st.get("oem", True)),
+        workers=int(st.get("workers", 2)),
+        truth=_field_spec(raw["truth"], "truth", p), nominal=_field_spec(nm, "nominal", p), satellites=sat_list,
+        resonant_orders=list(orders), zonals=list(zonals),
+        observation_step=float(nm.get("observation_step", 64.0)), fit_step=float(nm.get("step", 8.0)),
+        max_iterations=int(nm.get("max_iterations", 8)), arc_days=[float(v) for v in arc_days],
+        compare_without_resonant=bool(nm.get("compare_without_resonant", True)),
+        sst_noise=float(sst.get("noise_um_s", 1.0)) * 1e-6, sst_seed=int(sst.get("seed", 1)),
+        recovery_degree=int(rec.get("degree", 36)), recovery_resonant=bool(rec.get("resonant", True)),
+        recovery_observation_step=float(rec.get("observation_step", 16.0)), recovery_step=float(rec.get("step", 8.0)),
+        recovery_state_sigma=float(rec.get("state_sigma_m", 100.0)), recovery_iterations=int(rec.get("iterations", 1)))
+    for key, v, base in (("nominal.observation_step", job.observation_step, job.fit_step),
+                         ("recovery.observation_step", job.recovery_observation_step, job.recovery_step)):
+        if not (v > 0 and abs(v / base - round(v / base)) < 1e-9 and abs(job.duration / v - round(job.duration / v)) < 1e-9):
+            raise JobError(f"{p}: '{key}' {v:g} s must be a whole multiple of the integration step {base:g} s "
+                           f"that divides the arc")
+    for key, v in (("nominal.step", job.fit_step), ("recovery.step", job.recovery_step)):
+        if not (v > 0 and abs(job.duration / v - round(job.duration / v)) < 1e-9 and v <= 30):
+            raise JobError(f"{p}: '{key}' {v:g} s must divide the arc and be at most 30 s")
+    if not 2 <= job.recovery_degree <= 120:
+        raise JobError(f"{p}: 'recovery.degree' must be within 2..120, got {job.recovery_degree}")
+    if job.workers < 1:
+        raise JobError(f"{p}: 'study.workers' must be at least 1")
+    return job

@@ -1,0 +1,56 @@
+"""``report.md`` of a GRM study folder: each finished stage's figures beside the study's tables."""
+from __future__ import annotations
+
+from models.files import atomic_write_text
+
+from .truth import STUDY_REPEAT
+
+
+def _truth_section(job, fig):
+    out = ["## Truth orbits (§3.2, Tables 3.2-3.3)", ""]
+    names = [s.name for s in job.satellites]
+    f0 = fig[names[0]]
+    out += [f"Field: {f0['field']} to degree {f0['degree']}; order-{job.order} Adams PECE at {job.step:g} s, "
+            f"{job.n_steps:,} steps ({job.n_steps + 1:,} epochs) per satellite, Encke about the Table 2.3 references.", ""]
+    out += ["| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    rows = [("force evaluations", "evaluations", "{:,}"), ("rectifications", "rectifications", "{}"),
+            ("largest Encke deviation [km]", "max_encke_deviation_km", "{:.2f}"),
+            ("wall time [s]", "seconds", "{:.0f}"), ("per evaluation [us]", "us_per_evaluation", "{:.0f}")]
+    for label, key, fmt in rows:
+        out.append(f"| {label} | " + " | ".join(fmt.format(fig[n][key]) for n in names) + " |")
+    out += [f"Ground-track repeat at T = {job.repeat:,.3f} s (32 sidereal days in the study; Table 3.3, the study's values in brackets):", "",
+            "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    rows = [("initial latitude [deg]", "initial_latitude_deg", 0, "{:.5f}"),
+            ("final latitude [deg]", "final_latitude_deg", 1, "{:.5f}"),
+            ("latitude error [deg]", "latitude_error_deg", 2, "{:.6f}"),
+            ("longitude error [deg]", "longitude_error_deg", 3, "{:.6f}"),
+            ("ground-track error [km]", "groundtrack_error_km", 4, "{:.3f}"),
+            ("time error [s]", "time_error_s", 5, "{:.3f}")]
+    for label, key, i, fmt in rows:
+        out.append(f"| {label} | " + " | ".join(
+            f"{fmt.format(fig[n][key])} ({STUDY_REPEAT[k][i]})" for k, n in enumerate(names)) + " |")
+    if "final_position_difference_m" in f0:
+        out += ["", "State at T = 2,757,250.896 s against Table 3.2 (this run minus the study):", ""]
+        for k, n in enumerate(names):
+            d = fig[n]["final_minus_study_m"]
+            dv = fig[n]["final_minus_study_mm_s"]
+            out.append(f"- {n}: position {d[0]:+.1f}, {d[1]:+.1f}, {d[2]:+.1f} m (|d| = "
+                       f"{fig[n]['final_position_difference_m']:.1f} m); velocity {dv[0]:+.1f}, {dv[1]:+.1f}, "
+                       f"{dv[2]:+.1f} mm/s")
+    out += ["", "![truth](truth/truth_orbits.png)", ""]
+    return out
+
+
+def write_report(job, folder):
+    lines = [f"# GRM orbit simulation study: {job.name}", ""]
+    if job.truth.synthetic:
+        lines += [f"The truth field above the file's degree is synthetic (seeded Kaula rule, seed {job.truth.seed}).", ""]
+    fig = folder.figures("truth")
+    if fig:
+        lines += _truth_section(job, fig)
+    for stage in ("nominal", "sst", "recovery"):
+        f = folder.figures(stage)
+        if f:
+            from importlib import import_module
+            lines += import_module(f".{stage}", __package__).report_section(job, f)
+    atomic_write_text(folder.path / "report.md", "\n".join(lines) + "\n")

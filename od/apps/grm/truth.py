@@ -1,0 +1,126 @@
+"""The truth stage: both satellites over the whole arc at full field degree (GRM §3.2, Tables 3.2-3.3).
+
+Each satellite is integrated by the compiled fixed-step Adams PECE loop
+(:func:`models.propagation.fixed_abm.run_abm`) about its Table 2.3 Encke reference, in its
+own process, and written as a Parquet ephemeris (t, state, acceleration every step) and,
+when asked, a CCSDS OEM.  The report compares the state at 32 sidereal days with Table 3.2
+and the ground-track repeat with Table 3.3.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from models.frames import geodetic_from_itrf
+from models.propagation import UniformTrajectory
+from models.propagation.fixed_abm import run_abm
+from models.propagation.kernel import CompiledForces
+
+from .parallel import run_tasks
+from ..output import read_ephemeris_parquet, write_ephemeris_parquet, write_oem
+
+#: Table 3.2: the study's final states at T = 2,757,250.896 s (OSU86F 360x360)
+STUDY_FINAL = {
+    0: np.array([263.71581564293, -151910.59425710, 6514322.4662864, 0.03922369100238, -7817.5481419523,
+                 -182.13650075972]),
+    1: np.array([262.52773651901, 147270.45322817, 6514410.8338560, -0.03050865454835, -7817.7162425634,
+                 175.89261824692]),
+}
+#: Table 3.3: initial and final latitude [deg], latitude and longitude errors [deg], ground-track error [km], time [s]
+STUDY_REPEAT = {0: (88.68881, 88.67285, 0.015960, 0.000600, 1.780, 0.233),
+                1: (88.69073, 88.71340, 0.022400, 0.001640, 2.5240, 0.33072)}
+
+
+def ephemeris_path(folder: Path, name: str) -> Path:
+    return Path(folder) / f"{name}.parquet"
+
+
+def propagate_satellite(job, k, progress=None):
+    """(UniformTrajectory, run figures) of satellite k over the job's arc with the truth field."""
+    sat = job.satellites[k]
+    model = job.truth_model()
+    fast = CompiledForces(model, 0.0, job.duration)
+    t0 = time.perf_counter()
+    run = run_abm(fast, sat.x0, 0.0, job.step, job.n_steps, job.order, reference=sat.reference,
+                  progress=progress, chunk=2000)
+    wall = time.perf_counter() - t0
+    figures = {"evaluations": run.evaluations, "rectifications": run.rectifications,
+               "max_encke_deviation_km": run.max_deviation_m / 1e3, "seconds": wall,
+               "us_per_evaluation": wall / max(run.evaluations, 1) * 1e6,
+               "field": model.components[0].field.name, "degree": model.components[0].field.degree}
+    return UniformTrajectory(run.t, run.x, run.a, model.epoch), figures
+
+
+def _satellite_task(job, k, folder, progress=None):
+    """One satellite: propagate and write its files; returns its figures."""
+    traj, figures = propagate_satellite(job, k, progress)
+    write_satellite(job, k, traj, figures, folder)
+    return figures
+
+
+def write_satellite(job, k, traj, figures, folder):
+    sat = job.satellites[k]
+    meta = {"object": sat.name, "epoch_utc": job.epoch.iso("UTC"), "frame": "GCRF (Table 2.4 constant-rate Earth rotation)",
+            "field": figures["field"], "degree": figures["degree"], "step_s": job.step,
+            "synthetic": "yes: degrees above the field file are seeded Kaula-rule coefficients" if job.truth.synthetic
+            else "no"}
+    write_ephemeris_parquet(ephemeris_path(folder, sat.name), traj.t, traj.x, traj.a, meta)
+    if job.oem:
+        write_oem(Path(folder) / f"{sat.name}.oem", job.epoch, traj.t, traj.x, sat.name,
+                  comments=[f"GRM truth orbit, field {figures['field']} {figures['degree']}x{figures['degree']}",
+                            "gravity only; Earth rotation: constant rate from GHA 100.3399460 deg (GRM Table 2.4)"])
+
+
+def run_truth(job, folder: Path, progress=None) -> dict:
+    """Both satellites, in parallel processes when ``job.workers`` > 1; returns the figures per satellite."""
+    folder = Path(folder)
+    names = [s.name for s in job.satellites]
+    tasks = [(f"truth {n}", _satellite_task, (job, k, folder)) for k, n in enumerate(names)]
+    figures = run_tasks(tasks, job.workers, progress)
+    return dict(zip(names, figures))
+
+
+def load_truth(job, folder: Path):
+    """The two truth trajectories from the truth stage's folder."""
+    out = []
+    for s in job.satellites:
+        t, x, a, _ = read_ephemeris_parquet(ephemeris_path(folder, s.name))
+        out.append(UniformTrajectory(t, x, a, job.epoch))
+    return out
+
+
+def subsatellite(job, t, r_gcrf):
+    """Geodetic latitude and longitude [deg] of the sub-satellite point (WGS-84 ellipsoid, Table 2.4 Earth
+    rotation); the study's initial latitudes (88.68881, 88.69073 deg) are geodetic."""
+    M = job.rotation().matrix(np.atleast_1d(t))
+    r = np.einsum("nij,nj->ni", M, np.atleast_2d(r_gcrf))
+    lat, lon, _ = geodetic_from_itrf(r)
+    return np.degrees(lat), np.degrees(lon)
+
+
+def repeat_figures(job, traj, k):
+    """Table 3.2 and 3.3 figures of one satellite: the state at the repeat epoch against the study's, and
+    the ground-track repeat (great-circle distance on the a_e sphere between the initial and final
+    sub-satellite points; time error = that distance over the ground speed)."""
+    x0 = traj.state(0.0)
+    xf = traj.state(job.repeat)
+    lat, lon = subsatellite(job, np.array([0.0, job.repeat]), np.array([x0[:3], xf[:3]]))
+    p1, p2 = np.radians(lat)
+    dl = np.radians(lon[1] - lon[0])
+    dsig = 2 * math.asin(math.sqrt(math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dl / 2) ** 2))
+    ae = 6378137.0
+    dist = ae * dsig
+    ground_speed = np.linalg.norm(xf[3:]) * ae / np.linalg.norm(xf[:3])
+    study = STUDY_FINAL.get(k)
+    fig = {"final_state": xf.tolist(), "initial_latitude_deg": float(lat[0]), "final_latitude_deg": float(lat[1]),
+           "latitude_error_deg": float(abs(lat[1] - lat[0])),
+           "longitude_error_deg": float(abs((lon[1] - lon[0] + 180) % 360 - 180)),
+           "groundtrack_error_km": dist / 1e3, "time_error_s": dist / ground_speed}
+    if study is not None and abs(job.repeat - 2757250.896) < 1e-3:
+        fig["final_minus_study_m"] = (xf[:3] - study[:3]).tolist()
+        fig["final_minus_study_mm_s"] = ((xf[3:] - study[3:]) * 1e3).tolist()
+        fig["final_position_difference_m"] = float(np.linalg.norm(xf[:3] - study[:3]))
+    return fig

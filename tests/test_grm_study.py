@@ -1,0 +1,164 @@
+"""The GRM study (seed 003, chapters 2-3) on shortened arcs: truth stage against Tables 2.1/3.3, the
+nominal fit, SST light-time solutions, the gravity recovery against a known field, and od grm's stages
+(resumable, atomic, refused without their inputs, bad job keys named)."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.files import DATA_DIR
+from od.apps.grm.job import DEFAULT_GRM, load_grm_job
+from od.apps.jobs import JobError
+from od.apps.output import read_ephemeris_parquet, read_oem
+from od.cli import main
+
+SHORT = {"duration_days = 32.0": "duration_days = 0.5", "degree = 360": "degree = 90", "synthetic = true": "synthetic = false",
+         'name = "grm-study"': 'name = "grm-short"', "arc_days = [4.0, 16.0]": "arc_days = [0.25]",
+         "degree = 36                 # complete": "degree = 6                 # complete"}
+
+
+def short_job(tmp_path, **extra):
+    text = DEFAULT_GRM.read_text()
+    for a, b in {**SHORT, **extra}.items():
+        assert a in text, a
+        text = text.replace(a, b)
+    p = tmp_path / "grm.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("grm")
+    job = short_job(tmp)
+    out = tmp / "runs"
+    assert main(["grm", str(job), "-o", str(out), "-q", "--stage", "truth"]) == 0
+    assert main(["grm", str(job), "-o", str(out), "-q", "--stage", "nominal"]) == 0
+    assert main(["grm", str(job), "-o", str(out), "-q", "--stage", "sst"]) == 0
+    return job, out / "grm-short"
+
+
+def figures(folder, stage):
+    return json.loads((folder / stage / "stage.json").read_text())["figures"]
+
+
+def test_default_job_is_the_study_setup():
+    job = load_grm_job()
+    assert job.n_steps == 691200 and abs(job.repeat - 2757250.896) < 1e-6
+    assert job.truth.degree == 360 and job.truth.synthetic
+    assert len(job.fit_coefficients()) == 22
+    f = job.nominal_field()
+    assert (f.gm, f.radius) == (3.9860064e14, 6378145.0) and f.C[82, 82] == 0.0 and f.C[49, 49] != 0.0
+
+
+def test_truth_stage_files_and_table_3_3_initial_latitudes(study):
+    job_path, folder = study
+    job = load_grm_job(job_path)
+    fig = figures(folder, "truth")
+    for k, (name, lat0) in enumerate((("GRM-1", 88.68881), ("GRM-2", 88.69073))):
+        assert abs(fig[name]["initial_latitude_deg"] - lat0) < 2e-5          # Table 3.3 (geodetic)
+        assert fig[name]["rectifications"] == 0 and fig[name]["max_encke_deviation_km"] < 40
+        assert fig[name]["evaluations"] == 1 + 9 * 33 + 2 * (job.n_steps - 9)
+        t, x, a, meta = read_ephemeris_parquet(folder / "truth" / f"{name}.parquet")
+        assert t.size == job.n_steps + 1 and np.allclose(x[0], job.satellites[k].x0, atol=1e-6)
+        assert "GGM05S" in meta["field"]
+        _, xo = read_oem(folder / "truth" / f"{name}.oem")
+        assert np.abs(xo[-1] - x[-1])[:3].max() < 1e-5
+    assert (folder / "truth" / "truth_orbits.png").stat().st_size > 10_000
+
+
+def test_nominal_fit_converges_within_the_mission_requirement(study):
+    _, folder = study
+    fig = figures(folder, "nominal")
+    assert fig["satellite_1"]["converged"] and fig["satellite_2"]["converged"]
+    for name in ("GRM-1", "GRM-2"):
+        r = fig["rtn"][name]
+        assert all(r[c]["within_requirement"] for c in ("radial", "along", "cross"))
+    # the fit reaches the truth's ephemeris better than the field difference alone would (metres, half a day)
+    assert fig["satellite_1"]["rms_m"] < 10.0
+    for p in ("fig3_1_radial.png", "fig3_2_along.png", "fig3_3_cross.png", "rtn_without_resonant.png"):
+        assert (folder / "nominal" / p).exists()
+
+
+def test_sst_every_light_time_solution_converges(study):
+    _, folder = study
+    fig = figures(folder, "sst")
+    assert fig["nonconverged"] == {"A": 0, "B": 0} and fig["worst_light_time_residual_m"] < 1e-6
+    assert fig["epochs"] == 10800
+    lo, hi = fig["one_way_minus_instantaneous_mm_s"]["average"]
+    assert -3.5 < lo < -2.0 and 1.5 < hi < 2.5                                # study: +2.5 / -3.5 mm/s
+    assert abs(fig["one_way_difference_um_s"][1]) < 110
+
+
+def test_completed_stages_are_skipped_and_a_changed_table_reruns(study, capsys):
+    job_path, folder = study
+    before = (folder / "truth" / "stage.json").stat().st_mtime
+    assert main(["grm", str(job_path), "-o", str(folder.parent), "-q", "--stage", "truth"]) == 0
+    assert "skipped" in capsys.readouterr().out
+    assert (folder / "truth" / "stage.json").stat().st_mtime == before
+
+
+def test_a_stage_without_its_inputs_says_which_to_run(tmp_path, capsys):
+    job = short_job(tmp_path)
+    assert main(["grm", str(job), "-o", str(tmp_path / "runs"), "-q", "--stage", "nominal"]) == 2
+    err = capsys.readouterr().err
+    assert "needs the truth stage" in err and "--stage truth" in err
+    assert not (tmp_path / "runs" / "grm-short" / "nominal").exists()
+
+
+def test_an_interrupted_stage_leaves_nothing_under_its_final_name(tmp_path, monkeypatch):
+    job = short_job(tmp_path)
+    import od.apps.grm.truth as truth
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(truth, "run_truth", boom)
+    assert main(["grm", str(job), "-o", str(tmp_path / "runs"), "-q", "--stage", "truth"]) == 130
+    folder = tmp_path / "runs" / "grm-short"
+    assert not (folder / "truth").exists() and not list(folder.glob(".partial-*"))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"degree = 90": "degree = 400", "synthetic = false": "synthetic = false"}, "maximum degree 180"),
+    ({"order = 10": "order = 30"}, "study.order"),
+    ({"step = 4.0\n": "step = 4.0\nstepp = 3\n"}, "unknown key 'study.stepp'"),
+    ({"observation_step = 64.0": "observation_step = 60.0"}, "nominal.observation_step"),
+])
+def test_bad_job_keys_are_named(tmp_path, capsys, change, message):
+    job = short_job(tmp_path, **change)
+    assert main(["grm", str(job), "-o", str(tmp_path / "runs"), "-q"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_recovery_finds_perturbed_coefficients_of_a_known_field(study):
+    """With the truth field itself as the nominal, except for perturbed coefficients of degrees 2..6,
+    SST range-rates over half a day (1 um/s noise) recover the perturbations to a few per cent."""
+    from od.apps.grm import recovery as R
+    from od.apps.grm.sst import load_sst
+    from od.apps.grm.truth import load_truth
+    from models.gravity import GravityField
+    job_path, folder = study
+    job = load_grm_job(job_path)
+    truth = load_truth(job, folder / "truth")
+    sst = load_sst(folder / "sst")
+    tf = job.truth.load()
+    co = [c for c in R.recovery_coefficients(job) if c[1] <= 6]
+    rng = np.random.default_rng(3)
+    C, S = tf.C.copy(), tf.S.copy()
+    true_vals = np.array([(tf.C if k == "C" else tf.S)[n, m] for k, n, m in co])
+    delta = rng.normal(0, 2e-9, len(co))
+    for (k, n, m), d in zip(co, delta):
+        (C if k == "C" else S)[n, m] += d
+    nominal = GravityField(tf.gm, tf.radius, C, S, tf.degree, tf.order, "perturbed truth")
+    x0s = [s.x0 for s in job.satellites]
+    obs_t = np.arange(16.0, job.duration + 1e-6, 16.0)
+    obs, lt = R._observations(job, truth, sst, obs_t)
+    N, b, rr, nobs, scale, pre = R.accumulate(job, nominal, x0s, co, obs, lt, obs_t)
+    N[np.arange(12), np.arange(12)] += 1.0 / 0.01 ** 2          # the states are known here (1 cm)
+    dx = np.linalg.solve(N, b) * scale
+    est = true_vals + delta + dx[12:]
+    err = np.abs(est - true_vals)
+    assert pre > 10e-6                                            # the perturbation is visible ...
+    assert np.sqrt(np.mean(err ** 2)) < 0.05 * np.sqrt(np.mean(delta ** 2))   # ... and removed
