@@ -179,6 +179,13 @@ def isl_instantaneous(traj_a, traj_b, t):
     return {"range": rho, "range_rate": rr, "H_range": (H_range_a, -H_range_a), "H_rate": (H_rate_a, -H_rate_a)}
 
 
+def _before(traj):
+    """Positions at t - tau with tau at full precision, for trajectories that take the offset apart."""
+    if hasattr(traj, "state_before"):
+        return lambda t, tau: traj.state_before(t, tau)[:, :3]
+    return None
+
+
 def one_way_ranges(traj_a, traj_b, t):
     """Both one-way ranges at receive time t (GRM eqs. 2.11-2.12).
 
@@ -188,8 +195,8 @@ def one_way_ranges(traj_a, traj_b, t):
     t = np.asarray(t, float)
     ra = traj_a.state(t)[:, :3]
     rb = traj_b.state(t)[:, :3]
-    rho_a, tau_b, rb_tx, it_a, res_a = light_time(ra, t, lambda tt: traj_b.state(tt)[:, :3])
-    rho_b, tau_a, ra_tx, it_b, res_b = light_time(rb, t, lambda tt: traj_a.state(tt)[:, :3])
+    rho_a, tau_b, rb_tx, it_a, res_a = light_time(ra, t, lambda tt: traj_b.state(tt)[:, :3], before=_before(traj_b))
+    rho_b, tau_a, ra_tx, it_b, res_b = light_time(rb, t, lambda tt: traj_a.state(tt)[:, :3], before=_before(traj_a))
     u_a = (ra - rb_tx) / rho_a[:, None]
     u_b = (rb - ra_tx) / rho_b[:, None]
     vb_tx = traj_b.state(t - tau_b)[:, 3:]

@@ -259,18 +259,22 @@ def write_sp3(path, constellation: GPSConstellation, t, epoch0: Epoch):
 
 # ----------------------------------------------------------------------------- light time
 
-def light_time(r_rx, t_rx, transmitter, tol=1e-13, max_iter=10):
+def light_time(r_rx, t_rx, transmitter, tol=1e-13, max_iter=10, before=None):
     """Solve |r_tx(t_rx - tau) - r_rx| = c tau for many links at once (inertial frame).
 
-    ``transmitter(t)`` -> (N,3) positions.  Returns (rho, tau, r_tx, iterations, worst residual [m]).
+    ``transmitter(t)`` -> (N,3) positions.  ``before(t_rx, tau)``, when given, is used instead with the
+    transmit time as the pair (receive time, light time): a trajectory that takes it keeps the
+    light time's full precision, where t_rx - tau would round it to the resolution of t_rx (0.47 ns
+    at 2.4e6 s, i.e. 3.6 um at 7.8 km/s).  Returns (rho, tau, r_tx, iterations, worst residual [m]).
     Raises RuntimeError naming the link if an iteration does not converge.
     """
+    at = (lambda tau: before(t_rx, tau)) if before is not None else (lambda tau: transmitter(t_rx - tau))
     tau = np.full(t_rx.shape, 0.0)
-    r_tx = transmitter(t_rx)
+    r_tx = at(tau)
     rho = np.linalg.norm(r_tx - r_rx, axis=-1)
     for it in range(1, max_iter + 1):
         tau_new = rho / C_LIGHT
-        r_tx = transmitter(t_rx - tau_new)
+        r_tx = at(tau_new)
         rho = np.linalg.norm(r_tx - r_rx, axis=-1)
         delta = np.abs(tau_new - tau)
         tau = tau_new

@@ -537,13 +537,17 @@ def coefficient_partials_at(x, y, z, gm, R, coef, out):
         rm[m] = rm[m - 1] * s - im[m - 1] * t
         im[m] = rm[m - 1] * t + im[m - 1] * s
     rr = R / r
+    rho_n = np.empty(nmax + 1)
+    rho_n[0] = gm / r2
+    for n in range(1, nmax + 1):
+        rho_n[n] = rho_n[n - 1] * rr
     for k in range(coef.shape[0]):
         isc = coef[k, 0] == 0
         n = coef[k, 1]
         m = coef[k, 2]
         cc = 1.0 if isc else 0.0
         ss = 1.0 - cc
-        rho = gm / r2 * rr ** n
+        rho = rho_n[n]
         D = cc * rm[m] + ss * im[m]
         a1 = 0.0
         a2 = 0.0

@@ -64,20 +64,21 @@ def test_truth_stage_files_and_table_3_3_initial_latitudes(study):
         t, x, a, meta = read_ephemeris_parquet(folder / "truth" / f"{name}.parquet")
         assert t.size == job.n_steps + 1 and np.allclose(x[0], job.satellites[k].x0, atol=1e-6)
         assert "GGM05S" in meta["field"]
-        _, xo = read_oem(folder / "truth" / f"{name}.oem")
+        _, xo, _ = read_oem(folder / "truth" / f"{name}.oem")
         assert np.abs(xo[-1] - x[-1])[:3].max() < 1e-5
     assert (folder / "truth" / "truth_orbits.png").stat().st_size > 10_000
 
 
 def test_nominal_fit_converges_within_the_mission_requirement(study):
+    """Half a day: satellite 1's fit converges inside the mission requirement, and the resonant terms lower
+    its residual below the fit without them.  (Satellite 2 with satellite 1's field needs the whole arc:
+    on half a day the resonant coefficients are not separable, so only its convergence is checked.)"""
     _, folder = study
     fig = figures(folder, "nominal")
     assert fig["satellite_1"]["converged"] and fig["satellite_2"]["converged"]
-    for name in ("GRM-1", "GRM-2"):
-        r = fig["rtn"][name]
-        assert all(r[c]["within_requirement"] for c in ("radial", "along", "cross"))
-    # the fit reaches the truth's ephemeris better than the field difference alone would (metres, half a day)
-    assert fig["satellite_1"]["rms_m"] < 10.0
+    r = fig["rtn"]["GRM-1"]
+    assert all(r[c]["within_requirement"] for c in ("radial", "along", "cross"))
+    assert fig["satellite_1"]["rms_m"] < 10.0 < fig["without_resonant"]["rms_m"]
     for p in ("fig3_1_radial.png", "fig3_2_along.png", "fig3_3_cross.png", "rtn_without_resonant.png"):
         assert (folder / "nominal" / p).exists()
 

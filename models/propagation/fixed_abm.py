@@ -42,7 +42,7 @@ from models.gravity import coefficient_partials_at
 from .kernel import _rotation, evaluate
 from .multistep import adams_coefficients
 
-__all__ = ["reference_state", "precessing_ellipse", "run_abm", "AbmRun", "AbmIntegrator"]
+__all__ = ["reference_state", "reference_states", "precessing_ellipse", "run_abm", "AbmRun", "AbmIntegrator"]
 
 REF_ELEMENTS = 0       #: reference kind: precessing ellipse (a, e, i, Omega0, omega0, M0, dOmega, domega, n, t_ref)
 REF_TWO_BODY = 1       #: reference kind: two-body orbit through (r0, v0) at t_ref (gm)
@@ -175,6 +175,13 @@ def reference_state(kind, ref, gm, t, out):
         _two_body(ref, gm, t, out)
 
 
+@kernel_jit
+def reference_states(kind, ref, gm, t, out):
+    """:func:`reference_state` at many times t (n,) into out (n, 9)."""
+    for i in range(t.size):
+        reference_state(kind, ref, gm, t[i], out[i])
+
+
 # ============================================================================ right-hand side
 
 
@@ -260,15 +267,22 @@ def _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs
                 G[i, gcols[k]] = M[0, i] * Pi[0, k] + M[1, i] * Pi[1, k] + M[2, i] * Pi[2, k]
     X = y[6:6 + 6 * w].reshape((6, w))
     dX = f[6:6 + 6 * w].reshape((6, w))
+    # d/dt [Phi S] = [[0, I], [Ar, Av]] [Phi S] + [0 | G], row by row (contiguous passes)
     for i in range(3):
+        out = dX[3 + i]
+        xv = X[3 + i]
+        dX[i, :] = xv
         for j in range(w):
-            dX[i, j] = X[3 + i, j]
-            s = 0.0
-            for k in range(3):
-                s += Ar[i, k] * X[k, j] + Av[i, k] * X[3 + k, j]
-            dX[3 + i, j] = s
+            out[j] = 0.0
+        for k in range(3):
+            cr = Ar[i, k]
+            cv = Av[i, k]
+            xr = X[k]
+            xk = X[3 + k]
+            for j in range(w):
+                out[j] += cr * xr[j] + cv * xk[j]
         for j in range(p):
-            dX[3 + i, 6 + j] += G[i, j]
+            out[6 + j] += G[i, j]
 
 
 
@@ -320,7 +334,6 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
     k3 = np.empty(n)
     k4 = np.empty(n)
     ys = np.empty(n)
-    rows = np.empty(k, np.int64)
     if nh == 0:
         _derivative(t0, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
         evals += 1
@@ -361,19 +374,26 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
             evals += 1
         else:
             # predict (Adams-Bashforth, k steps), evaluate, correct (Adams-Moulton), evaluate
-            for j in range(k):
-                rows[j] = (head - j) % k
+            # history rows outermost: contiguous, vectorisable passes over the n components
             for i in range(n):
-                s = 0.0
-                for j in range(k):
-                    s += ab[j] * hist[rows[j], i]
-                yp[i] = y[i] + h * s
+                yp[i] = 0.0
+            for j in range(k):
+                row = hist[(head - j) % k]
+                c = ab[j]
+                for i in range(n):
+                    yp[i] += c * row[i]
+            for i in range(n):
+                yp[i] = y[i] + h * yp[i]
             _derivative(t, yp, fp, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
             for i in range(n):
-                s = am[0] * fp[i]
-                for j in range(1, k):
-                    s += am[j] * hist[rows[j - 1], i]
-                y[i] = y[i] + h * s
+                ys[i] = am[0] * fp[i]
+            for j in range(1, k):
+                row = hist[(head - j + 1) % k]
+                c = am[j]
+                for i in range(n):
+                    ys[i] += c * row[i]
+            for i in range(n):
+                y[i] = y[i] + h * ys[i]
             _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
             evals += 2
         head = (head + 1) % k

@@ -186,6 +186,7 @@ class Propagator:
     (a, e, i, node, argp, M0, node rate, argp rate, mean motion, t_ref; SI, rad) instead of
     the osculating orbit; ``rectify``: the deviation [m] at which the reference is replaced
     by the osculating orbit (default 20 km for the osculating reference, never for elements).
+    ``compiled=False`` keeps an ``abm`` run in the readable Python loop (the reference of the compiled one).
     """
     model: ForceModel
     method: str = "dop853"
@@ -200,6 +201,7 @@ class Propagator:
     fast: bool = True
     reference: object = None
     rectify: float | None = None
+    compiled: bool = True
     max_steps: int = 2_000_000
     stats: dict = field(default_factory=dict)
 
@@ -249,7 +251,7 @@ class Propagator:
     # ------------------------------------------------------------------ helpers
     def _compiled_abm(self, fast, variational, t0, t1):
         """(n_steps, h) when this run can use the compiled fixed-step loop, else None."""
-        if self.method.lower() != "abm" or fast is None or variational or fast.python_components:
+        if not self.compiled or self.method.lower() != "abm" or fast is None or variational or fast.python_components:
             return None
         if any(min(t0, t1) < s < max(t0, t1) for s in self.model.switch_times()):
             return None

@@ -284,20 +284,28 @@ class UniformTrajectory:
     def span(self):
         return self.t_start, self.t_end
 
-    def _locate(self, tq):
+    def _locate(self, tq, dt=None):
         lo, hi = min(self.t_start, self.t_end), max(self.t_start, self.t_end)
         m = self.margin + 1e-9
-        if tq.size and (tq.min() < lo - m or tq.max() > hi + m):
+        te = tq if dt is None else tq + dt
+        if tq.size and (te.min() < lo - m or te.max() > hi + m):
             raise ValueError(f"time outside the trajectory span [{lo:.3f}, {hi:.3f}] s")
-        u = (tq - self.t_start) / self.h
+        rel = tq - self.t_start
+        u = (rel if dt is None else rel + dt) / self.h
         i = np.clip(np.floor(u).astype(np.int64), 0, self.t.size - 2)
-        return i, u - i
+        if dt is None:
+            return i, u - i
+        return i, ((rel - i * self.h) + dt) / self.h      # exact on the grid: dt keeps its precision
 
-    def state(self, tq):
+    def state_before(self, tq, tau):
+        """States at tq - tau, with tau kept apart from tq (light time: no rounding to the resolution of tq)."""
+        return self.state(tq, -np.asarray(tau, float))
+
+    def state(self, tq, dt=None):
         tq = np.asarray(tq, float)
         scalar = tq.ndim == 0
         tq = np.atleast_1d(tq)
-        i, s = self._locate(tq)
+        i, s = self._locate(tq, None if dt is None else np.broadcast_to(np.asarray(dt, float), tq.shape))
         h = self.h
         p0, p1 = self.x[i, :3], self.x[i + 1, :3]
         v0, v1 = self.x[i, 3:], self.x[i + 1, 3:]

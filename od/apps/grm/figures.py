@@ -31,20 +31,28 @@ def series(ax, job, t, y, label=None, color="C0"):
 
 
 def truth_figures(job, trajs, folder):
+    """The deviation of each truth orbit from its Table 2.3 Encke reference (radial and along-track, in
+    the reference's frame) and the separation of the pair."""
+    from models.frames import rtn_matrix
+    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     t = trajs[0].t
     for k, tr in enumerate(trajs):
-        h = (np.linalg.norm(tr.x[:, :3], axis=1) - 6378137.0) / 1e3
-        series(axes[0], job, t, h, job.satellites[k].name, f"C{k}")
-    axes[0].set_ylabel("radius - a_e [km]")
-    axes[0].legend(loc="upper right")
+        ref = np.empty((t.size, 9))
+        reference_states(REF_ELEMENTS, job.satellites[k].reference, 0.0, t, ref)
+        d = np.einsum("nij,nj->ni", rtn_matrix(ref[:, :3], ref[:, 3:6]), tr.x[:, :3] - ref[:, :3]) / 1e3
+        series(axes[0], job, t, d[:, 0], job.satellites[k].name, f"C{k}")
+        series(axes[1], job, t, d[:, 1], job.satellites[k].name, f"C{k}")
+    axes[0].set_ylabel("radial from reference [km]")
+    axes[1].set_ylabel("along-track from reference [km]")
+    axes[1].legend(loc="upper left")
     d = np.linalg.norm(trajs[0].x[:, :3] - trajs[1].x[:, :3], axis=1) / 1e3
-    series(axes[1], job, t, d)
-    axes[1].set_ylabel("separation [km]")
-    axes[1].set_xlabel("time [days]")
-    fig.suptitle(f"GRM truth orbits ({trajs and job.truth.gravity} {job.truth.degree}x{job.truth.degree}"
-                 f"{', synthetic above the file' if job.truth.synthetic else ''})")
+    series(axes[2], job, t, d)
+    axes[2].set_ylabel("separation [km]")
+    axes[2].set_xlabel("time [days]")
+    fig.suptitle(f"GRM truth orbits, {job.truth.gravity} {job.truth.degree}x{job.truth.degree}"
+                 f"{' (synthetic above the file)' if job.truth.synthetic else ''}, from the Table 2.3 references")
     save_figure(fig, folder / "truth_orbits.png")
     plt.close(fig)
 

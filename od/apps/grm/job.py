@@ -75,6 +75,7 @@ class GrmSatellite:
 @dataclass
 class GrmJob:
     path: Path
+    raw: dict
     name: str
     epoch: Epoch
     duration: float                 #: s, a whole number of steps
@@ -181,10 +182,19 @@ def _file_degree(p: Path) -> int:
     return load_field(p.stem).degree
 
 
-def load_grm_job(path=None) -> GrmJob:
-    """Read and check a GRM job file (default: the study's set-up, ``data/jobs/grm_study.toml``)."""
+def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
+    """Read and check a GRM job file (default: the study's set-up, ``data/jobs/grm_study.toml``).
+
+    ``overrides``: {"table.key": value} replacing the file's values before the checks (a shortened
+    arc for a notebook: {"study.duration_days": 0.25, "truth.degree": 60})."""
     p = Path(path) if path is not None else DEFAULT_GRM
     raw = read_toml(p)
+    for key, value in (overrides or {}).items():
+        table, _, name = key.partition(".")
+        if not name or table not in SCHEMA or SCHEMA[table] is None:
+            raise JobError(f"override {key!r}: expected 'table.key' with table one of "
+                           f"{', '.join(k for k, v in SCHEMA.items() if v is not None)}")
+        raw.setdefault(table, {})[name] = value
     for k in raw:
         if k not in SCHEMA:
             raise JobError(f"{p}: unknown table '{k}'; allowed: {', '.join(SCHEMA)}")
@@ -248,7 +258,7 @@ def load_grm_job(path=None) -> GrmJob:
     rec = raw.get("recovery", {})
     sst = raw.get("sst", {})
     job = GrmJob(
-        path=p, name=checked_name(st.get("name", "grm-study"), "study.name", p), epoch=epoch, duration=duration,
+        path=p, raw=raw, name=checked_name(st.get("name", "grm-study"), "study.name", p), epoch=epoch, duration=duration,
         repeat=repeat, step=step, order=order,
         output_dir=Path(st.get("output_dir", "runs")), oem=bool(st.get("oem", True)),
         workers=int(st.get("workers", 2)),

@@ -37,6 +37,12 @@ def _truth_section(job, fig):
             out.append(f"- {n}: position {d[0]:+.1f}, {d[1]:+.1f}, {d[2]:+.1f} m (|d| = "
                        f"{fig[n]['final_position_difference_m']:.1f} m); velocity {dv[0]:+.1f}, {dv[1]:+.1f}, "
                        f"{dv[2]:+.1f} mm/s")
+    if "along_track_drift_km" in f0:
+        out += ["", "Mean along-track drift from the Table 2.3 references (designed for the study's field) over the "
+                "repeat period: " + "; ".join(
+                    f"{n} {fig[n]['along_track_drift_km']:+.1f} km (mean motion {fig[n]['mean_motion_offset_rad_s']:+.2e} "
+                    f"rad/s, i.e. a mean semi-major axis {fig[n]['equivalent_mean_sma_offset_m']:+.1f} m off the one the "
+                    f"reference implies)" for n in names) + "."]
     out += ["", "![truth](truth/truth_orbits.png)", ""]
     return out
 
@@ -53,4 +59,16 @@ def write_report(job, folder):
         if f:
             from importlib import import_module
             lines += import_module(f".{stage}", __package__).report_section(job, f)
+    import json
+    rows = []
+    for stage in ("truth", "nominal", "sst", "recovery"):
+        info = folder.stage(stage) / "stage.json"
+        if info.exists():
+            d = json.loads(info.read_text())
+            mem = d["figures"].get("peak_memory_mb")
+            rows.append(f"| {stage} | {d['seconds']:.0f} | {mem:.0f} |" if mem is not None else
+                        f"| {stage} | {d['seconds']:.0f} | - |")
+    if rows:
+        lines += ["## Cost", "", "| stage | wall [s] | peak memory [MB] |", "|---|---|---|"] + rows + [
+            "", "The study's truth run took 19.2 CPU hours on the Cray X-MP/24 (1.38 million evaluations).", ""]
     atomic_write_text(folder.path / "report.md", "\n".join(lines) + "\n")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from models.files import write_json
 
-from ..jobs import JobError, read_toml
+from ..jobs import JobError
 from ..output import sweep_partial_folders
 from .job import STAGES, load_grm_job
 
@@ -75,18 +75,28 @@ class StudyFolder:
         return json.loads(info.read_text())["figures"] if info.exists() else None
 
 
-def _needs(folder: StudyFolder, stage: str, job_path):
-    """Refuse a stage whose input stages have not run."""
+def _needs(folder: StudyFolder, stage: str, job):
+    """Refuse a stage whose input stages have not run, or ran with other settings than the job's."""
     for before in STAGES[:STAGES.index(stage)]:
-        if stage == "sst" and before == "nominal":
+        if stage == "sst" and before == "nominal" and not folder.stage(before).exists():
             continue          # SST of the truth alone is possible; nominal minus true needs the nominal stage
         if not (folder.stage(before) / "stage.json").exists():
             raise JobError(f"the {stage} stage needs the {before} stage's output ({folder.stage(before)}); "
-                           f"run 'od grm {job_path} --stage {before}' first")
+                           f"run 'od grm {job.path} --stage {before}' first")
+        if not folder.done(before, stage_digest(job.raw, before)):
+            raise JobError(f"the {before} stage in {folder.stage(before)} ran with other job settings; "
+                           f"run 'od grm {job.path} --stage {before}' again first")
+
+
+def _peak_memory_mb() -> float:
+    """The largest resident set of this process or of any worker process it waited for [MB]."""
+    import resource
+    return max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+               resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
 
 
 def run_stage(job, raw, folder: StudyFolder, stage: str, quiet=False) -> dict:
-    _needs(folder, stage, job.path)
+    _needs(folder, stage, job)
     digest = stage_digest(raw, stage)
     part = folder.begin(stage)
     t0 = time.perf_counter()
@@ -123,6 +133,7 @@ def run_stage(job, raw, folder: StudyFolder, stage: str, quiet=False) -> dict:
         if bar is not None:
             bar.close()
         seconds = time.perf_counter() - t0
+        figures["peak_memory_mb"] = _peak_memory_mb()
         folder.commit(stage, part, digest, figures, seconds)
     except BaseException:
         shutil.rmtree(part, ignore_errors=True)
@@ -132,20 +143,21 @@ def run_stage(job, raw, folder: StudyFolder, stage: str, quiet=False) -> dict:
 
 def main(args) -> int:
     job = load_grm_job(args.job)
-    raw = read_toml(job.path)
-    base = Path(args.output) if getattr(args, "output", None) else job.output_dir
+    return run_study(job, Path(args.output) if getattr(args, "output", None) else None,
+                     getattr(args, "stage", None), bool(getattr(args, "redo", False)), bool(getattr(args, "quiet", False)))
+
+
+def run_study(job, output=None, stage=None, redo=False, quiet=True) -> int:
+    """Run the job's stages (or one ``stage``) in ``output`` (default: the job's output_dir)."""
+    raw = job.raw
+    base = Path(output) if output is not None else job.output_dir
     folder = StudyFolder(base, job.name)
-    wanted = [args.stage] if getattr(args, "stage", None) else list(STAGES)
-    redo = bool(getattr(args, "redo", False))
-    quiet = bool(getattr(args, "quiet", False))
+    wanted = [stage] if stage else list(STAGES)
     for s in wanted:
         digest = stage_digest(raw, s)
         if folder.done(s, digest) and not redo:
             print(f"grm {s}: done already ({folder.stage(s)}), skipped")
             continue
-        if getattr(args, "stage", None) is None:
-            # a stale later stage must not survive an earlier stage's rerun
-            pass
         t0 = time.perf_counter()
         run_stage(job, raw, folder, s, quiet)
         print(f"grm {s}: {time.perf_counter() - t0:.1f} s -> {folder.stage(s)}")

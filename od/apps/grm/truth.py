@@ -114,8 +114,18 @@ def repeat_figures(job, traj, k):
     ae = 6378137.0
     dist = ae * dsig
     ground_speed = np.linalg.norm(xf[3:]) * ae / np.linalg.norm(xf[:3])
+    # mean along-track drift from the Table 2.3 reference (designed for the study's field)
+    from models.frames import rtn_matrix
+    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
+    ref = np.empty((traj.t.size, 9))
+    el = job.satellites[k].reference
+    reference_states(REF_ELEMENTS, el, 0.0, traj.t, ref)
+    along = np.einsum("nj,nj->n", rtn_matrix(ref[:, :3], ref[:, 3:6])[:, 1], traj.x[:, :3] - ref[:, :3])
+    slope = np.polyfit(traj.t, along, 1)[0]                      # m/s
+    dn = slope / el[0]
     study = STUDY_FINAL.get(k)
-    fig = {"final_state": xf.tolist(), "initial_latitude_deg": float(lat[0]), "final_latitude_deg": float(lat[1]),
+    fig = {"along_track_drift_km": slope * job.repeat / 1e3, "mean_motion_offset_rad_s": dn,
+           "equivalent_mean_sma_offset_m": -2.0 / 3.0 * el[0] * dn / el[8], "final_state": xf.tolist(), "initial_latitude_deg": float(lat[0]), "final_latitude_deg": float(lat[1]),
            "latitude_error_deg": float(abs(lat[1] - lat[0])),
            "longitude_error_deg": float(abs((lon[1] - lon[0] + 180) % 360 - 180)),
            "groundtrack_error_km": dist / 1e3, "time_error_s": dist / ground_speed}

@@ -1,0 +1,82 @@
+"""GRM study speed: the 360x360 acceleration, the compiled fixed-step loop against the Python loop, the
+public single-point call's overhead, and the SST light-time solutions.
+
+Ratios are against a reference run in the same process.  The 32-day figures of a full ``od grm`` run
+(its stage.json) are printed when a study folder is given:  python benchmarks/bench_grm.py [runs/grm-study]
+"""
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from models.forces import EarthGravity, ForceModel
+from models.frames import ConstantRateRotation
+from models.gravity import field_acceleration, load_field
+from models.propagation import Propagator
+from models.time import Epoch
+
+X0 = np.array([262.16184162, -150104.5682242, 6515224.696995, -4.81851974e-2, -7816.577574349, -179.5770526472])
+REF = np.array([6523600.811305, 0.0, math.pi / 2, math.pi / 2, 0.0, 1.593311064614, 0.0, 0.0, 1.1963632130262e-3, 0.0])
+CRAY_S = 19.2 * 3600.0      #: the study's truth run on the Cray X-MP/24 (both satellites)
+
+
+def best(fn, n, reps=7):
+    fn()
+    b = math.inf
+    for _ in range(reps):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        b = min(b, (time.perf_counter() - t) / n)
+    return b
+
+
+def main():
+    r = np.array([1.2e6, 2.3e6, 6.0e6])
+    out = np.empty(3)
+    print("public GravityField.acceleration(r) against the bare kernel (one point):")
+    for N in (2, 180, 360):
+        f = load_field("GGM05S", N, synthetic=N > 180)
+        off, rec, ca, _ = f.tables
+        tk = best(lambda: field_acceleration(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, out), 20000 if N == 2 else 300)
+        tp = best(lambda: f.acceleration(r), 20000 if N == 2 else 300)
+        print(f"  {N:3d}x{N:<3d} kernel {tk * 1e6:8.2f} us  public {tp * 1e6:8.2f} us  overhead {(tp - tk) * 1e6:6.2f} us")
+    rot = ConstantRateRotation(Epoch("1990-01-01T00:00:00"), 100.3399460)
+    print("\nfixed-step order-10 Adams PECE at 4 s, Encke about the Table 2.3 reference, one hour:")
+    for N in (180, 360):
+        field = load_field("GGM05S", N, synthetic=N > 180).with_constants(3.986004404e14, 6378137.0)
+        model = ForceModel([EarthGravity(field)], rot)
+        off, rec, ca, _ = field.tables
+        tk = best(lambda: field_acceleration(r[0], r[1], r[2], field.gm, field.radius, N, N, off, rec, ca, out), 300)
+        runs = {}
+        for label, kw in (("compiled loop", {"reference": REF}), ("Python loop", {"compiled": False})):
+            p = Propagator(model, method="abm", step=4.0, order=10, encke=True, **kw)
+            p.propagate(X0, 40.0)
+            t = time.perf_counter()
+            p.propagate(X0, 3600.0)
+            wall = time.perf_counter() - t
+            runs[label] = (wall, p.stats["evaluations"])
+        wc, ec = runs["compiled loop"]
+        wp, ep = runs["Python loop"]
+        print(f"  {N}x{N}: kernel {tk * 1e6:.0f} us/acceleration; compiled loop {wc:.2f} s, {ec} evaluations "
+              f"({wc / ec * 1e6:.0f} us each); Python loop {wp:.2f} s, {ep} evaluations ({wp / ep * 1e6:.0f} us each); "
+              f"speed-up {wp / wc:.2f}x")
+        if N == 360:
+            per_sat = wc / 3600.0 * 2764800.0
+            print(f"  32 days at this rate: {per_sat / 60:.1f} min per satellite, both on two cores "
+                  f"{per_sat / 60:.1f} min ({CRAY_S / per_sat:.0f}x the Cray's 19.2 h)")
+    if len(sys.argv) > 1:
+        folder = Path(sys.argv[1])
+        for stage in ("truth", "nominal", "sst", "recovery"):
+            p = folder / stage / "stage.json"
+            if p.exists():
+                info = json.loads(p.read_text())
+                extra = f"  ({CRAY_S / info['seconds']:.0f}x the Cray)" if stage == "truth" else ""
+                print(f"full study {stage}: {info['seconds']:.0f} s{extra}")
+
+
+if __name__ == "__main__":
+    main()
