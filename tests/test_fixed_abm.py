@@ -133,3 +133,28 @@ def test_public_single_point_call_checks_its_input():
         f.acceleration(np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="inside the Earth"):
         f.acceleration(np.array([1.0, 0.0, 0.0]))
+
+
+def test_light_time_keeps_its_precision_late_in_a_long_arc():
+    """At t = 2.4e6 s, t - tau rounds tau to 0.47 ns (3.6 um at 7.8 km/s); the trajectory takes the light
+    time apart (state_before), so every one-way solution closes to round-off."""
+    from measurements.geometry import one_way_ranges
+    w, R = 1.196e-3, 6.5236e6
+    t = 2.4e6 + np.arange(0, 400) * 4.0
+
+    def orbit(phase):
+        x = np.zeros((t.size, 6))
+        a = np.zeros((t.size, 3))
+        th = w * t + phase
+        x[:, 0], x[:, 1] = R * np.cos(th), R * np.sin(th)
+        x[:, 3], x[:, 4] = -R * w * np.sin(th), R * w * np.cos(th)
+        a[:, 0], a[:, 1] = -R * w * w * np.cos(th), -R * w * w * np.sin(th)
+        return UniformTrajectory(t, x, a)
+    a, b = orbit(0.046), orbit(0.0)
+    tr = t[5:-5]
+    ra, rb, info = one_way_ranges(a, b, tr)
+    res = np.abs(rb - 299792458.0 * info["tof_s"][1])
+    assert res.max() < 1e-8
+    tau = info["tof_s"][1]
+    rounded = np.abs(a.state(tr - tau)[:, :3] - a.state_before(tr, tau)[:, :3]).max()
+    assert 1e-7 < rounded < 1e-5                 # what t - tau alone would have cost

@@ -129,7 +129,7 @@ def sst_plots(job, s, folder):
     plt.close(fig)
 
 
-def degree_plot(job, rec, nom, folder):
+def degree_plot(job, rec, nom, path, label=""):
     plt = pyplot()
     n = np.array(sorted(int(k) for k in rec))
     fig, ax = plt.subplots(figsize=(8, 5))
@@ -140,7 +140,7 @@ def degree_plot(job, rec, nom, folder):
         ax.semilogy(n, [rec[k]["formal"] for k in n], "C0--", label="formal sigma")
     ax.set_xlabel("degree n")
     ax.set_ylabel("sqrt(sum_m dC^2 + dS^2)")
-    ax.set_title("Gravity recovery from SST range-rates: degree errors")
+    ax.set_title(f"Gravity recovery from SST range-rates: degree errors ({label} truth)")
     ax.legend()
-    save_figure(fig, folder / "degree_errors.png")
+    save_figure(fig, path)
     plt.close(fig)

@@ -182,14 +182,22 @@ def _rtn(job, truth, field, x0s):
     return out
 
 
-def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
-    import resource
+def solve_normal(N, b, prior):
+    """(dx, covariance, condition number) of (N + diag(prior)) dx = b, Jacobi-equilibrated (the columns
+    of coefficients of different degree and of the states differ by orders of magnitude) and Cholesky."""
+    Na = N + np.diag(prior)
+    d = 1.0 / np.sqrt(np.diag(Na))
+    M = Na * d[:, None] * d[None, :]
+    cf = scipy.linalg.cho_factor(M, lower=True, check_finite=True)
+    dx = d * scipy.linalg.cho_solve(cf, d * b)
+    Minv = scipy.linalg.cho_solve(cf, np.eye(M.shape[0]))
+    ev = np.linalg.eigvalsh(M)
+    return dx, Minv * d[:, None] * d[None, :], float(ev[-1] / ev[0])
+
+
+def recover(job, truth, sst, base, x0s, folder, label, progress=None) -> dict:
+    """One recovery experiment: observations from ``truth``/``sst``, model from ``base`` and ``x0s``."""
     t_start = time.perf_counter()
-    truth = load_truth(job, truth_folder)
-    sst = load_sst(sst_folder)
-    nfig = __import__("json").loads((nominal_folder / "stage.json").read_text())["figures"]
-    x0s = [np.array(nfig["satellite_1"]["x0"]), np.array(nfig["satellite_2"]["x0"])]
-    base = adjusted_field(job, nominal_folder)
     coefficients = recovery_coefficients(job)
     tv = truth_values(job, coefficients)
     start = np.array([(base.C if k == "C" else base.S)[n, m] for k, n, m in coefficients])
@@ -201,62 +209,122 @@ def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress
     log = []
     field = base
     sigma = None
-    state_info = 1.0 / job.recovery_state_sigma ** 2
+    prior = np.zeros(12 + len(coefficients))
+    prior[:12] = 1.0 / job.recovery_state_sigma ** 2     # sigma S m and S/1000 m/s: 1/S^2 in the scaled units
+    best = None                                           # (pre-fit RMS, values, x0s, field, sigma) of the best iterate
+    diverged = False
     for it in range(max(job.recovery_iterations, 1)):
         t0 = time.perf_counter()
         N, b, rr, nobs, scale, pre_rms = accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress)
         t_acc = time.perf_counter() - t0
-        Na = N.copy()
-        # a-priori information on the epoch states: sigma S m and S/1000 m/s, i.e. 1/S^2 in the scaled units
-        Na[np.arange(12), np.arange(12)] += state_info
+        if best is not None and pre_rms > best[0]:
+            # the last update made the fit worse: keep the iterate before it and say so
+            diverged = True
+            log.append({"iteration": it + 1, "observations": nobs, "prefit_rms_um_s": pre_rms * 1e6,
+                        "rejected": True, "seconds_accumulate": t_acc})
+            _, values, x0s, field, sigma = best
+            break
+        best = (pre_rms, values.copy(), [x.copy() for x in x0s], field, sigma)
         t1 = time.perf_counter()
-        cf = scipy.linalg.cho_factor(Na, lower=True, check_finite=True)
-        dx = scipy.linalg.cho_solve(cf, b)
-        cov = scipy.linalg.cho_solve(cf, np.eye(Na.shape[0]))
+        dx, cov, cond = solve_normal(N, b, prior)
         t_solve = time.perf_counter() - t1
         post_chi2 = rr - 2 * float(b @ dx) + float(dx @ N @ dx)
         post_rms = math.sqrt(max(post_chi2, 0.0) / nobs) * job.sst_noise
         dxs = dx * scale
         x0s = [x0s[0] + dxs[0:6], x0s[1] + dxs[6:12]]
         values = values + dxs[12:]
-        sigma = np.sqrt(np.diag(cov))[12:] * scale[12:]
+        sigma = np.sqrt(np.clip(np.diag(cov), 0, None))[12:] * scale[12:]
         field = recovered_field(base, coefficients, values)
         log.append({"iteration": it + 1, "observations": nobs, "prefit_rms_um_s": pre_rms * 1e6,
                     "postfit_rms_um_s": post_rms * 1e6, "seconds_accumulate": t_acc, "seconds_solve": t_solve,
+                    "condition_number": cond,
                     "state_corrections_m": [float(np.linalg.norm(dxs[0:3])), float(np.linalg.norm(dxs[6:9]))]})
+    last = [e for e in log if not e.get("rejected")][-1]
+    converged = (not diverged) and last["postfit_rms_um_s"] <= 2.0 * job.sst_noise * 1e6
     rtn_after = _rtn(job, truth, field, x0s)
     deg_rec = degree_errors(coefficients, values, tv, sigma)
     deg_nom = degree_errors(coefficients, start, tv)
-    np.savez(folder / "recovered.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
+    np.savez(folder / f"recovered_{label}.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
              start=start, estimate=values, sigma=sigma, truth=tv)
     from .figures import degree_plot
-    degree_plot(job, deg_rec, deg_nom, folder)
-    mem = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {"parameters": 12 + len(coefficients), "coefficients": len(coefficients), "iterations": log,
-            "normal_matrix_mb": (12 + len(coefficients)) ** 2 * 8 / 1e6, "peak_rss_mb": mem,
-            "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
+    degree_plot(job, deg_rec, deg_nom, folder / f"degree_errors_{label}.png", label)
+    return {"iterations": log, "converged": converged, "diverged": diverged, "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
             "degree_errors_nominal": {str(k): v for k, v in deg_nom.items()},
-            "rtn_after": rtn_after, "seconds": time.perf_counter() - t_start,
+            "rtn_after": rtn_after, "seconds": time.perf_counter() - t_start}
+
+
+def control_field(job) -> GravityField:
+    """The truth field restricted to the recovery's coefficients (and its constants): a truth without
+    omission error for the estimated set."""
+    tf = job.truth.load()
+    co = recovery_coefficients(job)
+    top = max(n for _, n, _ in co)
+    C = np.zeros((top + 1, top + 1))
+    S = np.zeros((top + 1, top + 1))
+    C[0, 0] = tf.C[0, 0]
+    for k, n, m in co:
+        if n <= tf.degree:
+            (C if k == "C" else S)[n, m] = (tf.C if k == "C" else tf.S)[n, m]
+    return GravityField(tf.gm, tf.radius, C, S, top, max(m for _, _, m in co), tf.name + " restricted to the recovery set",
+                        tf.tide_system, None)
+
+
+def _full_task(job, truth_folder, sst_folder, base, x0s, folder, progress=None):
+    return recover(job, load_truth(job, truth_folder), load_sst(sst_folder), base, x0s, folder, "full", progress)
+
+
+def _control_task(job, base, x0s, folder, progress=None):
+    from models.propagation import UniformTrajectory
+
+    from .sst import sst_series
+    model = job.truth_model(control_field(job))
+    trajs = []
+    for s in job.satellites:
+        run = run_abm(CompiledForces(model, 0.0, job.duration), s.x0, 0.0, job.step, job.n_steps, job.order,
+                      reference=s.reference, chunk=20000)
+        trajs.append(UniformTrajectory(run.t, run.x, run.a, job.epoch))
+    sst = sst_series(job, trajs)
+    return recover(job, trajs, sst, base, x0s, folder, "control", progress)
+
+
+def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
+    """The recovery against the full truth (its degrees above the estimated set alias into the estimate)
+    and against a control truth restricted to the estimated set (the estimator alone), in parallel."""
+    from .parallel import run_tasks
+    t_start = time.perf_counter()
+    nfig = __import__("json").loads((nominal_folder / "stage.json").read_text())["figures"]
+    x0s = [np.array(nfig["satellite_1"]["x0"]), np.array(nfig["satellite_2"]["x0"])]
+    base = adjusted_field(job, nominal_folder)
+    coefficients = recovery_coefficients(job)
+    full, control = run_tasks([("recovery against the full truth", _full_task,
+                                (job, truth_folder, sst_folder, base, x0s, folder)),
+                               ("recovery against the control truth", _control_task, (job, base, x0s, folder))],
+                              job.workers, progress)
+    return {"parameters": 12 + len(coefficients), "coefficients": len(coefficients),
+            "normal_matrix_mb": (12 + len(coefficients)) ** 2 * 8 / 1e6,
+            "full": full, "control": control, "rtn_before": nfig["rtn"], "seconds": time.perf_counter() - t_start,
             "noise_um_s": job.sst_noise * 1e6, "observation_step_s": job.recovery_observation_step}
 
 
-def report_section(job, f):
-    out = ["## Gravity recovery from SST (beyond the study)", "",
-           f"{f['coefficients']} coefficient corrections (complete to degree {job.recovery_degree}"
-           + (" plus the resonant pairs above it" if job.recovery_resonant else "") +
-           f") and both epoch states from {f['iterations'][-1]['observations']:,} range-rates "
-           f"(8 s counts every {f['observation_step_s']:g} s, noise {f['noise_um_s']:g} um/s).  "
-           f"Normal matrix {f['parameters']}^2 = {f['normal_matrix_mb']:.0f} MB, accumulated chunk by chunk; "
-           f"peak memory {f['peak_rss_mb']:.0f} MB; {f['seconds']:.0f} s.", "",
-           "| iteration | pre-fit RMS [um/s] | post-fit RMS [um/s] | accumulate [s] | solve [s] |", "|---|---|---|---|---|"]
+def _experiment(job, f, label, title):
+    out = [f"### {title}", "",
+           "| iteration | pre-fit RMS [um/s] | post-fit RMS [um/s] | condition (equilibrated) | accumulate [s] | solve [s] |",
+           "|---|---|---|---|---|---|"]
     for it in f["iterations"]:
+        if it.get("rejected"):
+            out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | rejected: worse than the iterate "
+                       f"before | - | {it['seconds_accumulate']:.0f} | - |")
+            continue
         out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | {it['postfit_rms_um_s']:.2f} | "
-                   f"{it['seconds_accumulate']:.0f} | {it['seconds_solve']:.1f} |")
-    out += ["", "Degree-error per degree (sqrt of the sum over orders of the squared coefficient errors):", "",
-            "| degree | signal | nominal error | recovered error | formal sigma |", "|---|---|---|---|---|"]
+                   f"{it.get('condition_number', math.nan):.1e} | {it['seconds_accumulate']:.0f} | {it['seconds_solve']:.1f} |")
+    state = ("diverged: the last update raised the residual, so the iterate before it is kept" if f.get("diverged")
+             else "converged (post-fit RMS within twice the noise)" if f.get("converged")
+             else "not converged within the iterations (post-fit RMS above twice the noise)")
+    out += ["", f"Result: {state}."]
+    out += ["", "| degree | signal | nominal error | recovered error | formal sigma |", "|---|---|---|---|---|"]
     rec, nom = f["degree_errors_recovered"], f["degree_errors_nominal"]
     for n in sorted(rec, key=int):
-        if int(n) <= job.recovery_degree and (int(n) <= 10 or int(n) % 5 == 0):
+        if int(n) <= job.recovery_degree and (int(n) <= 6 or int(n) % 5 == 0) or int(n) > job.recovery_degree:
             out.append(f"| {n} | {rec[n]['signal']:.2e} | {nom[n]['error']:.2e} | {rec[n]['error']:.2e} | "
                        f"{rec[n].get('formal', math.nan):.1e} |")
     out += ["", "True minus orbit with the recovered field and states (min / max / RMS, m):", ""]
@@ -264,5 +332,23 @@ def report_section(job, f):
         out.append(f"- {name}: radial {r['radial'][0]:+.1f} / {r['radial'][1]:+.1f} / {r['radial'][2]:.1f}; "
                    f"along {r['along'][0]:+.1f} / {r['along'][1]:+.1f} / {r['along'][2]:.1f}; "
                    f"cross {r['cross'][0]:+.1f} / {r['cross'][1]:+.1f} / {r['cross'][2]:.1f}")
-    out += ["", "![degree errors](recovery/degree_errors.png)", ""]
+    out += ["", f"![degree errors](recovery/degree_errors_{label}.png)", ""]
+    return out
+
+
+def report_section(job, f):
+    out = ["## Gravity recovery from SST (beyond the study)", "",
+           f"{f['coefficients']} coefficient corrections (complete to degree {job.recovery_degree}"
+           + (" plus the resonant pairs above it" if job.recovery_resonant else "") +
+           f") and both epoch states from {f['full']['iterations'][-1]['observations']:,} range-rates "
+           f"(8 s counts every {f['observation_step_s']:g} s, noise {f['noise_um_s']:g} um/s), starting from the "
+           f"adjusted nominal field and orbits.  Normal matrix {f['parameters']}^2 = {f['normal_matrix_mb']:.0f} MB, "
+           f"accumulated chunk by chunk (the sensitivities are never stored for the arc); {f['seconds']:.0f} s for "
+           "both experiments in parallel.", "",
+           "Before (nominal orbits, true minus nominal, m): " + "; ".join(
+               f"{n} radial {r['radial']['min_m']:+.0f}/{r['radial']['max_m']:+.0f}, along {r['along']['min_m']:+.0f}/"
+               f"{r['along']['max_m']:+.0f}, cross {r['cross']['min_m']:+.0f}/{r['cross']['max_m']:+.0f}"
+               for n, r in f["rtn_before"].items() if n != "without_resonant"), ""]
+    out += _experiment(job, f["full"], "full", "Against the full truth (degrees above the estimated set alias into it)")
+    out += _experiment(job, f["control"], "control", "Against a control truth restricted to the estimated set")
     return out

@@ -53,12 +53,20 @@ def write_report(job, folder):
         lines += [f"The truth field above the file's degree is synthetic (seeded Kaula rule, seed {job.truth.seed}).", ""]
     fig = folder.figures("truth")
     if fig:
-        lines += _truth_section(job, fig)
+        try:
+            lines += _truth_section(job, fig)
+        except (KeyError, TypeError, IndexError):
+            lines += ["## truth", "", f"The truth stage's figures are in an older form: run 'od grm {job.path} "
+                      "--stage truth --redo' to refresh them.", ""]
     for stage in ("nominal", "sst", "recovery"):
         f = folder.figures(stage)
         if f:
             from importlib import import_module
-            lines += import_module(f".{stage}", __package__).report_section(job, f)
+            try:
+                lines += import_module(f".{stage}", __package__).report_section(job, f)
+            except (KeyError, TypeError, IndexError):
+                lines += [f"## {stage}", "", f"The {stage} stage's figures are in an older form: run "
+                          f"'od grm {job.path} --stage {stage} --redo' to refresh them.", ""]
     import json
     rows = []
     for stage in ("truth", "nominal", "sst", "recovery"):

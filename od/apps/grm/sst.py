@@ -59,6 +59,8 @@ def run_sst(job, truth_folder, nominal_folder, folder, progress=None) -> dict:
     fig = {"epochs": int(s["t"].size), "seconds_truth": seconds_truth,
            "range_rate_first_2_days_m_s": _band(s["inst"][first]), "range_rate_last_2_days_m_s": _band(s["inst"][last]),
            "one_way_difference_um_s": _band((s["rate_A"] - s["rate_B"]) * 1e6),
+           "one_way_minus_instantaneous_first_last_2_days_mm_s": [_band((s["rate"] - s["inst"])[first] * 1e3),
+                                                                 _band((s["rate"] - s["inst"])[last] * 1e3)],
            "one_way_minus_instantaneous_mm_s": {"A": _band((s["rate_A"] - s["inst"]) * 1e3),
                                                 "B": _band((s["rate_B"] - s["inst"]) * 1e3),
                                                 "average": _band((s["rate"] - s["inst"]) * 1e3)},
@@ -111,6 +113,10 @@ def report_section(job, f):
     for k, lab in (("A", "satellite 1 one-way"), ("B", "satellite 2 one-way"), ("average", "average")):
         b = f["one_way_minus_instantaneous_mm_s"][k]
         out.append(f"| {lab} minus instantaneous [mm/s] | {b[0]:+.2f}..{b[1]:+.2f} | +2.5/-3.5 |")
+    if "one_way_minus_instantaneous_first_last_2_days_mm_s" in f:
+        b0, b1 = f["one_way_minus_instantaneous_first_last_2_days_mm_s"]
+        out.append(f"| average minus instantaneous, first / last 2 days [mm/s] | {b0[0]:+.2f}..{b0[1]:+.2f} / "
+                   f"{b1[0]:+.2f}..{b1[1]:+.2f} | +2.5/-3.5 |")
     for k in ("A", "B"):
         b = f["tof_minus_1ms_us"][k]
         out.append(f"| time of flight minus 1 ms, {k} [us] | {b[0]:+.3f}..{b[1]:+.3f} | ~1 us variations |")
