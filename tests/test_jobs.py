@@ -150,6 +150,10 @@ def test_example_jobs_are_valid():
             from od.apps.calibrate import load_calibration_job
             assert load_calibration_job(path)["_case"].burns[0].duration == 64.3
             continue
+        if path.name == "grm_study.toml":                  # an `od grm` job
+            from od.apps.grm.job import load_grm_job
+            assert load_grm_job(path).n_steps == 691200
+            continue
         if path.name.startswith("campaign_"):              # an `od campaign` job: every case checked
             from od.apps.calibration.campaign import load_campaign
             camp = load_campaign(path)

@@ -39,7 +39,7 @@ import numpy as np
 from models.compiled import kernel_jit
 from models.gravity import coefficient_partials_at
 
-from .kernel import _rotation, evaluate
+from .kernel import evaluate, rotation_at
 from .multistep import adams_coefficients
 
 __all__ = ["reference_state", "reference_states", "precessing_ellipse", "run_abm", "AbmRun", "AbmIntegrator"]
@@ -200,7 +200,7 @@ def _battin(eps, r, rs, gm, out):
 @kernel_jit
 def from_rotation(t, rot, M):
     """GCRF -> ITRF matrix from the kernel's rotation tables."""
-    _rotation(t, rot[0], int(rot[1]), rot[2], rot[3], rot[4], rot[5], rot[6], M)
+    rotation_at(t, rot[0], int(rot[1]), rot[2], rot[3], rot[4], rot[5], rot[6], M)
 
 
 @kernel_jit

@@ -40,7 +40,7 @@ _jit = kernel_jit
 
 
 @_jit
-def _rotation(t, step, k0, Q, W, U, th0, rate, M):
+def rotation_at(t, step, k0, Q, W, U, th0, rate, M):
     """GCRF -> ITRF matrix from the rotation model's node tables (see ``fast_tables``)."""
     k = int(math.floor(t / step))
     f = t / step - k
@@ -101,7 +101,7 @@ def evaluate(t, t_sw, r, v, want, rot, sun_tab, moon_tab, need_sun, need_moon, m
             Av[i, j] = 0.0
     dp[:, :] = 0.0
     M = np.empty((3, 3))
-    _rotation(t, rot[0], int(rot[1]), rot[2], rot[3], rot[4], rot[5], rot[6], M)
+    rotation_at(t, rot[0], int(rot[1]), rot[2], rot[3], rot[4], rot[5], rot[6], M)
     sun = np.zeros(3)
     moon = np.zeros(3)
     if need_sun:

@@ -60,7 +60,7 @@ def truth_figures(job, trajs, folder):
 def rtn_plots(job, folder):
     """Figs. 3.1-3.3: radial, along-track and cross-track true minus nominal for both satellites, with
     the mission requirement; and satellite 1's fit without the resonant terms."""
-    from .nominal import MISSION
+    from .job import MISSION
     plt = pyplot()
     names = [s.name for s in job.satellites]
     d = [np.load(folder / f"{n}_rtn.npy") for n in names]

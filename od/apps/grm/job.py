@@ -27,6 +27,7 @@ from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
 STAGES = ("truth", "nominal", "sst", "recovery")
+MISSION = {"radial": 100.0, "along": 300.0, "cross": 300.0}    #: m, GRM gravity-mission requirement (3 sigma)
 
 FIELD_KEYS = {"gravity": (str, True), "degree": (int, True), "synthetic": (bool, False), "seed": (int, False),
               "constants": (str, True), "rescale": (bool, False)}

@@ -27,12 +27,12 @@ from models.propagation.fixed_abm import run_abm
 from models.propagation.kernel import CompiledForces
 
 from ..output import read_ephemeris_parquet, write_ephemeris_parquet
+from .job import MISSION
 from .parallel import run_tasks
 from .truth import load_truth
 
 POSITION_TOL = 0.01         #: m, epoch-position correction below which a whole-arc iteration has settled
 RMS_TOL = 1e-3              #: relative change of the residual RMS below which it has settled
-MISSION = {"radial": 100.0, "along": 300.0, "cross": 300.0}    #: m, GRM gravity-mission requirement (3 sigma)
 
 
 def fit_orbit(job, truth, k, field, coefficients, progress=None):
