@@ -16,41 +16,23 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from models.forces import EarthGravity, PointMass
 
+from .fixed_abm import REF_TWO_BODY, reference_state
 from .multistep import propagate_abm
 from .tableaux import Step
 
 
-@numba.njit(cache=True)
 def kepler_fg(r0, v0, gm, dt, out):
-    """Two-body propagation of (r0, v0) by dt with f and g functions (elliptic)."""
-    rn = math.sqrt(r0[0] ** 2 + r0[1] ** 2 + r0[2] ** 2)
-    v2 = v0[0] ** 2 + v0[1] ** 2 + v0[2] ** 2
-    a = 1.0 / (2.0 / rn - v2 / gm)
-    n = math.sqrt(gm / a ** 3)
-    sig = (r0[0] * v0[0] + r0[1] * v0[1] + r0[2] * v0[2]) / math.sqrt(gm * a)   # e sin E0
-    ec = 1.0 - rn / a                                                           # e cos E0
-    dM = n * dt
-    dE = dM
-    for _ in range(50):
-        f = dE - ec * math.sin(dE) + sig * (1.0 - math.cos(dE)) - dM
-        fp = 1.0 - ec * math.cos(dE) + sig * math.sin(dE)
-        d = f / fp
-        dE -= d
-        if abs(d) < 1e-15:
-            break
-    r = a * (1.0 - ec * math.cos(dE) + sig * math.sin(dE))
-    F = 1.0 - a / rn * (1.0 - math.cos(dE))
-    G = dt - (dE - math.sin(dE)) / n
-    Fd = -math.sqrt(gm * a) / (r * rn) * math.sin(dE)
-    Gd = 1.0 - a / r * (1.0 - math.cos(dE))
-    for i in range(3):
-        out[i] = F * r0[i] + G * v0[i]
-        out[3 + i] = Fd * r0[i] + Gd * v0[i]
+    """Two-body propagation of (r0, v0) by dt with f and g functions (elliptic): out[0:6] = (r, v).
+    The f and g solution is :mod:`models.propagation.fixed_abm`'s two-body reference."""
+    ref = np.zeros(10)
+    ref[:3], ref[3:6] = r0, v0
+    buf = np.empty(9)
+    reference_state(REF_TWO_BODY, ref, gm, float(dt), buf)
+    out[:6] = buf[:6]
 
 
 def _central_gm(model):

@@ -35,7 +35,7 @@ from models.gravity import GravityField
 from models.propagation.fixed_abm import AbmIntegrator, run_abm
 from models.propagation.kernel import CompiledForces
 
-from .nominal import adjusted_field
+from .nominal import adjusted_field, truth_coefficients
 from .sst import load_sst
 from .truth import load_truth
 
@@ -61,13 +61,7 @@ def recovery_coefficients(job):
 
 def truth_values(job, coefficients):
     """The truth field's coefficients rescaled to the nominal field's GM and radius."""
-    tf = job.truth.load()
-    nf = job.nominal_field()
-    vals = []
-    for kind, n, m in coefficients:
-        v = (tf.C if kind == "C" else tf.S)[n, m] if n <= tf.degree else 0.0
-        vals.append(v * (tf.gm / nf.gm) * (tf.radius / nf.radius) ** n)
-    return np.array(vals)
+    return np.array(truth_coefficients(job, coefficients))
 
 
 def _observations(job, truth, sst, obs_t):
