@@ -735,7 +735,7 @@ class GravityField:
         """Acceleration [m/s^2] (central term included) at (3,) or (N,3) ITRF positions."""
         if type(r_itrf) is np.ndarray and r_itrf.shape == (3,) and r_itrf.dtype == np.float64:
             # one point: straight into the compiled kernel, which checks the position itself
-            t = self._tables if self._tables is not None else self.tables
+            t = self.tables
             out = np.empty(3)
             if not _accel_point(r_itrf, self.gm, self.radius, self.degree, self.order, t[0], t[1], t[2], out):
                 _check_positions(r_itrf[None, :], self.radius)

@@ -285,8 +285,6 @@ def _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs
             out[6 + j] += G[i, j]
 
 
-
-
 # ============================================================================ the loop
 
 
@@ -299,6 +297,20 @@ def _full_state(y, encke, kind, ref, gm, t, buf, out):
     else:
         for i in range(6):
             out[i] = y[i]
+
+
+@kernel_jit
+def _store_node(j, t, y, acc, w, encke, kind, ref, gm, buf, out_t, out_y, out_a, out_x):
+    """Node j of the output: time, full state, total acceleration and (w > 0) the variational block."""
+    full = np.empty(6)
+    _full_state(y, encke, kind, ref, gm, t, buf, full)
+    out_t[j] = t
+    for i in range(6):
+        out_y[j, i] = full[i]
+    for i in range(3):
+        out_a[j, i] = acc[i]
+    if w > 0:
+        out_x[j] = y[6:6 + 6 * w].reshape((6, w))
 
 
 @kernel_jit
@@ -340,14 +352,7 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
         hist[0] = f
         head = 0
         nh = 1
-        _full_state(y, encke, kind, ref, gm, t0, buf, full)
-        out_t[j_out] = t0
-        for i in range(6):
-            out_y[j_out, i] = full[i]
-        for i in range(3):
-            out_a[j_out, i] = acc[i]
-        if w > 0:
-            out_x[j_out] = y[6:6 + 6 * w].reshape((6, w))
+        _store_node(j_out, t0, y, acc, w, encke, kind, ref, gm, buf, out_t, out_y, out_a, out_x)
         j_out += 1
     for step in range(step_from + 1, step_to + 1):
         t_prev = t0 + (step - 1) * h
@@ -426,14 +431,7 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
                     ref[i] = new[i]
                 nrect += 1
         if step % stride == 0:
-            _full_state(y, encke, kind, ref, gm, t, buf, full)
-            out_t[j_out] = t
-            for i in range(6):
-                out_y[j_out, i] = full[i]
-            for i in range(3):
-                out_a[j_out, i] = acc[i]
-            if w > 0:
-                out_x[j_out] = y[6:6 + 6 * w].reshape((6, w))
+            _store_node(j_out, t, y, acc, w, encke, kind, ref, gm, buf, out_t, out_y, out_a, out_x)
             j_out += 1
     ctl[0] = head
     ctl[1] = nh

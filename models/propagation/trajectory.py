@@ -22,6 +22,13 @@ from .tableaux import DENSE_A, DENSE_C, DENSE_D, INTERPOLATOR_POWER, N_STAGES, S
 __all__ = ["Trajectory", "SampledTrajectory", "UniformTrajectory"]
 
 
+def sample_regular(traj, step: float):
+    """(times, states) of ``traj`` on a regular grid of ``step`` from its start to its end inclusive."""
+    n = int(math.floor(abs(traj.t_end - traj.t_start) / step + 1e-9))
+    ts = traj.t_start + np.sign(traj.t_end - traj.t_start) * step * np.arange(n + 1)
+    return ts, traj.state(ts)
+
+
 class Trajectory:
     """Interpolating result of a propagation (possibly backwards in time).
 
@@ -189,9 +196,7 @@ class Trajectory:
 
     def sample(self, step: float):
         """(times, states) on a regular grid from start to end inclusive."""
-        n = int(math.floor(abs(self.t_end - self.t_start) / step + 1e-9))
-        ts = self.t_start + np.sign(self.t_end - self.t_start) * step * np.arange(n + 1)
-        return ts, self.state(ts)
+        return sample_regular(self, step)
 
     @property
     def final_state(self):
@@ -349,9 +354,8 @@ class UniformTrajectory:
         return self._block(t)[..., 6:]
 
     def sample(self, step: float):
-        n = int(math.floor(abs(self.t_end - self.t_start) / step + 1e-9))
-        ts = self.t_start + np.sign(self.t_end - self.t_start) * step * np.arange(n + 1)
-        return ts, self.state(ts)
+        """(times, states) on a regular grid from start to end inclusive."""
+        return sample_regular(self, step)
 
     @property
     def final_state(self):

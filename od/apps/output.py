@@ -23,7 +23,8 @@ from models.files import (atomic_write_text, decimals, end_line, end_row_count, 
 from models.time import Epoch
 
 __all__ = ["RunFolder", "sweep_partial_folders", "atomic_write_text", "write_json", "save_figure", "write_ephemeris_csv",
-           "read_ephemeris_csv", "write_oem", "read_oem", "iso_many", "write_ephemeris_parquet", "read_ephemeris_parquet"]
+           "read_ephemeris_csv", "write_oem", "read_oem", "iso_many", "write_ephemeris_parquet", "read_ephemeris_parquet",
+           "write_parquet_columns"]
 
 
 def pyplot():
@@ -266,11 +267,15 @@ EPHEMERIS_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "
 def write_ephemeris_parquet(path, t, states, accelerations, metadata: dict):
     """A compact columnar ephemeris (Parquet, zstd): t_s, GCRF state [m, m/s] and acceleration [m/s^2] per row;
     ``metadata`` (str -> str: epoch, frame, field, ...) in the file's schema.  Written atomically."""
+    cols = [np.asarray(t, float)] + [states[:, i] for i in range(6)] + [accelerations[:, i] for i in range(3)]
+    write_parquet_columns(path, dict(zip(EPHEMERIS_COLUMNS, cols)), metadata)
+
+
+def write_parquet_columns(path, columns: dict, metadata: dict):
+    """Named columns (name -> array) as a Parquet file (zstd) with str -> str ``metadata``, written atomically."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-    cols = [np.asarray(t, float)] + [states[:, i] for i in range(6)] + [accelerations[:, i] for i in range(3)]
-    table = pa.table(dict(zip(EPHEMERIS_COLUMNS, cols)))
-    table = table.replace_schema_metadata({str(k): str(v) for k, v in metadata.items()})
+    table = pa.table(columns).replace_schema_metadata({str(k): str(v) for k, v in metadata.items()})
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:

@@ -33,15 +33,12 @@ def series(ax, job, t, y, label=None, color="C0"):
 def truth_figures(job, trajs, folder):
     """The deviation of each truth orbit from its Table 2.3 Encke reference (radial and along-track, in
     the reference's frame) and the separation of the pair."""
-    from models.frames import rtn_matrix
-    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
+    from .truth import reference_deviation
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     t = trajs[0].t
     for k, tr in enumerate(trajs):
-        ref = np.empty((t.size, 9))
-        reference_states(REF_ELEMENTS, job.satellites[k].reference, 0.0, t, ref)
-        d = np.einsum("nij,nj->ni", rtn_matrix(ref[:, :3], ref[:, 3:6]), tr.x[:, :3] - ref[:, :3]) / 1e3
+        d = reference_deviation(job, k, tr) / 1e3
         series(axes[0], job, t, d[:, 0], job.satellites[k].name, f"C{k}")
         series(axes[1], job, t, d[:, 1], job.satellites[k].name, f"C{k}")
     axes[0].set_ylabel("radial from reference [km]")

@@ -20,6 +20,7 @@ from models.files import DATA_DIR
 from models.forces import EarthGravity, ForceModel
 from models.frames import ConstantRateRotation
 from models.gravity import GravityField, load_field
+from models.propagation import Propagator
 from models.time import Epoch
 
 from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
@@ -115,6 +116,15 @@ class GrmJob:
 
     def truth_model(self, field_: GravityField | None = None) -> ForceModel:
         return ForceModel([EarthGravity(field_ if field_ is not None else self.truth.load())], self.rotation())
+
+    def orbit(self, k, field_: GravityField, x0=None, step=None, progress=None):
+        """(UniformTrajectory, propagator stats) of satellite k over the arc with ``field_``: the compiled
+        order-``order`` Adams PECE about the satellite's Encke reference, at ``step`` (default the study's)."""
+        sat = self.satellites[k]
+        prop = Propagator(self.truth_model(field_), method="abm", step=float(step or self.step), order=self.order,
+                          encke=True, reference=sat.reference)
+        traj = prop.propagate(sat.x0 if x0 is None else np.asarray(x0, float), self.duration, progress=progress)
+        return traj, prop.stats
 
     def fit_coefficients(self, resonant=True):
         """The adjusted coefficients: the zonals, then C and S of degrees m and m+1 at each resonant order."""

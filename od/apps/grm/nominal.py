@@ -91,17 +91,15 @@ def fit_orbit(job, truth, k, field, coefficients, progress=None):
 
 def nominal_ephemeris(job, k, field, x0, progress=None):
     """Satellite k's nominal orbit at the study's step over the whole arc."""
-    model = ForceModel([EarthGravity(field)], job.rotation())
-    fast = CompiledForces(model, 0.0, job.duration)
-    run = run_abm(fast, np.asarray(x0, float), 0.0, job.step, job.n_steps, job.order,
-                  reference=job.satellites[k].reference, progress=progress, chunk=4000)
-    return UniformTrajectory(run.t, run.x, run.a, job.epoch)
+    return job.orbit(k, field, x0, progress=progress)[0]
 
 
-def rtn_differences(truth, nominal):
-    """True minus nominal position in the true orbit's radial, along-track, cross-track frame, (n, 3) [m]."""
-    R = rtn_matrix(truth.x[:, :3], truth.x[:, 3:])
-    return np.einsum("nij,nj->ni", R, truth.x[:, :3] - nominal.x[:, :3])
+def rtn_differences(truth, orbit):
+    """True minus ``orbit`` position in the true orbit's radial, along-track, cross-track frame at the
+    orbit's nodes, (n, 3) [m]."""
+    xt = truth.state(orbit.t)
+    R = rtn_matrix(xt[:, :3], xt[:, 3:])
+    return np.einsum("nij,nj->ni", R, xt[:, :3] - orbit.x[:, :3])
 
 
 def rtn_figures(d):

@@ -23,6 +23,7 @@ a-priori information, and its inverse gives the formal sigmas.
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 
@@ -30,12 +31,11 @@ import numpy as np
 import scipy.linalg
 
 from models.forces import EarthGravity, ForceModel
-from models.frames import rtn_matrix
 from models.gravity import GravityField
-from models.propagation.fixed_abm import AbmIntegrator, run_abm
+from models.propagation.fixed_abm import AbmIntegrator
 from models.propagation.kernel import CompiledForces
 
-from .nominal import adjusted_field, truth_coefficients
+from .nominal import adjusted_field, rtn_differences, truth_coefficients
 from .sst import load_sst
 from .truth import load_truth
 
@@ -95,7 +95,7 @@ def accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress=None):
     w = 1.0 / job.sst_noise ** 2
     lag = int(round(RATE_SPAN / step))
     obs_index = {int(round(t / step)): i for i, t in enumerate(obs_t)}
-    prev_g, prev_rho = [], []          # the last `lag` nodes of the previous chunk
+    prev_g = prev_rho = None           # the last `lag` nodes of the previous chunk
     done = 0
     nobs = 0
     pre = []
@@ -111,9 +111,9 @@ def accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress=None):
         g[:, 12:] = np.einsum("ni,nij->nj", e, ra.X[:, :3, 6:] - rb.X[:, :3, 6:])
         g *= scale
         node = np.round(ra.t / step).astype(np.int64)
-        if prev_g:
-            g_all = np.vstack([np.array(prev_g), g])
-            rho_all = np.concatenate([np.array(prev_rho), rho])
+        if prev_g is not None:
+            g_all = np.vstack([prev_g, g])
+            rho_all = np.concatenate([prev_rho, rho])
             node_all = np.concatenate([node[0] - np.arange(len(prev_g), 0, -1), node])
         else:
             g_all, rho_all, node_all = g, rho, node
@@ -129,8 +129,8 @@ def accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress=None):
             rr += w * float(r @ r)
             nobs += r.size
             pre.append(r)
-        prev_g = list(g_all[-lag:])
-        prev_rho = list(rho_all[-lag:])
+        prev_g = g_all[-lag:].copy()
+        prev_rho = rho_all[-lag:].copy()
         done += n
         if progress is not None:
             progress(done * step)
@@ -160,17 +160,10 @@ def degree_errors(coefficients, values, truth, sigma=None):
 
 
 def _rtn(job, truth, field, x0s):
-    """True minus orbit RTN differences at the recovery step for both satellites."""
-    step = job.recovery_step
-    n_steps = int(round(job.duration / step))
+    """True minus orbit RTN differences (min, max, RMS per axis) at the recovery step for both satellites."""
     out = {}
     for k, x0 in enumerate(x0s):
-        model = ForceModel([EarthGravity(field)], job.rotation())
-        run = run_abm(CompiledForces(model, 0.0, job.duration), x0, 0.0, step, n_steps, job.order,
-                      reference=job.satellites[k].reference, chunk=20000)
-        xt = truth[k].state(run.t)
-        R = rtn_matrix(xt[:, :3], xt[:, 3:])
-        d = np.einsum("nij,nj->ni", R, xt[:, :3] - run.x[:, :3])
+        d = rtn_differences(truth[k], job.orbit(k, field, x0, step=job.recovery_step)[0])
         out[job.satellites[k].name] = {c: [float(d[:, i].min()), float(d[:, i].max()), float(np.sqrt(np.mean(d[:, i] ** 2)))]
                                        for i, c in enumerate(("radial", "along", "cross"))}
     return out
@@ -268,17 +261,10 @@ def _full_task(job, truth_folder, sst_folder, base, x0s, folder, progress=None):
 
 
 def _control_task(job, base, x0s, folder, progress=None):
-    from models.propagation import UniformTrajectory
-
     from .sst import sst_series
-    model = job.truth_model(control_field(job))
-    trajs = []
-    for s in job.satellites:
-        run = run_abm(CompiledForces(model, 0.0, job.duration), s.x0, 0.0, job.step, job.n_steps, job.order,
-                      reference=s.reference, chunk=20000)
-        trajs.append(UniformTrajectory(run.t, run.x, run.a, job.epoch))
-    sst = sst_series(job, trajs)
-    return recover(job, trajs, sst, base, x0s, folder, "control", progress)
+    field_ = control_field(job)
+    trajs = [job.orbit(k, field_)[0] for k in range(len(job.satellites))]
+    return recover(job, trajs, sst_series(job, trajs), base, x0s, folder, "control", progress)
 
 
 def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
@@ -286,7 +272,7 @@ def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress
     and against a control truth restricted to the estimated set (the estimator alone), in parallel."""
     from .parallel import run_tasks
     t_start = time.perf_counter()
-    nfig = __import__("json").loads((nominal_folder / "stage.json").read_text())["figures"]
+    nfig = json.loads((nominal_folder / "stage.json").read_text())["figures"]
     x0s = [np.array(nfig["satellite_1"]["x0"]), np.array(nfig["satellite_2"]["x0"])]
     base = adjusted_field(job, nominal_folder)
     coefficients = recovery_coefficients(job)

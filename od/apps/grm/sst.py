@@ -15,6 +15,7 @@ import numpy as np
 from measurements.geometry import isl_instantaneous, one_way_ranges
 from models.propagation import UniformTrajectory
 
+from ..output import write_parquet_columns
 from .truth import load_truth
 
 MARGIN = 0.01              #: s, extrapolation allowed before the arc's start (light time ~1 ms)
@@ -77,21 +78,10 @@ def run_sst(job, truth_folder, nominal_folder, folder, progress=None) -> dict:
                                           "B": _band((n["rate_B"] - s["rate_B"]) * 1e3)}
         fig["nominal_nonconverged"] = {"A": n["nonconverged_A"], "B": n["nonconverged_B"]}
         cols.update({"nominal_rate_A": n["rate_A"], "nominal_rate_B": n["rate_B"], "nominal_rate": n["rate"]})
-    _write_table(folder / "sst.parquet", cols, {"h_s": job.step, "epoch_utc": job.epoch.iso("UTC")})
+    write_parquet_columns(folder / "sst.parquet", cols, {"h_s": job.step, "epoch_utc": job.epoch.iso("UTC")})
     from .figures import sst_plots
     sst_plots(job, cols, folder)
     return fig
-
-
-def _write_table(path, cols, meta):
-    import os
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-    table = pa.table(cols).replace_schema_metadata({k: str(v) for k, v in meta.items()})
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp, compression="zstd")
-    os.replace(tmp, path)
 
 
 def load_sst(folder):

@@ -1,7 +1,7 @@
 """The truth stage: both satellites over the whole arc at full field degree (GRM §3.2, Tables 3.2-3.3).
 
 Each satellite is integrated by the compiled fixed-step Adams PECE loop
-(:func:`models.propagation.fixed_abm.run_abm`) about its Table 2.3 Encke reference, in its
+(:meth:`od.apps.grm.job.GrmJob.orbit`) about its Table 2.3 Encke reference, in its
 own process, and written as a Parquet ephemeris (t, state, acceleration every step) and,
 when asked, a CCSDS OEM.  The report compares the state at 32 sidereal days with Table 3.2
 and the ground-track repeat with Table 3.3.
@@ -16,8 +16,6 @@ import numpy as np
 
 from models.frames import geodetic_from_itrf
 from models.propagation import UniformTrajectory
-from models.propagation.fixed_abm import run_abm
-from models.propagation.kernel import CompiledForces
 
 from .parallel import run_tasks
 from ..output import read_ephemeris_parquet, write_ephemeris_parquet, write_oem
@@ -40,18 +38,15 @@ def ephemeris_path(folder: Path, name: str) -> Path:
 
 def propagate_satellite(job, k, progress=None):
     """(UniformTrajectory, run figures) of satellite k over the job's arc with the truth field."""
-    sat = job.satellites[k]
-    model = job.truth_model()
-    fast = CompiledForces(model, 0.0, job.duration)
+    field_ = job.truth.load()
     t0 = time.perf_counter()
-    run = run_abm(fast, sat.x0, 0.0, job.step, job.n_steps, job.order, reference=sat.reference,
-                  progress=progress, chunk=2000)
+    traj, stats = job.orbit(k, field_, progress=progress)
     wall = time.perf_counter() - t0
-    figures = {"evaluations": run.evaluations, "rectifications": run.rectifications,
-               "max_encke_deviation_km": run.max_deviation_m / 1e3, "seconds": wall,
-               "us_per_evaluation": wall / max(run.evaluations, 1) * 1e6,
-               "field": model.components[0].field.name, "degree": model.components[0].field.degree}
-    return UniformTrajectory(run.t, run.x, run.a, model.epoch), figures
+    figures = {"evaluations": stats["evaluations"], "rectifications": stats["rectifications"],
+               "max_encke_deviation_km": stats["max_deviation_m"] / 1e3, "seconds": wall,
+               "us_per_evaluation": wall / max(stats["evaluations"], 1) * 1e6,
+               "field": field_.name, "degree": field_.degree}
+    return traj, figures
 
 
 def _satellite_task(job, k, folder, progress=None):
@@ -101,6 +96,16 @@ def subsatellite(job, t, r_gcrf):
     return np.degrees(lat), np.degrees(lon)
 
 
+def reference_deviation(job, k, traj):
+    """Satellite k's deviation from its Table 2.3 Encke reference at the trajectory's nodes, in the
+    reference's radial, along-track, cross-track frame, (n, 3) [m]."""
+    from models.frames import rtn_matrix
+    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
+    ref = np.empty((traj.t.size, 9))
+    reference_states(REF_ELEMENTS, job.satellites[k].reference, 0.0, traj.t, ref)
+    return np.einsum("nij,nj->ni", rtn_matrix(ref[:, :3], ref[:, 3:6]), traj.x[:, :3] - ref[:, :3])
+
+
 def repeat_figures(job, traj, k):
     """Table 3.2 and 3.3 figures of one satellite: the state at the repeat epoch against the study's, and
     the ground-track repeat (great-circle distance on the a_e sphere between the initial and final
@@ -115,13 +120,8 @@ def repeat_figures(job, traj, k):
     dist = ae * dsig
     ground_speed = np.linalg.norm(xf[3:]) * ae / np.linalg.norm(xf[:3])
     # mean along-track drift from the Table 2.3 reference (designed for the study's field)
-    from models.frames import rtn_matrix
-    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
-    ref = np.empty((traj.t.size, 9))
     el = job.satellites[k].reference
-    reference_states(REF_ELEMENTS, el, 0.0, traj.t, ref)
-    along = np.einsum("nj,nj->n", rtn_matrix(ref[:, :3], ref[:, 3:6])[:, 1], traj.x[:, :3] - ref[:, :3])
-    slope = np.polyfit(traj.t, along, 1)[0]                      # m/s
+    slope = np.polyfit(traj.t, reference_deviation(job, k, traj)[:, 1], 1)[0]     # m/s
     dn = slope / el[0]
     study = STUDY_FINAL.get(k)
     fig = {"along_track_drift_km": slope * job.repeat / 1e3, "mean_motion_offset_rad_s": dn,
