@@ -153,13 +153,49 @@ def test_recovery_finds_perturbed_coefficients_of_a_known_field(study):
     for (k, n, m), d in zip(co, delta):
         (C if k == "C" else S)[n, m] += d
     nominal = GravityField(tf.gm, tf.radius, C, S, tf.degree, tf.order, "perturbed truth")
-    x0s = [s.x0 for s in job.satellites]
+    states = np.array([[s.x0 for s in job.satellites]])          # one arc: the whole half day
     obs_t = np.arange(16.0, job.duration + 1e-6, 16.0)
     obs, lt = R._observations(job, truth, sst, obs_t)
-    N, b, rr, nobs, scale, pre = R.accumulate(job, nominal, x0s, co, obs, lt, obs_t)
-    N[np.arange(12), np.arange(12)] += 1.0 / 0.01 ** 2          # the states are known here (1 cm)
-    dx = np.linalg.solve(N, b) * scale
-    est = true_vals + delta + dx[12:]
+    normals, _ = R.accumulate(job, nominal, states, co, obs, lt, obs_t)
+    pre = normals.rms
+    prior = np.full(12, 1.0 / 0.01 ** 2)                          # the states are known here (1 cm)
+    dl, dg, cov, cond, chi2 = R.solve_arcs(normals, prior, np.zeros((1, 12)))
+    est = true_vals + delta + dg * 1e-9
     err = np.abs(est - true_vals)
     assert pre > 10e-6                                            # the perturbation is visible ...
     assert np.sqrt(np.mean(err ** 2)) < 0.05 * np.sqrt(np.mean(delta ** 2))   # ... and removed
+
+
+def test_arc_reduction_equals_the_full_normal_equations():
+    """Reducing each arc's states onto the global parameters and back-substituting gives the solution
+    and the post-fit chi-square of the whole block-arrow system solved at once."""
+    from od.apps.grm.recovery import Normals, solve_arcs
+    rng = np.random.default_rng(5)
+    p, n_arcs = 7, 3
+    nm = Normals(p, n_arcs)
+    rows = []
+    for k in range(n_arcs):
+        A = rng.normal(size=(60, 12 + p))
+        r = rng.normal(size=60)
+        nm.add(k, A, r, 4.0)
+        rows.append((k, A, r))
+    prior = rng.uniform(0.5, 2.0, 12)
+    offsets = rng.normal(size=(n_arcs, 12))
+    dl, dg, cov, cond, chi2 = solve_arcs(nm, prior, offsets)
+    n = 12 * n_arcs + p                       # the full system: arc states first, then the globals
+    N, b = np.zeros((n, n)), np.zeros(n)
+    for k, A, r in rows:
+        J = np.zeros((A.shape[0], n))
+        J[:, 12 * k:12 * k + 12] = A[:, :12]
+        J[:, 12 * n_arcs:] = A[:, 12:]
+        N += 4.0 * J.T @ J
+        b += 4.0 * J.T @ r
+    for k in range(n_arcs):
+        N[12 * k:12 * k + 12, 12 * k:12 * k + 12] += np.diag(prior)
+        b[12 * k:12 * k + 12] += prior * offsets[k]
+    x = np.linalg.solve(N, b)
+    assert np.allclose(dl.ravel(), x[:12 * n_arcs], rtol=1e-9, atol=1e-12)
+    assert np.allclose(dg, x[12 * n_arcs:], rtol=1e-9, atol=1e-12)
+    assert np.allclose(cov, np.linalg.inv(N)[12 * n_arcs:, 12 * n_arcs:], rtol=1e-8)
+    resid = sum(float(np.sum((r - A @ np.concatenate([dl[k], dg])) ** 2)) * 4.0 for k, A, r in rows)
+    assert abs(chi2 - resid) < 1e-9 * resid

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from models.compiled import kernel_jit
 from models.frames import geodetic_from_itrf
 from models.spaceweather import celestrak_space_weather, kp_from_ap
 from models.time import Epoch
@@ -44,10 +45,10 @@ MASS_H = 1.00797
 ALPHA = np.array([0.0, 0.0, 0.0, 0.0, -0.38])                           # thermal diffusion
 MU = np.array([0.78110, 0.161778, 0.095544, 0.0093432, 0.61471e-5])     # composition factors at 100 km
 # mean molecular mass 90-100 km (GTDS eq. 4-104)
-_MOL = (-435093.363387, 28275.5646391, -765.33466108, 11.043387545, -0.08958790995, 0.00038737586,
-        -0.000000697444)
-_CA = (-89284375.0, 3542400.0, -52687.5, 340.5, -0.8)
-_LA = (0.1031445e5, 0.2341230e1, 0.1579202e-2, -0.1252487e-5, 0.2462708e-9)
+_MOL = np.array([-435093.363387, 28275.5646391, -765.33466108, 11.043387545, -0.08958790995, 0.00038737586,
+                 -0.000000697444])
+_CA = np.array([-89284375.0, 3542400.0, -52687.5, 340.5, -0.8])
+_LA = np.array([0.1031445e5, 0.2341230e1, 0.1579202e-2, -0.1252487e-5, 0.2462708e-9])
 # log10 of the number densities [1/cm^3 -> via /Av g] at 125 km as polynomials in T_inf
 _D125 = np.array([
     [0.1093155e2, 0.1186783e-2, -0.1677341e-5, 0.1420228e-8, -0.7139785e-12, 0.1969715e-15, -0.2296182e-19],
@@ -57,13 +58,15 @@ _D125 = np.array([
     [0.7646886e1, -0.4383486e-3, 0.4694319e-6, -0.2894886e-9, 0.9451989e-13, -0.1270838e-16, 0.0]])
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 
+@kernel_jit
 def _poly(x, c):
     s = 0.0
-    for k in reversed(c):
-        s = s * x + k
+    for k in range(c.size - 1, -1, -1):
+        s = s * x + c[k]
     return s
 
 
+@kernel_jit
 def exospheric_temperature(f107, f107a, kp, lat, dec_sun, hour_angle, height_km):
     tc = 379.0 + 3.24 * f107a + 1.3 * (f107 - f107a)
     eta = abs(lat - dec_sun) / 2.0
@@ -76,10 +79,12 @@ def exospheric_temperature(f107, f107a, kp, lat, dec_sun, hour_angle, height_km)
     return tl + dt
 
 
+@kernel_jit
 def inflection_temperature(tinf):
     return 371.6678 + 0.0518806 * tinf - 294.3505 * math.exp(-0.00216222 * tinf)
 
 
+@kernel_jit
 def temperature(z, tx, tinf):
     """Temperature [K] at height z [km] (z >= 90)."""
     if z <= ZX:
@@ -88,37 +93,58 @@ def temperature(z, tx, tinf):
     return tinf - (tinf - tx) * math.exp(-l * ((tx - T1) / (tinf - tx)) * ((z - ZX) / (ZX - Z1)) / (RA + z))
 
 
+@kernel_jit
 def _gravity(z):
     return G0 * (RA / (RA + z)) ** 2
 
 
-def _integral(f, a, b):
+@kernel_jit
+def _mixing_integral(a, b, tx, tinf):
+    """Integral of M g / (R T) [1/km] from a to b km (Gauss-Legendre)."""
     if b <= a:
         return 0.0
     h = 0.5 * (b - a)
     m = 0.5 * (b + a)
-    return h * sum(w * f(m + h * x) for x, w in zip(_GL_X, _GL_W))
+    s = 0.0
+    for k in range(_GL_X.size):
+        zz = m + h * _GL_X[k]
+        s += _GL_W[k] * _poly(zz, _MOL) * 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
+    return h * s
 
 
+@kernel_jit
+def _diffusion_integral(a, b, tx, tinf):
+    """Integral of g / (R T) [mol/(g km)] from a to b km (Gauss-Legendre)."""
+    if b <= a:
+        return 0.0
+    h = 0.5 * (b - a)
+    m = 0.5 * (b + a)
+    s = 0.0
+    for k in range(_GL_X.size):
+        zz = m + h * _GL_X[k]
+        s += _GL_W[k] * 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
+    return h * s
+
+
+@kernel_jit
 def _density_below_125(z, tx, tinf):
     """Total density [kg/m^3] for 90 <= z <= 125 km, by quadrature of the hydrostatic equations."""
-    def mixing(zz):                              # M g / (R T), per km
-        return _poly(zz, _MOL) * 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
     if z <= 100.0:
         m = _poly(z, _MOL)
         m1 = _poly(Z1, _MOL)
-        return RHO1 * m / m1 * T1 / temperature(z, tx, tinf) * math.exp(-_integral(mixing, Z1, z))
+        return RHO1 * m / m1 * T1 / temperature(z, tx, tinf) * math.exp(-_mixing_integral(Z1, z, tx, tinf))
     rho100 = RHO1 * _poly(100.0, _MOL) / _poly(Z1, _MOL) * T1 / temperature(100.0, tx, tinf) * \
-        math.exp(-_integral(mixing, Z1, 100.0))
+        math.exp(-_mixing_integral(Z1, 100.0, tx, tinf))
     t100 = temperature(100.0, tx, tinf)
     tz = temperature(z, tx, tinf)
-    g_int = _integral(lambda zz: 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3, 100.0, z)
+    g_int = _diffusion_integral(100.0, z, tx, tinf)
     rho = 0.0
     for i in range(5):
         rho += rho100 * MASS[i] / M0 * MU[i] * (t100 / tz) ** (1.0 + ALPHA[i]) * math.exp(-MASS[i] * g_int)
     return rho
 
 
+@kernel_jit
 def _species_above_125(z, tx, tinf):
     """(densities of N2, O2, O, Ar, He [kg/m^3], H [kg/m^3]) at z > 125 km (Roberts eq. 25)."""
     tz = temperature(z, tx, tinf)
@@ -139,11 +165,12 @@ def _species_above_125(z, tx, tinf):
     return rho, rho_h
 
 
-def jacchia_roberts(jd_utc, lat, height_km, dec_sun, hour_angle, f107, f107a, kp):
-    """Total density [kg/m^3] (height 90..2500 km; zero above, error below 90 km)."""
+@kernel_jit
+def density_of(jd_utc, lat, height_km, dec_sun, hour_angle, f107, f107a, kp):
+    """Total density [kg/m^3], compiled (height 90..2500 km; zero above; NaN below 90 km)."""
     z = height_km
     if z < Z1:
-        raise ValueError(f"Jacchia-Roberts is defined from 90 km up (height {z:.1f} km)")
+        return math.nan
     if z > 2500.0:
         return 0.0
     tinf = exospheric_temperature(f107, f107a, kp, lat, dec_sun, hour_angle, z)
@@ -164,7 +191,15 @@ def jacchia_roberts(jd_utc, lat, height_km, dec_sun, hour_angle, f107, f107a, kp
         d_he = 0.65 / math.radians(23.439291) * abs(dec_sun) * (
             math.sin(math.pi / 4 - lat * dec_sun / (2 * abs(dec_sun))) ** 3 - 0.35355)
         rho[4] *= 10.0 ** d_he
-    return corr * (float(np.sum(rho)) + rho_h)
+    return corr * (np.sum(rho) + rho_h)
+
+
+def jacchia_roberts(jd_utc, lat, height_km, dec_sun, hour_angle, f107, f107a, kp):
+    """Total density [kg/m^3] (height 90..2500 km; zero above, error below 90 km)."""
+    if height_km < Z1:
+        raise ValueError(f"Jacchia-Roberts is defined from 90 km up (height {height_km:.1f} km)")
+    return float(density_of(float(jd_utc), float(lat), float(height_km), float(dec_sun), float(hour_angle),
+                            float(f107), float(f107a), float(kp)))
 
 
 class JacchiaRoberts(Atmosphere):

@@ -27,6 +27,7 @@ from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
+RATE_SPAN = 8.0           #: s, integration time of the range-rates the recovery uses (two 4 s Doppler counts)
 STAGES = ("truth", "nominal", "sst", "recovery")
 MISSION = {"radial": 100.0, "along": 300.0, "cross": 300.0}    #: m, GRM gravity-mission requirement (3 sigma)
 
@@ -42,7 +43,8 @@ SCHEMA = {
                     compare_without_resonant=(bool, False)),
     "sst": {"noise_um_s": (NUMBER, False), "seed": (int, False)},
     "recovery": {"degree": (int, False), "resonant": (bool, False), "observation_step": (NUMBER, False),
-                 "step": (NUMBER, False), "state_sigma_m": (NUMBER, False), "iterations": (int, False)},
+                 "step": (NUMBER, False), "state_sigma_m": (NUMBER, False), "iterations": (int, False),
+                 "arc_days": (NUMBER, False)},
     "satellites": None,
 }
 SAT_KEYS = {"name": (str, True), "r": (list, True), "v": (list, True), "reference": (dict, True)}
@@ -105,6 +107,7 @@ class GrmJob:
     recovery_step: float = 8.0
     recovery_state_sigma: float = 100.0
     recovery_iterations: int = 1
+    recovery_arc_days: float = 1.0
 
     @property
     def n_steps(self) -> int:
@@ -281,7 +284,8 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
         sst_noise=float(sst.get("noise_um_s", 1.0)) * 1e-6, sst_seed=int(sst.get("seed", 1)),
         recovery_degree=int(rec.get("degree", 36)), recovery_resonant=bool(rec.get("resonant", True)),
         recovery_observation_step=float(rec.get("observation_step", 16.0)), recovery_step=float(rec.get("step", 8.0)),
-        recovery_state_sigma=float(rec.get("state_sigma_m", 100.0)), recovery_iterations=int(rec.get("iterations", 1)))
+        recovery_state_sigma=float(rec.get("state_sigma_m", 100.0)), recovery_iterations=int(rec.get("iterations", 1)),
+        recovery_arc_days=float(rec.get("arc_days", 1.0)))
     for key, v, base in (("nominal.observation_step", job.observation_step, job.fit_step),
                          ("recovery.observation_step", job.recovery_observation_step, job.recovery_step)):
         if not (v > 0 and abs(v / base - round(v / base)) < 1e-9 and abs(job.duration / v - round(job.duration / v)) < 1e-9):
@@ -290,6 +294,11 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     for key, v in (("nominal.step", job.fit_step), ("recovery.step", job.recovery_step)):
         if not (v > 0 and abs(job.duration / v - round(job.duration / v)) < 1e-9 and v <= 30):
             raise JobError(f"{p}: '{key}' {v:g} s must divide the arc and be at most 30 s")
+    arc = job.recovery_arc_days * 86400.0
+    if not (arc > 0 and abs(arc / job.recovery_step - round(arc / job.recovery_step)) < 1e-9
+            and arc >= 16 * RATE_SPAN):
+        raise JobError(f"{p}: 'recovery.arc_days' {job.recovery_arc_days:g} must be a whole number of recovery "
+                       f"steps and at least {16 * RATE_SPAN:g} s")
     if not 2 <= job.recovery_degree <= 120:
         raise JobError(f"{p}: 'recovery.degree' must be within 2..120, got {job.recovery_degree}")
     if job.workers < 1:

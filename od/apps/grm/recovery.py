@@ -4,22 +4,27 @@
 to recover the true geopotential field."  The observations are the truth's integrated one-way
 Doppler range-rates over 8 s (the mean of two consecutive 4 s rates of the SST stage) every
 ``observation_step`` seconds, with white noise of ``sst.noise_um_s``.  The model is the pair of
-nominal orbits with the adjusted nominal field; estimated are corrections to every coefficient
-of degrees 2..``degree`` (all orders), to the resonant coefficients above it, and to both epoch
-states (a-priori sigma ``state_sigma_m``; SST alone fixes the pair's relative motion, not its
-absolute position).
+orbits with the adjusted nominal field, in arcs of ``arc_days`` (one day by default), as gravity
+missions are processed: each arc starts from both satellites' epoch states, which are estimated
+per arc (a-priori: the nominal orbits' states at the arc start, sigma ``state_sigma_m``; SST alone
+fixes the pair's relative motion far better than its absolute position).  Global are the
+corrections to every coefficient of degrees 2..``degree`` (all orders) and to the resonant
+coefficients above it.  Short arcs keep the state corrections small enough for the linearisation
+to hold: over a single 32-day arc the along-track errors of hundreds of metres make Gauss-Newton
+overshoot.
 
-Computed observation = nominal geometric 8 s range-rate + the truth's light-time part
-(one-way minus geometric), which the nominal and true pairs share to far below the noise.
-Partials: d rate / d p = [e(t) . dS(t) - e(t-8) . dS(t-8)] / 8 with e the line-of-sight unit
-vector and dS the difference of the two satellites' position sensitivities, integrated with
-the orbits (variational equations of the compiled integrator, 6 x (6 + p) per satellite).
+Computed observation = model geometric 8 s range-rate + the truth's light-time part (one-way
+minus geometric), which the model and true pairs share to far below the noise.  Partials:
+d rate / d p = [e(t) . dS(t) - e(t-8) . dS(t-8)] / 8 with e the line-of-sight unit vector and dS
+the difference of the two satellites' position sensitivities, integrated with the orbits
+(variational equations of the compiled integrator, 6 x (6 + p) per satellite).
 
-Normal equations: the sensitivities are never stored for the arc.  Both satellites are
-integrated chunk by chunk (1024 steps); each chunk's observation rows (n_obs x (12 + p)) are
-formed, added to N = A^T W A and b = A^T W r (BLAS syrk/gemv on the chunk), and dropped.
-N is (12 + p)^2 doubles (15 MB for p = 1373); it is solved by Cholesky with the states'
-a-priori information, and its inverse gives the formal sigmas.
+Normal equations: the sensitivities are never stored.  Each arc is integrated chunk by chunk
+(1024 steps); each chunk's rows (n_obs x (12 + p)) are added to the arc's blocks (N_ll 12 x 12,
+N_lg 12 x p, b_l) and the global N_gg (p x p), b_g, and dropped.  The arc states are reduced onto
+the coefficients (Schur complement), the reduced p x p system is solved by an equilibrated
+Cholesky, its inverse gives the formal sigmas, and each arc's states are back-substituted.  For
+p = 1373 and 32 arcs that is 15 MB + 32 x 133 kB.
 """
 from __future__ import annotations
 
@@ -35,12 +40,12 @@ from models.gravity import GravityField
 from models.propagation.fixed_abm import AbmIntegrator
 from models.propagation.kernel import CompiledForces
 
-from .nominal import adjusted_field, rtn_differences, truth_coefficients
+from .job import RATE_SPAN
+from .nominal import adjusted_field, load_nominal, rtn_differences, truth_coefficients
 from .sst import load_sst
 from .truth import load_truth
 
 CHUNK = 1024
-RATE_SPAN = 8.0           #: s, integration time of the range-rates used (two 4 s Doppler counts)
 
 
 def recovery_coefficients(job):
@@ -78,64 +83,151 @@ def _observations(job, truth, sst, obs_t):
     return rate8 + rng.normal(0.0, job.sst_noise, obs_t.size), rate8 - geo
 
 
-def accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress=None):
-    """One pass over the arc: N, b, r^T W r and the number of observations; and the pre-fit RMS."""
-    models = [ForceModel([EarthGravity(field, estimate=coefficients)], job.rotation()) for _ in range(2)]
+def arcs(job):
+    """The recovery's arcs: (start, end) times [s] of ``recovery.arc_days`` each (the last may be shorter)."""
+    L = job.recovery_arc_days * 86400.0
+    edges = list(np.arange(0.0, job.duration - 1e-6, L)) + [job.duration]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+class Normals:
+    """The normal equations of one pass, arc-wise: per arc k the local block N_ll (12 x 12, both epoch
+    states), the coupling N_lg (12 x p) and b_l; the global block N_gg (p x p) and b_g; r^T W r and the
+    number of observations.  All in the scaled units of ``scale`` (m, mm/s, 1e-9)."""
+
+    def __init__(self, p, n_arcs):
+        self.p = p
+        self.Nll = np.zeros((n_arcs, 12, 12))
+        self.Nlg = np.zeros((n_arcs, 12, p))
+        self.bl = np.zeros((n_arcs, 12))
+        self.Ngg = np.zeros((p, p))
+        self.bg = np.zeros(p)
+        self.rr = 0.0
+        self.nobs = 0
+        self.residuals = []
+        self.scale = np.concatenate([np.ones(3), np.full(3, 1e-3), np.ones(3), np.full(3, 1e-3), np.full(p, 1e-9)])
+
+    def add(self, k, A, r, w):
+        """Rows A (n x (12 + p), scaled) with residuals r of weight w, observed in arc k."""
+        N = w * (A.T @ A)
+        b = w * (A.T @ r)
+        self.Nll[k] += N[:12, :12]
+        self.Nlg[k] += N[:12, 12:]
+        self.bl[k] += b[:12]
+        self.Ngg += N[12:, 12:]
+        self.bg += b[12:]
+        self.rr += w * float(r @ r)
+        self.nobs += r.size
+        self.residuals.append(r)
+
+    @property
+    def rms(self):
+        return float(np.sqrt(np.mean(np.concatenate(self.residuals) ** 2)))
+
+
+def _arc_orbits(job, field, coefficients, x0s, t0, t1, variational):
+    """The two satellites' compiled integrators over one arc (with the Stokes-coefficient sensitivities
+    when ``variational``)."""
+    out = []
+    for k, x0 in enumerate(x0s):
+        model = ForceModel([EarthGravity(field, estimate=coefficients if variational else [])], job.rotation())
+        params = model.components[0].parameters if variational else None
+        out.append(AbmIntegrator(CompiledForces(model, t0, t1), x0, t0, job.recovery_step, job.order,
+                                 job.satellites[k].reference, params=params))
+    return out
+
+
+def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=None, truth=None,
+               variational=True):
+    """One pass over the arcs with the field ``field`` and the arcs' epoch states ``arc_states``
+    (one pair of 6-vectors per arc): the :class:`Normals` (or, when not ``variational``, only the
+    residuals), and with ``truth`` the true-minus-orbit RTN differences of both satellites [m].
+
+    A range-rate is used in the arc that holds both ends of its 8 s span.  Each arc is integrated chunk
+    by chunk (1024 steps); each chunk's rows are added to the normal equations and dropped."""
     p = len(coefficients)
     step = job.recovery_step
-    n_steps = int(round(job.duration / step))
-    integs = [AbmIntegrator(CompiledForces(m, 0.0, job.duration), x0, 0.0, step, job.order,
-                            job.satellites[k].reference, params=m.components[0].parameters)
-              for k, (m, x0) in enumerate(zip(models, x0s))]
-    npar = 12 + p
-    N = np.zeros((npar, npar))
-    b = np.zeros(npar)
-    rr = 0.0
-    scale = np.concatenate([np.ones(3), np.full(3, 1e-3), np.ones(3), np.full(3, 1e-3), np.full(p, 1e-9)])
-    w = 1.0 / job.sst_noise ** 2
     lag = int(round(RATE_SPAN / step))
     obs_index = {int(round(t / step)): i for i, t in enumerate(obs_t)}
-    prev_g = prev_rho = None           # the last `lag` nodes of the previous chunk
-    done = 0
-    nobs = 0
-    pre = []
-    while done < n_steps:
-        n = min(CHUNK, n_steps - done)
-        ra, rb = integs[0].advance(n), integs[1].advance(n)
-        d = ra.x[:, :3] - rb.x[:, :3]
-        rho = np.linalg.norm(d, axis=1)
-        e = d / rho[:, None]
-        g = np.empty((rho.size, npar))
-        g[:, 0:6] = np.einsum("ni,nij->nj", e, ra.X[:, :3, :6])
-        g[:, 6:12] = -np.einsum("ni,nij->nj", e, rb.X[:, :3, :6])
-        g[:, 12:] = np.einsum("ni,nij->nj", e, ra.X[:, :3, 6:] - rb.X[:, :3, 6:])
-        g *= scale
-        node = np.round(ra.t / step).astype(np.int64)
-        if prev_g is not None:
-            g_all = np.vstack([prev_g, g])
-            rho_all = np.concatenate([prev_rho, rho])
-            node_all = np.concatenate([node[0] - np.arange(len(prev_g), 0, -1), node])
-        else:
-            g_all, rho_all, node_all = g, rho, node
-        sel = [j for j in range(lag, node_all.size) if int(node_all[j]) in obs_index]
-        if sel:
-            sel = np.array(sel)
-            oi = np.array([obs_index[int(node_all[j])] for j in sel])
-            A = (g_all[sel] - g_all[sel - lag]) / RATE_SPAN
-            comp = (rho_all[sel] - rho_all[sel - lag]) / RATE_SPAN + lt[oi]
-            r = obs[oi] - comp
-            N += w * (A.T @ A)
-            b += w * (A.T @ r)
-            rr += w * float(r @ r)
-            nobs += r.size
-            pre.append(r)
-        prev_g = g_all[-lag:].copy()
-        prev_rho = rho_all[-lag:].copy()
-        done += n
-        if progress is not None:
-            progress(done * step)
-    pre = np.concatenate(pre)
-    return N, b, rr, nobs, scale, float(np.sqrt(np.mean(pre ** 2)))
+    w = 1.0 / job.sst_noise ** 2
+    normals = Normals(p, len(arc_states))
+    rtn = [[], []]
+    elapsed = 0.0
+    for k, ((t0, t1), x0s) in enumerate(zip(arcs(job), arc_states)):
+        integs = _arc_orbits(job, field, coefficients, x0s, t0, t1, variational)
+        n_steps = int(round((t1 - t0) / step))
+        done = 0
+        prev = None                         # the last `lag` nodes of the previous chunk: (g, rho, node)
+        while done < n_steps:
+            n = min(CHUNK, n_steps - done)
+            ra, rb = integs[0].advance(n), integs[1].advance(n)
+            if truth is not None:
+                for i, run in enumerate((ra, rb)):
+                    if prev is not None:                      # the arc's first node is shared with the last arc
+                        rtn[i].append(rtn_differences(truth[i], run))
+                    else:
+                        rtn[i].append(rtn_differences(truth[i], run)[(1 if k else 0):])
+            d = ra.x[:, :3] - rb.x[:, :3]
+            rho = np.linalg.norm(d, axis=1)
+            node = np.round(ra.t / step).astype(np.int64)
+            if variational:
+                e = d / rho[:, None]
+                g = np.empty((rho.size, 12 + p))
+                g[:, 0:6] = np.einsum("ni,nij->nj", e, ra.X[:, :3, :6])
+                g[:, 6:12] = -np.einsum("ni,nij->nj", e, rb.X[:, :3, :6])
+                g[:, 12:] = np.einsum("ni,nij->nj", e, ra.X[:, :3, 6:] - rb.X[:, :3, 6:])
+                g *= normals.scale
+            else:
+                g = np.zeros((rho.size, 0))
+            if prev is not None:
+                g, rho, node = np.vstack([prev[0], g]), np.concatenate([prev[1], rho]), np.concatenate([prev[2], node])
+            sel = np.array([j for j in range(lag, node.size) if int(node[j]) in obs_index], np.int64)
+            if sel.size:
+                oi = np.array([obs_index[int(node[j])] for j in sel])
+                r = obs[oi] - ((rho[sel] - rho[sel - lag]) / RATE_SPAN + lt[oi])
+                if variational:
+                    normals.add(k, (g[sel] - g[sel - lag]) / RATE_SPAN, r, w)
+                else:
+                    normals.residuals.append(r)
+                    normals.nobs += r.size
+                    normals.rr += w * float(r @ r)
+            prev = (g[-lag:].copy(), rho[-lag:].copy(), node[-lag:].copy())
+            done += n
+            if progress is not None:
+                progress(elapsed + done * step)
+        elapsed += t1 - t0
+    rtn = [np.concatenate(r) for r in rtn] if truth is not None else None
+    return normals, rtn
+
+
+def solve_arcs(normals, prior, offsets):
+    """Solve the arc-wise normal equations: the local states are reduced onto the coefficients
+    (N_r = N_gg - sum_k N_gl N_ll^-1 N_lg), the reduced system is solved by :func:`solve_normal`, and
+    each arc's state correction is back-substituted.  ``prior`` (12,) is the states' a-priori
+    information and ``offsets`` (n_arcs, 12) the a-priori minus current states (scaled units), so the
+    constraint holds on the total correction across iterations.
+
+    Returns (state corrections (n_arcs, 12), coefficient corrections (p,), their covariance, condition
+    number of the reduced system, predicted post-fit r^T W r)."""
+    Nr = normals.Ngg.copy()
+    br = normals.bg.copy()
+    facs = []
+    for k in range(normals.Nll.shape[0]):
+        Nl = normals.Nll[k] + np.diag(prior)
+        bl = normals.bl[k] + prior * offsets[k]
+        cf = scipy.linalg.cho_factor(Nl, lower=True)
+        X = scipy.linalg.cho_solve(cf, np.column_stack([normals.Nlg[k], bl]))
+        Nr -= normals.Nlg[k].T @ X[:, :-1]
+        br -= normals.Nlg[k].T @ X[:, -1]
+        facs.append((cf, bl))
+    Nr = 0.5 * (Nr + Nr.T)
+    dg, cov, cond = solve_normal(Nr, br, np.zeros(normals.p))
+    dl = np.array([scipy.linalg.cho_solve(cf, bl - normals.Nlg[k] @ dg) for k, (cf, bl) in enumerate(facs)])
+    chi2 = normals.rr - 2 * float(normals.bg @ dg) + float(dg @ normals.Ngg @ dg)
+    for k in range(dl.shape[0]):
+        chi2 += -2 * float(normals.bl[k] @ dl[k]) + float(dl[k] @ normals.Nll[k] @ dl[k]) \
+            + 2 * float(dl[k] @ normals.Nlg[k] @ dg)
+    return dl, dg, cov, cond, chi2
 
 
 def recovered_field(base: GravityField, coefficients, values) -> GravityField:
@@ -159,16 +251,6 @@ def degree_errors(coefficients, values, truth, sigma=None):
     return out
 
 
-def _rtn(job, truth, field, x0s):
-    """True minus orbit RTN differences (min, max, RMS per axis) at the recovery step for both satellites."""
-    out = {}
-    for k, x0 in enumerate(x0s):
-        d = rtn_differences(truth[k], job.orbit(k, field, x0, step=job.recovery_step)[0])
-        out[job.satellites[k].name] = {c: [float(d[:, i].min()), float(d[:, i].max()), float(np.sqrt(np.mean(d[:, i] ** 2)))]
-                                       for i, c in enumerate(("radial", "along", "cross"))}
-    return out
-
-
 def solve_normal(N, b, prior):
     """(dx, covariance, condition number) of (N + diag(prior)) dx = b, Jacobi-equilibrated (the columns
     of coefficients of different degree and of the states differ by orders of magnitude) and Cholesky."""
@@ -182,10 +264,28 @@ def solve_normal(N, b, prior):
     return dx, Minv * d[:, None] * d[None, :], float(ev[-1] / ev[0])
 
 
-def recover(job, truth, sst, base, x0s, folder, label, progress=None) -> dict:
-    """One recovery experiment: observations from ``truth``/``sst``, model from ``base`` and ``x0s``."""
+def _rtn_figures(job, rtn):
+    return {job.satellites[k].name: {c: [float(d[:, i].min()), float(d[:, i].max()), float(np.sqrt(np.mean(d[:, i] ** 2)))]
+                                     for i, c in enumerate(("radial", "along", "cross"))} for k, d in enumerate(rtn)}
+
+
+STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)    #: the damped Gauss-Newton's line search
+
+
+def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dict:
+    """One recovery experiment: observations from ``truth``/``sst``; model from the field ``base`` and
+    the a-priori orbits ``apriori`` (two trajectories: each arc starts from their states at its start).
+
+    Damped Gauss-Newton over ``recovery.iterations`` passes: each pass with the variational equations
+    forms the normal equations; the update is then tried at the fractions :data:`STEP_FRACTIONS` by
+    passes without them (a fraction of the cost) and the first that lowers the cost (the data's
+    chi-square plus the arc states' a-priori term) is kept.
+    When none does, the model cannot fit the data any better from there and the iteration stops
+    (``stalled``).  The kept iterate's pass gives the achieved residual and the RTN differences of
+    the arc orbits against the truth."""
     t_start = time.perf_counter()
     coefficients = recovery_coefficients(job)
+    p = len(coefficients)
     tv = truth_values(job, coefficients)
     start = np.array([(base.C if k == "C" else base.S)[n, m] for k, n, m in coefficients])
     values = start.copy()
@@ -193,51 +293,68 @@ def recover(job, truth, sst, base, x0s, folder, label, progress=None) -> dict:
     obs_t = np.arange(step, job.duration + 1e-6, step)
     obs_t = obs_t[obs_t >= RATE_SPAN + job.step]
     obs, lt = _observations(job, truth, sst, obs_t)
+    spans = arcs(job)
+    x_ap = np.array([[apriori[0].state(np.array([t0]))[0], apriori[1].state(np.array([t0]))[0]] for t0, _ in spans])
+    states = x_ap.copy()                                  # (n_arcs, 2, 6)
+    unit = np.concatenate([np.ones(3), np.full(3, 1e-3)])
+    prior = np.full(12, 1.0 / job.recovery_state_sigma ** 2)   # sigma S m and S/1000 m/s: 1/S^2 in scaled units
     log = []
     field = base
     sigma = None
-    prior = np.zeros(12 + len(coefficients))
-    prior[:12] = 1.0 / job.recovery_state_sigma ** 2     # sigma S m and S/1000 m/s: 1/S^2 in the scaled units
-    best = None                                           # (pre-fit RMS, values, x0s, field, sigma) of the best iterate
-    diverged = False
+    stalled = False
+    def cost(res, st):                                    # data chi-square + the arc states' a-priori term
+        off = ((x_ap - st) / unit).reshape(len(spans), 12)
+        return res.rr + float(np.sum(prior * off ** 2))
+
+    first, rtn = accumulate(job, field, states, coefficients, obs, lt, obs_t, truth=truth, variational=False)
+    start_rms = current = first.rms
+    current_cost = cost(first, states)
     for it in range(max(job.recovery_iterations, 1)):
         t0 = time.perf_counter()
-        N, b, rr, nobs, scale, pre_rms = accumulate(job, field, x0s, coefficients, obs, lt, obs_t, progress)
+        normals, _ = accumulate(job, field, states, coefficients, obs, lt, obs_t, progress)
         t_acc = time.perf_counter() - t0
-        if best is not None and pre_rms > best[0]:
-            # the last update made the fit worse: keep the iterate before it and say so
-            diverged = True
-            log.append({"iteration": it + 1, "observations": nobs, "prefit_rms_um_s": pre_rms * 1e6,
-                        "rejected": True, "seconds_accumulate": t_acc})
-            _, values, x0s, field, sigma = best
-            break
-        best = (pre_rms, values.copy(), [x.copy() for x in x0s], field, sigma)
         t1 = time.perf_counter()
-        dx, cov, cond = solve_normal(N, b, prior)
+        offsets = ((x_ap - states) / unit).reshape(len(spans), 12)
+        dl, dg, cov, cond, chi2 = solve_arcs(normals, prior, offsets)
         t_solve = time.perf_counter() - t1
-        post_chi2 = rr - 2 * float(b @ dx) + float(dx @ N @ dx)
-        post_rms = math.sqrt(max(post_chi2, 0.0) / nobs) * job.sst_noise
-        dxs = dx * scale
-        x0s = [x0s[0] + dxs[0:6], x0s[1] + dxs[6:12]]
-        values = values + dxs[12:]
-        sigma = np.sqrt(np.clip(np.diag(cov), 0, None))[12:] * scale[12:]
-        field = recovered_field(base, coefficients, values)
-        log.append({"iteration": it + 1, "observations": nobs, "prefit_rms_um_s": pre_rms * 1e6,
-                    "postfit_rms_um_s": post_rms * 1e6, "seconds_accumulate": t_acc, "seconds_solve": t_solve,
-                    "condition_number": cond,
-                    "state_corrections_m": [float(np.linalg.norm(dxs[0:3])), float(np.linalg.norm(dxs[6:9]))]})
-    last = [e for e in log if not e.get("rejected")][-1]
-    converged = (not diverged) and last["postfit_rms_um_s"] <= 2.0 * job.sst_noise * 1e6
-    rtn_after = _rtn(job, truth, field, x0s)
+        entry = {"iteration": it + 1, "observations": normals.nobs, "prefit_rms_um_s": normals.rms * 1e6,
+                 "predicted_rms_um_s": math.sqrt(max(chi2, 0.0) / normals.nobs) * job.sst_noise * 1e6,
+                 "seconds_accumulate": t_acc, "seconds_solve": t_solve, "condition_number": cond,
+                 "largest_state_correction_m": float(np.linalg.norm(dl.reshape(len(spans), 2, 6)[:, :, :3], axis=2).max())}
+        t2 = time.perf_counter()
+        tried = []
+        for frac in STEP_FRACTIONS:
+            s_try = states + frac * (dl.reshape(len(spans), 2, 6) * unit)
+            v_try = values + frac * dg * 1e-9
+            f_try = recovered_field(base, coefficients, v_try)
+            res, rtn_try = accumulate(job, f_try, s_try, coefficients, obs, lt, obs_t, truth=truth, variational=False)
+            c_try = cost(res, s_try)
+            tried.append([frac, res.rms * 1e6])
+            if c_try < current_cost:
+                states, values, field, rtn, current, current_cost = s_try, v_try, f_try, rtn_try, res.rms, c_try
+                sigma = np.sqrt(np.clip(np.diag(cov), 0, None)) * 1e-9
+                entry["step_fraction"] = frac
+                break
+        entry.update(line_search=tried, achieved_rms_um_s=current * 1e6, seconds_line_search=time.perf_counter() - t2)
+        log.append(entry)
+        if "step_fraction" not in entry:
+            stalled = True
+            break
+        if current <= 1.05 * job.sst_noise:
+            break
+    converged = current <= 2.0 * job.sst_noise
     deg_rec = degree_errors(coefficients, values, tv, sigma)
     deg_nom = degree_errors(coefficients, start, tv)
     np.savez(folder / f"recovered_{label}.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
-             start=start, estimate=values, sigma=sigma, truth=tv)
+             start=start, estimate=values, sigma=sigma if sigma is not None else np.full(p, np.nan), truth=tv,
+             arc_states=states, arc_apriori=x_ap)
     from .figures import degree_plot
     degree_plot(job, deg_rec, deg_nom, folder / f"degree_errors_{label}.png", label)
-    return {"iterations": log, "converged": converged, "diverged": diverged, "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
+    return {"iterations": log, "converged": converged, "stalled": stalled, "start_rms_um_s": start_rms * 1e6,
+            "achieved_rms_um_s": current * 1e6, "arcs": len(spans), "parameters": 12 * len(spans) + p,
+            "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
             "degree_errors_nominal": {str(k): v for k, v in deg_nom.items()},
-            "rtn_after": rtn_after, "seconds": time.perf_counter() - t_start}
+            "rtn_after": _rtn_figures(job, rtn), "seconds": time.perf_counter() - t_start}
 
 
 def control_field(job) -> GravityField:
@@ -256,58 +373,61 @@ def control_field(job) -> GravityField:
                         tf.tide_system, None)
 
 
-def _full_task(job, truth_folder, sst_folder, base, x0s, folder, progress=None):
-    return recover(job, load_truth(job, truth_folder), load_sst(sst_folder), base, x0s, folder, "full", progress)
+def _full_task(job, truth_folder, sst_folder, nominal_folder, base, folder, progress=None):
+    return recover(job, load_truth(job, truth_folder), load_sst(sst_folder), base, load_nominal(job, nominal_folder),
+                   folder, "full", progress)
 
 
-def _control_task(job, base, x0s, folder, progress=None):
+def _control_task(job, nominal_folder, base, folder, progress=None):
     from .sst import sst_series
     field_ = control_field(job)
     trajs = [job.orbit(k, field_)[0] for k in range(len(job.satellites))]
-    return recover(job, trajs, sst_series(job, trajs), base, x0s, folder, "control", progress)
+    return recover(job, trajs, sst_series(job, trajs), base, load_nominal(job, nominal_folder), folder, "control",
+                   progress)
 
 
 def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
-    """The recovery against the full truth (its degrees above the estimated set alias into the estimate)
-    and against a control truth restricted to the estimated set (the estimator alone), in parallel."""
+    """The recovery against the full truth (its degrees above the estimated set alias into it) and
+    against a control truth restricted to the estimated set (the estimator alone), in parallel."""
     from .parallel import run_tasks
     t_start = time.perf_counter()
     nfig = json.loads((nominal_folder / "stage.json").read_text())["figures"]
-    x0s = [np.array(nfig["satellite_1"]["x0"]), np.array(nfig["satellite_2"]["x0"])]
     base = adjusted_field(job, nominal_folder)
-    coefficients = recovery_coefficients(job)
+    p = len(recovery_coefficients(job))
+    n_arcs = len(arcs(job))
     full, control = run_tasks([("recovery against the full truth", _full_task,
-                                (job, truth_folder, sst_folder, base, x0s, folder)),
-                               ("recovery against the control truth", _control_task, (job, base, x0s, folder))],
+                                (job, truth_folder, sst_folder, nominal_folder, base, folder)),
+                               ("recovery against the control truth", _control_task, (job, nominal_folder, base, folder))],
                               job.workers, progress)
-    return {"parameters": 12 + len(coefficients), "coefficients": len(coefficients),
-            "normal_matrix_mb": (12 + len(coefficients)) ** 2 * 8 / 1e6,
+    return {"parameters": 12 * n_arcs + p, "coefficients": p, "arcs": n_arcs, "arc_days": job.recovery_arc_days,
+            "normal_matrix_mb": (p * p + n_arcs * 12 * (12 + p)) * 8 / 1e6,
             "full": full, "control": control, "rtn_before": nfig["rtn"], "seconds": time.perf_counter() - t_start,
             "noise_um_s": job.sst_noise * 1e6, "observation_step_s": job.recovery_observation_step}
 
 
 def _experiment(job, f, label, title):
     out = [f"### {title}", "",
-           "| iteration | pre-fit RMS [um/s] | post-fit RMS [um/s] | condition (equilibrated) | accumulate [s] | solve [s] |",
-           "|---|---|---|---|---|---|"]
+           f"Residual RMS with the starting field and states: {f['start_rms_um_s']:.2f} um/s.", "",
+           "| iteration | pre-fit RMS [um/s] | predicted [um/s] | step kept | achieved [um/s] | largest state "
+           "correction [m] | condition (equilibrated) | accumulate [s] | line search [s] |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for it in f["iterations"]:
-        if it.get("rejected"):
-            out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | rejected: worse than the iterate "
-                       f"before | - | {it['seconds_accumulate']:.0f} | - |")
-            continue
-        out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | {it['postfit_rms_um_s']:.2f} | "
-                   f"{it.get('condition_number', math.nan):.1e} | {it['seconds_accumulate']:.0f} | {it['seconds_solve']:.1f} |")
-    state = ("diverged: the last update raised the residual, so the iterate before it is kept" if f.get("diverged")
-             else "converged (post-fit RMS within twice the noise)" if f.get("converged")
-             else "not converged within the iterations (post-fit RMS above twice the noise)")
-    out += ["", f"Result: {state}."]
+        kept = f"{it['step_fraction']:g}" if "step_fraction" in it else "none lowers the residual"
+        out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | {it['predicted_rms_um_s']:.2f} | {kept} | "
+                   f"{it['achieved_rms_um_s']:.2f} | {it['largest_state_correction_m']:.1f} | "
+                   f"{it['condition_number']:.1e} | {it['seconds_accumulate']:.0f} | {it['seconds_line_search']:.0f} |")
+    state = ("converged (achieved RMS within twice the noise)" if f.get("converged")
+             else "stalled: no fraction of the last update lowers the residual, so the model cannot fit the "
+                  "data further from there" if f.get("stalled")
+             else "not converged within the iterations (achieved RMS above twice the noise)")
+    out += ["", f"Result: {state}; achieved residual RMS {f['achieved_rms_um_s']:.2f} um/s."]
     out += ["", "| degree | signal | nominal error | recovered error | formal sigma |", "|---|---|---|---|---|"]
     rec, nom = f["degree_errors_recovered"], f["degree_errors_nominal"]
     for n in sorted(rec, key=int):
         if int(n) <= job.recovery_degree and (int(n) <= 6 or int(n) % 5 == 0) or int(n) > job.recovery_degree:
             out.append(f"| {n} | {rec[n]['signal']:.2e} | {nom[n]['error']:.2e} | {rec[n]['error']:.2e} | "
                        f"{rec[n].get('formal', math.nan):.1e} |")
-    out += ["", "True minus orbit with the recovered field and states (min / max / RMS, m):", ""]
+    out += ["", "True minus the arc orbits with the recovered field and arc states (min / max / RMS, m):", ""]
     for name, r in f["rtn_after"].items():
         out.append(f"- {name}: radial {r['radial'][0]:+.1f} / {r['radial'][1]:+.1f} / {r['radial'][2]:.1f}; "
                    f"along {r['along'][0]:+.1f} / {r['along'][1]:+.1f} / {r['along'][2]:.1f}; "
@@ -320,11 +440,14 @@ def report_section(job, f):
     out = ["## Gravity recovery from SST (beyond the study)", "",
            f"{f['coefficients']} coefficient corrections (complete to degree {job.recovery_degree}"
            + (" plus the resonant pairs above it" if job.recovery_resonant else "") +
-           f") and both epoch states from {f['full']['iterations'][-1]['observations']:,} range-rates "
-           f"(8 s counts every {f['observation_step_s']:g} s, noise {f['noise_um_s']:g} um/s), starting from the "
-           f"adjusted nominal field and orbits.  Normal matrix {f['parameters']}^2 = {f['normal_matrix_mb']:.0f} MB, "
-           f"accumulated chunk by chunk (the sensitivities are never stored for the arc); {f['seconds']:.0f} s for "
-           "both experiments in parallel.", "",
+           f"), and both satellites' epoch states in each of {f['arcs']} arcs of {f['arc_days']:g} d, from "
+           f"{f['full']['iterations'][-1]['observations']:,} range-rates (8 s counts every {f['observation_step_s']:g} s, "
+           f"noise {f['noise_um_s']:g} um/s), starting from the adjusted nominal field and the nominal orbits' states "
+           f"at each arc start (a-priori sigma {job.recovery_state_sigma:g} m).  {f['parameters']} parameters: the arc "
+           f"states are reduced onto the coefficients arc by arc, so the normal equations hold "
+           f"{f['normal_matrix_mb']:.0f} MB ({f['coefficients']}^2 plus a 12 x {12 + f['coefficients']} block per arc), "
+           f"accumulated chunk by chunk (the sensitivities are never stored); {f['seconds']:.0f} s for both "
+           "experiments in parallel.", "",
            "Before (nominal orbits, true minus nominal, m): " + "; ".join(
                f"{n} radial {r['radial']['min_m']:+.0f}/{r['radial']['max_m']:+.0f}, along {r['along']['min_m']:+.0f}/"
                f"{r['along']['max_m']:+.0f}, cross {r['cross']['min_m']:+.0f}/{r['cross']['max_m']:+.0f}"
