@@ -71,6 +71,14 @@ def build_parser():
     g.add_argument("--redo", action="store_true", help="run the stage(s) again even if done")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.add_argument("--print-default", action="store_true", help="print the study's default job and exit")
+    d = sub.add_parser("dragfree", help="GRM drag-free control: the DISCOS thruster algorithm, the attitude law, the "
+                                        "fuel budget, the adaptive switch, the mission integrated directly")
+    d.add_argument("job", nargs="?", help="drag-free job (TOML); default: the study's six cases, data/jobs/dragfree.toml")
+    d.add_argument("-o", "--output", help="base folder of the run folder (default: the job's output_dir, 'runs')")
+    d.add_argument("--mission", action="store_true", help="also integrate the six-month mission directly (~15 min "
+                                                            "per activity level, the levels in parallel)")
+    d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--print-default", action="store_true", help="print the study's default job and exit")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
@@ -118,6 +126,13 @@ def main(argv=None) -> int:
                 return 0
             from od.apps.grm.run import main as grm_main
             return grm_main(args)
+        if args.command == "dragfree":
+            from od.apps.dragfree.job import DEFAULT_DRAGFREE
+            if args.print_default:
+                print(DEFAULT_DRAGFREE.read_text())
+                return 0
+            from od.apps.dragfree.run import main as dragfree_main
+            return dragfree_main(args)
         if args.command == "tle":
             from od.apps.tle import main as tle_main
             return tle_main(args)

@@ -28,7 +28,7 @@ from models.propagation.kernel import CompiledForces
 
 from ..output import read_ephemeris_parquet, write_ephemeris_parquet
 from .job import MISSION
-from .parallel import run_tasks
+from ..parallel import run_tasks
 from .truth import load_truth
 
 POSITION_TOL = 0.01         #: m, epoch-position correction below which a whole-arc iteration has settled

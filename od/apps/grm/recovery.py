@@ -389,7 +389,7 @@ def _control_task(job, nominal_folder, base, folder, progress=None):
 def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
     """The recovery against the full truth (its degrees above the estimated set alias into it) and
     against a control truth restricted to the estimated set (the estimator alone), in parallel."""
-    from .parallel import run_tasks
+    from ..parallel import run_tasks
     t_start = time.perf_counter()
     nfig = json.loads((nominal_folder / "stage.json").read_text())["figures"]
     base = adjusted_field(job, nominal_folder)

@@ -17,7 +17,7 @@ import numpy as np
 from models.frames import geodetic_from_itrf
 from models.propagation import UniformTrajectory
 
-from .parallel import run_tasks
+from ..parallel import run_tasks
 from ..output import read_ephemeris_parquet, write_ephemeris_parquet, write_oem
 
 #: Table 3.2: the study's final states at T = 2,757,250.896 s (OSU86F 360x360)

@@ -1,0 +1,143 @@
+"""``report.md`` of ``od dragfree``: Tables 4.6-4.8 beside the study, the attitude law, the adaptive
+switch, the law-off case and the directly integrated mission."""
+from __future__ import annotations
+
+import math
+
+from models.files import atomic_write_text
+
+from .run import STUDY, STUDY_DENSITY, STUDY_DRAG, TABLE_4_8
+
+ROWS = [("imparted velocity [mm/s]", "imparted_velocity_mm_s", "{:.5f}"), ("firings per orbit", "firings", "{:d}"),
+        ("fuel per orbit [kg]", "fuel_kg", "{:.5f}"), ("six-month fuel [kg]", "six_month_kg", "{:.1f}"),
+        ("maximum thrust time [ms]", "max_thrust_ms", "{:.2f}"), ("minimum thrust time [ms]", "min_thrust_ms", "{:.2f}"),
+        ("maximum coast time [s]", "max_coast_s", "{:.3f}"), ("minimum coast time [s]", "min_coast_s", "{:.3f}"),
+        ("total thrust time per orbit [s]", "total_thrust_s", "{:.3f}"),
+        ("maximum estimated drag [um/s^2]", "max_drag_estimate_um_s2", "{:.2f}"),
+        ("minimum estimated drag [um/s^2]", "min_drag_estimate_um_s2", "{:.2f}")]
+
+
+def _fmt(fmt, v):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return fmt.format(int(v)) if fmt == "{:d}" else fmt.format(v)
+
+
+def _cases(summary, activity, variant):
+    return [f for f in summary["cases"].values() if f["activity"] == activity and f["variant"] == variant]
+
+
+def write_report(job, summary, folder):
+    L = ["# GRM drag-free control (seed 003, chapter 4)", "",
+         f"Job `{summary['job']}`. GGM05S to {job.degree}x{job.degree} stands in for OSU86F (Table 4.2's GM and "
+         "radius). Density: Jacchia 1971 / Roberts in an atmosphere co-rotating with the Earth. "
+         f"One revolution is {next(iter(summary['cases'].values()))['revolution_s']:.1f} s; the tables cover the "
+         f"first {job.orbits:g} revolution(s) of each case, the figures {job.figure_orbits:g}.", ""]
+    # density and drag bands
+    L += ["## Density and drag at 160 km (§4.4.2, Figs. 4.8-4.15)", "",
+          "| activity | epoch | F10.7 / 81-day / Kp | density at 160 km [1e-10 kg/m^3] | study | along-track drag on the orbit, "
+          "all fuel levels [um/s^2] | study |", "|---|---|---|---|---|---|---|"]
+    for act in job.activities:
+        b = summary["density_band"][act.name]
+        cs = _cases(summary, act.name, "constant")
+        drag = [min(c["drag_t_um_s2"][0] for c in cs), max(c["drag_t_um_s2"][1] for c in cs)] if cs else [math.nan] * 2
+        sd = STUDY_DENSITY.get(act.name)
+        sg = STUDY_DRAG.get(act.name)
+        L.append(f"| {act.label} | {act.epoch.iso('UTC', 0)} | {b['f107']:.0f} / {b['f107a']:.0f} / {b['kp']:.2f} | "
+                 f"{b['min_160km'] * 1e10:.1f} - {b['max_160km'] * 1e10:.1f} | "
+                 + (f"{sd[0] * 1e10:.1f} - {sd[1] * 1e10:.1f}" if sd else "-") + " | "
+                 f"{drag[1]:.0f} to {drag[0]:.0f} | " + (f"{sg[0] * 1e6:.0f} to {sg[1] * 1e6:.0f}" if sg else "-") + " |")
+    L += ["", "The space weather is the shipped CelesTrak history at each epoch (F10.7 of the day before, its 81-day "
+          "mean, Kp three hours earlier), as the Jacchia-Roberts model reads it; the study used fluxes predicted "
+          "from 1975-1986.  The density on the orbit differs from the 160 km band because the proof mass's radius "
+          "is fixed near 6538 km: its geodetic height runs from 160 km at the equator to 181 km at the poles, "
+          "and J2 moves it by some kilometres.", "", "![density](density_latitude.png)", ""]
+    # Tables 4.6 and 4.7
+    for act in job.activities:
+        cs = _cases(summary, act.name, "constant")
+        st = STUDY.get(act.name)
+        L += [f"## {act.label.capitalize()}: Table {'4.6' if act.name == 'high' else '4.7'}", "",
+              "| | " + " | ".join(f"{c['fuel']} ({c['mass_kg']:.0f} kg) study | this run" for c in cs) + " |",
+              "|---|" + "---|---|" * len(cs)]
+        for label, key, fmt in ROWS:
+            cells = []
+            for k, c in enumerate(cs):
+                sv = st[key][k] if st and key in st and k < len(st[key]) else None
+                cells += [_fmt(fmt, sv), _fmt(fmt, c.get(key))]
+            L.append(f"| {label} | " + " | ".join(cells) + " |")
+        L += ["", "| | " + " | ".join(c["fuel"] for c in cs) + " |", "|---|" + "---|" * len(cs)]
+        for label, fn in (("radial excursion [mm] (study -0.32 to +0.40)", lambda c: "{:+.2f} / {:+.2f}".format(*c["x_r_mm"])),
+                          ("cross-track excursion [mm] (study +-0.60)", lambda c: "{:+.2f} / {:+.2f}".format(*c["x_n_mm"])),
+                          ("along-track excursion [mm]", lambda c: "{:+.2f} / {:+.2f}".format(*c["x_t_mm"])),
+                          ("time-mean along-track position [mm]", lambda c: f"{c['mean_x_t_mm']:+.3f}"),
+                          ("coast apex, mean [mm] (designed -0.5)", lambda c: f"{c['coast_apex_mean_mm']:+.3f}"),
+                          ("pitch after 10 min [deg] (study 0.057 to 0.069)", lambda c: "{:+.3f} / {:+.3f}".format(*c["pitch_deg"])),
+                          ("yaw after 10 min [deg] (study +-3.4)", lambda c: "{:+.2f} / {:+.2f}".format(*c["yaw_deg"])),
+                          ("radial / cross-track firings (study: none)", lambda c: f"{c['radial_firings']} / {c['cross_firings']}"),
+                          ("fore firings", lambda c: f"{c['totals']['fore_firings']}"),
+                          ("run time per orbit [s]", lambda c: f"{c['seconds_per_orbit']:.2f}")):
+            L.append(f"| {label} | " + " | ".join(fn(c) for c in cs) + " |")
+        L += ["", f"![along](along_excursions_{act.name}.png)", f"![phase](along_phase_plane_{act.name}.png)",
+              f"![radial and cross](radial_cross_excursions_{act.name}.png)", f"![drag](drag_{act.name}.png)", ""]
+    # Table 4.8
+    L += ["## Six-month fuel: Table 4.8", "", "| | this run (one orbit x revolutions) | study | Keating et al. 1986 | "
+          "Ray & Jenkins 1981 |", "|---|---|---|---|---|"]
+    for case, act in (("worst", "high"), ("best", "low")):
+        cs = _cases(summary, act, "constant")
+        mine = max(c["six_month_kg"] for c in cs) if case == "worst" and cs else (min(c["six_month_kg"] for c in cs) if cs else math.nan)
+        t = TABLE_4_8[case]
+        L.append(f"| {case} case | {mine:.0f} kg | {t['this report']:.0f} kg | "
+                 + (f"{t['Keating et al. 1986']:.0f} kg" if t["Keating et al. 1986"] else "N.A.")
+                 + f" | {t['Ray & Jenkins 1981']:.0f} kg |")
+    L += ["", "![attitude](attitude_law.png)", ""]
+    # adaptive switch
+    ad = [f for f in summary["cases"].values() if f["variant"] == "adaptive"]
+    if ad:
+        L += ["## Adaptive turn-off switch (beyond the study)", "",
+              "The turn-off velocity is chosen at each firing from the drag just estimated, so that the next coast "
+              "apex falls at x_min: x'_off = -sqrt(2 (x_max - x_min) / (1/(F/m - D) + 1/D)).  Against the constant "
+              "switch of Table 4.4, over the same orbit:", "",
+              "| case | coast time min-max [s] | coast std [s] | firings | fuel per orbit [kg] | coast apex mean "
+              "(range) [mm] | time-mean along-track position [mm] |", "|---|---|---|---|---|---|---|"]
+        for f in ad:
+            c = summary["cases"].get(f["case"].replace("-adaptive", "-constant"))
+            for g, lab in ((c, "constant"), (f, "adaptive")):
+                if g is None:
+                    continue
+                L.append(f"| {g['activity']} {g['fuel']} {lab} | {g['min_coast_s']:.2f} - {g['max_coast_s']:.2f} | "
+                         f"{g['coast_std_s']:.2f} | {g['firings']} | {g['fuel_kg']:.4f} | {g['coast_apex_mean_mm']:+.3f} "
+                         f"({g['coast_apex_range_mm'][0]:+.2f} / {g['coast_apex_range_mm'][1]:+.2f}) | {g['mean_x_t_mm']:+.3f} |")
+        L += ["", "![adaptive](adaptive_switch.png)", ""]
+    off = [f for f in summary["cases"].values() if f["variant"] == "law-off"]
+    if off:
+        f = off[0]
+        n_lat = f["radial_firings"] + f["cross_firings"]
+        P = f["revolution_s"]
+        L += ["## The attitude law switched off", "",
+              f"Case {f['case']}: over {job.law_off['orbits']:g} revolution(s) the radial thrusters fired "
+              f"{f['totals']['radial_firings']} times and the cross-track thrusters {f['totals']['cross_firings']} times "
+              f"(one firing every {job.law_off['orbits'] * P / max(f['totals']['radial_firings'] + f['totals']['cross_firings'], 1):.0f} s on "
+              f"average; the study: every 100 to 200 s), for {f['totals']['lateral_thrust_time_s']:.2f} s of 4 N thrust.  "
+              f"In the first revolution: {n_lat} lateral firings."
+              + (f"  {f['message']}." if f.get("message") else ""), "", "![law off](law_off.png)", ""]
+    if "mission" in summary:
+        L += ["## Six months integrated directly (beyond the study)", "",
+              "The mission from each activity's epoch with the real CelesTrak history day by day, the Sun moving, "
+              "the mass falling with every firing, and the turn-off velocity "
+              + ("scheduled by mass from Table 4.4" if job.mission["switch"] == "scheduled" else "adaptive") + ".", "",
+              "| activity | revolutions | fuel integrated [kg] | one orbit x revolutions (95 % case) [kg] | study [kg] | "
+              "firings | final mass [kg] | lateral / fore firings | run time [s] |", "|---|---|---|---|---|---|---|---|---|"]
+        for name, m in summary["mission"].items():
+            c95 = summary["cases"].get(f"{name}-95pct-constant")
+            ext = c95["fuel_kg"] * m["revolutions"] if c95 else math.nan
+            st = STUDY.get(name, {}).get("six_month_kg", [math.nan])[0]
+            L.append(f"| {name} | {m['simulated_s'] / c95['revolution_s'] if c95 else math.nan:.0f} | {m['fuel_kg']:.1f} | "
+                     f"{ext:.1f} | {st:.1f} | {m['firings']:,} | {m['final_mass_kg']:.1f} | {m['lateral_firings']} / "
+                     f"{m['fore_firings']} | {m['seconds']:.0f} |")
+            if m.get("message"):
+                L.append(f"| | stopped: {m['message']} | | | | | | | |")
+        L += ["", "![mission](mission.png)", ""]
+    L += ["## Cost", "", f"All {len(summary['cases'])} cases: {summary['seconds_cases']:.1f} s wall on {job.workers} "
+          "process(es).  The study: 86 CPU s per revolution on the Cray X-MP/24.", ""]
+    atomic_write_text(folder / "report.md", "\n".join(L) + "\n")
+    return L

@@ -1,0 +1,274 @@
+"""``od dragfree [JOB]``: the drag-free cases of seed 003 chapter 4, the adaptive switch, the
+attitude law switched off, and (``--mission``) the six months integrated directly.
+
+Everything is written into one run folder (``runs/<name>-<stamp>/``), renamed into place only
+when the run has finished: ``results.json`` (every figure), ``report.md``, the PNG figures and
+``cases/<case>.npz`` (the per-step, per-firing and lateral-firing records of each case).
+"""
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from models.ephemeris import DE421Ephemeris
+from models.files import write_json
+from models.gravity import load_field
+from models.spaceweather import celestrak_space_weather, kp_from_ap
+
+from ..output import RunFolder
+from ..parallel import run_tasks
+from . import dynamics as D
+from .simulation import DragFreeSimulation, Environment, orbit_figures, orbit_period
+
+#: seed 003, Tables 4.6-4.8 (per fuel level 95 %, 50 %, 5 %)
+STUDY = {
+    "high": {"imparted_velocity_mm_s": [-0.30795, -0.35244, -0.43695], "firings": [423, 484, 583],
+             "fuel_kg": [0.35749, 0.35741, 0.35767], "six_month_kg": [1055.7, 1055.5, 1056.3],
+             "max_thrust_ms": [105.01, 91.76, 76.24], "min_thrust_ms": [104.06, 90.93, 75.53],
+             "max_coast_s": [19.392, 16.942, 14.075], "min_coast_s": [7.591, 6.248, 5.347],
+             "total_thrust_s": [43.793, 43.783, 43.815], "max_drag_estimate_um_s2": [86.140, 112.82, 163.44],
+             "min_drag_estimate_um_s2": [31.781, 41.624, 60.302]},
+    "low": {"imparted_velocity_mm_s": [-0.23957, -0.27417, -0.32999], "firings": [395, 451, 543],
+            "fuel_kg": [0.25839, 0.25850, 0.25857], "six_month_kg": [763.07, 763.39, 763.60],
+            "max_thrust_ms": [81.84, 71.51, 59.42], "min_thrust_ms": [81.19, 69.94, 58.94],
+            "max_coast_s": [24.959, 21.813, 18.134], "min_coast_s": [7.058, 6.167, 5.123],
+            "total_thrust_s": [31.653, 31.667, 31.675], "max_drag_estimate_um_s2": [67.889, 88.916, 128.81],
+            "min_drag_estimate_um_s2": [19.192, 25.136, 36.416]},
+}
+STUDY_DENSITY = {"high": (6e-10, 17e-10), "low": (3.5e-10, 11.5e-10)}          # kg/m^3 at 160 km (§4.4.2)
+STUDY_DRAG = {"high": (-30e-6, -180e-6), "low": (-20e-6, -140e-6)}             # along-track, m/s^2
+TABLE_4_8 = {"worst": {"this report": 1056.0, "Keating et al. 1986": 1051.0, "Ray & Jenkins 1981": 986.0},
+             "best": {"this report": 763.0, "Keating et al. 1986": None, "Ray & Jenkins 1981": 566.0}}
+
+
+@functools.lru_cache(maxsize=4)
+def _field(name, degree, gm, radius):
+    # Table 4.2's constants with the file's coefficients (the study states its own constants)
+    return load_field(name, degree).with_constants(gm, radius)
+
+
+def weather_table(act, span_s: float) -> np.ndarray:
+    """Rows (t, F10.7, F10.7 81-day mean, Kp) every 3 h over [0, span]: the CelesTrak history as the
+    Jacchia-Roberts model reads it (F10.7 of the previous day, Kp 3 h earlier), or the fixed values."""
+    if isinstance(act.weather, dict):
+        w = act.weather
+        return np.array([[0.0, w["f107"], w["f107a"], kp_from_ap(w["ap"])]])
+    sw = celestrak_space_weather()
+    mjd0 = float(act.epoch.mjd("UTC"))
+    first = math.floor(mjd0 * 8.0) / 8.0                    # the 3-hour boundary at or before the epoch
+    rows = []
+    k = 0
+    while True:
+        mjd = first + k / 8.0
+        t = (mjd - mjd0) * 86400.0
+        f107, f107a, _ = sw.at(mjd)
+        rows.append([t, f107, f107a, sw.kp_at(mjd - 0.125)])
+        if t > span_s:
+            break
+        k += 1
+    return np.array(rows)
+
+
+def sun_table(act, span_s: float) -> np.ndarray:
+    """Rows (t, unit vector to the Sun, GCRF) from DE421, daily over the span (one row for a day or less)."""
+    eph = DE421Ephemeris(act.epoch)
+    ts = [0.0] if span_s <= 86400.0 else list(np.arange(0.0, span_s + 86400.0, 86400.0))
+    rows = []
+    for t in ts:
+        s = eph.sun(float(t))
+        rows.append([t, *(s / np.linalg.norm(s))])
+    return np.array(rows)
+
+
+def environment(job, act, span_s: float) -> Environment:
+    import erfa
+    f = _field(job.gravity, job.degree, job.gm, job.radius)
+    j1, j2 = act.epoch.jd("UTC")
+    return Environment(act.epoch, f.gm, f.radius, f.degree, f.order, f.tables, float(erfa.gmst82(j1, j2)), job.omega,
+                       sun_table(act, span_s), weather_table(act, span_s))
+
+
+def simulation(job, case, span_s: float, compiled: bool = True) -> DragFreeSimulation:
+    return DragFreeSimulation(environment(job, case.activity, span_s), case.physical, job.r0, job.v0, compiled)
+
+
+def run_case(job, case, progress=None) -> dict:
+    """One case over ``case.orbits`` revolutions: the Table 4.6/4.7 figures of its first ``job.orbits``,
+    its excursion and attitude ranges, and the records for the figures."""
+    P = orbit_period(job.gm, job.r0, job.v0)
+    span = case.orbits * P
+    sim = simulation(job, case, span)
+    t0 = time.perf_counter()
+    out = sim.run(span, progress=progress)
+    seconds = time.perf_counter() - t0
+    st = out["steps"]
+    fig = orbit_figures(out["cycles"], out["lateral"], 0.0, job.orbits * P, sim.mdot)
+    one = st[:, 0] < job.orbits * P
+    s1 = st[one]
+    cols = {c: i for i, c in enumerate(D.REC_COLUMNS)}
+
+    def rng(name, scale):
+        v = s1[:, cols[name]] * scale
+        return [float(v.min()), float(v.max())] if v.size else [math.nan, math.nan]
+
+    # the attitude after the start-up transient (the study's figures settle within the first minutes)
+    settled = s1[s1[:, 0] > 600.0] if s1.shape[0] else s1
+    fig.update({
+        "case": case.key, "activity": case.activity.name, "fuel": case.fuel, "variant": case.variant,
+        "mass_kg": case.physical.mass, "revolution_s": P, "seconds": seconds,
+        "seconds_per_orbit": seconds / case.orbits,
+        "status": out["status"], "message": sim.status_message(),
+        "x_r_mm": rng("x_r", 1e3), "x_t_mm": rng("x_t", 1e3), "x_n_mm": rng("x_n", 1e3),
+        "xd_r_um_s": rng("xd_r", 1e6), "xd_n_um_s": rng("xd_n", 1e6),
+        "pitch_deg": [float(np.degrees(settled[:, cols["alpha"]]).min()), float(np.degrees(settled[:, cols["alpha"]]).max())]
+        if settled.size else [math.nan, math.nan],
+        "yaw_deg": [float(np.degrees(settled[:, cols["beta"]]).min()), float(np.degrees(settled[:, cols["beta"]]).max())]
+        if settled.size else [math.nan, math.nan],
+        "density": rng("density", 1.0), "drag_t_um_s2": rng("drag_t", 1e6),
+        "drag_r_um_s2": rng("drag_r", 1e6), "drag_n_um_s2": rng("drag_n", 1e6),
+        "mean_x_t_mm": float(_time_mean(s1[:, 0], s1[:, cols["x_t"]]) * 1e3) if s1.shape[0] > 1 else math.nan,
+        "totals": sim.totals(),
+    })
+    fig["six_month_kg"] = fig.get("fuel_kg", math.nan) * job.revolutions_six_months
+    return {"figures": fig, "steps": st, "cycles": out["cycles"], "lateral": out["lateral"]}
+
+
+def _time_mean(t, x):
+    dt = np.diff(t)
+    return float(np.sum(0.5 * (x[1:] + x[:-1]) * dt) / np.sum(dt))
+
+
+def run_mission(job, act, progress=None) -> dict:
+    """The six months integrated directly: one activity's real space-weather history from its epoch,
+    the mass falling with the fuel, the turn-off velocity scheduled by mass (Table 4.4) or adaptive;
+    per-segment totals."""
+    P = orbit_period(job.gm, job.r0, job.v0)
+    span = job.mission["revolutions"] * P
+    from dataclasses import replace
+    k0 = 0
+    phys = replace(job.physical, mass=job.mission["start_mass"], xdot_off=job.turn_off_schedule(act, job.mission["start_mass"]),
+                   adaptive=job.mission["switch"] == "adaptive")
+    sim = DragFreeSimulation(environment(job, act, span), phys, job.r0, job.v0)
+    seg = job.mission["segment_days"] * 86400.0
+    rows = []
+    t0 = time.perf_counter()
+    last = sim.totals()
+    while sim.t < span - 1e-6 and sim.ctl[D.C_STATUS] == D.STATUS_OK:
+        if job.mission["switch"] == "scheduled":
+            sim.par[D.P_XDOT_OFF] = job.turn_off_schedule(act, sim.ctl[D.C_MASS])
+        a = sim.t
+        out = sim.run(min(seg, span - sim.t), record=False, chunk=seg)
+        now = sim.totals()
+        c = out["cycles"]
+        rows.append([a, sim.t, now["mass_kg"], now["fuel_kg"] - last["fuel_kg"], now["firings"] - last["firings"],
+                     now["thrust_time_s"] - last["thrust_time_s"],
+                     float(c[1:, 1].min()) if c.shape[0] > 1 else math.nan,
+                     float(c[1:, 1].max()) if c.shape[0] > 1 else math.nan,
+                     float(np.mean(c[:, 3])) if c.shape[0] else math.nan, sim.par[D.P_XDOT_OFF],
+                     (now["radial_firings"] + now["cross_firings"]) - (last["radial_firings"] + last["cross_firings"]),
+                     now["fore_firings"] - last["fore_firings"]])
+        last = now
+        k0 += 1
+        if progress is not None:
+            progress(sim.t)
+    seconds = time.perf_counter() - t0
+    rows = np.array(rows)
+    totals = sim.totals()
+    return {"activity": act.name, "epoch": act.epoch.iso("UTC") if hasattr(act.epoch, "iso") else str(act.epoch),
+            "revolutions": job.mission["revolutions"], "switch": job.mission["switch"], "seconds": seconds,
+            "seconds_per_orbit": seconds / max(sim.t / P, 1e-9), "status": int(sim.ctl[D.C_STATUS]),
+            "message": sim.status_message(), "fuel_kg": totals["fuel_kg"], "final_mass_kg": totals["mass_kg"],
+            "firings": totals["firings"], "thrust_time_s": totals["thrust_time_s"],
+            "lateral_firings": totals["radial_firings"] + totals["cross_firings"], "fore_firings": totals["fore_firings"],
+            "simulated_s": sim.t, "segments": rows.tolist(),
+            "segment_columns": ["t0", "t1", "mass_kg", "fuel_kg", "firings", "thrust_time_s", "min_coast_s",
+                                "max_coast_s", "mean_drag_estimate", "xdot_off", "lateral_firings", "fore_firings"]}
+
+
+def _case_task(job, case, progress=None):
+    return run_case(job, case, progress)
+
+
+def _mission_task(job, act, progress=None):
+    return run_mission(job, act, progress)
+
+
+def run_all(job, folder: Path, mission: bool = False, quiet: bool = True) -> dict:
+    """Every case of the job (constant switch, adaptive switch, the law-off case), the mission when
+    asked, the figures and the report, into ``folder``."""
+    from . import figures, report
+    cases = job.cases("constant")
+    if job.adaptive:
+        cases += job.cases("adaptive")
+    if job.law_off["enabled"]:
+        cases.append(job.law_off_case())
+    t0 = time.perf_counter()
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=len(cases), desc="dragfree cases", leave=False)
+    results = []
+    for k in range(0, len(cases), max(job.workers, 1)):
+        chunk = cases[k:k + max(job.workers, 1)]
+        results += run_tasks([(c.key, _case_task, (job, c)) for c in chunk], job.workers)
+        if bar is not None:
+            bar.update(len(chunk))
+    if bar is not None:
+        bar.close()
+    wall_cases = time.perf_counter() - t0
+    (folder / "cases").mkdir(exist_ok=True)
+    for c, r in zip(cases, results):
+        np.savez_compressed(folder / "cases" / f"{c.key}.npz", steps=r["steps"], cycles=r["cycles"], lateral=r["lateral"],
+                            step_columns=np.array(D.REC_COLUMNS), cycle_columns=np.array(D.CYCLE_COLUMNS),
+                            lateral_columns=np.array(D.LATERAL_COLUMNS))
+    summary = {"job": str(job.path), "cases": {c.key: r["figures"] for c, r in zip(cases, results)},
+               "seconds_cases": wall_cases, "study": STUDY, "density_band": figures.density_band(job)}
+    if mission:
+        t1 = time.perf_counter()
+        prog = None
+        if not quiet:
+            from tqdm import tqdm
+            P = orbit_period(job.gm, job.r0, job.v0)
+            mbar = tqdm(total=round(job.mission["revolutions"] * P / 86400.0, 1), unit="day", desc="dragfree mission",
+                        leave=False)
+
+            def prog(t):
+                mbar.n = round(t / 86400.0, 1)
+                mbar.refresh()
+        res = run_tasks([(f"mission {a.name}", _mission_task, (job, a)) for a in job.activities], job.workers, prog)
+        summary["mission"] = {r["activity"]: r for r in res}
+        summary["seconds_mission"] = time.perf_counter() - t1
+    figures.all_figures(job, summary, {c.key: r for c, r in zip(cases, results)}, folder)
+    write_json(folder / "results.json", summary)
+    report.write_report(job, summary, folder)
+    return summary
+
+
+def main(args) -> int:
+    from .job import load_dragfree_job
+    job = load_dragfree_job(args.job)
+    mission = bool(args.mission or job.mission["enabled"])
+    base = Path(args.output) if args.output else job.output_dir
+    with RunFolder(base, job.name) as run:
+        summary = run_all(job, run.path, mission=mission, quiet=args.quiet)
+    failed = {k: f["message"] for k, f in summary["cases"].items() if f.get("message")}
+    for k, m in failed.items():
+        print(f"od dragfree: case {k}: {m}", file=sys.stderr)
+    for k, m in summary.get("mission", {}).items():
+        if m.get("message"):
+            print(f"od dragfree: mission {k}: {m['message']}", file=sys.stderr)
+    print(f"od dragfree: {len(summary['cases'])} cases in {summary['seconds_cases']:.1f} s"
+          + (f", mission in {summary['seconds_mission']:.0f} s" if "mission" in summary else "")
+          + f" -> {run.final}")
+    print(f"report: {run.final / 'report.md'}")
+    return 1 if failed or any(m.get("message") for m in summary.get("mission", {}).values()) else 0
+
+
+def load_results(folder) -> dict:
+    return json.loads((Path(folder) / "results.json").read_text())
