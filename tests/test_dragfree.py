@@ -228,3 +228,18 @@ def test_bad_job_keys_are_named(tmp_path, capsys, change, key):
     err = capsys.readouterr().err
     assert key in err and "Traceback" not in err
     assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())
+
+
+def test_weather_and_sun_tables_are_read_at_the_right_rows():
+    sw = np.array([[0.0, 100.0, 90.0, 1.0], [10800.0, 110.0, 91.0, 2.0], [21600.0, 120.0, 92.0, 3.0]])
+    assert D._lookup_weather(sw, -5.0)[0] == 100.0
+    assert D._lookup_weather(sw, 10799.0)[0] == 100.0 and D._lookup_weather(sw, 10800.0)[0] == 110.0
+    assert D._lookup_weather(sw, 1e9)[2] == 3.0
+    sun = np.array([[0.0, 1.0, 0.0, 0.0], [86400.0, 0.0, 1.0, 0.0]])
+    out = np.empty(3)
+    D._sun_direction(sun, 43200.0, out)
+    assert np.allclose(out, [0.5, 0.5, 0.0])
+    D._sun_direction(sun, 2e5, out)
+    assert np.allclose(out, [0.0, 1.0, 0.0])
+    D._sun_direction(sun[:1], 2e5, out)
+    assert np.allclose(out, [1.0, 0.0, 0.0])

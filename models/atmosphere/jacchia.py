@@ -99,8 +99,9 @@ def _gravity(z):
 
 
 @kernel_jit
-def _mixing_integral(a, b, tx, tinf):
-    """Integral of M g / (R T) [1/km] from a to b km (Gauss-Legendre)."""
+def _hydrostatic_integral(a, b, tx, tinf, mixed):
+    """Integral from a to b km (Gauss-Legendre) of g / (R T) [mol/(g km)], times the mean molecular
+    mass M(z) when ``mixed`` (the 90-100 km mixing region: then dimensionless per km)."""
     if b <= a:
         return 0.0
     h = 0.5 * (b - a)
@@ -108,21 +109,8 @@ def _mixing_integral(a, b, tx, tinf):
     s = 0.0
     for k in range(_GL_X.size):
         zz = m + h * _GL_X[k]
-        s += _GL_W[k] * _poly(zz, _MOL) * 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
-    return h * s
-
-
-@kernel_jit
-def _diffusion_integral(a, b, tx, tinf):
-    """Integral of g / (R T) [mol/(g km)] from a to b km (Gauss-Legendre)."""
-    if b <= a:
-        return 0.0
-    h = 0.5 * (b - a)
-    m = 0.5 * (b + a)
-    s = 0.0
-    for k in range(_GL_X.size):
-        zz = m + h * _GL_X[k]
-        s += _GL_W[k] * 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
+        f = 1e-3 * _gravity(zz) / (RSTAR * temperature(zz, tx, tinf)) * 1e3
+        s += _GL_W[k] * (f * _poly(zz, _MOL) if mixed else f)
     return h * s
 
 
@@ -132,12 +120,12 @@ def _density_below_125(z, tx, tinf):
     if z <= 100.0:
         m = _poly(z, _MOL)
         m1 = _poly(Z1, _MOL)
-        return RHO1 * m / m1 * T1 / temperature(z, tx, tinf) * math.exp(-_mixing_integral(Z1, z, tx, tinf))
+        return RHO1 * m / m1 * T1 / temperature(z, tx, tinf) * math.exp(-_hydrostatic_integral(Z1, z, tx, tinf, True))
     rho100 = RHO1 * _poly(100.0, _MOL) / _poly(Z1, _MOL) * T1 / temperature(100.0, tx, tinf) * \
-        math.exp(-_mixing_integral(Z1, 100.0, tx, tinf))
+        math.exp(-_hydrostatic_integral(Z1, 100.0, tx, tinf, True))
     t100 = temperature(100.0, tx, tinf)
     tz = temperature(z, tx, tinf)
-    g_int = _diffusion_integral(100.0, z, tx, tinf)
+    g_int = _hydrostatic_integral(100.0, z, tx, tinf, False)
     rho = 0.0
     for i in range(5):
         rho += rho100 * MASS[i] / M0 * MU[i] * (t100 / tz) ** (1.0 + ALPHA[i]) * math.exp(-MASS[i] * g_int)

@@ -244,6 +244,32 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
     return model
 
 
+def read_study_job(p: Path, schema: dict, required, overrides: dict | None = None) -> dict:
+    """A study job's tables, checked against ``schema`` ({table: {key: (type, required)}}, or None for a
+    table of named sub-tables checked by the caller): unknown tables and keys, wrong types and missing
+    ``required`` tables are refused with the key named.  ``overrides`` {"table.key": value} replace
+    the file's values first."""
+    raw = read_toml(p)
+    for key, value in (overrides or {}).items():
+        table, _, name = key.partition(".")
+        if not name or table not in schema or schema[table] is None:
+            raise JobError(f"override {key!r}: expected 'table.key' with table one of "
+                           f"{', '.join(k for k, v in schema.items() if v is not None)}")
+        raw.setdefault(table, {})[name] = value
+    for k in raw:
+        if k not in schema:
+            raise JobError(f"{p}: unknown table '{k}'; allowed: {', '.join(schema)}")
+    for k, sch in schema.items():
+        if sch is not None and k in raw:
+            if not isinstance(raw[k], dict):
+                raise JobError(f"{p}: '{k}' must be a table")
+            check_table(raw[k], sch, k, p)
+    for k in required:
+        if k not in raw:
+            raise JobError(f"{p}: missing table '[{k}]'")
+    return raw
+
+
 def read_toml(p: Path) -> dict:
     """A job file's TOML table; a missing file or a syntax error is a JobError naming the file."""
     try:

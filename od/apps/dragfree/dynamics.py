@@ -91,41 +91,29 @@ LATERAL_COLUMNS = ("t_on", "axis", "thrust_time", "x", "xd")
 
 
 @kernel_jit
+def _row_before(tab, t):
+    """Index of the last row of ``tab`` whose time (column 0) is <= t (0 before the first)."""
+    k = np.searchsorted(tab[:, 0], t, side="right") - 1
+    return max(0, min(k, tab.shape[0] - 1))
+
+
+@kernel_jit
 def _lookup_weather(sw, t):
     """(F10.7, F10.7 81-day mean, Kp) of the table row holding t (rows: t, f107, f107a, kp; step function)."""
-    n = sw.shape[0]
-    if n == 1 or t <= sw[0, 0]:
-        return sw[0, 1], sw[0, 2], sw[0, 3]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if sw[mid, 0] <= t:
-            lo = mid
-        else:
-            hi = mid
-    k = hi if sw[hi, 0] <= t else lo
+    k = _row_before(sw, t)
     return sw[k, 1], sw[k, 2], sw[k, 3]
 
 
 @kernel_jit
 def _sun_direction(sun, t, out):
-    """Sun unit vector (GCRF), linear interpolation of the rows (t, ux, uy, uz)."""
+    """Sun unit vector (GCRF), linear interpolation of the rows (t, ux, uy, uz); constant with one row."""
     n = sun.shape[0]
-    if n == 1 or t <= sun[0, 0]:
-        k, w = 0, 0.0
-    elif t >= sun[n - 1, 0]:
-        k, w = n - 2, 1.0
-    else:
-        k = min(int((t - sun[0, 0]) / (sun[1, 0] - sun[0, 0])), n - 2)
-        while k > 0 and sun[k, 0] > t:
-            k -= 1
-        while k < n - 2 and sun[k + 1, 0] <= t:
-            k += 1
-        w = (t - sun[k, 0]) / (sun[k + 1, 0] - sun[k, 0])
+    k = min(_row_before(sun, t), max(n - 2, 0))
     if n == 1:
         for i in range(3):
             out[i] = sun[0, 1 + i]
         return
+    w = min(max((t - sun[k, 0]) / (sun[k + 1, 0] - sun[k, 0]), 0.0), 1.0)
     for i in range(3):
         out[i] = (1.0 - w) * sun[k, 1 + i] + w * sun[k + 1, 1 + i]
 

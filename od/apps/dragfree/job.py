@@ -16,7 +16,7 @@ import numpy as np
 from models.files import DATA_DIR
 from models.time import Epoch
 
-from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
+from ..jobs import NUMBER, JobError, check_table, checked_name, read_study_job
 from .simulation import Physical
 
 DEFAULT_DRAGFREE = DATA_DIR / "jobs" / "dragfree.toml"
@@ -138,24 +138,7 @@ def load_dragfree_job(path=None, overrides: dict | None = None) -> DragFreeJob:
 
     ``overrides``: {"table.key": value} replacing the file's values before the checks."""
     p = Path(path) if path is not None else DEFAULT_DRAGFREE
-    raw = read_toml(p)
-    for key, value in (overrides or {}).items():
-        table, _, name = key.partition(".")
-        if not name or table not in SCHEMA or SCHEMA[table] is None:
-            raise JobError(f"override {key!r}: expected 'table.key' with table one of "
-                           f"{', '.join(k for k, v in SCHEMA.items() if v is not None)}")
-        raw.setdefault(table, {})[name] = value
-    for k in raw:
-        if k not in SCHEMA:
-            raise JobError(f"{p}: unknown table '{k}'; allowed: {', '.join(SCHEMA)}")
-    for k, schema in SCHEMA.items():
-        if schema is not None and k in raw:
-            if not isinstance(raw[k], dict):
-                raise JobError(f"{p}: '{k}' must be a table")
-            check_table(raw[k], schema, k, p)
-    for k in ("orbit", "activity", "fuel"):
-        if k not in raw:
-            raise JobError(f"{p}: missing table '[{k}]'")
+    raw = read_study_job(p, SCHEMA, ("orbit", "activity", "fuel"), overrides)
     st, orb, sat, ctl = raw.get("study", {}), raw["orbit"], raw.get("satellite", {}), raw.get("control", {})
     r0, v0 = _vector(orb["r"], 3, "orbit.r", p), _vector(orb["v"], 3, "orbit.v", p)
     if not 6.4e6 < np.linalg.norm(r0) < 8e6:

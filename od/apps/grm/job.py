@@ -23,7 +23,7 @@ from models.gravity import GravityField, load_field
 from models.propagation import Propagator
 from models.time import Epoch
 
-from ..jobs import NUMBER, JobError, check_table, checked_name, read_toml
+from ..jobs import NUMBER, JobError, check_table, checked_name, read_study_job
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
@@ -202,24 +202,7 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     ``overrides``: {"table.key": value} replacing the file's values before the checks (a shortened
     arc for a notebook: {"study.duration_days": 0.25, "truth.degree": 60})."""
     p = Path(path) if path is not None else DEFAULT_GRM
-    raw = read_toml(p)
-    for key, value in (overrides or {}).items():
-        table, _, name = key.partition(".")
-        if not name or table not in SCHEMA or SCHEMA[table] is None:
-            raise JobError(f"override {key!r}: expected 'table.key' with table one of "
-                           f"{', '.join(k for k, v in SCHEMA.items() if v is not None)}")
-        raw.setdefault(table, {})[name] = value
-    for k in raw:
-        if k not in SCHEMA:
-            raise JobError(f"{p}: unknown table '{k}'; allowed: {', '.join(SCHEMA)}")
-    for k, schema in SCHEMA.items():
-        if schema is not None and k in raw:
-            if not isinstance(raw[k], dict):
-                raise JobError(f"{p}: '{k}' must be a table")
-            check_table(raw[k], schema, k, p)
-    for k in ("study", "truth", "nominal"):
-        if k not in raw:
-            raise JobError(f"{p}: missing table '[{k}]'")
+    raw = read_study_job(p, SCHEMA, ("study", "truth", "nominal"), overrides)
     st = raw["study"]
     try:
         epoch = Epoch(st["epoch"])
