@@ -243,3 +243,21 @@ def test_weather_and_sun_tables_are_read_at_the_right_rows():
     assert np.allclose(out, [0.0, 1.0, 0.0])
     D._sun_direction(sun[:1], 2e5, out)
     assert np.allclose(out, [1.0, 0.0, 0.0])
+
+
+def test_mission_segments_carry_the_state_and_the_fuel():
+    """The direct mission in segments: the fuel of the segments adds up, the mass falls by it, the
+    turn-off velocity follows Table 4.4 by mass, and the cycle continues across segment joins."""
+    from od.apps.dragfree.run import run_mission
+    job = load_dragfree_job(overrides={"mission.revolutions": 0.12, "mission.segment_days": 0.002})
+    act = job.activities[0]
+    m = run_mission(job, act)
+    seg = np.array(m["segments"])
+    assert seg.shape[0] >= 3 and m["status"] == D.STATUS_OK
+    assert np.sum(seg[:, 3]) == pytest.approx(m["fuel_kg"], rel=1e-12)
+    assert m["final_mass_kg"] == pytest.approx(job.mission["start_mass"] - m["fuel_kg"], rel=1e-12)
+    assert seg[0, 9] == pytest.approx(job.turn_off_schedule(act, job.mission["start_mass"]))
+    assert job.turn_off_schedule(act, 2034.0) == pytest.approx(-0.352e-3)
+    # the fuel rate matches the one-orbit case's
+    one = run_case(job, replace(high_case(job), orbits=0.12))["figures"]["totals"]["fuel_kg"]
+    assert m["fuel_kg"] == pytest.approx(one, rel=0.02)

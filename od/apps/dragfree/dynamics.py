@@ -40,8 +40,10 @@ The along-track controller is §4.6's steps 1-15:
 The ball reaching x_max with no prediction turns the thrusters on at once; the ball reaching
 the aft deadband (-1 mm) fires the fore thrusters until it stops; the radial and cross-track
 thrusters fire only if the ball reaches their +-1 mm deadbands moving outwards, until it moves
-inwards at |x| / ``lateral_return_s``.  Fuel is F / (g0 Isp) per second of firing, and the mass
-falls with it.
+inwards: at |x| / ``lateral_return_s`` the first time, then at the speed that puts the apex half a
+deadband beyond the centre for the disturbance measured since the last firing on that side (its
+inward speed turned into the outward one over the time between).  Fuel is F / (g0 Isp) per second
+of firing, and the mass falls with it.
 
 Everything runs in one compiled loop (:func:`simulate_chunk`), resumable chunk by chunk; its
 interpreted ``py_func`` is the readable reference, and the tests compare the two, and the direct
@@ -72,7 +74,8 @@ C_HAVE, C_T_ON, C_XD_ON, C_D, C_XD_OFF_PREV = range(10, 15)
 C_T_OFF, C_SIGN_AT, C_MASS, C_T_OFF_R, C_SIGN_R, C_T_OFF_N, C_SIGN_N, C_ALPHA, C_BETA = range(15, 24)
 C_APEX, C_STATUS, C_XD_OFF_CMD, C_T_START, C_XD_ON_MEAS, C_FUEL, C_THRUST_TIME, C_FIRINGS = range(24, 32)
 C_FIRINGS_R, C_FIRINGS_N, C_FIRINGS_FORE, C_T_COAST, C_X_ON_MEAS, C_LAT_TIME = range(32, 38)
-N_CTL = 38
+C_LAT_END_R, C_LAT_END_N, C_LAT_SIDE_R, C_LAT_SIDE_N, C_LAT_V_R, C_LAT_V_N = range(38, 44)
+N_CTL = 44
 
 PHASE_COAST, PHASE_THRUST = 0.0, 1.0
 #: s, the longest firing the controller commands: eq. 4.21 gives more (or a negative time) only when
@@ -390,9 +393,22 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
                 ctl[sc] = 0.0                                   # the firing's fuel was counted at its start
             if ctl[sc] == 0.0 and abs(x[ax]) >= par[P_LAT_DB] and x[ax] * x[3 + ax] > 0.0:
                 a_l = par[P_F_LAT] / mass
-                dur = (abs(x[3 + ax]) + abs(x[ax]) / par[P_LAT_RETURN]) / a_l
-                ctl[sc] = 1.0 if x[ax] > 0.0 else -1.0          # eps'' = -f: push the satellite towards the ball
+                side = 1.0 if x[ax] > 0.0 else -1.0
+                ce = C_LAT_END_R if ax == 0 else C_LAT_END_N
+                cs = C_LAT_SIDE_R if ax == 0 else C_LAT_SIDE_N
+                cv = C_LAT_V_R if ax == 0 else C_LAT_V_N
+                v_in = abs(x[ax]) / par[P_LAT_RETURN]
+                if ctl[cs] == side and t > ctl[ce]:
+                    # the disturbance turned the last inward speed into this outward one: aim the apex
+                    # half a deadband beyond the centre
+                    a_dist = (ctl[cv] + abs(x[3 + ax])) / (t - ctl[ce])
+                    v_in = min(math.sqrt(2.0 * a_dist * (abs(x[ax]) + 0.5 * par[P_LAT_DB])), 1e-3)
+                dur = (abs(x[3 + ax]) + v_in) / a_l
+                ctl[sc] = side                                   # eps'' = -f: push the satellite towards the ball
                 ctl[tc] = t + dur
+                ctl[ce] = t + dur
+                ctl[cs] = side
+                ctl[cv] = v_in
                 fuel = par[P_MDOT_LAT] * dur
                 ctl[C_MASS] -= fuel
                 ctl[C_FUEL] += fuel

@@ -35,23 +35,38 @@ def write_report(job, summary, folder):
          f"first {job.orbits:g} revolution(s) of each case, the figures {job.figure_orbits:g}.", ""]
     # density and drag bands
     L += ["## Density and drag at 160 km (§4.4.2, Figs. 4.8-4.15)", "",
-          "| activity | epoch | F10.7 / 81-day / Kp | density at 160 km [1e-10 kg/m^3] | study | along-track drag on the orbit, "
-          "all fuel levels [um/s^2] | study |", "|---|---|---|---|---|---|---|"]
+          "| activity | epoch | F10.7 / 81-day / Kp | density at 160 km, all latitudes, day and night side "
+          "[1e-10 kg/m^3] | density on the drag-free orbit | study's band at 160 km | along-track drag on the orbit, all "
+          "fuel levels [um/s^2] | study | eq. 4.9 with the study's band, 95 % and 5 % fuel |", "|---|---|---|---|---|---|---|---|---|"]
+    p = job.physical
     for act in job.activities:
         b = summary["density_band"][act.name]
         cs = _cases(summary, act.name, "constant")
         drag = [min(c["drag_t_um_s2"][0] for c in cs), max(c["drag_t_um_s2"][1] for c in cs)] if cs else [math.nan] * 2
+        dens = [min(c["density"][0] for c in cs), max(c["density"][1] for c in cs)] if cs else [math.nan] * 2
         sd = STUDY_DENSITY.get(act.name)
         sg = STUDY_DRAG.get(act.name)
+        implied = "-"
+        if sd:
+            v2 = 7.81e3 ** 2                       # m^2/s^2: the speed relative to the co-rotating atmosphere
+            k = [0.5 * p.cd * p.area / m * v2 for m in (max(job.fuel_mass), min(job.fuel_mass))]
+            implied = f"{k[0] * sd[0] * 1e6:.0f}-{k[0] * sd[1] * 1e6:.0f}; {k[1] * sd[0] * 1e6:.0f}-{k[1] * sd[1] * 1e6:.0f}"
         L.append(f"| {act.label} | {act.epoch.iso('UTC', 0)} | {b['f107']:.0f} / {b['f107a']:.0f} / {b['kp']:.2f} | "
-                 f"{b['min_160km'] * 1e10:.1f} - {b['max_160km'] * 1e10:.1f} | "
+                 f"{b['min_160km'] * 1e10:.1f} - {b['max_160km'] * 1e10:.1f} | {dens[0] * 1e10:.1f} - {dens[1] * 1e10:.1f} | "
                  + (f"{sd[0] * 1e10:.1f} - {sd[1] * 1e10:.1f}" if sd else "-") + " | "
-                 f"{drag[1]:.0f} to {drag[0]:.0f} | " + (f"{sg[0] * 1e6:.0f} to {sg[1] * 1e6:.0f}" if sg else "-") + " |")
-    L += ["", "The space weather is the shipped CelesTrak history at each epoch (F10.7 of the day before, its 81-day "
-          "mean, Kp three hours earlier), as the Jacchia-Roberts model reads it; the study used fluxes predicted "
-          "from 1975-1986.  The density on the orbit differs from the 160 km band because the proof mass's radius "
-          "is fixed near 6538 km: its geodetic height runs from 160 km at the equator to 181 km at the poles, "
-          "and J2 moves it by some kilometres.", "", "![density](density_latitude.png)", ""]
+                 f"{-drag[1]:.0f} to {-drag[0]:.0f} | " + (f"{-sg[0] * 1e6:.0f} to {-sg[1] * 1e6:.0f}" if sg else "-")
+                 + f" | {implied} |")
+    L += ["", "Space weather: " + "; ".join(
+        f"{a.name}: " + ("the shipped CelesTrak history at the epoch (F10.7 of the day before, its 81-day mean, Kp "
+                         "three hours earlier, as the Jacchia-Roberts model reads it)" if a.weather == "celestrak"
+                         else f"fixed F10.7 {a.weather['f107']:g}, 81-day {a.weather['f107a']:g}, Ap {a.weather['ap']:g}")
+        for a in job.activities) + ".  The study used fluxes predicted from 1975-1986.", "",
+          "At a fixed 160 km the density varies little with latitude and local time; on the orbit it varies by a "
+          "factor of 2-3 because the proof mass's radius stays near 6538 km: its geodetic height is 160 km at the "
+          "equator and 181 km at the poles, so drag peaks over the equator, as the study's Figs. 4.10-4.15 show.  "
+          "The study's drag figures are about a quarter above what eq. 4.9 (C_D 3.5, S 1.06 m^2) gives for its own "
+          "density band (last column), so no one space weather reproduces both; the drag decides the fuel.", "",
+          "![density](density_latitude.png)", ""]
     # Tables 4.6 and 4.7
     for act in job.activities:
         cs = _cases(summary, act.name, "constant")
@@ -111,14 +126,19 @@ def write_report(job, summary, folder):
     off = [f for f in summary["cases"].values() if f["variant"] == "law-off"]
     if off:
         f = off[0]
-        n_lat = f["radial_firings"] + f["cross_firings"]
-        P = f["revolution_s"]
+        tot = f["totals"]
+
+        def interval(name):
+            v = f.get(f"{name}_interval_s")
+            return f"median {v[0]:.0f} s (10-90 %: {v[1]:.0f}-{v[2]:.0f} s)" if v else "-"
         L += ["## The attitude law switched off", "",
-              f"Case {f['case']}: over {job.law_off['orbits']:g} revolution(s) the radial thrusters fired "
-              f"{f['totals']['radial_firings']} times and the cross-track thrusters {f['totals']['cross_firings']} times "
-              f"(one firing every {job.law_off['orbits'] * P / max(f['totals']['radial_firings'] + f['totals']['cross_firings'], 1):.0f} s on "
-              f"average; the study: every 100 to 200 s), for {f['totals']['lateral_thrust_time_s']:.2f} s of 4 N thrust.  "
-              f"In the first revolution: {n_lat} lateral firings."
+              f"Case {f['case']}, {job.law_off['orbits']:g} revolution(s): the radial thrusters fired {tot['radial_firings']} "
+              f"times, {interval('radial')} apart, and the cross-track thrusters {tot['cross_firings']} times, "
+              f"{interval('cross')} apart (the study: both every 100 to 200 s), {tot['lateral_thrust_time_s']:.2f} s of 4 N "
+              f"thrust in all; the ball reached {f['x_r_mm'][0]:+.2f} / {f['x_r_mm'][1]:+.2f} mm radially and "
+              f"{f['x_n_mm'][0]:+.2f} / {f['x_n_mm'][1]:+.2f} mm cross-track.  Over the equator the co-rotating "
+              "atmosphere's cross-track drag (about 6 % of the drag, some 5 um/s^2) returns the ball to a +-1 mm "
+              "deadband within a minute whatever the thrusters impart, so cross-track firings cannot be rarer there."
               + (f"  {f['message']}." if f.get("message") else ""), "", "![law off](law_off.png)", ""]
     if "mission" in summary:
         L += ["## Six months integrated directly (beyond the study)", "",

@@ -136,6 +136,11 @@ def run_case(job, case, progress=None) -> dict:
         "totals": sim.totals(),
     })
     fig["six_month_kg"] = fig.get("fuel_kg", math.nan) * job.revolutions_six_months
+    lat = out["lateral"]
+    for ax, name in ((0, "radial"), (2, "cross")):
+        t = lat[lat[:, 1] == ax, 0] if lat.size else np.empty(0)
+        fig[f"{name}_interval_s"] = ([float(np.median(np.diff(t))), float(np.percentile(np.diff(t), 10)),
+                                      float(np.percentile(np.diff(t), 90))] if t.size > 2 else None)
     return {"figures": fig, "steps": st, "cycles": out["cycles"], "lateral": out["lateral"]}
 
 
@@ -231,17 +236,20 @@ def run_all(job, folder: Path, mission: bool = False, quiet: bool = True) -> dic
                "seconds_cases": wall_cases, "study": STUDY, "density_band": figures.density_band(job)}
     if mission:
         t1 = time.perf_counter()
-        prog = None
+        mbar = None
         if not quiet:
             from tqdm import tqdm
             P = orbit_period(job.gm, job.r0, job.v0)
             mbar = tqdm(total=round(job.mission["revolutions"] * P / 86400.0, 1), unit="day", desc="dragfree mission",
                         leave=False)
 
-            def prog(t):
+        def prog(t):
+            if mbar is not None:
                 mbar.n = round(t / 86400.0, 1)
                 mbar.refresh()
         res = run_tasks([(f"mission {a.name}", _mission_task, (job, a)) for a in job.activities], job.workers, prog)
+        if mbar is not None:
+            mbar.close()
         summary["mission"] = {r["activity"]: r for r in res}
         summary["seconds_mission"] = time.perf_counter() - t1
     figures.all_figures(job, summary, {c.key: r for c, r in zip(cases, results)}, folder)
