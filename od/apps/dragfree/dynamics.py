@@ -37,7 +37,7 @@ The along-track controller is §4.6's steps 1-15:
   the one that puts the next coast apex at x_min for the estimated drag:
   x'_off = -sqrt(2 (x_max - x_min) / (1/(F/m - D) + 1/D)).
 
-The ball reaching x_max with no prediction turns the thrusters on at once; the ball reaching
+The ball reaching x_max moving forwards with no prediction turns the thrusters on at once; the ball reaching
 the aft deadband (-1 mm) fires the fore thrusters until it stops; the radial and cross-track
 thrusters fire only if the ball reaches their +-1 mm deadbands moving outwards, until it moves
 inwards: at |x| / ``lateral_return_s`` the first time, then at the speed that puts the apex half a
@@ -360,7 +360,7 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
         mass = ctl[C_MASS]
         if ctl[C_PHASE] == PHASE_COAST and ctl[C_SIGN_AT] == 0.0:
             due = ctl[C_HAVE] != 0.0 and t >= ctl[C_T_ON] - tol
-            if due or x[1] >= par[P_XMAX]:
+            if due or (x[1] >= par[P_XMAX] and x[4] > 0.0):
                 # turn on (steps 10-13): drag estimate from the coast, thrust time
                 xd_on = ctl[C_XD_ON] if due else x[4]
                 t_coast = t - ctl[C_T_CS]
@@ -425,6 +425,8 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
                     lat_out[k, 3] = x[ax]
                     lat_out[k, 4] = x[3 + ax]
                     counts[2] += 1
+                else:
+                    ctl[C_STATUS] = STATUS_BUFFER
         mass = ctl[C_MASS]
         # ---- ball-centring attitude (held over the step)
         if par[P_BC] != 0.0:

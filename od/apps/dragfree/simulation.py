@@ -126,7 +126,7 @@ class DragFreeSimulation:
             n_cyc = int(span / 2.0) + 50
             rec_out = np.empty((n_steps, len(D.REC_COLUMNS)))
             cyc_out = np.empty((n_cyc, len(D.CYCLE_COLUMNS)))
-            lat_out = np.empty((int(span / self.phys.h_thrust) + 10, len(D.LATERAL_COLUMNS)))
+            lat_out = np.empty((int(span / self.phys.h_coast) + 10, len(D.LATERAL_COLUMNS)))
             counts = np.zeros(3)
             self.t = self.fn(self.t, t1, self.y, self.ctl, self.par, N, M, off, rec, ca, self.env.weather,
                              self.env.sun, record, rec_out, cyc_out, lat_out, counts)
