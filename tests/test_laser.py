@@ -35,9 +35,9 @@ def test_slant_delay_magnitudes():
 
 
 def test_shapiro_delay_of_lageos():
-    """LAGEOS at the zenith: 5.8 mm one-way (r1 + r2 - rho = 2 R)."""
+    """LAGEOS at the zenith: 5.8 mm one-way (r1 + r2 + rho = 2 r2, r1 + r2 - rho = 2 r1)."""
     d = shapiro_delay([6378e3, 0, 0], [12270e3, 0, 0])
-    assert d == pytest.approx(2 * 3.986004418e14 / 299792458.0 ** 2 * math.log(18648e3 / 12756e3), rel=1e-12)
+    assert d == pytest.approx(2 * 3.986004418e14 / 299792458.0 ** 2 * math.log(24540e3 / 12756e3), rel=1e-12)
     assert 5.5e-3 < d < 6.0e-3
 
 
