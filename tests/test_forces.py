@@ -127,3 +127,29 @@ def test_reentry_is_a_clear_error(model):
         model.acceleration(0.0, np.array([6.3e6, 0, 0]), V)
     with pytest.raises(ReentryError, match="non-finite"):
         model.acceleration(0.0, np.array([np.nan, 0, 7e6]), V)
+
+
+def test_relativity_partials_magnitude_and_compiled_path():
+    """Schwarzschild term at LAGEOS-2 (12,270 km): about 3e-9 m/s^2 radially outward; partials against
+    central differences; the kernel path and the interpreted term agree with the component."""
+    from models.forces import EarthGravity, ForceModel, Relativity
+    from models.forces.relativity import relativity_term
+    from models.frames import GMSTRotation
+    from models.gravity import load_field
+    model = ForceModel([EarthGravity(load_field("GGM05S", 4)), Relativity()], GMSTRotation(EPOCH))
+    comp = model.components[1]
+    r = np.array([12270e3, 1000.0, -2000.0])
+    v = np.array([10.0, 3500.0, 4490.0])
+    env = model.environment(0.0, r, v)
+    a, dr, dv, dp = comp.partials(env)
+    rhat = r / np.linalg.norm(r)
+    assert 2.5e-9 < a @ rhat < 3.5e-9
+    ndr, ndv, _ = numeric_partials(comp, env, model)
+    assert np.abs(dr - ndr).max() <= 1e-6 * np.abs(ndr).max()
+    assert np.abs(dv - ndv).max() <= 1e-6 * np.abs(ndv).max()
+    ref = np.zeros(3)
+    relativity_term.py_func(0.0, 0.0, r, v, np.eye(3), np.zeros(3), np.zeros(3), 1.0, 0.0, np.array([comp.gm]),
+                            np.zeros((1, 1)), False, ref, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 0)))
+    assert np.allclose(ref, a, rtol=1e-13, atol=0)
+    fast = CompiledForces(model, 0.0, 3600.0)
+    assert np.abs(fast.acceleration(0.0, r, v) - model.acceleration(0.0, r, v)).max() < 1e-15

@@ -22,9 +22,10 @@ from .burns import FiniteBurn
 from .drag import Drag
 from .empirical import EmpiricalAcceleration
 from .gravity import EarthGravity, PointMass
+from .relativity import Relativity
 from .srp import SolarRadiationPressure, shadow_function, shadow_geometry
 from .third_body import ThirdBody
 
 __all__ = ["ForceModel", "ForceComponent", "CompiledComponent", "Environment", "Spacecraft", "ReentryError",
            "EarthGravity", "PointMass", "ThirdBody", "Drag", "SolarRadiationPressure", "EmpiricalAcceleration",
-           "FiniteBurn", "shadow_function", "shadow_geometry", "mass_at"]
+           "FiniteBurn", "Relativity", "shadow_function", "shadow_geometry", "mass_at"]

@@ -7,18 +7,19 @@ the kernel itself, with the field's recursion tables.  A new force adds its
 module and one branch here.
 
 >>> sorted(KINDS)
-['burn', 'drag', 'empirical', 'field', 'point_mass', 'srp', 'third_body']
+['burn', 'drag', 'empirical', 'field', 'point_mass', 'relativity', 'srp', 'third_body']
 """
 from __future__ import annotations
 
 from models.compiled import kernel_jit
 
-from . import burns, drag, empirical, gravity, srp, third_body
+from . import burns, drag, empirical, gravity, relativity, srp, third_body
 
 __all__ = ["dispatch", "KINDS"]
 
 KINDS = {"field": gravity.KIND_FIELD, "point_mass": gravity.KIND_POINT_MASS, "third_body": third_body.KIND,
-         "drag": drag.KIND, "srp": srp.KIND, "empirical": empirical.KIND, "burn": burns.KIND}
+         "drag": drag.KIND, "srp": srp.KIND, "empirical": empirical.KIND, "burn": burns.KIND,
+         "relativity": relativity.KIND}
 assert len(set(KINDS.values())) == len(KINDS), "two forces share a kind code"
 
 
@@ -37,3 +38,5 @@ def dispatch(kind, t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, 
         empirical.empirical_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
     elif kind == burns.KIND:
         burns.burn_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
+    elif kind == relativity.KIND:
+        relativity.relativity_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
