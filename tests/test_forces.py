@@ -153,3 +153,36 @@ def test_relativity_partials_magnitude_and_compiled_path():
     assert np.allclose(ref, a, rtol=1e-13, atol=0)
     fast = CompiledForces(model, 0.0, 3600.0)
     assert np.abs(fast.acceleration(0.0, r, v) - model.acceleration(0.0, r, v)).max() < 1e-15
+
+
+def test_solid_tides_against_the_closed_form_and_partials():
+    """With one Love number for all orders the tide is the classic k2 R^5 / (2 d^3 r^4)
+    [(3 - 15 cos^2) r + 6 cos e] per body; partials against central differences; kernel path."""
+    from models.ephemeris import make_ephemeris
+    from models.forces import EarthGravity, ForceModel, SolidTides
+    from models.frames import GMSTRotation
+    from models.gravity import load_field
+    rot = GMSTRotation(EPOCH)
+    eph = make_ephemeris("de421", EPOCH)
+    r = np.array([12270e3 * 0.6, 12270e3 * 0.64, 12270e3 * 0.48])
+    v = np.array([10.0, 3500.0, 4490.0])
+    for k2 in ((0.3, 0.3, 0.3), (0.29525, 0.29470, 0.29801)):
+        model = ForceModel([EarthGravity(load_field("GGM05S", 4)), SolidTides(k2)], rot, eph)
+        comp = model.components[1]
+        env = model.environment(3600.0, r, v)
+        a, dr, dv, dp = comp.partials(env)
+        if k2[0] == k2[1]:
+            ref = np.zeros(3)
+            rn = np.linalg.norm(r)
+            for body, gm in ((env.sun, comp.gm[0]), (env.moon, comp.gm[1])):
+                d = np.linalg.norm(body)
+                e = body / d
+                c = float(e @ r) / rn
+                ref += 0.3 * gm * comp.radius ** 5 / (2 * d ** 3 * rn ** 4) * ((3 - 15 * c * c) * r / rn + 6 * c * e)
+            assert np.abs(a - ref).max() < 1e-12 * np.abs(ref).max()
+            assert 5e-9 < np.linalg.norm(a) < 1e-7                       # LAGEOS: some 1e-8 m/s^2
+        ndr, _, _ = numeric_partials(comp, env, model)
+        assert np.abs(dr - ndr).max() <= 1e-5 * np.abs(ndr).max()
+        assert not dv.any()
+        fast = CompiledForces(model, 0.0, 7200.0)
+        assert np.abs(fast.acceleration(3600.0, r, v) - model.acceleration(3600.0, r, v)).max() < 1e-16

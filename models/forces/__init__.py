@@ -25,7 +25,8 @@ from .gravity import EarthGravity, PointMass
 from .relativity import Relativity
 from .srp import SolarRadiationPressure, shadow_function, shadow_geometry
 from .third_body import ThirdBody
+from .tides import SolidTides
 
 __all__ = ["ForceModel", "ForceComponent", "CompiledComponent", "Environment", "Spacecraft", "ReentryError",
            "EarthGravity", "PointMass", "ThirdBody", "Drag", "SolarRadiationPressure", "EmpiricalAcceleration",
-           "FiniteBurn", "Relativity", "shadow_function", "shadow_geometry", "mass_at"]
+           "FiniteBurn", "Relativity", "SolidTides", "shadow_function", "shadow_geometry", "mass_at"]

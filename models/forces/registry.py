@@ -7,19 +7,19 @@ the kernel itself, with the field's recursion tables.  A new force adds its
 module and one branch here.
 
 >>> sorted(KINDS)
-['burn', 'drag', 'empirical', 'field', 'point_mass', 'relativity', 'srp', 'third_body']
+['burn', 'drag', 'empirical', 'field', 'point_mass', 'relativity', 'solid_tides', 'srp', 'third_body']
 """
 from __future__ import annotations
 
 from models.compiled import kernel_jit
 
-from . import burns, drag, empirical, gravity, relativity, srp, third_body
+from . import burns, drag, empirical, gravity, relativity, srp, third_body, tides
 
 __all__ = ["dispatch", "KINDS"]
 
 KINDS = {"field": gravity.KIND_FIELD, "point_mass": gravity.KIND_POINT_MASS, "third_body": third_body.KIND,
          "drag": drag.KIND, "srp": srp.KIND, "empirical": empirical.KIND, "burn": burns.KIND,
-         "relativity": relativity.KIND}
+         "relativity": relativity.KIND, "solid_tides": tides.KIND}
 assert len(set(KINDS.values())) == len(KINDS), "two forces share a kind code"
 
 
@@ -40,3 +40,5 @@ def dispatch(kind, t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, 
         burns.burn_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
     elif kind == relativity.KIND:
         relativity.relativity_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
+    elif kind == tides.KIND:
+        tides.solid_tides_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp)
