@@ -144,13 +144,18 @@ def slr_range(traj, station: Station, rotation, t, bias=0.0, troposphere=True):
 
 
 def marini_murray_delay(geometry, station: Station):
-    """(delay (N,), partials (N,6)) of the Marini-Murray correction for an :func:`slr_geometry` result:
-    the delay depends on the elevation, so d delay / d r = d delay / dE * dE / dr."""
+    """(delay (N,), partials (N,6)) of the Marini-Murray correction for an :func:`slr_geometry` result
+    (standard meteorology at the station)."""
+    return elevation_delay(geometry, station, lambda e: marini_murray(e, station.lat, station.height))
+
+
+def elevation_delay(geometry, station: Station, delay_of):
+    """(delay (N,), partials (N,6)) of a delay that depends on the elevation only, ``delay_of(elev)``
+    (arrays), for an :func:`slr_geometry` result: d delay / d r = d delay / dE * dE / dr."""
     elev, Ms, los = geometry["elevation"], geometry["rotations"], geometry["los_itrf"]
-    delay = marini_murray(elev, station.lat, station.height)
+    delay = delay_of(elev)
     hE = 1e-6
-    dT = (marini_murray(elev + hE, station.lat, station.height)
-          - marini_murray(elev - hE, station.lat, station.height)) / (2 * hE)
+    dT = (delay_of(elev + hE) - delay_of(elev - hE)) / (2 * hE)
     u_itrf = _unit(los)
     rng_ = np.linalg.norm(los, axis=1)
     dE_itrf = (station.up()[None, :] - np.sin(elev)[:, None] * u_itrf) / (rng_ * np.cos(elev))[:, None]

@@ -14,7 +14,8 @@
   part is included, so the displacement is added to SINEX (tide-free) coordinates as it is.
   Step 2 (the frequency-dependent corrections, below 13 mm) is not applied.
 
-All lengths in metres, angles in radians, pressures in hPa, temperatures in kelvin.
+All lengths in metres, angles in radians, pressures in hPa, temperatures in kelvin; the
+troposphere functions take arrays.
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def mendes_pavlis_zenith(lat, height_m, pressure_hpa, vapour_hpa, wavelength_um=
     """(hydrostatic, non-hydrostatic) zenith delays [m] (IERS 2010 eqs. 9.3-9.6); ``height_m`` the
     station's height above the ellipsoid."""
     f_h, f_nh = _dispersion(wavelength_um, co2_ppm)
-    f_s = 1.0 - 0.00266 * math.cos(2.0 * lat) - 0.00000028 * height_m
+    f_s = 1.0 - 0.00266 * np.cos(2.0 * lat) - 0.00000028 * height_m
     zhd = 0.002416579 * f_h / f_s * pressure_hpa
     zwd = 1e-4 * (5.316 * f_nh - 3.759 * f_h) * vapour_hpa / f_s
     return zhd, zwd
@@ -62,9 +63,9 @@ def mendes_pavlis_zenith(lat, height_m, pressure_hpa, vapour_hpa, wavelength_um=
 def fcul_a(elevation, lat, height_m, temperature_k):
     """The FCULa mapping function (Mendes et al. 2002; IERS 2010 eq. 9.9)."""
     t_c = temperature_k - 273.15
-    cl = math.cos(lat)
+    cl = np.cos(lat)
     a1, a2, a3 = (c[0] + c[1] * t_c + c[2] * cl + c[3] * height_m for c in _FCULA)
-    se = math.sin(elevation)
+    se = np.sin(elevation)
     top = 1.0 + a1 / (1.0 + a2 / (1.0 + a3))
     return top / (se + a1 / (se + a2 / (se + a3)))
 

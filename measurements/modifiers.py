@@ -13,7 +13,13 @@ applies only the modifiers without parameters.
 * :class:`PhaseAmbiguity` -- one float ambiguity per GPS carrier-phase arc;
 * :class:`ReceiverClock` -- one clock per GPS epoch; estimators eliminate it or carry it as a state,
   so its values are not Parameters (a day holds thousands);
-* :class:`AntennaOffset` -- the GNSS antenna's offset from the centre of mass in RTN.
+* :class:`AntennaOffset` -- the GNSS antenna's offset from the centre of mass in RTN;
+* real two-way laser ranges (:mod:`measurements.laser`): :class:`MendesPavlis` (the ILRS
+  troposphere from each pass's meteorological records, at the laser wavelength),
+  :class:`StationTides` (IERS solid-tide station displacement along the line of sight),
+  :class:`Shapiro` (relativistic delay), :class:`CentreOfMass` (the reflector offset), and
+  :class:`PassBias` (one bias per pass).  Two-way ranges carry each leg's correction once: the
+  value is half the round trip.
 
 >>> b = RangeBias(["7090", "7839"], sigma=0.05)
 >>> [p.name for p in b.parameters]
@@ -26,9 +32,11 @@ import numpy as np
 from models.frames import rtn_matrix
 from models.parameters import Parameter
 
-from .geometry import marini_murray_delay
+from .geometry import elevation_delay, marini_murray_delay
+from .laser import mendes_pavlis, shapiro_delay, solid_tide_displacement, standard_meteo
 
-__all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset"]
+__all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset",
+           "MendesPavlis", "StationTides", "Shapiro", "CentreOfMass", "PassBias"]
 
 
 class Modifier:
@@ -151,3 +159,127 @@ class AntennaOffset(Modifier):
         R = rtn_matrix(x[:, :3], x[:, 3:])                       # rows R, T, N
         d = np.einsum("ni,nji->nj", prediction.H[sel, :3], R)   # d value / d offset_rtn
         return [(sel, p, d[:, k]) for k, p in enumerate(self.parameters)]
+
+
+# ============================================================================ real laser ranges
+def _slr_legs(prediction, sel):
+    """(rows of prediction within sel, station, geometry) per station leg of an SLR prediction."""
+    inside = np.zeros(prediction.value.size, bool)
+    inside[sel] = True
+    for j, station, geometry in prediction.info["stations"]:
+        keep = inside[j]
+        if np.any(keep):
+            yield j, keep, station, geometry
+
+
+class MendesPavlis(Modifier):
+    """Mendes-Pavlis zenith delay with FCULa mapping (the ILRS standard) from the meteorological
+    records: ``meteo[arc] = (t, pressure hPa, temperature K, humidity %)`` arrays per pass (measurement
+    ``arc``), interpolated linearly to each range; a pass without records uses the standard
+    atmosphere at the station's height (``fallback_arcs`` lists them, for the report)."""
+    kinds = ("slr_range",)
+    has_parameters = False
+
+    def __init__(self, meteo: dict, wavelength_um=0.532):
+        super().__init__()
+        self.meteo = meteo
+        self.wavelength_um = wavelength_um
+        self.fallback_arcs = set()
+
+    def _met(self, ctx, rows, station):
+        arcs = ctx.measurements.arc[rows]
+        t = ctx.measurements.t[rows]
+        P, T, H = np.empty(rows.size), np.empty(rows.size), np.empty(rows.size)
+        for a in np.unique(arcs):
+            k = arcs == a
+            rec = self.meteo.get(int(a))
+            if rec is None or len(rec[0]) == 0:
+                self.fallback_arcs.add(int(a))
+                P[k], T[k], H[k] = standard_meteo(station.height)
+                continue
+            tt, pp, te, hu = (np.asarray(x, float) for x in rec)
+            P[k], T[k], H[k] = np.interp(t[k], tt, pp), np.interp(t[k], tt, te), np.interp(t[k], tt, hu)
+        return P, T, H
+
+    def apply(self, ctx, rows, prediction, sel):
+        for j, keep, station, geometry in _slr_legs(prediction, sel):
+            P, T, H = self._met(ctx, rows[j], station)
+            delay, dH = elevation_delay(geometry, station, lambda e: mendes_pavlis(
+                e, station.lat, station.height, P, T, H, self.wavelength_um))
+            prediction.value[j[keep]] += delay[keep]
+            prediction.H[j[keep]] += dH[keep]
+        return []
+
+
+class StationTides(Modifier):
+    """The solid Earth tide displacement of the station (IERS 2010 step 1, tide-free) projected on the
+    line of sight: the range shortens by d . u (u from the station to the satellite, Earth-fixed)."""
+    kinds = ("slr_range",)
+    has_parameters = False
+
+    def __init__(self, ephemeris):
+        super().__init__()
+        self.ephemeris = ephemeris
+
+    def apply(self, ctx, rows, prediction, sel):
+        t_all = ctx.measurements.t[rows]
+        for j, keep, station, geometry in _slr_legs(prediction, sel):
+            for n in j[keep]:
+                k = int(np.nonzero(j == n)[0][0])
+                t = float(t_all[n])
+                M = geometry["rotations"][k]
+                d = solid_tide_displacement(station.r_itrf, M @ self.ephemeris.sun(t), M @ self.ephemeris.moon(t))
+                u = geometry["los_itrf"][k] / np.linalg.norm(geometry["los_itrf"][k])
+                prediction.value[n] -= float(d @ u)
+        return []
+
+
+class Shapiro(Modifier):
+    """The relativistic (Shapiro) delay of each leg in the Earth's field."""
+    kinds = ("slr_range",)
+    has_parameters = False
+
+    def apply(self, ctx, rows, prediction, sel):
+        for j, keep, station, geometry in _slr_legs(prediction, sel):
+            for k in np.nonzero(keep)[0]:
+                sat = station.r_itrf + geometry["los_itrf"][k]
+                prediction.value[j[k]] += shapiro_delay(station.r_itrf, sat)
+        return []
+
+
+class CentreOfMass(Modifier):
+    """The satellite's retroreflectors sit ``offset`` metres closer to the station than its centre of
+    mass (LAGEOS: 0.251 m): the range to the centre of mass is that much longer than the measured one."""
+    kinds = ("slr_range",)
+    has_parameters = False
+
+    def __init__(self, offset: float):
+        super().__init__()
+        self.offset = float(offset)
+
+    def apply(self, ctx, rows, prediction, sel):
+        prediction.value[sel] -= self.offset
+        return []
+
+
+class PassBias(Modifier):
+    """A constant range bias per pass (measurement ``arc``), ``slr_pass_bias[arc]``."""
+    kinds = ("slr_range",)
+
+    def __init__(self, arcs, sigma=1.0, estimated=True):
+        super().__init__()
+        self.by_arc = {}
+        for a in arcs:
+            p = Parameter(f"slr_pass_bias[{int(a)}]", 0.0, scale=0.01, sigma=sigma, estimated=estimated)
+            self.by_arc[int(a)] = p
+            self.parameters.append(p)
+
+    def apply(self, ctx, rows, prediction, sel):
+        cols = []
+        arcs = ctx.measurements.arc[rows[sel]]
+        for a, p in self.by_arc.items():
+            j = sel[arcs == a]
+            if j.size:
+                prediction.value[j] += p.value
+                cols.append((j, p, np.ones(j.size)))
+        return cols

@@ -186,3 +186,29 @@ def test_solid_tides_against_the_closed_form_and_partials():
         assert not dv.any()
         fast = CompiledForces(model, 0.0, 7200.0)
         assert np.abs(fast.acceleration(3600.0, r, v) - model.acceleration(3600.0, r, v)).max() < 1e-16
+
+
+def test_solid_tides_remove_the_permanent_tide_of_a_zero_tide_field():
+    """zero_tide=True adds the acceleration of a normalised C20 of -A0 H0 k20 = +4.108e-9 (IERS 2010
+    eq. 6.13), which is what a field holding only that coefficient gives."""
+    from models.ephemeris import make_ephemeris
+    from models.forces import ForceModel, SolidTides
+    from models.frames import GMSTRotation
+    from models.gravity import GravityField
+    rot = GMSTRotation(EPOCH)
+    eph = make_ephemeris("de421", EPOCH)
+    r = np.array([7.0e6, 2.0e6, 9.0e6])
+    v = np.array([0.0, 4000.0, 3000.0])
+    a = {}
+    for zt in (False, True):
+        m = ForceModel([SolidTides(zero_tide=zt)], rot, eph)
+        a[zt] = m.acceleration(100.0, r, v)
+    tides = SolidTides(zero_tide=True)
+    assert tides.c20_correction == pytest.approx(4.4228e-8 * 0.31460 * 0.29525, rel=1e-12)
+    C = np.zeros((3, 3))
+    S = np.zeros((3, 3))
+    C[2, 0] = tides.c20_correction
+    f = GravityField(tides.gm_earth, tides.radius, C, S, 2, 0, "C20 only")
+    ri = rot.matrix(100.0) @ r
+    ref = rot.matrix(100.0).T @ f.acceleration(ri)
+    assert np.allclose(a[True] - a[False], ref, rtol=1e-9, atol=1e-22)

@@ -12,8 +12,10 @@ vector e and distance d, and the satellite at Earth-fixed r,
 
 (with k2m = k2 the sum is k2 R^5 / (d^3 r^3) P2(cos psi), the classic form).  The acceleration is
 the gradient, turned back to the inertial frame; its gradient (A_r, some 1e-15 / s^2) by central
-differences of the same function.  The tide system: the permanent part of the tide is included
-(the field's C20 must then be tide-free; GGM05S, EGM2008 and JGM3 files say which they are).
+differences of the same function.  The tide system: the tide above includes its permanent part,
+right for a tide-free field; with a zero-tide field (GGM05S) the permanent part is already in the
+field's C20, and ``zero_tide=True`` removes it again (IERS 2010 eq. 6.13: dC20_perm = A0 H0 k20 =
+4.4228e-8 x -0.31460 x k20, normalised).
 
 >>> from models.forces import SolidTides
 >>> SolidTides().name
@@ -34,6 +36,7 @@ __all__ = ["SolidTides", "solid_tides_term", "KIND", "K2"]
 
 KIND = 8
 K2 = (0.29525, 0.29470, 0.29801)          #: k20, k21, k22 (IERS 2010 Table 6.3, anelastic, real parts)
+PERMANENT_C20_PER_K20 = 4.4228e-8 * -0.31460   #: A0 H0 (IERS 2010 eq. 6.13): dC20_perm = this x k20
 
 
 @kernel_jit
@@ -46,6 +49,13 @@ def _tide_itrf(x, y, z, par, bodies, out):
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
+    if par[6] != 0.0:
+        # a normalised C20 of par[6]: U = GM R^2 sqrt(5) C20 (3 z^2 - r^2) / (2 r^5)
+        F = 0.5 * (3.0 * z * z - r2)
+        g = par[7] * R * R * math.sqrt(5.0) * par[6]
+        out[0] += g * (-x / r5 - 5.0 * F * x / (r5 * r2))
+        out[1] += g * (-y / r5 - 5.0 * F * y / (r5 * r2))
+        out[2] += g * (2.0 * z / r5 - 5.0 * F * z / (r5 * r2))
     for j in range(2):
         bx, by, bz = bodies[j, 0], bodies[j, 1], bodies[j, 2]
         d = math.sqrt(bx * bx + by * by + bz * bz)
@@ -69,7 +79,8 @@ def _tide_itrf(x, y, z, par, bodies, out):
 
 @kernel_jit
 def solid_tides_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a, Ar, Av, dp):
-    """Record ``par = (k20, k21, k22, R, GM_sun, GM_moon)``; ``M`` turns GCRF into ITRF."""
+    """Record ``par = (k20, k21, k22, R, GM_sun, GM_moon, C20 correction, GM_earth)``; ``M`` turns GCRF
+    into ITRF."""
     bodies = np.empty((2, 3))
     for i in range(3):
         bodies[0, i] = M[i, 0] * sun[0] + M[i, 1] * sun[1] + M[i, 2] * sun[2]
@@ -112,17 +123,21 @@ class SolidTides(CompiledComponent):
     needs_ephemeris = True
 
     def __init__(self, k2=K2, radius: float = 6378136.6, gm_sun: float = GM_SUN, gm_moon: float = GM_MOON,
-                 gm_earth: float = 3.986004418e14):
+                 gm_earth: float = 3.986004418e14, zero_tide: bool = False):
         super().__init__()
         self.k2 = tuple(float(k) for k in k2)
         if len(self.k2) != 3:
             raise ValueError(f"solid tides need (k20, k21, k22), got {k2!r}")
         self.radius = float(radius)
         self.gm = (float(gm_sun), float(gm_moon))
+        self.gm_earth = float(gm_earth)
+        self.zero_tide = bool(zero_tide)
+        #: the permanent part removed for a zero-tide field (normalised C20)
+        self.c20_correction = -PERMANENT_C20_PER_K20 * self.k2[0] if self.zero_tide else 0.0
         self._watch()
 
     def _build_record(self):
-        return np.array([*self.k2, self.radius, *self.gm]), np.zeros((1, 1))
+        return np.array([*self.k2, self.radius, *self.gm, self.c20_correction, self.gm_earth]), np.zeros((1, 1))
 
     def events(self) -> list:
         return []

@@ -13,9 +13,9 @@ Parameter values are observed: a change marks the kernel's records stale, and th
 next evaluation re-reads them.
 
 Adding a compiled force: its module in :mod:`models.forces` with a ``KIND`` code
-and a term, and one branch in :func:`models.forces.registry.dispatch`.  numba's disk cache of
-:func:`evaluate` (and of the fixed-step loop) does not notice a new branch: delete this package's
-``__pycache__/*.nbi`` and ``*.nbc`` in a tree that has run before.
+and a term, and one branch in :func:`models.forces.registry.dispatch`.  The disk cache of the
+compiled functions is keyed by all compiled sources (:mod:`models.compiled`), so the kernel never
+runs a stale copy of a term it inlines.
 
 >>> # fast = CompiledForces(model, 0.0, 86400.0); a = fast.acceleration(t, r, v)
 """

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from measurements.modifiers import AntennaOffset, PhaseAmbiguity, RangeBias, ReceiverClock, Troposphere
+from measurements.modifiers import AntennaOffset, PassBias, PhaseAmbiguity, RangeBias, ReceiverClock, Troposphere
 from measurements.registry import NAV_KINDS, model_for
 from measurements.slr import load_stations
 from models.elements import cartesian_to_equinoctial, equinoctial_to_cartesian
@@ -45,12 +45,14 @@ class Problem:
     ``sigma_x0``: a-priori sigmas of the epoch state (the force parameters use their own
     ``Parameter.sigma``; inf: no a-priori); ``ambiguity_sigma`` [m]; ``slr_bias_sigma``: estimate one
     range bias per SLR station with this a-priori sigma (None: no biases); ``state``: "cartesian" or
-    "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m).
+    "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m);
+    ``slr_modifiers``: the corrections of laser ranges (default: the Marini-Murray troposphere of
+    simulated ranges; real ranges: :class:`measurements.modifiers.MendesPavlis` and the others).
     """
 
     def __init__(self, model, x0, measurements, *, gps=None, stations=None, kinds=None, satellite=None,
                  sigma_x0=None, ambiguity_sigma=1e3, slr_bias_sigma=None, state="cartesian", t_end=None,
-                 propagator_kw=None, antenna_rtn=None):
+                 propagator_kw=None, antenna_rtn=None, slr_modifiers=None):
         self.model = model
         self.rotation = model.rotation
         self.state = state.lower()
@@ -85,13 +87,14 @@ class Problem:
                              f"is outside the arc [0, {self.t_end:.3f}] s ({outside.size} rows outside)")
         self.propagator_kw = dict(propagator_kw or {})
         self._state_parameters(np.asarray(x0, float), sigma_x0)
-        self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn)
+        self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers)
         self.force_parameters = model.estimated_parameters()
         est_mod = [p for mod in self.modifiers for p in mod.parameters if p.estimated]
         self.parameters = ParameterSet(self.state_parameters + self.force_parameters + est_mod)
         self.families = {"state": self.state_parameters, "force": self.force_parameters,
                          "ambiguity": self.ambiguity.parameters,
-                         "bias": self.bias.parameters if self.bias is not None else [],
+                         "bias": [p for mod in self.modifiers if isinstance(mod, (RangeBias, PassBias))
+                                  for p in mod.parameters if p.estimated],
                          "antenna": [p for p in self.antenna.parameters if p.estimated] if self.antenna else []}
         plist = list(self.parameters)
         self.names = [p.name for p in plist]
@@ -114,7 +117,7 @@ class Problem:
         self.state_parameters = [Parameter(n, v, scale=s, sigma=sg, estimated=True)
                                  for n, v, s, sg in zip(names, x0, scales, self.sigma_x0)]
 
-    def _modifiers(self, ambiguity_sigma, slr_bias_sigma, antenna_rtn):
+    def _modifiers(self, ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers=None):
         m = self.measurements
         self.clock = ReceiverClock(m)
         self.ambiguity = PhaseAmbiguity(np.unique(m.arc[m.kind == "gps_phase"]), ambiguity_sigma)
@@ -122,7 +125,8 @@ class Problem:
         self.bias = None
         self.modifiers = [self.clock, self.ambiguity]
         if np.any(m.kind == "slr_range"):
-            self.modifiers.append(Troposphere())
+            # real laser ranges bring their own corrections; simulated ones the Marini-Murray troposphere
+            self.modifiers += list(slr_modifiers) if slr_modifiers is not None else [Troposphere()]
             if slr_bias_sigma is not None:
                 self.bias = RangeBias(list(dict.fromkeys(m.other[m.kind == "slr_range"])), slr_bias_sigma)
                 self.modifiers.append(self.bias)
