@@ -79,6 +79,16 @@ def build_parser():
                                                             "per activity level, the levels in parallel)")
     d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     d.add_argument("--print-default", action="store_true", help="print the study's default job and exit")
+    ft = sub.add_parser("fit", help="orbit determination from tracking files (ILRS CRD, SINEX stations, CPF a-priori)")
+    ft.add_argument("job", nargs="?", help="fit job (TOML); default: LAGEOS-2 from real laser ranges, "
+                                           "data/jobs/lageos2_fit.toml")
+    ft.add_argument("-o", "--output", help="base folder of the run folder (default: the job's output_dir, 'runs')")
+    ft.add_argument("--validate", help="a tracking file whose ranges are predicted from the fitted orbit, not fitted")
+    ft.add_argument("--fit-until", help="fit only the ranges before this UTC time (ISO); with --validate on the same "
+                                        "file the rest are predicted")
+    ft.add_argument("--ablation", action="store_true", help="fit again with each correction switched off in turn")
+    ft.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    ft.add_argument("--print-default", action="store_true", help="print the default job and exit")
     tle = sub.add_parser("tle", help="two-line elements")
     tsub = tle.add_subparsers(dest="tle_command", required=True)
     f = tsub.add_parser("fit", help="fit SGP4 mean elements to an ephemeris file or a job's propagation")
@@ -133,6 +143,12 @@ def main(argv=None) -> int:
                 return 0
             from od.apps.dragfree.run import main as dragfree_main
             return dragfree_main(args)
+        if args.command == "fit":
+            from od.apps.fit import DEFAULT_FIT, main as fit_main
+            if args.print_default:
+                print(DEFAULT_FIT.read_text())
+                return 0
+            return fit_main(args)
         if args.command == "tle":
             from od.apps.tle import main as tle_main
             return tle_main(args)
