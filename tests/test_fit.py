@@ -1,0 +1,103 @@
+"""od fit on the real LAGEOS-2 laser ranges of 11-14 February 2016: the fit converges from the CPF's
+state, its residuals per station are at the centimetre level, the orbit agrees with the CPF to
+its metre-level accuracy, and a fit of the first passes predicts the held-out last ones; bad
+jobs and files are refused with the key or line named."""
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from models.files import DATA_DIR
+from od.apps.fit import DEFAULT_FIT, load_fit_job, run
+from od.apps.jobs import JobError
+from od.cli import main
+
+CRD = DATA_DIR / "slr" / "lageos2-2016" / "lageos2_20160214.npt"
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fit")
+    return run(load_fit_job(), folder), folder
+
+
+def test_fit_of_all_95_ranges(full):
+    out, folder = full
+    assert out["converged"] and out["ranges_fitted"] == 95
+    r = out["residuals"]
+    assert r["edited"] <= 2
+    assert r["rms_m"] < 0.025                       # Orekit's careful configuration: 2.3 cm; its test: 26 cm
+    assert set(r["stations"]) == {"7090", "7119", "7825", "7941"}
+    assert all(s["rms_m"] < 0.04 for s in r["stations"].values())
+    p = out["parameters"]
+    assert 0.8 < p["srp.Cr"]["value"] < 1.4 and p["srp.Cr"]["sigma"] < 0.05
+    assert all(abs(p[f"slr_bias[{c}]"]["value"]) < 0.1 for c in r["stations"])
+    # the CPF is a prediction good to about a metre: the fit lies within it
+    assert out["cpf"]["rms_3d_m"] < 1.0 and out["cpf"]["at_cpf_middle_m"] < 1.0
+    for name in ("solution.json", "residuals.csv", "orbit.oem", "residuals.png", "cpf_rtn.png", "report.md"):
+        assert (folder / name).stat().st_size > 500, name
+    rows = (folder / "residuals.csv").read_text().splitlines()
+    assert len(rows) == 96 and rows[0].startswith("time_utc,station,pass")
+    assert json.loads((folder / "solution.json").read_text())["residuals"]["rms_m"] == pytest.approx(r["rms_m"])
+
+
+def test_fit_of_the_first_passes_predicts_the_last(tmp_path):
+    job = load_fit_job(overrides={"fit.fit_until": "2016-02-14T03:00:00"})
+    out = run(job, tmp_path, validate=CRD)
+    assert out["converged"] and out["ranges_fitted"] == 70
+    v = out["validation"]
+    assert v["count"] == 25
+    assert v["rms_m"] < 0.05                         # Orekit's careful configuration: 6.1 cm
+
+
+def test_meteo_missing_for_a_pass_falls_back_to_the_standard_atmosphere():
+    from measurements.modifiers import MendesPavlis
+    from measurements.slr import Station
+    mod = MendesPavlis({0: ([0.0, 100.0], [950.0, 951.0], [290.0, 290.0], [50.0, 50.0])})
+    ctx = SimpleNamespace(measurements=SimpleNamespace(arc=np.array([0, 0, 1]), t=np.array([10.0, 50.0, 20.0])))
+    st = Station("7090", "Yarragadee", np.array([-2389009.0, 5043332.0, -3078525.0]), -0.508, 2.013, 244.0)
+    P, T, H = mod._met(ctx, np.arange(3), st)
+    assert P[0] == pytest.approx(950.1) and P[1] == pytest.approx(950.5)
+    assert 980 < P[2] < 1000 and mod.fallback_arcs == {1}
+
+
+@pytest.mark.parametrize("change, key", [
+    ({'troposphere = "mendes-pavlis"': 'troposphere = "saastamoinen"'}, "measurement.troposphere"),
+    ({"mass = 405.38": "mass = -405.38"}, "satellite.mass"),
+    ({"sigma_m = 0.01": "sigma_mm = 0.01"}, "tracking.sigma_mm"),
+    ({'bias = "station"': 'bias = "daily"'}, "measurement.bias"),
+    ({'estimator = "batch"': 'estimator = "magic"'}, "fit.estimator"),
+    ({'epoch = "2016-02-11T13:00:00"': 'epoch = "2016-02-31T13:00:00"'}, "fit.epoch"),
+])
+def test_bad_fit_jobs_are_refused_with_the_key(tmp_path, capsys, change, key):
+    text = DEFAULT_FIT.read_text().replace("data/slr/", str(DATA_DIR / "slr") + "/")
+    for a, b in change.items():
+        assert a in text, a
+        text = text.replace(a, b)
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(JobError, match=key.replace(".", r"\.")):
+        load_fit_job(p)
+    assert main(["fit", str(p), "-o", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err
+    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())
+
+
+@pytest.mark.parametrize("code, message", [
+    ("9990", "bad.npt:2: unknown station id 9990"),
+    ("7091", "station 7091: no SINEX solution valid at 2016-02-1"),      # its solution ended in 1990
+])
+def test_a_station_without_coordinates_is_named(tmp_path, capsys, code, message):
+    lines = CRD.read_text().splitlines()
+    lines[1] = lines[1].replace("7090", code)
+    bad = tmp_path / "bad.npt"
+    bad.write_text("\n".join(lines) + "\n")
+    text = DEFAULT_FIT.read_text().replace("data/slr/", str(DATA_DIR / "slr") + "/")
+    text = text.replace(f'files = ["{DATA_DIR / "slr"}/lageos2-2016/lageos2_20160214.npt"]', f'files = ["{bad}"]')
+    p = tmp_path / "job.toml"
+    p.write_text(text)
+    assert main(["fit", str(p), "-o", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
