@@ -333,8 +333,13 @@ def fit(job, tracking=None, forces=None, corrections=None, quiet=True):
     if job.estimator == "batch":
         sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
     else:
-        from od.estimation import ExtendedKalmanFilter
-        sol = ExtendedKalmanFilter(problem, smoother=True).solve()
+        from models.forces import ReentryError
+        from od.estimation import ExtendedKalmanFilter, FilterDiverged
+        try:
+            sol = ExtendedKalmanFilter(problem, sigma_dmc=0.0, smoother=True).run()
+        except (FilterDiverged, ReentryError) as exc:
+            raise RuntimeError(f"the EKF diverged on these data ({exc}); sparse laser passes hours apart need "
+                               "the batch estimator (fit.estimator = \"batch\", the default)") from None
     seconds = time.perf_counter() - t0
     return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
                           "seconds": seconds, "used": use, "model": model}

@@ -49,7 +49,12 @@ class FilterDiverged(RuntimeError):
 
 
 class PointTrajectory:
-    """A filter's state at one epoch, in the interface measurement models use."""
+    """A filter's state at one epoch, in the interface measurement models use.  Within a second of
+    the epoch (light times of ranges) the state moves by a second-order two-body Taylor step: a few
+    micrometres off for 0.1 s at a LAGEOS orbit, none at the epoch itself."""
+
+    MAX_DT = 1.0
+    GM = 3.986004418e14
 
     def __init__(self, t, x):
         self.t, self.x = t, np.asarray(x, float)
@@ -57,9 +62,16 @@ class PointTrajectory:
 
     def state(self, t):
         t = np.asarray(t, float)
-        if np.any(np.abs(t - self.t) > 1e-6):
-            raise ValueError("point trajectory evaluated away from its epoch")
-        return np.tile(self.x, (t.size, 1)) if t.ndim else self.x.copy()
+        dt = t - self.t
+        if np.any(np.abs(dt) > self.MAX_DT):
+            raise ValueError("point trajectory evaluated more than a second from its epoch")
+        if not np.any(dt):
+            return np.tile(self.x, (t.size, 1)) if t.ndim else self.x.copy()
+        r, v = self.x[:3], self.x[3:]
+        a = -self.GM * r / np.linalg.norm(r) ** 3
+        d = np.atleast_1d(dt)[:, None]
+        out = np.hstack([r + v * d + 0.5 * a * d * d, v + a * d])
+        return out if t.ndim else out[0]
 
 
 def filter_health(nis, edited, stopped=""):
