@@ -393,7 +393,8 @@ def cpf_comparison(job, sol, ctx, traj):
         return None
     cpf = read_cpf(job.apriori["cpf"])
     t = (cpf.epoch - ctx["epoch"]) + cpf.t
-    keep = (t >= 0) & (t <= traj.t1 if hasattr(traj, "t1") else t >= 0)
+    lo, hi = sorted(traj.span)
+    keep = (t >= lo) & (t <= hi)
     t = t[keep]
     xs = traj.state(t)
     rot = ctx["rotation"]
