@@ -154,6 +154,10 @@ def test_example_jobs_are_valid():
             from od.apps.grm.job import load_grm_job
             assert load_grm_job(path).n_steps == 691200
             continue
+        if path.name == "lageos2_fit.toml":                # an `od fit` job
+            from od.apps.fit import load_fit_job
+            assert load_fit_job(path).sat["mass"] == 405.38
+            continue
         if path.name == "dragfree.toml":                   # an `od dragfree` job
             from od.apps.dragfree.job import load_dragfree_job
             assert len(load_dragfree_job(path).cases()) == 6

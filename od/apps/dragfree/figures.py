@@ -19,7 +19,7 @@ def density_band(job, heights_km=(150.0, 160.0, 170.0), n=181) -> dict:
     each latitude the plane's two crossings (ascending and descending, i.e. day and night), with
     each activity's space weather at its epoch.  Returns per activity the min and max at each height
     and the curves."""
-    from .run import sun_table, weather_table
+    from .simulation import sun_table, weather_table
     out = {}
     node = math.atan2(job.r0[1], job.r0[0])             # the orbit plane holds r0 and the pole (polar orbit)
     for act in job.activities:

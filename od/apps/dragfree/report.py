@@ -6,7 +6,7 @@ import math
 
 from models.files import atomic_write_text
 
-from .run import STUDY, STUDY_DENSITY, STUDY_DRAG, TABLE_4_8
+from .tables import STUDY, STUDY_DENSITY, STUDY_DRAG, TABLE_4_8
 
 ROWS = [("imparted velocity [mm/s]", "imparted_velocity_mm_s", "{:.5f}"), ("firings per orbit", "firings", "{:d}"),
         ("fuel per orbit [kg]", "fuel_kg", "{:.5f}"), ("six-month fuel [kg]", "six_month_kg", "{:.1f}"),

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.ephemeris import DE421Ephemeris
+from models.spaceweather import celestrak_space_weather, kp_from_ap
 from models.time import Epoch
 
 from . import dynamics as D
@@ -200,3 +202,36 @@ def orbit_figures(cycles, lateral, t0, t1, mdot, totals_span=None) -> dict:
         "radial_firings": int(np.sum(lat[:, 1] == 0)) if lat.size else 0,
         "cross_firings": int(np.sum(lat[:, 1] == 2)) if lat.size else 0,
     }
+
+
+def weather_table(act, span_s: float) -> np.ndarray:
+    """Rows (t, F10.7, F10.7 81-day mean, Kp) every 3 h over [0, span]: the CelesTrak history as the
+    Jacchia-Roberts model reads it (F10.7 of the previous day, Kp 3 h earlier), or the fixed values."""
+    if isinstance(act.weather, dict):
+        w = act.weather
+        return np.array([[0.0, w["f107"], w["f107a"], kp_from_ap(w["ap"])]])
+    sw = celestrak_space_weather()
+    mjd0 = float(act.epoch.mjd("UTC"))
+    first = math.floor(mjd0 * 8.0) / 8.0                    # the 3-hour boundary at or before the epoch
+    rows = []
+    k = 0
+    while True:
+        mjd = first + k / 8.0
+        t = (mjd - mjd0) * 86400.0
+        f107, f107a, _ = sw.at(mjd)
+        rows.append([t, f107, f107a, sw.kp_at(mjd - 0.125)])
+        if t > span_s:
+            break
+        k += 1
+    return np.array(rows)
+
+
+def sun_table(act, span_s: float) -> np.ndarray:
+    """Rows (t, unit vector to the Sun, GCRF) from DE421, daily over the span (one row for a day or less)."""
+    eph = DE421Ephemeris(act.epoch)
+    ts = [0.0] if span_s <= 86400.0 else list(np.arange(0.0, span_s + 86400.0, 86400.0))
+    rows = []
+    for t in ts:
+        s = eph.sun(float(t))
+        rows.append([t, *(s / np.linalg.norm(s))])
+    return np.array(rows)
