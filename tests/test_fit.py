@@ -101,3 +101,26 @@ def test_a_station_without_coordinates_is_named(tmp_path, capsys, code, message)
     assert main(["fit", str(p), "-o", str(tmp_path / "runs")]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_the_toolkit_own_measurement_files_fit_too(tmp_path):
+    """The same ranges written as the toolkit's CSV (half the round trip, tagged at reception) read back
+    to the same transmit epochs and times of flight, and fit without meteorological records (the
+    standard atmosphere, which the solution lists for every pass)."""
+    from od.apps.fit import measurements_of, read_stations, read_tracking
+    job = load_fit_job()
+    stations = read_stations(job)
+    crd = read_tracking(job.files, stations)
+    path = tmp_path / "lageos2.csv"
+    measurements_of(crd, job.epoch, 0.01, "lageos2").to_csv(path)
+    own = read_tracking([path], stations)
+    assert np.array_equal(own.tof, crd.tof)
+    assert max(abs(a - b) for a, b in zip(own.epochs, crd.epochs)) < 1e-9
+    text = DEFAULT_FIT.read_text().replace("data/slr/", str(DATA_DIR / "slr") + "/")
+    text = text.replace(f'files = ["{DATA_DIR / "slr"}/lageos2-2016/lageos2_20160214.npt"]', f'files = ["{path}"]')
+    p = tmp_path / "job.toml"
+    p.write_text(text)
+    out = run(load_fit_job(p), tmp_path)
+    assert out["converged"] and out["ranges_fitted"] == 95
+    assert out["residuals"]["rms_m"] < 0.05
+    assert len(out["meteo_fallback_passes"]) == len(set(own.passes))

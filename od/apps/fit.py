@@ -186,8 +186,16 @@ class Tracking:
 
 
 def read_tracking(files, stations) -> Tracking:
+    """Two-way laser ranges from ILRS CRD files and from the toolkit's own CSV, Parquet or CCSDS TDM
+    measurement files (kind ``slr_range``: half the round trip, tagged at reception; their passes
+    carry no meteorological records, so the troposphere falls back to the standard atmosphere)."""
     sessions, epochs, tof, sta, passes = [], [], [], [], []
+    own = []
     for f in files:
+        suffix = Path(f).suffix.lower()
+        if suffix in (".csv", ".parquet", ".tdm", ".kvn"):
+            own.append(f)
+            continue
         for s in read_crd(f, stations=stations.solutions.keys()):
             k = len(sessions)
             sessions.append(s)
@@ -199,9 +207,39 @@ def read_tracking(files, stations) -> Tracking:
                 tof.append(r.time_of_flight)
                 sta.append(s.station_id)
                 passes.append(k)
+    next_pass = len(sessions)
+    for f in own:
+        m = _own_measurements(f)
+        keep = m.kind == "slr_range"
+        if not keep.any():
+            raise IlrsFormatError(f"{f}: no slr_range measurements")
+        for code in sorted(set(m.other[keep])):
+            if str(code) not in stations.solutions:
+                raise IlrsFormatError(f"{f}: station {code} has no coordinates in the SINEX files")
+            j = np.nonzero(keep & (m.other == code))[0]
+            j = j[np.argsort(m.t[j])]
+            gaps = np.concatenate([[True], np.diff(m.t[j]) > 1800.0])   # a pass: no gap above 30 min
+            for i, new_pass in zip(j, gaps):
+                if new_pass:
+                    next_pass += 1
+                t_of_flight = 2.0 * float(m.value[i]) / C_LIGHT
+                epochs.append(m.epoch + (float(m.t[i]) - t_of_flight))
+                tof.append(t_of_flight)
+                sta.append(str(code))
+                passes.append(next_pass - 1)
     if not epochs:
         raise IlrsFormatError(f"{', '.join(map(str, files))}: no range records")
     return Tracking(sessions, stations, epochs, np.array(tof), np.array(sta, dtype=object), np.array(passes), list(files))
+
+
+def _own_measurements(path) -> Measurements:
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        return Measurements.from_csv(path)
+    if suffix == ".parquet":
+        return Measurements.from_parquet(path)
+    # TDM time tags are absolute (TAI): any reference epoch will do, the ranges carry their own
+    return Measurements.from_tdm(path, Epoch("2000-01-01T00:00:00"), sigma=0.01)
 
 
 def read_stations(job) -> object:
