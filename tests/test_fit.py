@@ -124,3 +124,21 @@ def test_the_toolkit_own_measurement_files_fit_too(tmp_path):
     assert out["converged"] and out["ranges_fitted"] == 95
     assert out["residuals"]["rms_m"] < 0.05
     assert len(out["meteo_fallback_passes"]) == len(set(own.passes))
+
+
+def test_a_tle_starts_the_fit(tmp_path, full):
+    """A TLE of LAGEOS-2 (here: SGP4 mean elements fitted to the fitted orbit, kilometres from it)
+    is an a-priori state the fit converges from, to the same residuals."""
+    from od.estimation.tlefit import fit_tle
+    from od.apps.fit import read_oem_states
+    out, folder = full
+    epoch, t, states = read_oem_states(folder / "orbit.oem")
+    sel = t <= t[0] + 86400.0
+    tle = fit_tle(t[sel][::10], states[sel][::10], epoch, fit_bstar=False, satnum=22195, name="LAGEOS 2").tle
+    (tmp_path / "l2.tle").write_text("LAGEOS 2\n" + "\n".join(tle.lines()) + "\n")
+    text = DEFAULT_FIT.read_text().replace("data/slr/", str(DATA_DIR / "slr") + "/")
+    text = text.replace(f'cpf = "{DATA_DIR / "slr"}/lageos2-2016/lageos2_cpf_160213_5441.sgf"', f'tle = "{tmp_path / "l2.tle"}"')
+    p = tmp_path / "job.toml"
+    p.write_text(text)
+    res = run(load_fit_job(p), tmp_path)
+    assert res["converged"] and abs(res["residuals"]["rms_m"] - out["residuals"]["rms_m"]) < 0.002

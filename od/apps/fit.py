@@ -51,7 +51,7 @@ SCHEMA = {
     "stations": {"sinex": (list, True), "eccentricities": (list, False)},
     "satellite": {"name": (str, True), "mass": (NUMBER, True), "area": (NUMBER, True), "cr": (NUMBER, False),
                   "estimate_cr": (bool, False), "com_offset_m": (NUMBER, False)},
-    "apriori": {"cpf": (str, False), "state": (list, False), "state_epoch": (str, False),
+    "apriori": {"cpf": (str, False), "tle": (str, False), "state": (list, False), "state_epoch": (str, False),
                 "sigma_position_m": (NUMBER, False), "sigma_velocity_m_s": (NUMBER, False)},
     "force_model": {"gravity": (str, False), "degree": (int, False), "earth_rotation": (str, False),
                     "third_bodies": (bool, False), "srp": (bool, False), "relativity": (bool, False),
@@ -137,12 +137,15 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
     emp = fm.get("empirical", "none")
     if emp not in ("none", "once-per-rev"):
         raise JobError(f"{p}: 'force_model.empirical' must be none or once-per-rev, got {emp!r}")
-    if "cpf" not in ap and "state" not in ap:
-        raise JobError(f"{p}: '[apriori]' needs 'cpf' (a CPF file) or 'state' (GCRF r, v at state_epoch)")
+    if sum(k in ap for k in ("cpf", "tle", "state")) != 1:
+        raise JobError(f"{p}: '[apriori]' needs one of 'cpf' (a CPF file), 'tle' (a TLE file) or 'state' "
+                       "(GCRF r, v at state_epoch)")
     apr = {"sigma_position_m": float(ap.get("sigma_position_m", 1000.0)),
            "sigma_velocity_m_s": float(ap.get("sigma_velocity_m_s", 1.0))}
     if "cpf" in ap:
         apr["cpf"] = files("apriori.cpf", [ap["cpf"]])[0]
+    elif "tle" in ap:
+        apr["tle"] = files("apriori.tle", [ap["tle"]])[0]
     else:
         st = ap["state"]
         if not (isinstance(st, list) and len(st) == 6 and all(isinstance(x, (int, float)) for x in st)):
@@ -322,7 +325,9 @@ def modifiers(job, tr, epoch, eph, corrections=None):
 
 def apriori_state(job, model, rot, epoch):
     """The a-priori GCRF state at the fit epoch: from the CPF (its middle, velocity from its
-    interpolant, turned into the GCRF and propagated to the epoch) or the job's explicit state."""
+    interpolant, turned into the GCRF and propagated to the epoch), from the TLE (SGP4 at the fit
+    epoch, TEME turned into the GCRF: kilometre-level, enough to start the fit) or the job's
+    explicit state."""
     from models.propagation import Propagator
     if "cpf" in job.apriori:
         cpf = read_cpf(job.apriori["cpf"])
@@ -333,6 +338,13 @@ def apriori_state(job, model, rot, epoch):
         M = rot.matrix(t_s)
         w = np.array([0.0, 0.0, 7.292115146706979e-5])
         x = np.concatenate([M.T @ r_itrf, M.T @ (v_itrf + np.cross(w, r_itrf))])
+    elif "tle" in job.apriori:
+        from models.tle import SGP4, read_tle_file
+        tles = read_tle_file(job.apriori["tle"])
+        if not tles:
+            raise JobError(f"{job.apriori['tle']}: no TLE in the file")
+        r, v = SGP4(tles[-1]).gcrf(epoch)
+        return np.concatenate([r[0, 0], v[0, 0]])
     else:
         x = job.apriori["state"]
         t_s = job.apriori["state_epoch"] - epoch
@@ -611,6 +623,14 @@ def main(args) -> int:
         print(f"od fit: the fit did not converge: {out['message']}", file=sys.stderr)
         return 1
     return 0
+
+
+def read_oem_states(path):
+    """(epoch, t [s past it], states (n, 6) GCRF m, m/s) of an OEM written by ``od fit``."""
+    from .output import read_oem
+    epochs, states, _ = read_oem(path)
+    e0 = epochs[0]
+    return e0, np.asarray(epochs - e0, float), states
 
 
 def load_solution(folder) -> dict:
