@@ -155,6 +155,8 @@ def _parse_icgem(path: Path, epoch_year: float | None, zero_fill: bool = False) 
             raise ICGEMError(f"{where}: non-finite coefficient: {text[:80]!r}")
         if n >= 1 and max(abs(c), abs(s_)) > 1.0 and header.get("norm", "fully_normalized").lower() == "fully_normalized":
             raise ICGEMError(f"{where}: |coefficient| > 1 cannot be a fully normalised Stokes coefficient: {text[:80]!r}")
+        if n == 0 and key in _COEFF_KEYS and abs(c - 1.0) > 1e-9:
+            raise ICGEMError(f"{where}: C(0, 0) must be 1 (the central term is GM itself), got {parts[3]}")
         if key in _COEFF_KEYS:
             if width is None:
                 width = len(parts)

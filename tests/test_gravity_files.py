@@ -5,7 +5,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from models.files import DATA_DIR
@@ -115,6 +115,7 @@ def _corrupt(text, op, i, j, junk):
        i=st.integers(0, 10_000), j=st.integers(0, 10_000),
        junk=st.sampled_from(["nan", "inf", "-inf", "1e308", "1.0E+300", "abc", "", "1.2.3", "9" * 40, "é",
                              "gfc 1000 0 0.1 0.0", "gfc 3 4 0.1 0.0", "trnd 2 0 1e-11 0"]))
+@example(op="replace_field", i=0, j=348, junk="9" * 40)       # a huge C(0, 0) once loaded silently
 def test_fuzzed_files_raise_the_toolkit_error_or_load_identically(tmp_path, reference, op, i, j, junk):
     text = _corrupt(CLEAN, op, i, j, junk)
     p = _write(tmp_path, text, "fuzz.gfc")
