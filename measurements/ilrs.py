@@ -198,7 +198,7 @@ def read_crd(path, stations=None) -> list[CrdSession]:
                     raise IlrsFormatError(f"{path}:{lineno}: h4 without a preceding {need} header")
             h2, h2_line = hdr["h2"]
             h3, _ = hdr["h3"]
-            name, sid = (h2[0], h2[1]) if version == 1 else (h2[0], h2[1])
+            name, sid = h2[0], h2[1]                       # v1 and v2 alike
             _num(sid, path, h2_line, "the station id (CDP pad id)", integer=True)
             if known is not None and sid not in known:
                 raise IlrsFormatError(f"{path}:{h2_line}: unknown station id {sid} ({name}): not in the station "

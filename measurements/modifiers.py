@@ -63,27 +63,44 @@ class Troposphere(Modifier):
         return []
 
 
-class RangeBias(Modifier):
-    """A constant range bias per station (``slr_bias[code]``), a-priori ``sigma``."""
+class _GroupBias(Modifier):
+    """A constant range bias per group of laser ranges, named ``<prefix>[group]``, a-priori ``sigma``;
+    subclasses say which group a row belongs to."""
     kinds = ("slr_range",)
+    prefix = ""
 
-    def __init__(self, stations, sigma=1.0, estimated=True):
+    def __init__(self, groups, sigma=1.0, estimated=True):
         super().__init__()
-        self.by_station = {}
-        for st in stations:
-            p = Parameter(f"slr_bias[{st}]", 0.0, scale=0.01, sigma=sigma, estimated=estimated)
-            self.by_station[st] = p
+        self.by_group = {}
+        for g in groups:
+            p = Parameter(f"{self.prefix}[{g}]", 0.0, scale=0.01, sigma=sigma, estimated=estimated)
+            self.by_group[g] = p
             self.parameters.append(p)
+
+    def _groups(self, ctx, rows):
+        raise NotImplementedError
 
     def apply(self, ctx, rows, prediction, sel):
         cols = []
-        stations = ctx.measurements.other[rows[sel]]
-        for st, p in self.by_station.items():
-            j = sel[stations == st]
+        groups = self._groups(ctx, rows[sel])
+        for g, p in self.by_group.items():
+            j = sel[groups == g]
             if j.size:
                 prediction.value[j] += p.value
                 cols.append((j, p, np.ones(j.size)))
         return cols
+
+
+class RangeBias(_GroupBias):
+    """A constant range bias per station (``slr_bias[code]``), a-priori ``sigma``."""
+    prefix = "slr_bias"
+
+    @property
+    def by_station(self):
+        return self.by_group
+
+    def _groups(self, ctx, rows):
+        return ctx.measurements.other[rows]
 
 
 class PhaseAmbiguity(Modifier):
@@ -224,13 +241,12 @@ class StationTides(Modifier):
     def apply(self, ctx, rows, prediction, sel):
         t_all = ctx.measurements.t[rows]
         for j, keep, station, geometry in _slr_legs(prediction, sel):
-            for n in j[keep]:
-                k = int(np.nonzero(j == n)[0][0])
-                t = float(t_all[n])
+            for k in np.nonzero(keep)[0]:
+                t = float(t_all[j[k]])
                 M = geometry["rotations"][k]
                 d = solid_tide_displacement(station.r_itrf, M @ self.ephemeris.sun(t), M @ self.ephemeris.moon(t))
                 u = geometry["los_itrf"][k] / np.linalg.norm(geometry["los_itrf"][k])
-                prediction.value[n] -= float(d @ u)
+                prediction.value[j[k]] -= float(d @ u)
         return []
 
 
@@ -262,24 +278,16 @@ class CentreOfMass(Modifier):
         return []
 
 
-class PassBias(Modifier):
+class PassBias(_GroupBias):
     """A constant range bias per pass (measurement ``arc``), ``slr_pass_bias[arc]``."""
-    kinds = ("slr_range",)
+    prefix = "slr_pass_bias"
 
     def __init__(self, arcs, sigma=1.0, estimated=True):
-        super().__init__()
-        self.by_arc = {}
-        for a in arcs:
-            p = Parameter(f"slr_pass_bias[{int(a)}]", 0.0, scale=0.01, sigma=sigma, estimated=estimated)
-            self.by_arc[int(a)] = p
-            self.parameters.append(p)
+        super().__init__([int(a) for a in arcs], sigma, estimated)
 
-    def apply(self, ctx, rows, prediction, sel):
-        cols = []
-        arcs = ctx.measurements.arc[rows[sel]]
-        for a, p in self.by_arc.items():
-            j = sel[arcs == a]
-            if j.size:
-                prediction.value[j] += p.value
-                cols.append((j, p, np.ones(j.size)))
-        return cols
+    @property
+    def by_arc(self):
+        return self.by_group
+
+    def _groups(self, ctx, rows):
+        return ctx.measurements.arc[rows]

@@ -357,17 +357,17 @@ def apriori_state(job, model, rot, epoch):
 # ----------------------------------------------------------------------------------------------- the fit
 def fit(job, tracking=None, forces=None, corrections=None, quiet=True):
     """The fit of the job's tracking (optionally with other forces or corrections, for the ablation):
-    (problem, solution, context)."""
+    (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None."""
     from od.estimation import BatchLeastSquares
     from od.estimation.problem import Problem
-    stations = read_stations(job)
-    tr = tracking or read_tracking(job.files, stations)
+    tr = tracking or read_tracking(job.files, read_stations(job))
+    stations = tr.stations
     first = min(tr.epochs)
     epoch = job.epoch if job.epoch is not None else Epoch.from_mjd(math.floor(float(first.mjd("UTC")) * 24.0) / 24.0 - 1.0 / 24.0)
     use = np.array([job.fit_until is None or e < job.fit_until for e in tr.epochs])
     if not use.any():
         raise JobError(f"{job.path}: no ranges before fit.fit_until = {job.fit_until.iso('UTC', 0)}")
-    if min(tr.epochs) < epoch:
+    if first < epoch:
         raise JobError(f"{job.path}: 'fit.epoch' {epoch.iso('UTC', 0)} is after the first range "
                        f"({first.iso('UTC', 0)})")
     meas = measurements_of(tr, epoch, job.sigma_m, job.sat["name"], use)
@@ -411,9 +411,10 @@ def _stats(res, station, passes, edited):
     return out
 
 
-def predict(job, problem, sol, ctx, tracking, select=None):
+def predict(job, problem, sol, ctx, tracking, select=None, traj=None):
     """Residuals of ``tracking``'s ranges (``select``) computed from the fitted orbit and parameters,
-    without fitting them: the fitted biases of the stations the fit saw, zero for others."""
+    without fitting them: the fitted biases of the stations the fit saw, zero for others.  ``traj``:
+    the fitted orbit, used when it covers the ranges (else propagated anew)."""
     from models.propagation import Propagator
     from od.estimation.problem import Problem
     epoch = ctx["epoch"]
@@ -422,8 +423,7 @@ def predict(job, problem, sol, ctx, tracking, select=None):
         raise JobError("the validation file starts before the fit epoch")
     problem.set_values(sol.values)
     x, _ = problem.cartesian(np.asarray(sol.values))
-    stations = read_stations(job)
-    sta = station_objects(stations, tracking.station, min(tracking.epochs) + 0.0)
+    sta = station_objects(tracking.stations, tracking.station, min(tracking.epochs))
     sta.update(ctx["stations"])
     t_end = float(meas.t.max()) + 60.0
     vprob = Problem(problem.model, x, meas, stations=sta, slr_bias_sigma=1.0,
@@ -431,7 +431,8 @@ def predict(job, problem, sol, ctx, tracking, select=None):
     for name, p in zip(vprob.names, vprob.parameters):
         if name in sol.names:
             p.value = float(sol.values[sol.names.index(name)])
-    traj = Propagator(problem.model, method="dop853").propagate(x, t_end)
+    if traj is None or max(traj.span) < float(meas.t.max()) + 1.0:
+        traj = Propagator(problem.model, method="dop853").propagate(x, t_end)
     computed, _ = vprob.predict(traj, np.arange(len(vprob.measurements)), partials=False)
     res = vprob.measurements.value - computed
     return vprob.measurements, res
@@ -529,11 +530,11 @@ def run(job, folder: Path, validate=None, ablation=False, quiet=True) -> dict:
     write_oem(folder / "orbit.oem", ctx["epoch"], tt, traj.state(tt), job.sat["name"],
               comments=[f"od fit {job.name}: {len(m)} laser ranges, RMS {stats['rms_m'] * 100:.2f} cm"])
     if validate is not None:
-        vt = read_tracking([validate], read_stations(job))
+        vt = read_tracking([validate], ctx["tracking"].stations)
         sel = None
         if job.fit_until is not None and Path(validate).resolve() in [Path(f).resolve() for f in job.files]:
             sel = np.array([not (e < job.fit_until) for e in vt.epochs])
-        vm, vres = predict(job, problem, sol, ctx, vt, sel)
+        vm, vres = predict(job, problem, sol, ctx, vt, sel, traj)
         out["validation"] = {"file": str(validate), "count": int(vres.size),
                              "rms_m": float(np.sqrt(np.mean(vres ** 2))),
                              "stations": _stats(vres, np.asarray(vm.other), np.asarray(vm.arc),

@@ -43,10 +43,6 @@ def density_band(job, heights_km=(150.0, 160.0, 170.0), n=181) -> dict:
     return out
 
 
-def _t(st, P):
-    return st[:, COL["t"]] / P
-
-
 def _cases_of(cases, activity, variant):
     return [(k, r) for k, r in cases.items() if r["figures"]["activity"] == activity and r["figures"]["variant"] == variant]
 

@@ -101,7 +101,6 @@ def run_mission(job, act, progress=None) -> dict:
     P = orbit_period(job.gm, job.r0, job.v0)
     span = job.mission["revolutions"] * P
     from dataclasses import replace
-    k0 = 0
     phys = replace(job.physical, mass=job.mission["start_mass"], xdot_off=job.turn_off_schedule(act, job.mission["start_mass"]),
                    adaptive=job.mission["switch"] == "adaptive")
     sim = DragFreeSimulation(environment(job, act, span), phys, job.r0, job.v0)
@@ -124,7 +123,6 @@ def run_mission(job, act, progress=None) -> dict:
                      (now["radial_firings"] + now["cross_firings"]) - (last["radial_firings"] + last["cross_firings"]),
                      now["fore_firings"] - last["fore_firings"]])
         last = now
-        k0 += 1
         if progress is not None:
             progress(sim.t)
     seconds = time.perf_counter() - t0

@@ -180,7 +180,7 @@ def orbit_period(gm, r0, v0):
     return 2.0 * math.pi * math.sqrt(a ** 3 / gm)
 
 
-def orbit_figures(cycles, lateral, t0, t1, mdot, totals_span=None) -> dict:
+def orbit_figures(cycles, lateral, t0, t1, mdot) -> dict:
     """Table 4.6/4.7 rows for the along-track firings that start within [t0, t1)."""
     c = cycles[(cycles[:, 0] >= t0) & (cycles[:, 0] < t1)]
     lat = lateral[(lateral[:, 0] >= t0) & (lateral[:, 0] < t1)] if lateral.size else lateral
