@@ -244,6 +244,14 @@ def make_force_model(fm: dict, fr: dict, epoch: Epoch, sat: SatelliteSpec, path=
     return model
 
 
+def number_list(v, n, where, path):
+    """A job's list of ``n`` finite numbers as an array; otherwise a JobError naming the key."""
+    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in v)):
+        raise JobError(f"{path}: '{where}' must be a list of {n} finite numbers, got {v!r}")
+    return np.array(v, float)
+
+
 def read_study_job(p: Path, schema: dict, required, overrides: dict | None = None) -> dict:
     """A study job's tables, checked against ``schema`` ({table: {key: (type, required)}}, or None for a
     table of named sub-tables checked by the caller): unknown tables and keys, wrong types and missing

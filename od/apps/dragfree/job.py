@@ -16,7 +16,7 @@ import numpy as np
 from models.files import DATA_DIR
 from models.time import Epoch
 
-from ..jobs import NUMBER, JobError, check_table, checked_name, read_study_job
+from ..jobs import NUMBER, JobError, check_table, checked_name, number_list, read_study_job
 from .simulation import Physical
 
 DEFAULT_DRAGFREE = DATA_DIR / "jobs" / "dragfree.toml"
@@ -127,12 +127,6 @@ def _num(v, where, p, lo=-math.inf, hi=math.inf, strict_lo=False):
     return float(v)
 
 
-def _vector(v, n, where, p):
-    if not (isinstance(v, list) and len(v) == n):
-        raise JobError(f"{p}: '{where}' must be a list of {n} numbers, got {v!r}")
-    return np.array([_num(x, where, p) for x in v])
-
-
 def load_dragfree_job(path=None, overrides: dict | None = None) -> DragFreeJob:
     """Read and check a drag-free job (default: the study's set-up, ``data/jobs/dragfree.toml``).
 
@@ -140,7 +134,7 @@ def load_dragfree_job(path=None, overrides: dict | None = None) -> DragFreeJob:
     p = Path(path) if path is not None else DEFAULT_DRAGFREE
     raw = read_study_job(p, SCHEMA, ("orbit", "activity", "fuel"), overrides)
     st, orb, sat, ctl = raw.get("study", {}), raw["orbit"], raw.get("satellite", {}), raw.get("control", {})
-    r0, v0 = _vector(orb["r"], 3, "orbit.r", p), _vector(orb["v"], 3, "orbit.v", p)
+    r0, v0 = number_list(orb["r"], 3, "orbit.r", p), number_list(orb["v"], 3, "orbit.v", p)
     if not 6.4e6 < np.linalg.norm(r0) < 8e6:
         raise JobError(f"{p}: 'orbit.r' must be a low-orbit GCRF position in metres, got |r| = {np.linalg.norm(r0):.0f} m")
     gm = _num(orb.get("gm", 3.9860044e14), "orbit.gm", p, 0, strict_lo=True)
@@ -174,7 +168,7 @@ def load_dragfree_job(path=None, overrides: dict | None = None) -> DragFreeJob:
     if h_thrust > h_coast:
         raise JobError(f"{p}: 'control.step_thrust' {h_thrust:g} s must not exceed control.step_coast {h_coast:g} s")
     gains = ctl.get("gains", [3.0, 200.0, 100.0, 3000.0])
-    gains = tuple(_vector(gains, 4, "control.gains", p))
+    gains = tuple(number_list(gains, 4, "control.gains", p))
     sample_every = int(ctl.get("sample_every", 3))
     if not 1 <= sample_every <= 20:
         raise JobError(f"{p}: 'control.sample_every' must be within 1..20 steps, got {sample_every}")

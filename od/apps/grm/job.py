@@ -23,7 +23,7 @@ from models.gravity import GravityField, load_field
 from models.propagation import Propagator
 from models.time import Epoch
 
-from ..jobs import NUMBER, JobError, check_table, checked_name, read_study_job
+from ..jobs import NUMBER, JobError, check_table, checked_name, number_list, read_study_job
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
@@ -159,13 +159,6 @@ class GrmJob:
         return GravityField(base.gm, base.radius, C, S, top, order, label, base.tide_system, None)
 
 
-def _vector(v, n, where, path):
-    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                        and math.isfinite(x) for x in v)):
-        raise JobError(f"{path}: '{where}' must be a list of {n} finite numbers, got {v!r}")
-    return np.array(v, float)
-
-
 def _field_spec(t, where, path) -> FieldSpec:
     spec = FieldSpec(t["gravity"], t["degree"], t["constants"], t.get("synthetic", False), t.get("seed", 1),
                      t.get("rescale", False))
@@ -239,7 +232,7 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
         el = np.array([a, e, math.radians(rf["i_deg"]), math.radians(rf["raan_deg"]),
                        math.radians(rf.get("argp_deg", 0.0)), float(rf["mean_anomaly"]), float(rf.get("raan_rate", 0.0)),
                        float(rf.get("argp_rate", 0.0)), float(rf["mean_motion"]), 0.0])
-        x0 = np.concatenate([_vector(s["r"], 3, f"{where}.r", p), _vector(s["v"], 3, f"{where}.v", p)])
+        x0 = np.concatenate([number_list(s["r"], 3, f"{where}.r", p), number_list(s["v"], 3, f"{where}.v", p)])
         if not 6.2e6 < np.linalg.norm(x0[:3]) < 5e7:
             raise JobError(f"{p}: '{where}.r' must be a GCRF position in metres")
         sat_list.append(GrmSatellite(checked_name(s["name"], f"{where}.name", p), x0, el))
