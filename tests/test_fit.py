@@ -142,3 +142,22 @@ def test_a_tle_starts_the_fit(tmp_path, full):
     p.write_text(text)
     res = run(load_fit_job(p), tmp_path)
     assert res["converged"] and abs(res["residuals"]["rms_m"] - out["residuals"]["rms_m"]) < 0.002
+
+
+def test_the_ekf_option_fits_the_real_ranges_from_the_cpf_state(tmp_path, full):
+    """The EKF+RTS, iterated from the CPF's state (514 m off the fitted one, a-priori sigma 1 km):
+    its first passes fit the orbit alone, the later ones Cr and the biases too; the smoothed states
+    fit the ranges at the centimetre level and its epoch state agrees with the batch's."""
+    out = run(load_fit_job(overrides={"fit.estimator": "ekf"}), tmp_path)
+    assert out["converged"] and out["estimator"] == "ekf+rts", out["message"]
+    passes = out["ekf_passes"]
+    assert passes[0]["parameters_held"] and not passes[-1]["parameters_held"]
+    assert passes[-1]["epoch_position_change_m"] < 0.01
+    assert out["residuals"]["rms_m"] < 0.02                 # smoothed states (batch: 1.63 cm)
+    assert out["orbit_residual_rms_m"] < 0.10                # the orbit propagated from the epoch state
+    assert out["cpf"]["rms_3d_m"] < 1.0
+    p, b = out["parameters"], full[0]["parameters"]
+    d = np.linalg.norm([p[k]["value"] - b[k]["value"] for k in ("x", "y", "z")])
+    assert d < 1.0                                            # measured: 0.21 m
+    assert abs(p["srp.Cr"]["value"] - b["srp.Cr"]["value"]) < 0.15
+    assert all(abs(p[f"slr_bias[{c}]"]["value"]) < 0.1 for c in out["residuals"]["stations"])

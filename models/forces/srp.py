@@ -81,12 +81,14 @@ class SolarRadiationPressure(CompiledComponent):
     needs_ephemeris = True
 
     def __init__(self, spacecraft: Spacecraft, cr: float = 1.3, shadow: bool = True, estimate_cr: bool = False,
-                 r_earth: float = 6378137.0):
+                 r_earth: float = 6378137.0, cr_sigma: float = math.inf):
         super().__init__()
         if not (math.isfinite(cr) and cr >= 0):
             raise ValueError(f"radiation pressure coefficient must be a number >= 0, got {cr!r}")
         self.sc = spacecraft
-        self.cr = Parameter("srp.Cr", cr, scale=0.1, estimated=estimate_cr, minimum=0.0)
+        if not cr_sigma > 0:
+            raise ValueError(f"the a-priori sigma of Cr must be > 0 (inf: none), got {cr_sigma!r}")
+        self.cr = Parameter("srp.Cr", cr, scale=0.1, sigma=cr_sigma, estimated=estimate_cr, minimum=0.0)
         self.parameters = [self.cr]
         self.shadow = shadow
         self.r_earth = r_earth

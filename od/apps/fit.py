@@ -46,11 +46,12 @@ DEFAULT_FIT = DATA_DIR / "jobs" / "lageos2_fit.toml"
 SCHEMA = {
     "fit": {"name": (str, True), "epoch": (str, False), "fit_until": (str, False), "estimator": (str, False),
             "max_iterations": (int, False), "edit_sigma": (NUMBER, False), "output_dir": (str, False),
+            "process_noise": (NUMBER, False),
             "oem_step": (NUMBER, False)},
     "tracking": {"files": (list, True), "sigma_m": (NUMBER, False)},
     "stations": {"sinex": (list, True), "eccentricities": (list, False)},
     "satellite": {"name": (str, True), "mass": (NUMBER, True), "area": (NUMBER, True), "cr": (NUMBER, False),
-                  "estimate_cr": (bool, False), "com_offset_m": (NUMBER, False)},
+                  "estimate_cr": (bool, False), "cr_sigma": (NUMBER, False), "com_offset_m": (NUMBER, False)},
     "apriori": {"cpf": (str, False), "tle": (str, False), "state": (list, False), "state_epoch": (str, False),
                 "sigma_position_m": (NUMBER, False), "sigma_velocity_m_s": (NUMBER, False)},
     "force_model": {"gravity": (str, False), "degree": (int, False), "earth_rotation": (str, False),
@@ -90,6 +91,7 @@ class FitJob:
     fit_until: Epoch | None
     estimator: str = "batch"
     max_iterations: int = 15
+    process_noise: float = 3e-10     #: the EKF's white-noise acceleration [m/s^2/sqrt(s)]
     edit_sigma: float = 5.0
     sigma_m: float = 0.01
     output_dir: Path = Path("runs")
@@ -125,9 +127,14 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
     if est not in ("batch", "ekf"):
         raise JobError(f"{p}: 'fit.estimator' must be \"batch\" or \"ekf\", got {est!r}")
     for key, v in (("satellite.mass", sat["mass"]), ("satellite.area", sat["area"]),
-                   ("tracking.sigma_m", tr.get("sigma_m", 0.01))):
+                   ("tracking.sigma_m", tr.get("sigma_m", 0.01)),
+                   ("apriori.sigma_position_m", ap.get("sigma_position_m", 1000.0)),
+                   ("apriori.sigma_velocity_m_s", ap.get("sigma_velocity_m_s", 1.0)),
+                   ("fit.process_noise", ft.get("process_noise", 3e-10))):
         if not (math.isfinite(v) and v > 0):
             raise JobError(f"{p}: '{key}' must be positive, got {v!r}")
+    if not sat.get("cr_sigma", math.inf) > 0:
+        raise JobError(f"{p}: 'satellite.cr_sigma' must be positive (inf: no a-priori), got {sat['cr_sigma']!r}")
     trop = ms.get("troposphere", "mendes-pavlis")
     if trop not in ("mendes-pavlis", "marini-murray", "none"):
         raise JobError(f"{p}: 'measurement.troposphere' must be mendes-pavlis, marini-murray or none, got {trop!r}")
@@ -160,11 +167,13 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
         eccentricities=files("stations.eccentricities", stn.get("eccentricities", [])) if stn.get("eccentricities") else [],
         epoch=epoch("fit.epoch", ft["epoch"]) if "epoch" in ft else None,
         fit_until=epoch("fit.fit_until", ft["fit_until"]) if "fit_until" in ft else None,
-        estimator=est, max_iterations=int(ft.get("max_iterations", 15)), edit_sigma=float(ft.get("edit_sigma", 5.0)),
+        estimator=est, max_iterations=int(ft.get("max_iterations", 15)),
+        process_noise=float(ft.get("process_noise", 3e-10)), edit_sigma=float(ft.get("edit_sigma", 5.0)),
         sigma_m=float(tr.get("sigma_m", 0.01)), output_dir=Path(ft.get("output_dir", "runs")),
         oem_step=float(ft.get("oem_step", 60.0)),
         sat={"name": sat["name"], "mass": float(sat["mass"]), "area": float(sat["area"]), "cr": float(sat.get("cr", 1.13)),
-             "estimate_cr": bool(sat.get("estimate_cr", True)), "com_offset_m": float(sat.get("com_offset_m", 0.0))},
+             "estimate_cr": bool(sat.get("estimate_cr", True)), "cr_sigma": float(sat.get("cr_sigma", math.inf)),
+             "com_offset_m": float(sat.get("com_offset_m", 0.0))},
         apriori=apr,
         forces={"gravity": fm.get("gravity", "GGM05S"), "degree": int(fm.get("degree", 40)),
                 "earth_rotation": fm.get("earth_rotation", "iau2006"), "third_bodies": bool(fm.get("third_bodies", True)),
@@ -294,7 +303,8 @@ def force_model(job, epoch, forces=None):
     if f["third_bodies"]:
         comps += [ThirdBody("sun"), ThirdBody("moon")]
     if f["srp"]:
-        comps.append(SolarRadiationPressure(sc, cr=job.sat["cr"], estimate_cr=job.sat["estimate_cr"]))
+        comps.append(SolarRadiationPressure(sc, cr=job.sat["cr"], estimate_cr=job.sat["estimate_cr"],
+                                            cr_sigma=job.sat["cr_sigma"]))
     if f["relativity"]:
         comps.append(Relativity())
     if f["solid_tides"]:
@@ -383,16 +393,85 @@ def fit(job, tracking=None, forces=None, corrections=None, quiet=True):
     if job.estimator == "batch":
         sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
     else:
-        from models.forces import ReentryError
-        from od.estimation import ExtendedKalmanFilter, FilterDiverged
-        try:
-            sol = ExtendedKalmanFilter(problem, sigma_dmc=0.0, smoother=True).run()
-        except (FilterDiverged, ReentryError) as exc:
-            raise RuntimeError(f"the EKF diverged on these data ({exc}); sparse laser passes hours apart need "
-                               "the batch estimator (fit.estimator = \"batch\", the default)") from None
+        def make(x, sigma):
+            return Problem(model, x, meas, stations=sta,
+                           slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None, sigma_x0=sigma,
+                           slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
+        problem, sol = ekf_passes(make, x0, np.array(sig), job.max_iterations, q_acc=job.process_noise)
     seconds = time.perf_counter() - t0
     return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
                           "seconds": seconds, "used": use, "model": model}
+
+
+RESTART_FLOOR = np.array([0.05, 0.05, 0.05, 5e-5, 5e-5, 5e-5])    #: least restart sigmas [m, m/s]
+
+
+def ekf_passes(make_problem, x0, sigma0, max_passes, tol_m=0.01, q_acc=3e-10):
+    """The EKF+RTS, iterated: each pass filters and smooths all the ranges from an epoch state, and the
+    next pass starts from the smoothed state of the first range carried back to the epoch (with its
+    covariance, through the transition matrix), the parameters at their smoothed values.  The first
+    passes hold the force parameters and biases and fit the orbit alone, until one runs healthy through
+    all the ranges: from an a-priori orbit hundreds of metres off, one laser pass a day cannot separate
+    Cr and the biases from the orbit errors the filter is still removing, and the linearised filter
+    would drive them far off.  A pass the filter stops on (divergence) still improves the epoch state
+    from the ranges before the stop.
+    After the first healthy pass the a-priori sigmas of the epoch state shrink to ten times the
+    smoothed sigmas (at least ``RESTART_FLOOR``, at most the job's): a kilometre a-priori against
+    centimetre ranges leaves the filter's covariance too ill-conditioned for its own updates (I - KH
+    cancels to 1e-13), and a smoothed orbit that fits the ranges no longer needs it.
+    The passes end when one with free parameters moves the epoch position less than ``tol_m``; the
+    solution is converged when, besides, that pass's filter is healthy (its NIS within the band).
+    ``q_acc``: the white-noise acceleration of the filter [m/s^2/sqrt(s)].  Returns (problem,
+    solution at the epoch) of the last pass."""
+    from models.forces import ReentryError
+    from models.propagation import Propagator
+    from od.estimation import ExtendedKalmanFilter, FilterDiverged
+    x, values, passes, hold, sigma = np.asarray(x0, float), None, [], True, np.asarray(sigma0, float)
+    for k in range(max_passes):
+        problem = make_problem(x, sigma)
+        free = problem.force_parameters + problem.families["bias"]
+        if values is not None:
+            for p, v in zip(free, values):
+                p.set(v)
+        try:
+            sol = ExtendedKalmanFilter(problem, sigma_dmc=0.0, q_acc=q_acc, smoother=True,
+                                       hold_parameters=hold).run()
+        except (FilterDiverged, ReentryError) as exc:
+            raise RuntimeError(f"the EKF diverged on these data in pass {k + 1} ({exc}); a tighter a-priori "
+                               "(apriori.sigma_position_m) or the batch estimator (fit.estimator = \"batch\", the "
+                               "default) may fit them") from None
+        nf = len(problem.force_parameters)
+        values = [float(v) for v in sol.values[6:]]
+        for p, v in zip(problem.force_parameters, values):
+            p.set(v)
+        back = Propagator(problem.model).propagate(np.asarray(sol.values[:6]), 0.0, t_start=float(sol.epoch),
+                                                   variational=True)
+        J = np.eye(len(sol.values))
+        J[:6, :6] = back.stm(0.0)
+        J[:6, 6:6 + nf] = back.sensitivity(0.0)
+        x_new = back.final_state
+        moved = float(np.linalg.norm(x_new[:3] - x[:3]))
+        keep = ~np.asarray(sol.edited, bool)
+        passes.append({"pass": k + 1, "parameters_held": hold, "apriori_sigma_position_m": float(sigma[0]),
+                       "epoch_position_change_m": moved,
+                       "prefit_rms_m": float(np.sqrt(np.nanmean(sol.prefit[keep] ** 2))),
+                       "smoothed_rms_m": float(np.sqrt(np.nanmean(sol.postfit[keep] ** 2))), "message": sol.message})
+        sol.values = np.concatenate([x_new, values])
+        sol.covariance = J @ np.asarray(sol.covariance) @ J.T
+        sol.epoch, sol.trajectory = 0.0, None
+        x = x_new
+        if not hold and moved < tol_m:
+            sol.iterations = passes          # converged passes; ``converged`` stays the filter's health
+            return problem, sol
+        if hold and sol.converged:
+            smoothed = np.sqrt(np.clip(np.diag(sol.covariance)[:6], 0.0, None))
+            sigma = np.minimum(np.maximum(10.0 * smoothed, RESTART_FLOOR), sigma0)
+            hold = False
+    sol.iterations = passes
+    sol.converged = False
+    sol.message = (f"EKF+RTS not converged in {len(passes)} passes (the last moved the epoch position "
+                   f"{passes[-1]['epoch_position_change_m']:.3f} m; {passes[-1]['message'] or 'filter healthy'})")
+    return problem, sol
 
 
 def _stats(res, station, passes, edited):
@@ -509,6 +588,12 @@ def run(job, folder: Path, validate=None, ablation=False, quiet=True) -> dict:
            "residuals": stats, "force_model": job.forces, "corrections": job.corrections,
            "meteo_fallback_passes": sorted(next((mod.fallback_arcs for mod in problem.modifiers
                                                  if isinstance(mod, MendesPavlis)), set()))}
+    if sol.estimator.startswith("ekf"):
+        # the smoothed states fit the ranges with the filter's process noise; the orbit written
+        # (propagated from the smoothed epoch state) is judged on the same ranges too
+        out["ekf_passes"] = sol.iterations
+        _, ores = predict(job, problem, sol, ctx, ctx["tracking"], ctx["used"], traj)
+        out["orbit_residual_rms_m"] = float(np.sqrt(np.mean(ores[~edited] ** 2)))
     cmp_ = cpf_comparison(job, sol, ctx, traj)
     if cmp_ is not None:
         t, rtn = cmp_
@@ -583,6 +668,13 @@ def report(job, out) -> str:
     L += ["", "| parameter | value | sigma |", "|---|---|---|"]
     for n, p in out["parameters"].items():
         L.append(f"| {n} | {p['value']:.6g} | {p['sigma']:.2g} |")
+    if "ekf_passes" in out:
+        L += ["", f"EKF+RTS passes (the residuals above are those of the smoothed states; the orbit propagated "
+              f"from the smoothed epoch state fits the same ranges to {out['orbit_residual_rms_m'] * 100:.2f} cm):", "",
+              "| pass | parameters | a-priori sigma [m] | epoch moved [m] | smoothed RMS [cm] | filter |", "|---|---|---|---|---|---|"]
+        for q in out["ekf_passes"]:
+            L.append(f"| {q['pass']} | {'held' if q['parameters_held'] else 'free'} | {q['apriori_sigma_position_m']:.3g} | "
+                     f"{q['epoch_position_change_m']:.3g} | {q['smoothed_rms_m'] * 100:.2f} | {q['message'] or 'healthy'} |")
     if out.get("meteo_fallback_passes"):
         L += ["", f"Passes without meteorological records (standard atmosphere used): {out['meteo_fallback_passes']}"]
     if "cpf" in out:

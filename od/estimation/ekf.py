@@ -1,4 +1,4 @@
-"""Extended Kalman filter with a Rauch-Tung-Striebel smoother, for GPS code and phase.
+"""Extended Kalman filter with a Rauch-Tung-Striebel smoother, for GPS code and phase and laser ranges.
 
 filterpy's ``predict(x, P, F, Q)`` and ``update(x, P, z, R, H)`` (Joseph form)
 carry out the time and measurement updates; the toolkit's propagator provides the
@@ -9,10 +9,18 @@ equations); the Problem's measurement models give h(x) and H.
 Filter state: position and velocity, the force model's estimated parameters
 (Cd, Cr, the burn dv), three RTN empirical accelerations as first-order
 Gauss-Markov processes (dynamic model compensation, correlation time ``tau``),
-the receiver clock (white noise: re-initialised each epoch) and one float
+the estimated laser range biases (per station or per pass, constant), the
+receiver clock (white noise: re-initialised each epoch; it enters the GNSS rows
+only) and one float
 ambiguity per *active* phase arc: an arc's ambiguity joins the state at its
 first observation and leaves after its last, so the state stays small (~30).
 State noise compensation adds white acceleration noise ``q_acc`` to the orbit.
+
+A parameter leaving its bounds after an update (Cr below zero) is put back on
+the bound.  ``hold_parameters`` starts the force parameters and biases with a
+negligible sigma, so the filter fits the orbit alone: the first pass of an
+iterated filter-smoother whose a-priori orbit is too poor for the parameters
+to be linearised about it (see ``od fit``).
 
 Measurement editing: per epoch, the row whose standardised post-update residual
 exceeds ``gate`` most is rejected and the update repeated (the epoch's rows
@@ -33,6 +41,7 @@ import time
 import numpy as np
 from filterpy.kalman import update as kf_update
 
+from measurements.modifiers import ReceiverClock
 from models.forces import EmpiricalAcceleration
 from models.propagation import Propagator, SampledTrajectory
 
@@ -98,7 +107,7 @@ class ExtendedKalmanFilter:
     """
 
     def __init__(self, problem: Problem, sigma_dmc=5e-9, tau=900.0, q_acc=1e-9, sigma_clock=1e3, gate=5.0,
-                 smoother=True, max_nis=1e4):
+                 smoother=True, max_nis=1e4, hold_parameters=False):
         if problem.state != "cartesian":
             raise ValueError("the EKF needs a Cartesian epoch state")
         self.problem = problem
@@ -106,7 +115,10 @@ class ExtendedKalmanFilter:
         self.model = problem.model
         self.x0 = problem.cartesian()[0]
         self.sigma_x0 = problem.sigma_x0
-        self.params = problem.force_parameters
+        self.force = problem.force_parameters
+        self.bias_mods = problem.bias_modifiers        # constant range biases: states like the force parameters
+        self.biases = [p for mod in self.bias_mods for p in mod.parameters if p.estimated]
+        self.params = self.force + self.biases
         self.emp = problem.model.component(EmpiricalAcceleration)
         if self.emp is not None and len(self.emp.intervals) != 1:
             raise ValueError("the EKF's empirical accelerations need one interval over the whole arc (DMC states)")
@@ -115,6 +127,7 @@ class ExtendedKalmanFilter:
         self.sigma_dmc, self.tau, self.q_acc = sigma_dmc, tau, q_acc
         self.sigma_clock, self.sigma_amb, self.gate = sigma_clock, problem.ambiguity_sigma, gate
         self.smoother, self.max_nis = smoother, max_nis
+        self.hold = hold_parameters      # force parameters and biases held at their values (orbit only)
         self.n_fixed = 6 + len(self.params) + 1           # orbit, parameters, clock
 
     def _names(self, arcs):
@@ -133,16 +146,18 @@ class ExtendedKalmanFilter:
         x_new = np.zeros(n_new)
         dt = float(tk - t_prev)
         if dt > 0:
-            for j, p in enumerate(self.params):
+            for j, p in enumerate(self.force):
                 p.set(x[6 + j])
-            traj = Propagator(self.model, events=False).propagate(x[:6], tk, t_start=t_prev, variational=True)
+            # shadow events located: across a shadow boundary the step control alone leaves
+            # decimetres over a day on a laser satellite
+            traj = Propagator(self.model).propagate(x[:6], tk, t_start=t_prev, variational=True)
             phi, S = traj.stm(tk), traj.sensitivity(tk)
             x_new[:6] = traj.final_state
         else:
-            phi, S = np.eye(6), np.zeros((6, npar))
+            phi, S = np.eye(6), np.zeros((6, len(self.force)))
             x_new[:6] = x[:6]
         F[:6, :6] = phi
-        F[:6, 6:6 + npar] = S
+        F[:6, 6:6 + len(self.force)] = S
         decay = math.exp(-dt / self.tau) if self.tau > 0 else 1.0
         for j in range(npar):
             F[6 + j, 6 + j] = decay if self.is_dmc[j] else 1.0
@@ -172,12 +187,17 @@ class ExtendedKalmanFilter:
     def _h(self, tk, x, arcs, rows):
         """h(x) and H for the rows of one epoch: geometry + clock (+ the arc's ambiguity for phase)."""
         m = self.meas
-        rho, Hs = self.problem.geometry(PointTrajectory(tk, x[:6]), rows)
+        for j, p in enumerate(self.biases):
+            p.value = float(x[6 + len(self.force) + j])
+        rho, Hs, cols = self.problem.geometry(PointTrajectory(tk, x[:6]), rows, carried=self.bias_mods)
         H = np.zeros((rows.size, x.size))
         H[:, :6] = Hs
+        for j, p, d in cols:
+            H[j, 6 + self.params.index(p)] += d
         c = 6 + len(self.params)
-        H[:, c] = 1.0
-        hx = rho + x[c]
+        gps = np.isin(m.kind[rows], ReceiverClock.kinds)    # the receiver clock enters GNSS rows only
+        H[gps, c] = 1.0
+        hx = rho + np.where(gps, x[c], 0.0)
         for r_i in np.nonzero(m.kind[rows] == "gps_phase")[0]:
             j = self.n_fixed + arcs.index(int(m.arc[rows[r_i]]))
             H[r_i, j] = 1.0
@@ -219,6 +239,8 @@ class ExtendedKalmanFilter:
         x = np.concatenate([self.x0, [p.value for p in self.params], [0.0]])
         sig_p = [self.sigma_dmc if d else (p.sigma if np.isfinite(p.sigma) else 1e3 * p.scale)
                  for p, d in zip(self.params, self.is_dmc)]
+        if self.hold:      # a small sigma, not zero: the smoother inverts the predicted covariance
+            sig_p = [1e-4 * p.scale for p in self.params]
         P = np.diag(np.concatenate([self.sigma_x0 ** 2, np.square(sig_p), [self.sigma_clock ** 2]]))
         return x, P
 
@@ -234,12 +256,14 @@ class ExtendedKalmanFilter:
         history, nis_log = [], []
         prefit = np.full(len(m), np.nan)
         edited = np.zeros(len(m), bool)
-        t_prev = float(epochs[0])
+        t_prev = 0.0                       # x0 is the state at the problem epoch
         t_start = time.perf_counter()
         for k, tk in enumerate(epochs):
             rows = np.nonzero(np.abs(m.t - tk) < 1e-6)[0]
             x_pred, P_pred, F, Q, arcs = self._time_update(x, P, arcs, t_prev, tk, rows, last_of_arc)
             x_post, P_post, y, rejected, nis = self._measurement_update(k, tk, x_pred, P_pred, arcs, rows)
+            for j, p in enumerate(self.params):      # a parameter stays within its bounds (Cr >= 0)
+                x_post[6 + j] = min(max(x_post[6 + j], p.minimum), p.maximum)
             prefit[rows] = y
             edited[rows[rejected]] = True
             nis_log.append(nis)
@@ -301,7 +325,7 @@ class ExtendedKalmanFilter:
         for k in range(n - 2, -1, -1):
             h, h1 = history[k], history[k + 1]
             F = h1["F"]
-            C = h["P_post"] @ F.T @ np.linalg.inv(h1["P_pred"])
+            C = np.linalg.solve(h1["P_pred"], F @ h["P_post"]).T     # P F' P_pred^-1 (both symmetric)
             xs1, Ps1 = out[k + 1]
             xs = h["x_post"] + C @ (xs1 - h1["x_pred"])
             Ps = h["P_post"] + C @ (Ps1 - h1["P_pred"]) @ C.T

@@ -173,9 +173,10 @@ class Problem:
                                                         variational=variational)
 
     # ------------------------------------------------------------ predictions
-    def _predict_rows(self, traj, rows, with_parameters):
+    def _predict_rows(self, traj, rows, with_parameters, carried=()):
         """Per measurement model (one call for all its kinds): value, H w.r.t. the state at the time tags,
-        then the modifiers of each kind, and the parameter columns the modifiers contribute."""
+        then the modifiers of each kind, and the columns (row, parameter, partial) the modifiers with
+        parameters contribute: all of them ``with_parameters``, else only those in ``carried``."""
         m = self.measurements
         t = m.t[rows]
         kinds = m.kind[rows]
@@ -189,12 +190,12 @@ class Problem:
             kk = np.nonzero(np.isin(kinds, group_kinds))[0]
             pred = model.predict(self, traj, t[kk], rows[kk])
             for mod in self.modifiers:
-                if with_parameters or not mod.has_parameters:
+                if with_parameters or not mod.has_parameters or any(mod is c for c in carried):
                     sel = np.nonzero(np.isin(kinds[kk], mod.kinds))[0]
                     if sel.size:
                         for j, p, d in mod.apply(self, rows[kk], pred, sel):
                             if p in self._column:
-                                columns.append((kk[j], self._column[p], d))
+                                columns.append((kk[j], p, d))
             value[kk] = pred.value
             H[kk] = pred.H
         return value, H, columns
@@ -214,13 +215,24 @@ class Problem:
         A[:, :A_orbit.shape[1]] = A_orbit
         if self.state != "cartesian":
             A[:, :6] = A_orbit[:, :6] @ self.cartesian()[1]
-        for j, col, d in columns:
-            A[j, col] += d
+        for j, p, d in columns:
+            A[j, self._column[p]] += d
         return value, A
 
-    def geometry(self, traj, rows, with_parameters=False):
-        """(computed (n,), H (n, 6) w.r.t. the state at each row's time tag), for filters."""
-        value, H, _ = self._predict_rows(traj, np.asarray(rows), with_parameters)
+    @property
+    def bias_modifiers(self) -> list:
+        """The modifiers holding the estimated range biases (per station or per pass)."""
+        return [mod for mod in self.modifiers if isinstance(mod, (RangeBias, PassBias))
+                and any(p.estimated for p in mod.parameters)]
+
+    def geometry(self, traj, rows, with_parameters=False, carried=None):
+        """(computed (n,), H (n, 6) w.r.t. the state at each row's time tag), for filters.
+
+        The modifiers in ``carried`` (filters carry their parameters as states, e.g. the range
+        biases) are applied too; then a third item lists their (row, parameter, partial) columns."""
+        value, H, columns = self._predict_rows(traj, np.asarray(rows), with_parameters, carried or ())
+        if carried is not None:
+            return value, H, columns
         return value, H
 
     # ------------------------------------------------------------ start values

@@ -63,7 +63,7 @@ class UnscentedNavigationFilter:
             for j, p in enumerate(self.params):
                 p.set(x[6 + j])
             t0 = clock["t"]
-            traj = Propagator(model, events=False).propagate(x[:6], t0 + dt, t_start=t0)
+            traj = Propagator(model).propagate(x[:6], t0 + dt, t_start=t0)
             return np.concatenate([traj.final_state, x[6:]])
 
         def hx(x):                              # sigma point through the measurement model
