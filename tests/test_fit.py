@@ -161,3 +161,35 @@ def test_the_ekf_option_fits_the_real_ranges_from_the_cpf_state(tmp_path, full):
     assert d < 1.0                                            # measured: 0.21 m
     assert abs(p["srp.Cr"]["value"] - b["srp.Cr"]["value"]) < 0.15
     assert all(abs(p[f"slr_bias[{c}]"]["value"]) < 0.1 for c in out["residuals"]["stations"])
+
+
+def test_range_partials_with_all_modifiers_match_finite_differences():
+    """The design matrix carries the geometric range's partials; the troposphere, station tides,
+    Shapiro delay and centre-of-mass offset add range corrections whose own dependence on the
+    satellite state is below 1e-6 of the geometric one: central differences of the fully modified
+    range of all 95 real ranges agree with the partials."""
+    from od.apps import fit as F
+    from od.estimation.ekf import PointTrajectory
+    from od.estimation.problem import Problem
+    job = load_fit_job()
+    tr = F.read_tracking(job.files, F.read_stations(job))
+    meas = F.measurements_of(tr, job.epoch, job.sigma_m, job.sat["name"], None)
+    model, rot, eph = F.force_model(job, job.epoch)
+    pb = Problem(model, F.apriori_state(job, model, rot, job.epoch), meas,
+                 stations=F.station_objects(tr.stations, tr.station, min(tr.epochs)), slr_bias_sigma=1.0,
+                 slr_modifiers=F.modifiers(job, tr, job.epoch, eph))
+    assert len(pb.modifiers) >= 6                       # clock, ambiguity, 4 corrections, bias
+    traj = pb.propagate(variational=False)
+    m = pb.measurements
+
+    def rng(i, x):
+        return pb.geometry(PointTrajectory(m.t[i], x), np.array([i]))[0][0]
+
+    for i in range(len(m)):
+        x = traj.state(m.t[i])
+        _, H = pb.geometry(PointTrajectory(m.t[i], x), np.array([i]))
+        for k, h in enumerate((1.0,) * 3 + (1e-3,) * 3):
+            d = np.zeros(6)
+            d[k] = h
+            fd = (rng(i, x + d) - rng(i, x - d)) / (2 * h)
+            assert abs(H[0, k] - fd) < 1e-6 * (1.0 if k < 3 else 1e3 * 0.05), (i, k, H[0, k], fd)
