@@ -1,5 +1,6 @@
 """GRM study speed: the 360x360 acceleration, the compiled fixed-step loop against the Python loop, the
-public single-point call's overhead, and the SST light-time solutions.
+order-8 PEC loop against the study's order-10 PECE, the public single-point call's overhead, and the SST
+light-time solutions.
 
 Ratios are against a reference run in the same process.  The 32-day figures of a full ``od grm`` run
 (its stage.json) are printed when a study folder is given:  python benchmarks/bench_grm.py [runs/grm-study]
@@ -32,6 +33,29 @@ def best(fn, n, reps=7):
             fn()
         b = min(b, (time.perf_counter() - t) / n)
     return b
+
+
+def pec_runs(model):
+    """Order-8 PEC (one evaluation a step) against the study's order-10 PECE over one hour at 360x360:
+    wall time, and both errors against an order-12 PECE run at 1 s."""
+    def run(order, step, corrector):
+        p = Propagator(model, method="abm", step=step, order=order, encke=True, reference=REF, corrector=corrector)
+        p.propagate(X0, 40.0)
+        t = time.perf_counter()
+        tr = p.propagate(X0, 3600.0)
+        return tr, time.perf_counter() - t, p.stats["evaluations"]
+    fine, _, _ = run(12, 1.0, "pece")
+    tt = np.arange(0.0, 3600.0 + 1e-9, 4.0)
+    err = {}
+    for order, corrector in ((10, "pece"), (8, "pec")):
+        tr, wall, ev = run(order, 4.0, corrector)
+        err[corrector] = (np.abs(tr.state(tt)[:, :3] - fine.state(tt)[:, :3]).max(), wall, ev)
+    e10, w10, n10 = err["pece"]
+    e8, w8, n8 = err["pec"]
+    print(f"  order-8 PEC: {n8} evaluations in {w8:.2f} s against order-10 PECE's {n10} in {w10:.2f} s "
+          f"(ratio {w10 / w8:.2f}x); error against order 12 at 1 s: PEC {e8 * 1e3:.2f} mm, PECE {e10 * 1e3:.2f} mm")
+    per_sat = w8 / 3600.0 * 2764800.0
+    print(f"  32 days in PEC at this rate: {per_sat / 60:.1f} min per satellite ({CRAY_S / per_sat:.0f}x the Cray)")
 
 
 def main():
@@ -68,6 +92,7 @@ def main():
             per_sat = wc / 3600.0 * 2764800.0
             print(f"  32 days at this rate: {per_sat / 60:.1f} min per satellite, both on two cores "
                   f"{per_sat / 60:.1f} min ({CRAY_S / per_sat:.0f}x the Cray's 19.2 h)")
+            pec_runs(model)
     if len(sys.argv) > 1:
         folder = Path(sys.argv[1])
         for stage in ("truth", "nominal", "sst", "recovery"):

@@ -158,3 +158,29 @@ def test_light_time_keeps_its_precision_late_in_a_long_arc():
     tau = info["tof_s"][1]
     rounded = np.abs(a.state(tr - tau)[:, :3] - a.state_before(tr, tau)[:, :3]).max()
     assert 1e-7 < rounded < 1e-5                 # what t - tau alone would have cost
+
+
+def test_pec_halves_the_evaluations_at_the_accuracy_of_pece(grm_model):
+    """PEC (order 8): one evaluation a step after start-up; over 6 h at 4 s (30x30) it stays within 0.1 um
+    of a 1 s order-12 run and of the study's order-10 PECE (measured 0.03 and 0.02 um; at 360x360 the 4 s
+    step itself leaves 1.9 mm either way, benchmarks/bench_grm.py); the compiled PEC loop and the
+    readable Python one agree; PEC above order 8 is refused (orders 9 and 10 diverge)."""
+    T = 6 * 3600.0
+    n = int(T / 4.0)
+    fast = CompiledForces(grm_model, 0.0, T)
+    pece = run_abm(fast, X0, 0.0, 4.0, n, 10, reference=REF)
+    pec = run_abm(fast, X0, 0.0, 4.0, n, 8, reference=REF, corrector="pec")
+    fine = run_abm(fast, X0, 0.0, 1.0, 4 * n, 12, reference=REF)
+    assert pec.evaluations == 1 + 7 * 33 + (n - 7)
+    assert pece.evaluations == 1 + 9 * 33 + 2 * (n - 9)
+    d_pec = np.abs(pec.x[:, :3] - fine.x[::4, :3]).max()
+    d_pece = np.abs(pece.x[:, :3] - fine.x[::4, :3]).max()
+    assert d_pec < 1e-7 and d_pece < 1e-7 and np.abs(pec.x[:, :3] - pece.x[:, :3]).max() < 1e-7
+    ref = Propagator(grm_model, method="abm", step=4.0, order=8, encke=True, fast=False, corrector="pec").propagate(X0, 1200.0)
+    comp = Propagator(grm_model, method="abm", step=4.0, order=8, encke=True, reference=REF, corrector="pec")
+    tr = comp.propagate(X0, 1200.0)
+    t = np.arange(0.0, 1200.0 + 1e-9, 4.0)
+    assert comp.stats["compiled"] and np.abs(tr.state(t)[:, :3] - ref.state(t)[:, :3]).max() < 2e-6
+    for order, corrector in ((10, "pec"), (8, "pce")):
+        with pytest.raises(ValueError, match="corrector"):
+            Propagator(grm_model, method="abm", step=4.0, order=order, corrector=corrector).propagate(X0, 600.0)

@@ -124,6 +124,7 @@ def test_an_interrupted_stage_leaves_nothing_under_its_final_name(tmp_path, monk
 @pytest.mark.parametrize("change, message", [
     ({"degree = 90": "degree = 400", "synthetic = false": "synthetic = false"}, "maximum degree 180"),
     ({"order = 10": "order = 30"}, "study.order"),
+    ({"order = 10": 'order = 10\ncorrector = "pec"'}, "study.corrector"),
     ({"step = 4.0\n": "step = 4.0\nstepp = 3\n"}, "unknown key 'study.stepp'"),
     ({"observation_step = 64.0": "observation_step = 60.0"}, "nominal.observation_step"),
 ])

@@ -2,12 +2,12 @@
 
 The whole integration loop runs in compiled code and calls the model's compiled force
 kernel (:func:`models.propagation.kernel.evaluate`) directly, so a step costs its two
-force evaluations and nothing else.  This is the integrator of long fixed-mesh runs (the
+force evaluations (PECE; one in PEC mode) and nothing else.  This is the integrator of long fixed-mesh runs (the
 GRM study: order 10, 4 s steps, 32 days): it applies to force models whose components all
 have a compiled form and which have no switch times (burns, empirical intervals) in the
 span; :class:`models.propagation.Propagator` uses it for ``method="abm"`` when that holds
 and the readable Python ABM (:mod:`models.propagation.multistep`) otherwise.  Both run the
-same PECE scheme with the same coefficients.
+same PECE (or PEC) scheme with the same coefficients.
 
 Encke formulation (GRM eqs. 2.6-2.10).  The integrated variable is the deviation
 eps = r - r_s from a reference orbit r_s(t) whose position, velocity and acceleration are
@@ -40,7 +40,7 @@ from models.compiled import kernel_jit
 from models.gravity import coefficient_partials_at
 
 from .kernel import evaluate, rotation_at
-from .multistep import adams_coefficients
+from .multistep import adams_coefficients, check_corrector
 
 __all__ = ["reference_state", "reference_states", "precessing_ellipse", "run_abm", "AbmRun", "AbmIntegrator"]
 
@@ -315,9 +315,9 @@ def _store_node(j, t, y, acc, w, encke, kind, ref, gm, buf, out_t, out_y, out_a,
 
 @kernel_jit
 def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, encke, rect_limit, npar, dpcols,
-              gcols, gcoef, kargs, stride, out_t, out_y, out_a, out_x, j_out, stats):
-    """Steps step_from+1..step_to of an order-``order`` PECE on the mesh t0 + i h; every
-    ``stride``-th node stored from index j_out on (returned: the next free index).
+              gcols, gcoef, kargs, stride, out_t, out_y, out_a, out_x, j_out, stats, pec):
+    """Steps step_from+1..step_to of an order-``order`` PECE (``pec``: PEC) on the mesh t0 + i h;
+    every ``stride``-th node stored from index j_out on (returned: the next free index).
 
     The integration state lives in the arguments, so a run can be continued chunk by chunk
     with identical results: y (deviation or state, then the variational block), hist (ring
@@ -399,8 +399,14 @@ def _abm_loop(t0, h, step_from, step_to, order, ab, am, y, hist, ctl, ref, gm, e
                     ys[i] += c * row[i]
             for i in range(n):
                 y[i] = y[i] + h * ys[i]
-            _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
-            evals += 2
+            if pec:
+                # PEC: the predicted point's derivative enters the history; one evaluation a step
+                for i in range(n):
+                    f[i] = fp[i]
+                evals += 1
+            else:
+                _derivative(t, y, f, encke, kind, ref, gm, npar, dpcols, gcols, gcoef, kargs, acc, buf)
+                evals += 2
         head = (head + 1) % k
         hist[head] = f
         nh += 1
@@ -475,7 +481,7 @@ class AbmIntegrator:
     """
 
     def __init__(self, fast, x0, t0: float, h: float, order: int = 10, reference=None,
-                 rectify_m: float = math.inf, params=None):
+                 rectify_m: float = math.inf, params=None, corrector: str = "pece"):
         model = fast.model
         if fast.python_components:
             raise ValueError("the compiled fixed-step integrator needs every force component compiled; "
@@ -484,6 +490,7 @@ class AbmIntegrator:
             raise ValueError(f"integrator order must be within 2..16, got {order!r}")
         self.fast, self.model = fast, model
         self.t0, self.h, self.order = float(t0), float(h), int(order)
+        self.pec = check_corrector(corrector, self.order) == "pec"
         self.ab, self.am = adams_coefficients(self.order)
         self.gm = fast.gravity.field.gm if fast.gravity is not None else 3.986004415e14
         self.variational = params is not None
@@ -548,7 +555,8 @@ class AbmIntegrator:
         e0 = self.stats[0]
         count = _abm_loop(self.t0, self.h, self.done, self.done + n_steps, self.order, self.ab, self.am, self.y,
                           self.hist, self.ctl, self.ref, self.gm, self.encke, self.rectify_m, self.npar, self.dpcols,
-                          self.gcols, self.gcoef, self.kargs, int(stride), out_t, out_y, out_a, out_x, 0, self.stats)
+                          self.gcols, self.gcoef, self.kargs, int(stride), out_t, out_y, out_a, out_x, 0, self.stats,
+                          self.pec)
         self.done += n_steps
         self.model.evaluations += int(self.stats[0] - e0)
         return AbmRun(out_t[:count], out_y[:count], out_a[:count], out_x[:count] if self.variational else None,
@@ -556,7 +564,8 @@ class AbmIntegrator:
 
 
 def run_abm(fast, x0, t0: float, h: float, n_steps: int, order: int = 10, reference=None,
-            rectify_m: float = math.inf, params=None, stride: int = 1, progress=None, chunk: int = 5000) -> AbmRun:
+            rectify_m: float = math.inf, params=None, stride: int = 1, progress=None, chunk: int = 5000,
+            corrector: str = "pece") -> AbmRun:
     """Integrate x0 (GCRF, at t0) over n_steps fixed steps of h with the compiled kernel ``fast``.
 
     ``reference``: None (Cowell), the 10 precessing-ellipse elements (see
@@ -565,8 +574,9 @@ def run_abm(fast, x0, t0: float, h: float, n_steps: int, order: int = 10, refere
     state transition matrix (variational equations; ``[]``: the state transition matrix alone).  Stokes
     coefficients of the model's field are differentiated by :func:`coefficient_partials_at`.
     ``progress(t)`` is called every ``chunk`` steps (the loop continues where it stopped).
+    ``corrector``: "pece" (two evaluations a step) or "pec" (one; see :func:`check_corrector`).
     """
-    integ = AbmIntegrator(fast, x0, t0, h, order, reference, rectify_m, params)
+    integ = AbmIntegrator(fast, x0, t0, h, order, reference, rectify_m, params, corrector)
     parts = []
     while integ.done < n_steps or not parts:
         parts.append(integ.advance(min(max(int(chunk), 1), n_steps - integ.done), stride))

@@ -1,8 +1,11 @@
-"""Fixed-step Adams-Bashforth-Moulton predictor-corrector (PECE).
+"""Fixed-step Adams-Bashforth-Moulton predictor-corrector (PECE, or PEC).
 
 Order k: a k-step Adams-Bashforth predictor and a k-step Adams-Moulton
 corrector (order k+1), one evaluation after each, as in the KSG class of
-integrators the GRM study used (order 10, 4 s steps).  The back-difference
+integrators the GRM study used (order 10, 4 s steps).  In PEC mode the
+corrected point is not evaluated: the predicted point's derivative enters the
+history, so a step costs one evaluation.  PEC is only stable up to order
+:data:`PEC_MAX_ORDER` here: orders 9 and 10 diverge within hours on a 160 km orbit at 4 s.  The back-difference
 history is started with DOP853 at tight tolerance (k-1 steps of size h) and
 restarted after every switching time, where the dynamics are discontinuous.
 A final partial step to land on the segment end is taken with DOP853.
@@ -15,6 +18,21 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 from .tableaux import N_STAGES, Step, dop853_step
+
+
+#: the highest order whose PEC mode is stable on low orbits at the GRM study's 4 s step (measured)
+PEC_MAX_ORDER = 8
+
+
+def check_corrector(corrector: str, order: int) -> str:
+    """"pece" or "pec" (lower case); refused: another word, or PEC above :data:`PEC_MAX_ORDER`."""
+    c = str(corrector).lower()
+    if c not in ("pece", "pec"):
+        raise ValueError(f"corrector must be \"pece\" or \"pec\", got {corrector!r}")
+    if c == "pec" and int(order) > PEC_MAX_ORDER:
+        raise ValueError(f"the PEC corrector is unstable above order {PEC_MAX_ORDER} (got order {order}): "
+                         f"use order <= {PEC_MAX_ORDER} or corrector \"pece\"")
+    return c
 
 
 @functools.lru_cache(maxsize=None)
@@ -40,6 +58,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
     if k < 2 or k > 16:
         raise ValueError("Adams-Bashforth-Moulton order must be within 2..16")
     ab, am = adams_coefficients(k)
+    pec = check_corrector(getattr(prop, "corrector", "pece"), k) == "pec"
     h0 = float(prop.step)
     steps = []
     y = y0.copy()
@@ -71,7 +90,7 @@ def propagate_abm(prop, rhs, y0, t_start, t_end, progress=None, segments=None):
                 yp = y + h * sum(bj * fj for bj, fj in zip(ab, hist))
                 fp = rhs(t + h, yp)
                 y_new = y + h * (am[0] * fp + sum(bj * fj for bj, fj in zip(am[1:], hist[:k - 1])))
-                f_new = rhs(t + h, y_new)
+                f_new = fp if pec else rhs(t + h, y_new)
             steps.append(Step(t, h, y.copy(), y_new, f, f_new))
             t, y, f = t + h, y_new, f_new
             hist.insert(0, f)

@@ -42,7 +42,7 @@ from models.forces import EarthGravity, EmpiricalAcceleration, ForceModel
 from .encke import propagate_encke
 from .fixed_abm import run_abm
 from .kernel import CompiledForces
-from .multistep import propagate_abm
+from .multistep import check_corrector, propagate_abm
 from .tableaux import N_STAGES, Step, dop853_step, rkf45_step
 from .trajectory import Trajectory, UniformTrajectory
 
@@ -187,6 +187,7 @@ class Propagator:
     the osculating orbit; ``rectify``: the deviation [m] at which the reference is replaced
     by the osculating orbit (default 20 km for the osculating reference, never for elements).
     ``compiled=False`` keeps an ``abm`` run in the readable Python loop (the reference of the compiled one).
+    ``corrector``: "pece" (``abm``'s default, two evaluations a step) or "pec" (one; order <= 8).
     """
     model: ForceModel
     method: str = "dop853"
@@ -202,6 +203,7 @@ class Propagator:
     reference: object = None
     rectify: float | None = None
     compiled: bool = True
+    corrector: str = "pece"
     max_steps: int = 2_000_000
     stats: dict = field(default_factory=dict)
 
@@ -226,7 +228,7 @@ class Propagator:
             ref = (self.reference if self.reference is not None else "osculating") if self.encke else None
             limit = self.rectify if self.rectify is not None else (20e3 if isinstance(ref, str) else math.inf)
             run = run_abm(fast, x0, t_start, h, n_steps, self.order, reference=ref, rectify_m=limit,
-                          progress=progress)
+                          progress=progress, corrector=self.corrector)
             traj = UniformTrajectory(run.t, run.x, run.a, self.model.epoch)
             traj.evaluations = self.model.evaluations - n0
             self.stats.update({"steps": n_steps, "evaluations": traj.evaluations, "compiled": True,
@@ -272,6 +274,8 @@ class Propagator:
             raise ValueError(f"integrator h_max must be a positive number, got {self.h_max!r}")
         if self.method.lower() == "abm" and not 2 <= int(self.order) <= 16:
             raise ValueError(f"integrator order must be within 2..16, got {self.order!r}")
+        if self.method.lower() == "abm":
+            check_corrector(self.corrector, self.order)
         if self.method.lower() in ("rkf45", "abm"):
             period = orbital_period(self.model, x0)
             if period is not None:

@@ -20,6 +20,7 @@ from models.files import DATA_DIR
 from models.forces import EarthGravity, ForceModel
 from models.frames import ConstantRateRotation
 from models.gravity import GravityField, load_field
+from models.propagation.multistep import check_corrector
 from models.propagation import Propagator
 from models.time import Epoch
 
@@ -36,7 +37,7 @@ FIELD_KEYS = {"gravity": (str, True), "degree": (int, True), "synthetic": (bool,
 SCHEMA = {
     "study": {"name": (str, False), "epoch": (str, True), "duration_days": (NUMBER, True),
               "repeat_s": (NUMBER, False), "step": (NUMBER, False), "order": (int, False),
-              "output_dir": (str, False), "oem": (bool, False), "workers": (int, False)},
+              "corrector": (str, False), "output_dir": (str, False), "oem": (bool, False), "workers": (int, False)},
     "truth": FIELD_KEYS,
     "nominal": dict(FIELD_KEYS, resonant_orders=(list, False), zonals=(list, False), observation_step=(NUMBER, False),
                     step=(NUMBER, False), max_iterations=(int, False), arc_days=(list, False),
@@ -108,6 +109,7 @@ class GrmJob:
     recovery_state_sigma: float = 100.0
     recovery_iterations: int = 1
     recovery_arc_days: float = 1.0
+    corrector: str = "pece"          #: of the fixed-step integrations ("pec": one evaluation a step, order <= 8)
 
     @property
     def n_steps(self) -> int:
@@ -122,10 +124,11 @@ class GrmJob:
 
     def orbit(self, k, field_: GravityField, x0=None, step=None, progress=None):
         """(UniformTrajectory, propagator stats) of satellite k over the arc with ``field_``: the compiled
-        order-``order`` Adams PECE about the satellite's Encke reference, at ``step`` (default the study's)."""
+        order-``order`` Adams PECE (or PEC, ``corrector``) about the satellite's Encke reference, at ``step``
+        (default the study's)."""
         sat = self.satellites[k]
         prop = Propagator(self.truth_model(field_), method="abm", step=float(step or self.step), order=self.order,
-                          encke=True, reference=sat.reference)
+                          encke=True, reference=sat.reference, corrector=self.corrector)
         traj = prop.propagate(sat.x0 if x0 is None else np.asarray(x0, float), self.duration, progress=progress)
         return traj, prop.stats
 
@@ -214,6 +217,10 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     order = int(st.get("order", 10))
     if not 2 <= order <= 16:
         raise JobError(f"{p}: 'study.order' must be within 2..16, got {order}")
+    try:
+        corrector = check_corrector(st.get("corrector", "pece"), order)
+    except ValueError as exc:
+        raise JobError(f"{p}: 'study.corrector': {exc}") from None
     sats = raw.get("satellites")
     if not isinstance(sats, list) or len(sats) != 2:
         raise JobError(f"{p}: '[[satellites]]' must list the two satellites (lead, trailing)")
@@ -249,7 +256,7 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     sst = raw.get("sst", {})
     job = GrmJob(
         path=p, raw=raw, name=checked_name(st.get("name", "grm-study"), "study.name", p), epoch=epoch, duration=duration,
-        repeat=repeat, step=step, order=order,
+        repeat=repeat, step=step, order=order, corrector=corrector,
         output_dir=Path(st.get("output_dir", "runs")), oem=bool(st.get("oem", True)),
         workers=int(st.get("workers", 2)),
         truth=_field_spec(raw["truth"], "truth", p), nominal=_field_spec(nm, "nominal", p), satellites=sat_list,

@@ -10,7 +10,7 @@ def _truth_section(job, fig):
     out = ["## Truth orbits (§3.2, Tables 3.2-3.3)", ""]
     names = [s.name for s in job.satellites]
     f0 = fig[names[0]]
-    out += [f"Field: {f0['field']} to degree {f0['degree']}; order-{job.order} Adams PECE at {job.step:g} s, "
+    out += [f"Field: {f0['field']} to degree {f0['degree']}; order-{job.order} Adams {job.corrector.upper()} at {job.step:g} s, "
             f"{job.n_steps:,} steps ({job.n_steps + 1:,} epochs) per satellite, Encke about the Table 2.3 references.", ""]
     out += ["| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     rows = [("force evaluations", "evaluations", "{:,}"), ("rectifications", "rectifications", "{}"),
