@@ -387,16 +387,15 @@ def fit(job, tracking=None, forces=None, corrections=None, quiet=True):
     x0 = apriori_state(job, model, rot, epoch)
     c = corrections or job.corrections
     sig = (job.apriori["sigma_position_m"],) * 3 + (job.apriori["sigma_velocity_m_s"],) * 3
-    problem = Problem(model, x0, meas, stations=sta, slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
-                      sigma_x0=sig, slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
+
+    def make(x, sigma):
+        return Problem(model, x, meas, stations=sta, slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
+                       sigma_x0=sigma, slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
     t0 = time.perf_counter()
     if job.estimator == "batch":
+        problem = make(x0, sig)
         sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
     else:
-        def make(x, sigma):
-            return Problem(model, x, meas, stations=sta,
-                           slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None, sigma_x0=sigma,
-                           slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
         problem, sol = ekf_passes(make, x0, np.array(sig), job.max_iterations, q_acc=job.process_noise)
     seconds = time.perf_counter() - t0
     return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,

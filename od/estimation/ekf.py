@@ -117,8 +117,9 @@ class ExtendedKalmanFilter:
         self.sigma_x0 = problem.sigma_x0
         self.force = problem.force_parameters
         self.bias_mods = problem.bias_modifiers        # constant range biases: states like the force parameters
-        self.biases = [p for mod in self.bias_mods for p in mod.parameters if p.estimated]
+        self.biases = problem.families["bias"]
         self.params = self.force + self.biases
+        self._index = {p: 6 + j for j, p in enumerate(self.params)}     # parameter -> state index
         self.emp = problem.model.component(EmpiricalAcceleration)
         if self.emp is not None and len(self.emp.intervals) != 1:
             raise ValueError("the EKF's empirical accelerations need one interval over the whole arc (DMC states)")
@@ -193,7 +194,7 @@ class ExtendedKalmanFilter:
         H = np.zeros((rows.size, x.size))
         H[:, :6] = Hs
         for j, p, d in cols:
-            H[j, 6 + self.params.index(p)] += d
+            H[j, self._index[p]] += d
         c = 6 + len(self.params)
         gps = np.isin(m.kind[rows], ReceiverClock.kinds)    # the receiver clock enters GNSS rows only
         H[gps, c] = 1.0

@@ -93,8 +93,7 @@ class Problem:
         self.parameters = ParameterSet(self.state_parameters + self.force_parameters + est_mod)
         self.families = {"state": self.state_parameters, "force": self.force_parameters,
                          "ambiguity": self.ambiguity.parameters,
-                         "bias": [p for mod in self.modifiers if isinstance(mod, (RangeBias, PassBias))
-                                  for p in mod.parameters if p.estimated],
+                         "bias": [p for mod in self.bias_modifiers for p in mod.parameters if p.estimated],
                          "antenna": [p for p in self.antenna.parameters if p.estimated] if self.antenna else []}
         plist = list(self.parameters)
         self.names = [p.name for p in plist]
