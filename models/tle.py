@@ -182,6 +182,9 @@ class TLE:
             ndot = float(ndot_txt)
         except ValueError:
             raise TLEError(f"line 1, columns 34-43 (ndot/2): {ndot_txt!r} is not a number") from None
+        if abs(ndot) >= 1.0:        # the field is a sign and ".dddddddd": below 1 in magnitude
+            raise TLEError(f"line 1, columns 34-43 (ndot/2): {ndot_txt!r} is not of the form ' .dddddddd' "
+                           "(|value| < 1)")
         nddot = _parse_exp(l1[44:52], "line 1, columns 45-52 (nddot/6)")
         bstar = _parse_exp(l1[53:61], "line 1, columns 54-61 (B*)")
         eph = _num(l1, 63, 63, "ephemeris type", 1, int, blank_ok=True)

@@ -3,7 +3,7 @@ readers: a corrupted file raises the toolkit's own error naming the file (and th
 reads back identical to the original -- never a silent change of a value, never another exception."""
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from measurements.container import Measurements, MeasurementError
@@ -254,6 +254,7 @@ def test_fuzzed_tle_lines():
     @_given(op=st.sampled_from(["truncate", "replace", "digit", "delete", "duplicate", "swap"]),
             which=st.integers(0, 1), k=st.integers(0, 68), junk=st.sampled_from(list("xX.+ #é") + ["nan"]),
             d=st.integers(1, 9))
+    @example(op="replace", which=0, k=34, junk="+", d=1)      # ' +00016717': a number, not an ndot/2 field
     def run(op, which, k, junk, d):
         lines = [l1, l2]
         ln = lines[which]
@@ -262,6 +263,8 @@ def test_fuzzed_tle_lines():
         elif op == "replace":
             if which == 0 and 9 <= k < 17 and ln[k].isalpha() and (junk.isalpha() or junk == " "):
                 return                        # another launch piece letter: a valid designator
+            if which == 0 and 14 <= k < 17 and ln[k] == " " and junk.isalpha():
+                return                        # a longer launch piece (columns 15-17): a valid designator
             ln = ln[:k] + junk + ln[k + 1:]
         elif op == "digit":
             if not ln[k].isdigit():
