@@ -127,6 +127,8 @@ def test_an_interrupted_stage_leaves_nothing_under_its_final_name(tmp_path, monk
     ({"order = 10": 'order = 10\ncorrector = "pec"'}, "study.corrector"),
     ({"step = 4.0\n": "step = 4.0\nstepp = 3\n"}, "unknown key 'study.stepp'"),
     ({"observation_step = 64.0": "observation_step = 60.0"}, "nominal.observation_step"),
+    ({"omission_um_s = 3000.0": "omission_um_s = -5.0"}, "recovery.omission_um_s"),
+    ({"kaula_factor = 1.0": "kaula_factor = -1"}, "recovery.kaula_factor"),
 ])
 def test_bad_job_keys_are_named(tmp_path, capsys, change, message):
     job = short_job(tmp_path, **change)
@@ -182,7 +184,9 @@ def test_arc_reduction_equals_the_full_normal_equations():
         rows.append((k, A, r))
     prior = rng.uniform(0.5, 2.0, 12)
     offsets = rng.normal(size=(n_arcs, 12))
-    dl, dg, cov, cond, chi2 = solve_arcs(nm, prior, offsets)
+    prior_g = np.r_[0.0, rng.uniform(0.1, 3.0, p - 1)]     # a-priori on the coefficients but the first
+    offset_g = rng.normal(size=p)
+    dl, dg, cov, cond, chi2 = solve_arcs(nm, prior, offsets, prior_g, offset_g)
     n = 12 * n_arcs + p                       # the full system: arc states first, then the globals
     N, b = np.zeros((n, n)), np.zeros(n)
     for k, A, r in rows:
@@ -194,9 +198,46 @@ def test_arc_reduction_equals_the_full_normal_equations():
     for k in range(n_arcs):
         N[12 * k:12 * k + 12, 12 * k:12 * k + 12] += np.diag(prior)
         b[12 * k:12 * k + 12] += prior * offsets[k]
+    N[12 * n_arcs:, 12 * n_arcs:] += np.diag(prior_g)
+    b[12 * n_arcs:] += prior_g * offset_g
     x = np.linalg.solve(N, b)
     assert np.allclose(dl.ravel(), x[:12 * n_arcs], rtol=1e-9, atol=1e-12)
     assert np.allclose(dg, x[12 * n_arcs:], rtol=1e-9, atol=1e-12)
     assert np.allclose(cov, np.linalg.inv(N)[12 * n_arcs:, 12 * n_arcs:], rtol=1e-8)
     resid = sum(float(np.sum((r - A @ np.concatenate([dl[k], dg])) ** 2)) * 4.0 for k, A, r in rows)
     assert abs(chi2 - resid) < 1e-9 * resid
+
+
+def test_kaula_prior_is_the_rule_sigma_and_none_by_default():
+    """The coefficients' a-priori information is 1 / (f 1e-5 / n^2)^2 in the solver's 1e-9 unit."""
+    from od.apps.grm.recovery import kaula_information
+    co = [("C", 2, 0), ("S", 10, 3), ("C", 36, 36)]
+    assert not kaula_information(co, 0.0).any()
+    sig = 1e-9 / np.sqrt(kaula_information(co, 2.0))
+    assert np.allclose(sig, [2e-5 / 4, 2e-5 / 100, 2e-5 / 1296], rtol=1e-12)
+
+
+def test_full_truth_recovery_converges_with_the_omission_weight(study, tmp_path):
+    """Against a truth with degrees far above the estimated set, 1 um/s weights let Gauss-Newton move
+    the arc states tens of kilometres to fit the omitted signal and it does not converge; weighted
+    with the omission level (and the Kaula a-priori) it converges, the states within a few a-priori
+    sigmas and the residual down by two orders of magnitude."""
+    from od.apps.grm.nominal import adjusted_field, load_nominal
+    from od.apps.grm.recovery import recover
+    from od.apps.grm.sst import load_sst
+    from od.apps.grm.truth import load_truth
+    job_path, folder = study
+    job = load_grm_job(job_path)
+    job.recovery_iterations = 3
+    args = (load_truth(job, folder / "truth"), load_sst(folder / "sst"), adjusted_field(job, folder / "nominal"),
+            load_nominal(job, folder / "nominal"), tmp_path)
+    job.recovery_kaula = 0.0
+    bare = recover(job, *args, "bare", omission=0.0)
+    assert not bare["converged"]
+    assert max(i["largest_state_correction_m"] for i in bare["iterations"]) > 10e3
+    job.recovery_kaula = 1.0
+    weighted = recover(job, *args, "weighted", omission=3000e-6)
+    assert weighted["converged"] and not weighted["stalled"]
+    assert weighted["data_sigma_um_s"] > 3000.0
+    assert max(i["largest_state_correction_m"] for i in weighted["iterations"]) < 3 * job.recovery_state_sigma
+    assert weighted["achieved_rms_um_s"] < 0.01 * weighted["start_rms_um_s"]

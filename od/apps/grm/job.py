@@ -45,7 +45,8 @@ SCHEMA = {
     "sst": {"noise_um_s": (NUMBER, False), "seed": (int, False)},
     "recovery": {"degree": (int, False), "resonant": (bool, False), "observation_step": (NUMBER, False),
                  "step": (NUMBER, False), "state_sigma_m": (NUMBER, False), "iterations": (int, False),
-                 "arc_days": (NUMBER, False)},
+                 "arc_days": (NUMBER, False), "omission_um_s": (NUMBER, False),
+                 "kaula_factor": (NUMBER, False)},
     "satellites": None,
 }
 SAT_KEYS = {"name": (str, True), "r": (list, True), "v": (list, True), "reference": (dict, True)}
@@ -109,6 +110,8 @@ class GrmJob:
     recovery_state_sigma: float = 100.0
     recovery_iterations: int = 1
     recovery_arc_days: float = 1.0
+    recovery_omission: float = 0.0   #: m/s, the signal of the truth beyond the estimated set, as data noise
+    recovery_kaula: float = 0.0      #: a-priori sigma of the coefficients, this x 1e-5 / n^2 (0: none)
     corrector: str = "pece"          #: of the fixed-step integrations ("pec": one evaluation a step, order <= 8)
 
     @property
@@ -268,7 +271,8 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
         recovery_degree=int(rec.get("degree", 36)), recovery_resonant=bool(rec.get("resonant", True)),
         recovery_observation_step=float(rec.get("observation_step", 16.0)), recovery_step=float(rec.get("step", 8.0)),
         recovery_state_sigma=float(rec.get("state_sigma_m", 100.0)), recovery_iterations=int(rec.get("iterations", 1)),
-        recovery_arc_days=float(rec.get("arc_days", 1.0)))
+        recovery_arc_days=float(rec.get("arc_days", 1.0)), recovery_omission=float(rec.get("omission_um_s", 0.0)) * 1e-6,
+        recovery_kaula=float(rec.get("kaula_factor", 0.0)))
     for key, v, base in (("nominal.observation_step", job.observation_step, job.fit_step),
                          ("recovery.observation_step", job.recovery_observation_step, job.recovery_step)):
         if not (v > 0 and abs(v / base - round(v / base)) < 1e-9 and abs(job.duration / v - round(job.duration / v)) < 1e-9):
@@ -284,6 +288,10 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
                        f"steps and at least {16 * RATE_SPAN:g} s")
     if not 2 <= job.recovery_degree <= 120:
         raise JobError(f"{p}: 'recovery.degree' must be within 2..120, got {job.recovery_degree}")
+    if not job.recovery_omission >= 0.0:
+        raise JobError(f"{p}: 'recovery.omission_um_s' must be zero or positive, got {job.recovery_omission * 1e6:g}")
+    if not job.recovery_kaula >= 0.0:
+        raise JobError(f"{p}: 'recovery.kaula_factor' must be zero or positive, got {job.recovery_kaula:g}")
     if job.workers < 1:
         raise JobError(f"{p}: 'study.workers' must be at least 1")
     return job

@@ -13,6 +13,17 @@ coefficients above it.  Short arcs keep the state corrections small enough for t
 to hold: over a single 32-day arc the along-track errors of hundreds of metres make Gauss-Newton
 overshoot.
 
+Weights: against the control truth (the estimated set only) the range-rates carry their noise alone.
+The full truth also holds the degrees above the set, millimetres per second at this altitude, which
+no estimated coefficient represents: its experiment weights the range-rates with the noise and
+``recovery.omission_um_s`` in quadrature, so that the arc states' a-priori keeps them near the
+nominal orbits instead of letting them move hundreds of kilometres to fit the omitted signal, and
+the coefficients can carry a Kaula-rule a-priori (``recovery.kaula_factor``: sigma f 1e-5 / n^2
+about the unadjusted nominal field's values, JGM3's where it has them and zero above), which bounds
+the aliasing into the weakly determined ones.  The a-priori is about the unadjusted field, not
+the adjusted one: the nominal fit's resonant coefficients absorb the orbit's resonant errors and sit
+up to a hundred times their signal away from the truth, and a recovery must be free to undo that.
+
 Computed observation = model geometric 8 s range-rate + the truth's light-time part (one-way
 minus geometric), which the model and true pairs share to far below the noise.  Partials:
 d rate / d p = [e(t) . dS(t) - e(t-8) . dS(t-8)] / 8 with e the line-of-sight unit vector and dS
@@ -138,10 +149,11 @@ def _arc_orbits(job, field, coefficients, x0s, t0, t1, variational):
 
 
 def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=None, truth=None,
-               variational=True):
+               variational=True, sigma=None):
     """One pass over the arcs with the field ``field`` and the arcs' epoch states ``arc_states``
     (one pair of 6-vectors per arc): the :class:`Normals` (or, when not ``variational``, only the
     residuals), and with ``truth`` the true-minus-orbit RTN differences of both satellites [m].
+    ``sigma`` is the range-rates' standard deviation in the weights (default: the SST noise).
 
     A range-rate is used in the arc that holds both ends of its 8 s span.  Each arc is integrated chunk
     by chunk (1024 steps); each chunk's rows are added to the normal equations and dropped."""
@@ -149,7 +161,7 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
     step = job.recovery_step
     lag = int(round(RATE_SPAN / step))
     obs_index = {int(round(t / step)): i for i, t in enumerate(obs_t)}
-    w = 1.0 / job.sst_noise ** 2
+    w = 1.0 / (job.sst_noise if sigma is None else sigma) ** 2
     normals = Normals(p, len(arc_states))
     rtn = [[], []]
     elapsed = 0.0
@@ -200,12 +212,13 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
     return normals, rtn
 
 
-def solve_arcs(normals, prior, offsets):
+def solve_arcs(normals, prior, offsets, prior_g=None, offset_g=None):
     """Solve the arc-wise normal equations: the local states are reduced onto the coefficients
     (N_r = N_gg - sum_k N_gl N_ll^-1 N_lg), the reduced system is solved by :func:`solve_normal`, and
     each arc's state correction is back-substituted.  ``prior`` (12,) is the states' a-priori
     information and ``offsets`` (n_arcs, 12) the a-priori minus current states (scaled units), so the
-    constraint holds on the total correction across iterations.
+    constraint holds on the total correction across iterations; ``prior_g`` and ``offset_g`` (p,) are
+    the same for the coefficients (none by default).
 
     Returns (state corrections (n_arcs, 12), coefficient corrections (p,), their covariance, condition
     number of the reduced system, predicted post-fit r^T W r)."""
@@ -221,7 +234,9 @@ def solve_arcs(normals, prior, offsets):
         br -= normals.Nlg[k].T @ X[:, -1]
         facs.append((cf, bl))
     Nr = 0.5 * (Nr + Nr.T)
-    dg, cov, cond = solve_normal(Nr, br, np.zeros(normals.p))
+    if prior_g is None:
+        prior_g, offset_g = np.zeros(normals.p), np.zeros(normals.p)
+    dg, cov, cond = solve_normal(Nr, br + prior_g * offset_g, prior_g)
     dl = np.array([scipy.linalg.cho_solve(cf, bl - normals.Nlg[k] @ dg) for k, (cf, bl) in enumerate(facs)])
     chi2 = normals.rr - 2 * float(normals.bg @ dg) + float(dg @ normals.Ngg @ dg)
     for k in range(dl.shape[0]):
@@ -269,10 +284,18 @@ def _rtn_figures(job, rtn):
                                      for i, c in enumerate(("radial", "along", "cross"))} for k, d in enumerate(rtn)}
 
 
+def kaula_information(coefficients, factor):
+    """The a-priori information (1 / sigma^2, in the scaled unit 1e-9) of each coefficient correction
+    under Kaula's rule, sigma = factor * 1e-5 / n^2 (zero information when ``factor`` is 0)."""
+    if factor <= 0.0:
+        return np.zeros(len(coefficients))
+    return np.array([(n ** 2 / (factor * 1e-5 / 1e-9)) ** 2 for _, n, _ in coefficients])
+
+
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)    #: the damped Gauss-Newton's line search
 
 
-def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dict:
+def recover(job, truth, sst, base, apriori, folder, label, progress=None, omission=0.0) -> dict:
     """One recovery experiment: observations from ``truth``/``sst``; model from the field ``base`` and
     the a-priori orbits ``apriori`` (two trajectories: each arc starts from their states at its start).
 
@@ -282,7 +305,14 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dic
     chi-square plus the arc states' a-priori term) is kept.
     When none does, the model cannot fit the data any better from there and the iteration stops
     (``stalled``).  The kept iterate's pass gives the achieved residual and the RTN differences of
-    the arc orbits against the truth."""
+    the arc orbits against the truth.
+
+    ``omission`` [m/s] is the signal of the truth that the estimated coefficients cannot represent
+    (its degrees above the set).  It is added in quadrature to the noise in the weights: against
+    1 um/s weights the omitted millimetres per second would be fitted by moving the arc states
+    hundreds of kilometres, far beyond their a-priori, where the linearisation no longer holds.
+    Converged means the achieved RMS within twice the noise, or, where the omission sets the floor,
+    a full Gauss-Newton step that lowers the RMS by less than 1 %."""
     t_start = time.perf_counter()
     coefficients = recovery_coefficients(job)
     p = len(coefficients)
@@ -298,27 +328,34 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dic
     states = x_ap.copy()                                  # (n_arcs, 2, 6)
     unit = np.concatenate([np.ones(3), np.full(3, 1e-3)])
     prior = np.full(12, 1.0 / job.recovery_state_sigma ** 2)   # sigma S m and S/1000 m/s: 1/S^2 in scaled units
+    prior_g = kaula_information(coefficients, job.recovery_kaula)   # of the coefficients (scaled unit 1e-9) ...
+    ref = job.nominal_field(True)                                    # ... about the unadjusted nominal field's values
+    prior_mean = np.array([(ref.C if k == "C" else ref.S)[n, m] for k, n, m in coefficients])
     log = []
     field = base
     sigma = None
     stalled = False
-    def cost(res, st):                                    # data chi-square + the arc states' a-priori term
-        off = ((x_ap - st) / unit).reshape(len(spans), 12)
-        return res.rr + float(np.sum(prior * off ** 2))
+    sigma_data = math.hypot(job.sst_noise, omission)
+    settled = False
 
-    first, rtn = accumulate(job, field, states, coefficients, obs, lt, obs_t, truth=truth, variational=False)
+    def cost(res, st, v):                                 # data chi-square + the a-priori terms
+        off = ((x_ap - st) / unit).reshape(len(spans), 12)
+        return res.rr + float(np.sum(prior * off ** 2)) + float(np.sum(prior_g * ((prior_mean - v) / 1e-9) ** 2))
+
+    first, rtn = accumulate(job, field, states, coefficients, obs, lt, obs_t, truth=truth, variational=False,
+                            sigma=sigma_data)
     start_rms = current = first.rms
-    current_cost = cost(first, states)
+    current_cost = cost(first, states, values)
     for it in range(max(job.recovery_iterations, 1)):
         t0 = time.perf_counter()
-        normals, _ = accumulate(job, field, states, coefficients, obs, lt, obs_t, progress)
+        normals, _ = accumulate(job, field, states, coefficients, obs, lt, obs_t, progress, sigma=sigma_data)
         t_acc = time.perf_counter() - t0
         t1 = time.perf_counter()
         offsets = ((x_ap - states) / unit).reshape(len(spans), 12)
-        dl, dg, cov, cond, chi2 = solve_arcs(normals, prior, offsets)
+        dl, dg, cov, cond, chi2 = solve_arcs(normals, prior, offsets, prior_g, (prior_mean - values) / 1e-9)
         t_solve = time.perf_counter() - t1
         entry = {"iteration": it + 1, "observations": normals.nobs, "prefit_rms_um_s": normals.rms * 1e6,
-                 "predicted_rms_um_s": math.sqrt(max(chi2, 0.0) / normals.nobs) * job.sst_noise * 1e6,
+                 "predicted_rms_um_s": math.sqrt(max(chi2, 0.0) / normals.nobs) * sigma_data * 1e6,
                  "seconds_accumulate": t_acc, "seconds_solve": t_solve, "condition_number": cond,
                  "largest_state_correction_m": float(np.linalg.norm(dl.reshape(len(spans), 2, 6)[:, :, :3], axis=2).max())}
         t2 = time.perf_counter()
@@ -327,10 +364,12 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dic
             s_try = states + frac * (dl.reshape(len(spans), 2, 6) * unit)
             v_try = values + frac * dg * 1e-9
             f_try = recovered_field(base, coefficients, v_try)
-            res, rtn_try = accumulate(job, f_try, s_try, coefficients, obs, lt, obs_t, truth=truth, variational=False)
-            c_try = cost(res, s_try)
+            res, rtn_try = accumulate(job, f_try, s_try, coefficients, obs, lt, obs_t, truth=truth, variational=False,
+                                      sigma=sigma_data)
+            c_try = cost(res, s_try, v_try)
             tried.append([frac, res.rms * 1e6])
             if c_try < current_cost:
+                settled = frac == 1.0 and current - res.rms < 0.01 * current
                 states, values, field, rtn, current, current_cost = s_try, v_try, f_try, rtn_try, res.rms, c_try
                 sigma = np.sqrt(np.clip(np.diag(cov), 0, None)) * 1e-9
                 entry["step_fraction"] = frac
@@ -340,9 +379,9 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dic
         if "step_fraction" not in entry:
             stalled = True
             break
-        if current <= 1.05 * job.sst_noise:
+        if current <= 1.05 * job.sst_noise or settled:
             break
-    converged = current <= 2.0 * job.sst_noise
+    converged = current <= 2.0 * job.sst_noise or settled
     deg_rec = degree_errors(coefficients, values, tv, sigma)
     deg_nom = degree_errors(coefficients, start, tv)
     np.savez(folder / f"recovered_{label}.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
@@ -351,7 +390,8 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None) -> dic
     from .figures import degree_plot
     degree_plot(job, deg_rec, deg_nom, folder / f"degree_errors_{label}.png", label)
     return {"iterations": log, "converged": converged, "stalled": stalled, "start_rms_um_s": start_rms * 1e6,
-            "achieved_rms_um_s": current * 1e6, "arcs": len(spans), "parameters": 12 * len(spans) + p,
+            "achieved_rms_um_s": current * 1e6, "data_sigma_um_s": sigma_data * 1e6, "noise_um_s": job.sst_noise * 1e6,
+            "arcs": len(spans), "parameters": 12 * len(spans) + p,
             "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
             "degree_errors_nominal": {str(k): v for k, v in deg_nom.items()},
             "rtn_after": _rtn_figures(job, rtn), "seconds": time.perf_counter() - t_start}
@@ -375,7 +415,7 @@ def control_field(job) -> GravityField:
 
 def _full_task(job, truth_folder, sst_folder, nominal_folder, base, folder, progress=None):
     return recover(job, load_truth(job, truth_folder), load_sst(sst_folder), base, load_nominal(job, nominal_folder),
-                   folder, "full", progress)
+                   folder, "full", progress, omission=job.recovery_omission)
 
 
 def _control_task(job, nominal_folder, base, folder, progress=None):
@@ -407,7 +447,8 @@ def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress
 
 def _experiment(job, f, label, title):
     out = [f"### {title}", "",
-           f"Residual RMS with the starting field and states: {f['start_rms_um_s']:.2f} um/s.", "",
+           f"Residual RMS with the starting field and states: {f['start_rms_um_s']:.2f} um/s; range-rates weighted "
+           f"with sigma {f.get('data_sigma_um_s', math.nan):.0f} um/s.", "",
            "| iteration | pre-fit RMS [um/s] | predicted [um/s] | step kept | achieved [um/s] | largest state "
            "correction [m] | condition (equilibrated) | accumulate [s] | line search [s] |",
            "|---|---|---|---|---|---|---|---|---|"]
@@ -416,7 +457,9 @@ def _experiment(job, f, label, title):
         out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | {it['predicted_rms_um_s']:.2f} | {kept} | "
                    f"{it['achieved_rms_um_s']:.2f} | {it['largest_state_correction_m']:.1f} | "
                    f"{it['condition_number']:.1e} | {it['seconds_accumulate']:.0f} | {it['seconds_line_search']:.0f} |")
-    state = ("converged (achieved RMS within twice the noise)" if f.get("converged")
+    state = ("converged (achieved RMS within twice the noise)" if f.get("converged") and f["achieved_rms_um_s"] <= 2 * f.get("noise_um_s", 1.0)
+             else "converged (a full step lowered the RMS by less than 1 %: the omitted signal sets the floor)"
+             if f.get("converged")
              else "stalled: no fraction of the last update lowers the residual, so the model cannot fit the "
                   "data further from there" if f.get("stalled")
              else "not converged within the iterations (achieved RMS above twice the noise)")
@@ -443,7 +486,11 @@ def report_section(job, f):
            f"), and both satellites' epoch states in each of {f['arcs']} arcs of {f['arc_days']:g} d, from "
            f"{f['full']['iterations'][-1]['observations']:,} range-rates (8 s counts every {f['observation_step_s']:g} s, "
            f"noise {f['noise_um_s']:g} um/s), starting from the adjusted nominal field and the nominal orbits' states "
-           f"at each arc start (a-priori sigma {job.recovery_state_sigma:g} m).  {f['parameters']} parameters: the arc "
+           f"at each arc start (a-priori sigma {job.recovery_state_sigma:g} m)"
+           + (f"; each coefficient has a Kaula a-priori sigma {job.recovery_kaula:g} x 1e-5 / n^2 about the "
+                "unadjusted nominal field"
+              if job.recovery_kaula > 0 else "") +
+           f".  {f['parameters']} parameters: the arc "
            f"states are reduced onto the coefficients arc by arc, so the normal equations hold "
            f"{f['normal_matrix_mb']:.0f} MB ({f['coefficients']}^2 plus a 12 x {12 + f['coefficients']} block per arc), "
            f"accumulated chunk by chunk (the sensitivities are never stored); {f['seconds']:.0f} s for both "
