@@ -464,8 +464,16 @@ def _experiment(job, f, label, title):
                   "data further from there" if f.get("stalled")
              else "not converged within the iterations (achieved RMS above twice the noise)")
     out += ["", f"Result: {state}; achieved residual RMS {f['achieved_rms_um_s']:.2f} um/s."]
-    out += ["", "| degree | signal | nominal error | recovered error | formal sigma |", "|---|---|---|---|---|"]
     rec, nom = f["degree_errors_recovered"], f["degree_errors_nominal"]
+    degs = sorted(rec, key=int)
+    better = [n for n in degs if rec[n]["error"] < nom[n]["error"]]
+    ratio = np.median([rec[n]["error"] / nom[n]["error"] for n in degs])
+    formal = [rec[n]["error"] / rec[n]["formal"] for n in degs if rec[n].get("formal", 0) > 0]
+    out += ["", f"The recovered field is closer to the truth than the nominal at {len(better)} of {len(degs)} degrees "
+            f"(median ratio of the errors, recovered / nominal: {ratio:.2g})"
+            + (f"; the recovered errors are a median {np.median(formal):.2g} times their formal sigmas" if formal else "")
+            + "."]
+    out += ["", "| degree | signal | nominal error | recovered error | formal sigma |", "|---|---|---|---|---|"]
     for n in sorted(rec, key=int):
         if int(n) <= job.recovery_degree and (int(n) <= 6 or int(n) % 5 == 0) or int(n) > job.recovery_degree:
             out.append(f"| {n} | {rec[n]['signal']:.2e} | {nom[n]['error']:.2e} | {rec[n]['error']:.2e} | "
