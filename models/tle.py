@@ -116,8 +116,10 @@ def _num(line, a, b, field, lineno, kind=float, blank_ok=False):
         if blank_ok:
             return kind(0)
         raise TLEError(f"{where}: field is blank")
+    if kind is int and " " in text.strip():
+        raise TLEError(f"{where}: {text!r} has a blank between its digits")
     try:
-        return kind(text.replace(" ", "") if kind is int else text)
+        return kind(text.strip() if kind is int else text)
     except ValueError:
         raise TLEError(f"{where}: {text!r} is not a number") from None
 

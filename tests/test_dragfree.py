@@ -93,7 +93,7 @@ def test_relative_motion_integrated_directly_matches_two_absolute_orbits(job):
     sol = None
     z = z0
     for a_, b_ in ((0.0, 10.0), (10.0, 11.0), (11.0, 120.0)):            # stop at the firing's switches
-        sol = solve_ivp(absolute, (a_, b_), z, method="DOP853", rtol=1e-13, atol=1e-9)
+        sol = solve_ivp(absolute, (a_, b_), z, method="DOP853", rtol=1e-13, atol=1e-12)
         z = sol.y[:, -1]
     eps_abs = z[0:3] - z[6:9]
     assert np.linalg.norm(y[6:9] - eps_abs) < 2e-7                      # m, against a ~1 mm excursion

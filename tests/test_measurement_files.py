@@ -255,6 +255,7 @@ def test_fuzzed_tle_lines():
             which=st.integers(0, 1), k=st.integers(0, 68), junk=st.sampled_from(list("xX.+ #é") + ["nan"]),
             d=st.integers(1, 9))
     @example(op="replace", which=0, k=34, junk="+", d=1)      # ' +00016717': a number, not an ndot/2 field
+    @example(op="replace", which=0, k=66, junk=" ", d=1)      # "90 8": a blank between the digits of an integer field
     def run(op, which, k, junk, d):
         lines = [l1, l2]
         ln = lines[which]
