@@ -237,7 +237,7 @@ def test_full_truth_recovery_converges_with_the_omission_weight(study, tmp_path)
     assert max(i["largest_state_correction_m"] for i in bare["iterations"]) > 10e3
     job.recovery_kaula = 1.0
     weighted = recover(job, *args, "weighted", omission=3000e-6)
-    assert weighted["converged"] and not weighted["stalled"]
+    assert weighted["converged"] and weighted["convergence"] == "floor" and not weighted["stalled"]
     assert weighted["data_sigma_um_s"] > 3000.0
     assert max(i["largest_state_correction_m"] for i in weighted["iterations"]) < 3 * job.recovery_state_sigma
     assert weighted["achieved_rms_um_s"] < 0.01 * weighted["start_rms_um_s"]

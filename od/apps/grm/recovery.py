@@ -245,6 +245,11 @@ def solve_arcs(normals, prior, offsets, prior_g=None, offset_g=None):
     return dl, dg, cov, cond, chi2
 
 
+def coefficient_values(field: GravityField, coefficients) -> np.ndarray:
+    """The field's values of ``coefficients`` (("C" or "S", n, m) each); :func:`recovered_field` writes them back."""
+    return np.array([(field.C if k == "C" else field.S)[n, m] for k, n, m in coefficients])
+
+
 def recovered_field(base: GravityField, coefficients, values) -> GravityField:
     C, S = base.C.copy(), base.S.copy()
     for (kind, n, m), v in zip(coefficients, values):
@@ -285,8 +290,8 @@ def _rtn_figures(job, rtn):
 
 
 def kaula_information(coefficients, factor):
-    """The a-priori information (1 / sigma^2, in the scaled unit 1e-9) of each coefficient correction
-    under Kaula's rule, sigma = factor * 1e-5 / n^2 (zero information when ``factor`` is 0)."""
+    """The a-priori information (1 / sigma^2, in the scaled unit 1e-9) of each coefficient under
+    Kaula's rule, sigma = factor * 1e-5 / n^2 (zero information when ``factor`` is 0)."""
     if factor <= 0.0:
         return np.zeros(len(coefficients))
     return np.array([(n ** 2 / (factor * 1e-5 / 1e-9)) ** 2 for _, n, _ in coefficients])
@@ -317,7 +322,7 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None, omissi
     coefficients = recovery_coefficients(job)
     p = len(coefficients)
     tv = truth_values(job, coefficients)
-    start = np.array([(base.C if k == "C" else base.S)[n, m] for k, n, m in coefficients])
+    start = coefficient_values(base, coefficients)
     values = start.copy()
     step = job.recovery_observation_step
     obs_t = np.arange(step, job.duration + 1e-6, step)
@@ -329,8 +334,7 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None, omissi
     unit = np.concatenate([np.ones(3), np.full(3, 1e-3)])
     prior = np.full(12, 1.0 / job.recovery_state_sigma ** 2)   # sigma S m and S/1000 m/s: 1/S^2 in scaled units
     prior_g = kaula_information(coefficients, job.recovery_kaula)   # of the coefficients (scaled unit 1e-9) ...
-    ref = job.nominal_field(True)                                    # ... about the unadjusted nominal field's values
-    prior_mean = np.array([(ref.C if k == "C" else ref.S)[n, m] for k, n, m in coefficients])
+    prior_mean = coefficient_values(job.nominal_field(True), coefficients)   # ... about the unadjusted nominal field
     log = []
     field = base
     sigma = None
@@ -381,7 +385,7 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None, omissi
             break
         if current <= 1.05 * job.sst_noise or settled:
             break
-    converged = current <= 2.0 * job.sst_noise or settled
+    convergence = "noise" if current <= 2.0 * job.sst_noise else "floor" if settled else None
     deg_rec = degree_errors(coefficients, values, tv, sigma)
     deg_nom = degree_errors(coefficients, start, tv)
     np.savez(folder / f"recovered_{label}.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
@@ -389,9 +393,8 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None, omissi
              arc_states=states, arc_apriori=x_ap)
     from .figures import degree_plot
     degree_plot(job, deg_rec, deg_nom, folder / f"degree_errors_{label}.png", label)
-    return {"iterations": log, "converged": converged, "stalled": stalled, "start_rms_um_s": start_rms * 1e6,
-            "achieved_rms_um_s": current * 1e6, "data_sigma_um_s": sigma_data * 1e6, "noise_um_s": job.sst_noise * 1e6,
-            "arcs": len(spans), "parameters": 12 * len(spans) + p,
+    return {"iterations": log, "converged": convergence is not None, "convergence": convergence, "stalled": stalled, "start_rms_um_s": start_rms * 1e6,
+            "achieved_rms_um_s": current * 1e6, "data_sigma_um_s": sigma_data * 1e6, "arcs": len(spans), "parameters": 12 * len(spans) + p,
             "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
             "degree_errors_nominal": {str(k): v for k, v in deg_nom.items()},
             "rtn_after": _rtn_figures(job, rtn), "seconds": time.perf_counter() - t_start}
@@ -457,9 +460,9 @@ def _experiment(job, f, label, title):
         out.append(f"| {it['iteration']} | {it['prefit_rms_um_s']:.2f} | {it['predicted_rms_um_s']:.2f} | {kept} | "
                    f"{it['achieved_rms_um_s']:.2f} | {it['largest_state_correction_m']:.1f} | "
                    f"{it['condition_number']:.1e} | {it['seconds_accumulate']:.0f} | {it['seconds_line_search']:.0f} |")
-    state = ("converged (achieved RMS within twice the noise)" if f.get("converged") and f["achieved_rms_um_s"] <= 2 * f.get("noise_um_s", 1.0)
+    state = ("converged (achieved RMS within twice the noise)" if f.get("convergence") == "noise"
              else "converged (a full step lowered the RMS by less than 1 %: the omitted signal sets the floor)"
-             if f.get("converged")
+             if f.get("convergence") == "floor"
              else "stalled: no fraction of the last update lowers the residual, so the model cannot fit the "
                   "data further from there" if f.get("stalled")
              else "not converged within the iterations (achieved RMS above twice the noise)")
