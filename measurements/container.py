@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write_text, decimals, end_line, end_row_count
+from models.files import atomic_write, atomic_write_text, decimals, end_line, end_row_count
 from models.time import Epoch
 
 KINDS = ("gps_code", "gps_phase", "nav_x", "nav_y", "nav_z", "nav_vx", "nav_vy", "nav_vz", "slr_range",
@@ -239,9 +239,7 @@ class Measurements:
                           "sat": self.sat.astype(str), "other": self.other.astype(str), "arc": self.arc,
                           "flag": self.flag})
         table = table.replace_schema_metadata({"epoch_tai": self.epoch.iso("TAI", 9), "meta": json.dumps(self.meta, default=str)})
-        tmp = Path(path).with_name(f".{Path(path).name}.tmp")
-        pq.write_table(table, tmp)
-        tmp.replace(path)
+        atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
     @classmethod
     def from_parquet(cls, path) -> "Measurements":

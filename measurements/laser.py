@@ -23,11 +23,12 @@ import math
 
 import numpy as np
 
+from models.constants import C_LIGHT, GM_EARTH_IERS
+
 __all__ = ["mendes_pavlis_zenith", "fcul_a", "mendes_pavlis", "water_vapour_pressure", "shapiro_delay",
            "solid_tide_displacement", "LAGEOS_COM_OFFSET", "GM_EARTH", "GM_SUN", "GM_MOON"]
 
-C_LIGHT = 299792458.0
-GM_EARTH = 3.986004418e14
+GM_EARTH = GM_EARTH_IERS            #: the IERS Conventions' values of the tide and Shapiro formulas
 GM_SUN = 1.32712442099e20
 GM_MOON = 4.902800066e12
 R_EARTH = 6378136.6                 #: m, IERS 2010 Table 1.1

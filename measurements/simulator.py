@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.constants import C_LIGHT
+
 from .container import FLAG_OUTLIER, FLAG_SLIP, Measurements, MeasurementError
 from .gps import GPSConstellation, almanac_constellation, read_sp3
 from .geometry import gps_range, integrated_doppler, isl_instantaneous, kband_range, navigation_solution, slr_range
@@ -196,7 +198,7 @@ class ProductError(GPSConstellation):
         ns = len(self.prns)
         self.orbit = np.stack([gauss_markov(rng, self.grid, orbit_m, tau, 3) for _ in range(ns)]) if orbit_m > 0 \
             else np.zeros((ns, self.grid.size, 3))
-        self.clock = np.stack([gauss_markov(rng, self.grid, clock_ns * 1e-9 * 299792458.0, tau, 1)[:, 0]
+        self.clock = np.stack([gauss_markov(rng, self.grid, clock_ns * 1e-9 * C_LIGHT, tau, 1)[:, 0]
                                for _ in range(ns)]) if clock_ns > 0 else np.zeros((ns, self.grid.size))
 
     def _interp(self, table, idx, t):
@@ -240,6 +242,60 @@ def _simulate_nav(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
 
 # ---------------------------------------------------------------------------- GPS code and phase
 
+def _tracked(name, traj, gps, t, c, report):
+    """(epochs, satellites) mask of the GPS satellites tracked: above the elevation mask (geometric
+    elevation; no light time needed to decide), the highest ones when there are more than channels."""
+    ns, ne = len(gps.prns), t.size
+    x = traj.state(t)
+    up = x[:, :3] / np.linalg.norm(x[:, :3], axis=1)[:, None]
+    pg = gps.positions(np.tile(np.arange(ns), ne), np.repeat(t, ns)).reshape(ne, ns, 3)
+    los = pg - x[:, None, :3]
+    elev = np.arcsin(np.clip(np.einsum("esk,ek->es", los / np.linalg.norm(los, axis=2)[:, :, None], up), -1, 1))
+    mask = elev >= np.radians(c["elevation_mask_deg"])
+    report.add("dropped", f"gps {name}: below the elevation mask", np.sum((elev > 0) & ~mask))
+    over = 0
+    if c["channels"]:
+        order = np.argsort(-np.where(mask, elev, -10.0), axis=1)
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, np.arange(ns)[None, :].repeat(ne, 0), axis=1)
+        keep = mask & (rank < c["channels"])
+        over = int(np.sum(mask & ~keep))
+        mask = keep
+    report.add("dropped", f"gps {name}: over the channel limit", over)
+    return mask
+
+
+def _phase_arcs(e_idx, s_idx, ns, slip_probability, rng):
+    """Phase arcs per satellite over consecutive epochs, a new one after a gap or a cycle slip:
+    (arc id per row, flags with FLAG_SLIP, number of arcs, number of slips)."""
+    n = e_idx.size
+    arc = np.full(n, -1, np.int64)
+    flag = np.zeros(n, np.int64)
+    next_arc, slips = 0, 0
+    for s in range(ns):
+        sel = np.nonzero(s_idx == s)[0]
+        if not sel.size:
+            continue
+        new = np.concatenate([[True], np.diff(e_idx[sel]) > 1])
+        slip = rng.random(sel.size) < slip_probability
+        slip[new] = False
+        slips += int(slip.sum())
+        ids = next_arc + np.cumsum(new | slip) - 1
+        next_arc = int(ids[-1]) + 1
+        arc[sel] = ids
+        flag[sel[slip]] |= FLAG_SLIP
+    return arc, flag, next_arc, slips
+
+
+def _add_outliers(values, flags, fraction, low, high, rng):
+    """Add outliers of random sign and size in [low, high] to a ``fraction`` of ``values`` (in place);
+    returns ``flags`` with FLAG_OUTLIER set on them."""
+    k = rng.random(values.size) < fraction
+    values[k] += rng.choice([-1.0, 1.0], k.sum()) * rng.uniform(low, high, k.sum())
+    flags[k] |= FLAG_OUTLIER
+    return flags
+
+
 def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     gps = read_sp3(c["sp3"], rotation) if c["sp3"] else almanac_constellation(rotation)
     t = _grid(t0, t1, c["rate"], gaps, report, f"gps {name}")
@@ -252,26 +308,7 @@ def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
         report.add("corrupted", f"gps {name}: GPS orbit ({c['orbit_error_m']} m) and clock "
                                 f"({c['clock_error_ns']} ns) product errors", t.size)
     ns, ne = len(gps.prns), t.size
-    # visibility from geometric elevation (no light time needed to decide)
-    x = traj.state(t)
-    up = x[:, :3] / np.linalg.norm(x[:, :3], axis=1)[:, None]
-    tt = np.repeat(t, ns)
-    ii = np.tile(np.arange(ns), ne)
-    pg = gps.positions(ii, tt).reshape(ne, ns, 3)
-    los = pg - x[:, None, :3]
-    elev = np.arcsin(np.clip(np.einsum("esk,ek->es", los / np.linalg.norm(los, axis=2)[:, :, None], up), -1, 1))
-    mask = elev >= np.radians(c["elevation_mask_deg"])
-    report.add("dropped", f"gps {name}: below the elevation mask", np.sum((elev > 0) & ~mask))
-    # channel limit: keep the highest satellites
-    over = 0
-    if c["channels"]:
-        order = np.argsort(-np.where(mask, elev, -10.0), axis=1)
-        rank = np.empty_like(order)
-        np.put_along_axis(rank, order, np.arange(ns)[None, :].repeat(ne, 0), axis=1)
-        keep = mask & (rank < c["channels"])
-        over = int(np.sum(mask & ~keep))
-        mask = keep
-    report.add("dropped", f"gps {name}: over the channel limit", over)
+    mask = _tracked(name, traj, gps, t, c, report)
     e_idx, s_idx = np.nonzero(mask)
     tk = t[e_idx]
     g = gps_range(traj, gps, tk, s_idx, c["antenna_rtn"] if any(c["antenna_rtn"]) else None)
@@ -281,27 +318,7 @@ def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     clock = c["clock_initial"] * (2 * rng.random() - 1) + np.cumsum(rng.normal(size=ne) * c["clock_random_walk"] * np.sqrt(dt))
     clk = clock[e_idx]
     n = tk.size
-    # phase arcs: per satellite, consecutive epochs; new arc after a gap or a cycle slip
-    arc = np.full(n, -1, np.int64)
-    flag = np.zeros(n, np.int64)
-    next_arc = 0
-    amb = np.zeros(n)
-    slips = 0
-    for s in range(ns):
-        sel = np.nonzero(s_idx == s)[0]
-        if not sel.size:
-            continue
-        ep = e_idx[sel]
-        new = np.concatenate([[True], np.diff(ep) > 1])
-        slip = rng.random(sel.size) < c["slip_probability"]
-        slip[new] = False
-        slips += int(slip.sum())
-        starts = new | slip
-        ids = next_arc + np.cumsum(starts) - 1
-        next_arc = int(ids[-1]) + 1
-        arc[sel] = ids
-        flag[sel[slip]] |= FLAG_SLIP
-    n_arcs = next_arc
+    arc, flag, n_arcs, slips = _phase_arcs(e_idx, s_idx, ns, c["slip_probability"], rng)
     amb_arc = rng.uniform(-c["ambiguity_range"], c["ambiguity_range"], n_arcs)
     amb = amb_arc[arc]
     report.add("corrupted", f"gps {name}: cycle slips", slips)
@@ -310,16 +327,12 @@ def _simulate_gps(name, traj, rotation, c, t0, t1, gaps, rng, report, epoch):
     if clock_error is not None:
         code -= clock_error(s_idx, tk)
         phase -= clock_error(s_idx, tk)
-    fc = np.zeros(n, np.int64)
-    fp = flag.copy()
-    k_out = rng.random(n) < c["outlier_fraction_code"]
-    code[k_out] += rng.choice([-1.0, 1.0], k_out.sum()) * rng.uniform(c["outlier_min"], c["outlier_max"], k_out.sum())
-    fc[k_out] |= FLAG_OUTLIER
-    k_pout = rng.random(n) < c["outlier_fraction_phase"]
-    phase[k_pout] += rng.choice([-1.0, 1.0], k_pout.sum()) * rng.uniform(c["phase_outlier_min"], c["phase_outlier_max"], k_pout.sum())
-    fp[k_pout] |= FLAG_OUTLIER
-    report.add("corrupted", f"gps {name}: code outliers", k_out.sum())
-    report.add("corrupted", f"gps {name}: phase outliers", k_pout.sum())
+    fc = _add_outliers(code, np.zeros(n, np.int64), c["outlier_fraction_code"], c["outlier_min"],
+                       c["outlier_max"], rng)
+    fp = _add_outliers(phase, flag.copy(), c["outlier_fraction_phase"], c["phase_outlier_min"],
+                       c["phase_outlier_max"], rng)
+    report.add("corrupted", f"gps {name}: code outliers", int(np.sum((fc & FLAG_OUTLIER) != 0)))
+    report.add("corrupted", f"gps {name}: phase outliers", int(np.sum((fp & FLAG_OUTLIER) != 0)))
     report.add("counts", f"gps {name}: code", n)
     report.add("counts", f"gps {name}: phase", n)
     report.counts[f"gps {name}: phase arcs"] = n_arcs

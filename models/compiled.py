@@ -5,10 +5,13 @@ reciprocal arithmetic; it never assumes finite values, so NaN and infinity
 still propagate and the checks on them hold.  The interpreted version of a
 compiled function is its ``py_func``.
 
-The disk cache is keyed by the sources of every compiled module together
+The disk cache is keyed by the sources of every compiled module of this package together
 (:data:`SOURCE_DIGEST`): numba's own check looks only at the file of the function it
 loads, so a kernel that inlines a changed force term from another file would
-otherwise be loaded stale.  Each digest has its own cache folder (under
+otherwise be loaded stale.  A compiled module of a higher layer (the drag-free study's
+loop) is covered by numba's own check of its file and by this digest of everything it
+inlines from ``models``; the layering test holds it to calling nothing compiled from
+another file of its own layer.  Each digest has its own cache folder (under
 ``.numba-cache/`` beside the packages, or the user's cache folder when that is not
 writable); the folders of older digests are removed.  ``NUMBA_CACHE_DIR`` set by the
 user wins.
@@ -26,8 +29,8 @@ from pathlib import Path
 __all__ = ["kernel_jit", "SOURCE_DIGEST"]
 
 _ROOT = Path(__file__).resolve().parents[1]
-#: the packages whose modules hold compiled functions
-_PACKAGES = ("models", "od/apps/dragfree")
+#: the package whose modules hold the compiled functions other modules inline
+_PACKAGES = ("models",)
 
 
 def _digest() -> str:

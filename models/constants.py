@@ -11,6 +11,8 @@ flattening); pick one with :func:`earth_constants`.
 from dataclasses import dataclass
 
 C_LIGHT = 299_792_458.0            #: speed of light [m/s]
+GM_EARTH = 3.986004415e14          #: Earth's GM of the toolkit's default fields (GGM05S, EGM2008, JGM3) [m^3/s^2]
+GM_EARTH_IERS = 3.986004418e14     #: Earth's GM of the IERS Conventions and WGS-84 [m^3/s^2]
 AU = 149_597_870_700.0             #: astronomical unit [m]
 GM_SUN = 1.32712440018e20          #: [m^3/s^2] (DE421-consistent)
 GM_MOON = 4.9028e12                #: [m^3/s^2]
@@ -18,6 +20,7 @@ R_SUN = 6.96e8                     #: solar radius [m] (shadow model)
 R_MOON = 1.738e6                   #: [m]
 SOLAR_PRESSURE_1AU = 4.56e-6       #: solar radiation pressure at 1 AU [N/m^2]
 OMEGA_EARTH = 7.292115e-5          #: IERS nominal mean Earth rotation rate [rad/s]
+OMEGA_ERA = 7.292115146706979e-5   #: rate of the Earth rotation angle (IAU 2000, 1.00273781191135448 rev/UT1 day) [rad/s]
 G0 = 9.80665                       #: standard gravity (Isp conversion) [m/s^2]
 SECONDS_PER_DAY = 86400.0
 J2000_JD = 2451545.0
@@ -35,10 +38,10 @@ class EarthConstants:
 
 
 _SETS = {
-    "WGS84": EarthConstants("WGS84", 3.986004418e14, 6378137.0, 7.292115e-5),
-    "GGM05S": EarthConstants("GGM05S", 3.9860044150e14, 6378136.3, 7.292115e-5),
-    "EGM2008": EarthConstants("EGM2008", 3.986004415e14, 6378136.3, 7.292115e-5),
-    "JGM3": EarthConstants("JGM3", 3.986004415e14, 6378136.3, 7.292115e-5),
+    "WGS84": EarthConstants("WGS84", GM_EARTH_IERS, 6378137.0, 7.292115e-5),
+    "GGM05S": EarthConstants("GGM05S", GM_EARTH, 6378136.3, 7.292115e-5),
+    "EGM2008": EarthConstants("EGM2008", GM_EARTH, 6378136.3, 7.292115e-5),
+    "JGM3": EarthConstants("JGM3", GM_EARTH, 6378136.3, 7.292115e-5),
     # GRM study (Antreasian 1988), Table 2.4: OSU86F true orbits
     "GRM_TRUE": EarthConstants("GRM_TRUE", 3.986004404e14, 6378137.0, 7.2921158553066e-5,
                                gha0_deg=100.3399460),
@@ -48,6 +51,11 @@ _SETS = {
     # Table 4.2: drag-free study (OSU86F 5x5)
     "GRM_DRAGFREE": EarthConstants("GRM_DRAGFREE", 3.9860044e14, 6378137.0, 7.29211611e-5),
 }
+
+
+def constant_sets() -> tuple:
+    """The names of the constant sets :func:`earth_constants` knows."""
+    return tuple(_SETS)
 
 
 def earth_constants(name: str) -> EarthConstants:

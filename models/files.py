@@ -1,8 +1,9 @@
 """Shipped data and atomic file writing: the lowest layer every package may use.
 
 Every file the toolkit writes goes through a temporary name in the same folder
-and an ``os.replace``, so an interrupted run never leaves a half-written file
-under its final name.
+(unique to the writer) and an ``os.replace``, so an interrupted run never leaves a
+half-written file under its final name, and two writers of one file never trip over
+each other's temporary.
 
 >>> import tempfile, pathlib
 >>> d = pathlib.Path(tempfile.mkdtemp())
@@ -12,6 +13,7 @@ under its final name.
 """
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from pathlib import Path
@@ -19,10 +21,11 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["DATA_DIR", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
-           "UnsafeName", "end_line", "end_row_count", "decimals"]
+           "UnsafeName", "WriteError", "atomic_write", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+_SERIAL = itertools.count(1)
 
 
 class UnsafeName(ValueError):
@@ -82,18 +85,41 @@ def decimals(token: str):
     return len(token.split(".", 1)[1]) if "." in token and "e" not in token.lower() else None
 
 
-def atomic_write_text(path, text: str):
+class WriteError(OSError):
+    """A file could not be written; the message names the path (a full disk, a folder without write
+    permission).  No temporary file is left behind."""
+
+
+def _temporary(path: Path) -> Path:
+    """A temporary name beside ``path``, unique to this process and call (two writers never share one)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{next(_SERIAL)}.tmp")
+
+
+def atomic_write(path, write):
+    """``write(temporary_path)``, then the temporary renamed into place: the one atomic write of the
+    toolkit (a unique temporary in the same folder).  On failure the temporary is removed and a
+    :class:`WriteError` names ``path``."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    tmp = _temporary(path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise WriteError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        if tmp.exists():
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+
+
+def atomic_write_text(path, text: str):
+    atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def atomic_write_bytes(path, data: bytes):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def _json_default(o):
@@ -115,8 +141,7 @@ def write_json(path, obj):
 def save_figure(fig, path, dpi=110):
     """Write a matplotlib figure as PNG atomically and close it."""
     import matplotlib.pyplot as plt
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    finally:
+        plt.close(fig)

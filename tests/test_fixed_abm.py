@@ -9,7 +9,8 @@ from models.forces import EarthGravity, ForceModel
 from models.frames import ConstantRateRotation
 from models.gravity import coefficient_codes, coefficient_partials_at, load_field
 from models.propagation import Propagator, UniformTrajectory
-from models.propagation.fixed_abm import precessing_ellipse, run_abm
+from models.propagation.fixed_abm import run_abm
+from models.propagation.references import precessing_ellipse
 from models.propagation.kernel import CompiledForces
 from models.time import Epoch
 

@@ -1,11 +1,11 @@
 """The compiled kernel against the components' Python path at random parameter values and at the edges,
-each compiled term against its interpreted version, and parameter observation."""
+and parameter observation (each term against its interpreted version: ``test_force_registry``)."""
 import numpy as np
 import pytest
 
 from conftest import EPOCH, grace_like_model
 from models.atmosphere import HarrisPriester
-from models.forces import (Drag, EmpiricalAcceleration, FiniteBurn, ForceModel, PointMass, SolarRadiationPressure,
+from models.forces import (Drag, FiniteBurn, ForceModel, PointMass, SolarRadiationPressure,
                            Spacecraft, ThirdBody, shadow_function)
 from models.frames import IAU2006Rotation
 from models.ephemeris import make_ephemeris
@@ -61,14 +61,16 @@ def _close(x, y, rel=1e-5):
 
 
 def _central(model, name, t, h, r=R):
+    """Central difference, one-sided at a bound (a parameter holds its value inside its bounds)."""
     p = next(q for q in model.parameters() if q.name == name)
     v0 = p.value
+    lo = v0 - h if v0 - h >= p.minimum else v0
     p.value = v0 + h
     ap = model.acceleration(t, r, V)
-    p.value = v0 - h
+    p.value = lo
     am = model.acceleration(t, r, V)
     p.value = v0
-    return (ap - am) / (2 * h)
+    return (ap - am) / (v0 + h - lo)
 
 
 def test_drag_partial_at_cd_zero_is_the_drag_per_unit_cd():
@@ -130,43 +132,6 @@ def test_shadow_inside_and_at_the_boundary():
         lo, hi = (mid, hi) if nu == 1.0 else (lo, mid)
     for ang in (lo, hi, 0.5 * (lo + hi) + 1e-4):
         _compare(model, 50.0, r=6.9e6 * (np.cos(ang) * u + np.sin(ang) * perp))
-
-
-def _term_inputs(rng, npar):
-    M = IAU2006Rotation(EPOCH).matrix(100.0)
-    sun = np.array([1.3e11, 6.0e10, 2.6e10])
-    moon = np.array([2.0e8, 3.0e8, 1.0e8])
-    r = R + rng.normal(0, 1e3, 3)
-    v = V + rng.normal(0, 1.0, 3)
-    return r, v, M, sun, moon
-
-
-@pytest.mark.parametrize("which", ["point_mass", "third_body", "drag", "srp", "empirical", "burn_rtn", "burn_thrust"])
-def test_compiled_terms_match_their_interpreted_versions(which):
-    """The readable reference of each term is the same source run by the interpreter (``py_func``)."""
-    rng = np.random.default_rng(7)
-    sc = Spacecraft(450.0, 1.1, 1.2)
-    comp = {"point_mass": lambda: PointMass(3.986004415e14), "third_body": lambda: ThirdBody("moon"),
-            "drag": lambda: Drag(HarrisPriester(), sc, 2.1),
-            "srp": lambda: SolarRadiationPressure(sc, 1.4),
-            "empirical": lambda: EmpiricalAcceleration([(0, 50), (50, 500)], harmonic=True),
-            "burn_rtn": lambda: FiniteBurn(10, 200, mode="dv", dv=(0.001, 0.01, -0.002)),
-            "burn_thrust": lambda: FiniteBurn(10, 200, spacecraft=sc, mode="thrust", thrust=0.08, isp=40.0,
-                                              direction=(0.1, 1.0, 0.05))}[which]()
-    for i, p in enumerate(comp.parameters):
-        if p.name.startswith("emp["):
-            p.value = 1e-8 * (i % 5 - 2)
-    kind, par, tab = comp.record()
-    r, v, M, sun, moon = _term_inputs(rng, len(comp.parameters))
-    outs = []
-    for fn in (comp.term, comp.term.py_func):
-        a, Ar, Av = np.zeros(3), np.zeros((3, 3)), np.zeros((3, 3))
-        dp = np.zeros((3, len(comp.parameters)))
-        fn(100.0, 100.0, r, v, M, sun, moon, 449.0, 7.292115e-5, par, tab, True, a, Ar, Av, dp)
-        outs.append((a, Ar, Av, dp))
-    assert np.abs(outs[0][0]).max() > 0
-    for x, y in zip(*outs):
-        assert np.allclose(x, y, rtol=1e-12, atol=1e-30)
 
 
 def test_kernel_hears_parameter_changes():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from models.files import DATA_DIR
-from models.gravity import (GravityField, ICGEMError, acceleration_reference, kaula_extend, load_field,
-                            _norm_factor)
+from models.gravity import GravityField, ICGEMError, acceleration_reference, kaula_extend, load_field
+from models.icgem import norm_factor as _norm_factor
 
 GGM = DATA_DIR / "gravity" / "GGM05S.gfc"
 

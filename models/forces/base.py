@@ -216,6 +216,12 @@ class CompiledComponent(ForceComponent):
     def _build_record(self):
         raise NotImplementedError
 
+    @classmethod
+    def examples(cls, spacecraft: Spacecraft) -> list:
+        """Representative instances, one per mode, acting over 0-600 s with estimated parameters at
+        non-trivial values: the kernel's parity tests run over these for every registered kind."""
+        raise NotImplementedError(f"{cls.__name__} gives no examples")
+
     def record(self, fresh=False):
         """The cached record; ``fresh=True`` rebuilds it (re-reading non-parameter attributes such as
         the spacecraft's areas, as the kernel does when it is built)."""

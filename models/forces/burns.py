@@ -126,8 +126,10 @@ class FiniteBurn(CompiledComponent):
 
     def __init__(self, t_start: float, t_end: float, *, spacecraft: Spacecraft | None = None, mode: str = "dv",
                  dv=(0.0, 0.0, 0.0), thrust: float = 0.0, direction=(0.0, 1.0, 0.0), frame: str = "RTN",
-                 isp: float | None = None, name: str = "burn", estimated: bool = False):
+                 isp: float | None = None, name: str = "burn", estimated: bool = False, sigma: float = math.inf):
         super().__init__()
+        if not sigma > 0:
+            raise ValueError(f"burn {name}: the a-priori sigma must be > 0 (inf: none), got {sigma!r}")
         if not (math.isfinite(t_start) and math.isfinite(t_end) and t_end > t_start):
             raise ValueError(f"burn {name}: end {t_end} must be after start {t_start}")
         self.t0, self.t1 = float(t_start), float(t_end)
@@ -146,7 +148,8 @@ class FiniteBurn(CompiledComponent):
         if not all(math.isfinite(float(x)) for x in dv):
             raise ValueError(f"burn {name}: dv must be finite, got {dv!r}")
         if self.mode == "dv":
-            self.parameters = [Parameter(f"{name}.dv{i}", dv[i], scale=1e-3, estimated=estimated) for i in range(3)]
+            self.parameters = [Parameter(f"{name}.dv{i}", dv[i], scale=1e-3, sigma=sigma, estimated=estimated)
+                               for i in range(3)]
         else:
             d = np.asarray(direction, float)
             if not np.linalg.norm(d) > 0:
@@ -154,13 +157,13 @@ class FiniteBurn(CompiledComponent):
             self.direction = d / np.linalg.norm(d)
             if self.mode == "dv_along":
                 mag = float(np.linalg.norm(dv)) if np.any(dv) else 0.0
-                self.parameters = [Parameter(f"{name}.dv", mag, scale=1e-3, estimated=estimated)]
+                self.parameters = [Parameter(f"{name}.dv", mag, scale=1e-3, sigma=sigma, estimated=estimated)]
             else:
                 if spacecraft is None:
                     raise ValueError(f"burn {name}: thrust mode needs the spacecraft (mass)")
                 if not (math.isfinite(thrust) and thrust >= 0):
                     raise ValueError(f"burn {name}: thrust must be a number >= 0 (N), got {thrust!r}")
-                self.parameters = [Parameter(f"{name}.F", thrust, scale=1e-3, estimated=estimated)]
+                self.parameters = [Parameter(f"{name}.F", thrust, scale=1e-3, sigma=sigma, estimated=estimated)]
         self._watch()
         if spacecraft is not None:
             spacecraft.attach(self)
@@ -182,6 +185,15 @@ class FiniteBurn(CompiledComponent):
         if self.mode != "thrust" or self.isp is None:
             return None
         return (self.t0, self.t1, self.parameters[0].value / (self.isp * G0))
+
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls(100.0, 400.0, spacecraft=spacecraft, mode="thrust", thrust=0.08, direction=(0.1, 1.0, 0.05),
+                    isp=40.0, estimated=True, name="thrust"),
+                cls(100.0, 400.0, mode="dv", dv=(0.001, 0.01, -0.002), estimated=True, name="rtn"),
+                cls(100.0, 400.0, mode="dv_along", dv=(0.0, 0.004, 0.0), direction=(0.1, 1.0, 0.0), estimated=True,
+                    name="along"),
+                cls(100.0, 400.0, mode="dv", dv=(0.0, 0.005, 0.0), frame="GCRF", name="gcrf")]
 
     def _build_record(self):
         if self.mode == "dv":

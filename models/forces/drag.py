@@ -21,7 +21,7 @@ import numpy as np
 from models.compiled import kernel_jit
 
 from models.atmosphere import compiled as compiled_density
-from models.parameters import Parameter
+from models.parameters import ParameterSpec, make_parameter
 
 from .base import CompiledComponent, Spacecraft
 
@@ -92,16 +92,17 @@ class Drag(CompiledComponent):
     term = staticmethod(drag_term)
     uses_mass = True
 
-    def __init__(self, atmosphere, spacecraft: Spacecraft, cd: float = 2.3, area_function=None,
+    def __init__(self, atmosphere, spacecraft: Spacecraft, cd: float | ParameterSpec = 2.3, area_function=None,
                  estimate_cd: bool = False, area_scale=None):
         super().__init__()
-        if not (math.isfinite(cd) and cd >= 0):
-            raise ValueError(f"drag coefficient must be a number >= 0, got {cd!r}")
+        value = cd.value if isinstance(cd, ParameterSpec) else cd
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"drag coefficient must be a number >= 0, got {value!r}")
         self.atmosphere = atmosphere
         self.area_scale = None if area_scale is None else (np.asarray(area_scale[0], float),
                                                            np.asarray(area_scale[1], float))
         self.sc = spacecraft
-        self.cd = Parameter("drag.Cd", cd, scale=0.1, estimated=estimate_cd, minimum=0.0)
+        self.cd = make_parameter("drag.Cd", cd, scale=0.1, estimate=estimate_cd, minimum=0.0)
         self.parameters = [self.cd]
         self.area_function = area_function
         self.uses_sun = atmosphere.needs_sun
@@ -112,6 +113,11 @@ class Drag(CompiledComponent):
     def compiled(self) -> bool:
         """True when the kernel can evaluate this drag (compiled density, no area function)."""
         return self.area_function is None and self.atmosphere.kernel_form() is not None
+
+    @classmethod
+    def examples(cls, spacecraft):
+        from models.atmosphere import HarrisPriester
+        return [cls(HarrisPriester(), spacecraft, 2.2, estimate_cd=True)]
 
     def _build_record(self):
         kind, dpar, dtab = self.atmosphere.kernel_form()

@@ -145,6 +145,16 @@ class EmpiricalAcceleration(CompiledComponent):
         """Index of the interval holding t (give ``env.t_switch`` inside a propagation), or -1."""
         return int(interval_index(float(t), self._table[:, 0], self._table[:, 1]))
 
+    @classmethod
+    def examples(cls, spacecraft):
+        out = []
+        for harmonic in (False, True):
+            emp = cls([(0.0, 300.0), (300.0, 600.0)], harmonic=harmonic, estimated=True)
+            for i, p in enumerate(emp.parameters):
+                p.value = 1e-8 * (i % 5 - 2)
+            out.append(emp)
+        return out
+
     def _build_record(self):
         par = np.concatenate([[len(self.intervals), self.nterms, 1.0 if self.harmonic else 0.0],
                               [p.value for p in self.parameters]])

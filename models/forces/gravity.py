@@ -76,7 +76,7 @@ def point_mass_term(t, t_sw, r, v, M, sun, moon, mass, omega, par, tab, want, a,
 class EarthGravity(CompiledComponent):
     """Central body plus spherical harmonics, evaluated in ITRF.
 
-    ``estimate``: list of ('C'|'S', n, m) coefficients exposed as parameters
+    ``estimate``: list of ('C'|'S', n, m) coefficients exposed as estimated parameters
     ``gravity.C<n>,<m>``; changing one re-tabulates the field (observed).
     """
     name = "gravity"
@@ -88,13 +88,18 @@ class EarthGravity(CompiledComponent):
         self.coefficients = [(k.upper(), int(n), int(m)) for k, n, m in estimate]
         for kind, n, m in self.coefficients:
             val = (field.C if kind == "C" else field.S)[n, m]
-            self.parameters.append(Parameter(f"gravity.{kind}{n},{m}", val, scale=1e-9))
+            self.parameters.append(Parameter(f"gravity.{kind}{n},{m}", val, scale=1e-9, estimated=True))
         self._field = field
         self._watch()
 
     def _changed(self, p):
         super()._changed(p)
         self._field = None
+
+    @classmethod
+    def examples(cls, spacecraft):
+        from models.gravity import load_field
+        return [cls(load_field("GGM05S", 8), estimate=[("C", 2, 0), ("S", 3, 1)])]
 
     @property
     def field(self) -> GravityField:
@@ -138,6 +143,10 @@ class PointMass(CompiledComponent):
         super().__init__()
         self.gm = float(gm)
         self._watch()
+
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls(3.986004415e14)]
 
     def _build_record(self):
         return np.array([self.gm]), np.zeros((1, 1))

@@ -18,13 +18,15 @@ import numpy as np
 from models.compiled import kernel_jit
 
 
+from models.constants import C_LIGHT, GM_EARTH_IERS
+
 from .base import CompiledComponent
 
 __all__ = ["Relativity", "relativity_term", "KIND"]
 
 KIND = 7
-C_LIGHT = 299792458.0
-GM_EARTH = 3.986004418e14      #: m^3/s^2, IERS 2010 (TT-compatible)
+#: the IERS 2010 (TT-compatible) GM of the Schwarzschild term
+GM_EARTH = GM_EARTH_IERS
 
 
 @kernel_jit
@@ -61,6 +63,10 @@ class Relativity(CompiledComponent):
         super().__init__()
         self.gm = float(gm)
         self._watch()
+
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls()]
 
     def _build_record(self):
         return np.array([self.gm]), np.zeros((1, 1))

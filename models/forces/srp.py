@@ -16,7 +16,7 @@ import numpy as np
 from models.compiled import kernel_jit
 
 from models.constants import AU, R_SUN, SOLAR_PRESSURE_1AU
-from models.parameters import Parameter
+from models.parameters import ParameterSpec, make_parameter
 
 from .base import CompiledComponent, Spacecraft
 
@@ -80,19 +80,25 @@ class SolarRadiationPressure(CompiledComponent):
     uses_sun = uses_mass = True
     needs_ephemeris = True
 
-    def __init__(self, spacecraft: Spacecraft, cr: float = 1.3, shadow: bool = True, estimate_cr: bool = False,
-                 r_earth: float = 6378137.0, cr_sigma: float = math.inf):
+    def __init__(self, spacecraft: Spacecraft, cr: float | ParameterSpec = 1.3, shadow: bool = True,
+                 estimate_cr: bool = False, r_earth: float = 6378137.0, cr_sigma: float = math.inf):
         super().__init__()
-        if not (math.isfinite(cr) and cr >= 0):
-            raise ValueError(f"radiation pressure coefficient must be a number >= 0, got {cr!r}")
+        value = cr.value if isinstance(cr, ParameterSpec) else cr
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"radiation pressure coefficient must be a number >= 0, got {value!r}")
         self.sc = spacecraft
-        if not cr_sigma > 0:
-            raise ValueError(f"the a-priori sigma of Cr must be > 0 (inf: none), got {cr_sigma!r}")
-        self.cr = Parameter("srp.Cr", cr, scale=0.1, sigma=cr_sigma, estimated=estimate_cr, minimum=0.0)
+        sigma = cr.sigma if isinstance(cr, ParameterSpec) else cr_sigma
+        if not sigma > 0:
+            raise ValueError(f"the a-priori sigma of Cr must be > 0 (inf: none), got {sigma!r}")
+        self.cr = make_parameter("srp.Cr", cr, scale=0.1, sigma=cr_sigma, estimate=estimate_cr, minimum=0.0)
         self.parameters = [self.cr]
         self.shadow = shadow
         self.r_earth = r_earth
         self._watch()
+
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls(spacecraft, 1.3, estimate_cr=True), cls(spacecraft, 1.1, shadow=False)]
 
     def _build_record(self):
         return np.array([self.cr.value, self.sc.srp_area, 1.0 if self.shadow else 0.0, self.r_earth]), np.zeros((1, 1))

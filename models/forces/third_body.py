@@ -60,5 +60,9 @@ class ThirdBody(CompiledComponent):
         self.uses_moon = body == "moon"
         self._watch()
 
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls("sun"), cls("moon")]
+
     def _build_record(self):
         return np.array([self.gm, 0.0 if self.body == "sun" else 1.0]), np.zeros((1, 1))

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from models.compiled import kernel_jit
-from models.constants import GM_MOON, GM_SUN
+from models.constants import GM_EARTH_IERS, GM_MOON, GM_SUN
 
 from .base import CompiledComponent
 
@@ -123,7 +123,7 @@ class SolidTides(CompiledComponent):
     needs_ephemeris = True
 
     def __init__(self, k2=K2, radius: float = 6378136.6, gm_sun: float = GM_SUN, gm_moon: float = GM_MOON,
-                 gm_earth: float = 3.986004418e14, zero_tide: bool = False):
+                 gm_earth: float = GM_EARTH_IERS, zero_tide: bool = False):
         super().__init__()
         self.k2 = tuple(float(k) for k in k2)
         if len(self.k2) != 3:
@@ -135,6 +135,10 @@ class SolidTides(CompiledComponent):
         #: the permanent part removed for a zero-tide field (normalised C20)
         self.c20_correction = -PERMANENT_C20_PER_K20 * self.k2[0] if self.zero_tide else 0.0
         self._watch()
+
+    @classmethod
+    def examples(cls, spacecraft):
+        return [cls(), cls((0.3, 0.3, 0.3), zero_tide=True)]
 
     def _build_record(self):
         return np.array([*self.k2, self.radius, *self.gm, self.c20_correction, self.gm_earth]), np.zeros((1, 1))

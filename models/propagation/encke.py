@@ -20,14 +20,14 @@ import numpy as np
 
 from models.forces import EarthGravity, PointMass
 
-from .fixed_abm import REF_TWO_BODY, reference_state
+from .references import REF_TWO_BODY, reference_state
 from .multistep import propagate_abm
 from .tableaux import Step
 
 
 def kepler_fg(r0, v0, gm, dt, out):
     """Two-body propagation of (r0, v0) by dt with f and g functions (elliptic): out[0:6] = (r, v).
-    The f and g solution is :mod:`models.propagation.fixed_abm`'s two-body reference."""
+    The f and g solution is :mod:`models.propagation.references`' two-body reference."""
     ref = np.zeros(10)
     ref[:3], ref[3:6] = r0, v0
     buf = np.empty(9)

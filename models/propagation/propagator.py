@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.constants import GM_EARTH
 from models.forces import EarthGravity, EmpiricalAcceleration, ForceModel
 
 from .encke import propagate_encke
@@ -296,10 +297,10 @@ class Propagator:
 
     def _scale(self, y):
         n = y.size
-        sc = np.empty(6)
-        sc[0:3] = self.atol + self.rtol * np.abs(y[0:3])
-        sc[3:6] = self.atol * 1e-3 + self.rtol * np.abs(y[3:6])
-        return sc, n
+        scale = np.empty(6)
+        scale[0:3] = self.atol + self.rtol * np.abs(y[0:3])
+        scale[3:6] = self.atol * 1e-3 + self.rtol * np.abs(y[3:6])
+        return scale, n
 
     # ------------------------------------------------------------------ DOP853
     def _dop853(self, rhs, y0, t_start, t_end, progress):
@@ -450,7 +451,7 @@ def default_max_step(model: ForceModel, x0) -> float:
 
 def orbital_period(model: ForceModel, x0):
     """Keplerian period [s] of the state x0 with the model's central GM, or None if x0 is not bound."""
-    gm = next((c.field.gm for c in model.components if isinstance(c, EarthGravity)), 3.986004415e14)
+    gm = next((c.field.gm for c in model.components if isinstance(c, EarthGravity)), GM_EARTH)
     inv_a = 2.0 / np.linalg.norm(x0[:3]) - float(x0[3:] @ x0[3:]) / gm
     return 2 * math.pi * math.sqrt(1.0 / inv_a ** 3 / gm) if inv_a > 0 else None
 

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dc
 
 __all__ = ["Step", "dop853_step", "rkf45_step", "hermite5", "N_STAGES", "DENSE_A", "DENSE_C", "DENSE_D",
-           "INTERPOLATOR_POWER"]
+           "INTERPOLATOR_POWER", "RKF45_A", "RKF45_C", "RKF45_B5"]
 
 _A = _dc.A[:_dc.N_STAGES, :_dc.N_STAGES]
 _B = _dc.B
@@ -68,19 +68,25 @@ def dop853_step(rhs, t, y, f, h, K, scale):
     return y_new, f_new, err
 
 
-# Runge-Kutta-Fehlberg 4(5) tableau (Fehlberg 1969), 5th-order solution propagated
-_F_A = [[], [1 / 4], [3 / 32, 9 / 32], [1932 / 2197, -7200 / 2197, 7296 / 2197],
-        [439 / 216, -8, 3680 / 513, -845 / 4104], [-8 / 27, 2, -3544 / 2565, 1859 / 4104, -11 / 40]]
-_F_C = [0, 1 / 4, 3 / 8, 12 / 13, 1, 1 / 2]
-_F_B5 = [16 / 135, 0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55]
+# Runge-Kutta-Fehlberg 4(5) tableau (Fehlberg 1969), the 5th-order solution propagated: the one
+# definition, used by the propagator's fixed-step method and by compiled loops (the drag-free study's)
+RKF45_A = np.array([[0.0, 0.0, 0.0, 0.0, 0.0],
+                    [1 / 4, 0.0, 0.0, 0.0, 0.0],
+                    [3 / 32, 9 / 32, 0.0, 0.0, 0.0],
+                    [1932 / 2197, -7200 / 2197, 7296 / 2197, 0.0, 0.0],
+                    [439 / 216, -8.0, 3680 / 513, -845 / 4104, 0.0],
+                    [-8 / 27, 2.0, -3544 / 2565, 1859 / 4104, -11 / 40]])
+RKF45_C = np.array([0.0, 1 / 4, 3 / 8, 12 / 13, 1.0, 1 / 2])
+RKF45_B5 = np.array([16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55])
 
 
 def rkf45_step(rhs, t, y, f, h):
+    """One RKF4(5) step of ``rhs`` from (t, y) with f = rhs(t, y): the 5th-order solution."""
     k = [f]
     for s in range(1, 6):
-        dy = sum(a * kk for a, kk in zip(_F_A[s], k))
-        k.append(rhs(t + _F_C[s] * h, y + h * dy))
-    return y + h * sum(b * kk for b, kk in zip(_F_B5, k))
+        dy = sum(RKF45_A[s, j] * k[j] for j in range(s))
+        k.append(rhs(t + RKF45_C[s] * h, y + h * dy))
+    return y + h * sum(b * kk for b, kk in zip(RKF45_B5, k))
 
 
 def hermite5(s: Step, x):
