@@ -128,7 +128,7 @@ def test_ukf_on_navigation_fixes():
     truth = Propagator(truth_model).propagate(X0, Tn)
     meas, _ = simulate({"S": truth}, truth_model.rotation, {"gps": {"enabled": False}, "slr": {"enabled": False},
                                                             "gps_nav": {"enabled": True, "sigma_position": 1.0}}, seed=5)
-    sol = UnscentedNavigationFilter(Problem(est, X0 + ERR, meas, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03))).run()
+    sol = UnscentedNavigationFilter(Problem(est, X0 + ERR, meas, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03))).solve()
     te, xs = sol.epoch_times, sol.epoch_states
     err = np.linalg.norm(xs[:, :3] - truth.state(te)[:, :3], axis=1)
     assert np.sqrt(np.mean(err[te > 3600.0] ** 2)) < 0.6          # 1 m fixes, filter (not smoothed)
@@ -148,7 +148,7 @@ def test_diverging_filter_stops_and_says_so(case):
         sol = ExtendedKalmanFilter(Problem(est, X0 + np.array([3e4, 0, 0, 0, 0, 0]), bad,
                                            gps=almanac_constellation(est.rotation), kinds=("gps_code", "gps_phase"),
                                            sigma_x0=(1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3), ambiguity_sigma=10.0),
-                                   gate=1e12, max_nis=1e3).run()
+                                   gate=1e12, max_nis=1e3).solve()
         assert not sol.converged and "diverged" in sol.message
         assert len(sol.epoch_times) >= 1 and np.all(np.isfinite(sol.values))
     finally:
@@ -176,10 +176,8 @@ def test_sequential_least_squares_reaches_the_batch_solution(case):
             c.cd.value = 2.0
         if c.name == "srp":
             c.cr.value = 1.0
-    seq = SequentialLeastSquares(est, X0 + ERR, gps=gps)
-    for a, b in ((0.0, 7200.0), (7200.0, 14400.0), (14400.0, T + 1.0)):
-        sol = seq.update(meas.subset((meas.t >= a) & (meas.t < b)))
-        assert sol.converged
+    sol = SequentialLeastSquares(Problem(est, X0 + ERR, meas, gps=gps), update_interval=7200.0).solve()
+    assert sol.converged and sol.estimator == "sequential" and len(sol.history) == 3
     final = sol.values[:6].copy()
     for c in est.components:
         if c.name == "drag":
@@ -188,4 +186,4 @@ def test_sequential_least_squares_reaches_the_batch_solution(case):
             c.cr.value = 1.0
     full = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps)).solve()
     assert np.linalg.norm(final[:3] - full.values[:3]) < 1e-3
-    assert seq.history[-1]["iterations"] <= seq.history[0]["iterations"]      # warm starts
+    assert sol.history[-1]["iterations"] <= sol.history[0]["iterations"]      # warm starts

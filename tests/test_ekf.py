@@ -34,7 +34,7 @@ def _ekf(meas, x0, **kw):
     model = _model()
     pb = Problem(model, x0, meas, gps=almanac_constellation(model.rotation), kinds=("gps_code", "gps_phase"),
                  sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03), ambiguity_sigma=10.0)
-    return ExtendedKalmanFilter(pb, **kw).run()
+    return ExtendedKalmanFilter(pb, **kw).solve()
 
 
 def _inject(meas, size, count=20, seed=0):

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from measurements.container import Measurements, MeasurementError
 from models.time import Epoch
-from od.apps.output import read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
+from od.apps.study.ephemeris_files import read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 

@@ -1,5 +1,7 @@
-"""The Solution contract, over every estimator: the same fields with the same meaning, shapes and
+"""The Solution contract, over every estimator (one table, the same two lines for each): the same fields with the same meaning, shapes and
 signs, and a ``converged`` that is computed (a crippled run of the same estimator reports False)."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,8 +11,8 @@ from measurements.simulator import simulate
 from models.elements import kepler_to_cartesian
 from models.forces import EmpiricalAcceleration
 from models.propagation import Propagator
-from od.estimation import (BatchLeastSquares, ExtendedKalmanFilter, Problem, RobustSmoother, SequentialLeastSquares,
-                           Solution, UnscentedNavigationFilter)
+from od.estimation import (BatchLeastSquares, ExtendedKalmanFilter, IteratedFilterSmoother, Problem, RobustSmoother,
+                           SequentialLeastSquares, SGP4Fit, Solution, UnscentedNavigationFilter)
 
 T = 1800.0
 X0 = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], GM)
@@ -46,45 +48,45 @@ def _problem(data, dmc=False, **kw):
     return Problem(model, X0 + ERR, meas, gps=almanac_constellation(model.rotation), kinds=GPS_KINDS, **kw)
 
 
+def _nav_problem(data, **kw):
+    return Problem(_estimation_model(), X0 + ERR, data[3], sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03), **kw)
+
+
+#: the problem each estimator is given: GPS code and phase, the same with a DMC process, or navigation fixes
+PROBLEMS = {"gps": lambda data: _problem(data),
+            "gps-dmc": lambda data: _problem(data, dmc=True, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03),
+                                              ambiguity_sigma=10.0),
+            "nav": _nav_problem,
+            "nav-far": lambda data: Problem(_estimation_model(), X0 + ERR, data[3])}
+#: name: (problem, estimator, its options, the options that cripple it, factor the data's sigmas are cut by
+#: to cripple it).  A crippled run must say it did not converge.
+ESTIMATOR_TABLE = {
+    "batch": ("gps", BatchLeastSquares, {}, {"max_iterations": 1}, 1.0),
+    "sequential": ("gps", SequentialLeastSquares, {"update_interval": 900.0},
+                   {"update_interval": 900.0, "max_iterations": 1}, 1.0),
+    "ekf+rts": ("gps-dmc", ExtendedKalmanFilter, {"gate": 1e9, "max_nis": 1e12},
+                {"gate": 1e9, "max_nis": 1e12}, 100.0),
+    "ekf": ("gps-dmc", ExtendedKalmanFilter, {"smoother": False, "gate": 1e9, "max_nis": 1e12},
+            {"smoother": False, "gate": 1e9, "max_nis": 1e12}, 100.0),
+    "iterated ekf+rts": ("gps", IteratedFilterSmoother, {"max_passes": 6}, {"max_passes": 1}, 1.0),
+    "ukf": ("nav", UnscentedNavigationFilter, {}, {}, 100.0),
+    "factor graph": ("gps", RobustSmoother, {}, {"max_iterations": 1}, 1.0),
+    "isam2": ("gps", RobustSmoother, {"incremental": {"chunk": 600.0}},
+              {"incremental": {"chunk": 600.0, "final_steps": 1, "tolerance": 1e-12}}, 1.0),
+    "sgp4 fit": ("nav-far", SGP4Fit, {"max_iterations": 20}, {"max_iterations": 1}, 1.0),
+}
+
+
 def _run(name, data, crippled=False):
-    truth, truth_model, meas, nav, _ = data
-    if name == "batch":
-        return BatchLeastSquares(_problem(data), max_iterations=1 if crippled else 10).solve()
-    if name == "sequential":
-        model = _estimation_model()
-        seq = SequentialLeastSquares(model, X0 + ERR, gps=almanac_constellation(model.rotation),
-                                     problem_kw={"kinds": GPS_KINDS}, max_iterations=1 if crippled else 10)
-        for a, b in ((0.0, 900.0), (900.0, T + 1.0)):
-            sol = seq.update(meas.subset((meas.t >= a) & (meas.t < b)))
-        return sol
-    if name in ("ekf+rts", "ekf"):
-        pb = _problem(data, dmc=True, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03), ambiguity_sigma=10.0)
-        # crippled: measurement noise assumed 100x too small makes the filter inconsistent (NIS >> 1)
-        if crippled:
-            pb.measurements.sigma = pb.measurements.sigma / 100.0
-        return ExtendedKalmanFilter(pb, smoother=(name == "ekf+rts"), gate=1e9, max_nis=1e12).run()
-    if name == "ukf":
-        model = _estimation_model()
-        pb = Problem(model, X0 + ERR, nav, sigma_x0=(30.0, 30.0, 30.0, 0.03, 0.03, 0.03))
-        if crippled:
-            pb.measurements.sigma = pb.measurements.sigma / 100.0
-        return UnscentedNavigationFilter(pb).run()
-    if name == "factor graph":
-        return RobustSmoother(_problem(data), max_iterations=1 if crippled else 50).solve()
-    if name == "isam2":
-        return RobustSmoother(_problem(data)).solve_incremental(chunk=600.0, final_steps=1 if crippled else 10,
-                                                                 tolerance=1e-12 if crippled else 1e-3)
-    if name == "sgp4 fit":
-        from od.estimation import FitError, fit_problem
-        try:
-            fit = fit_problem(Problem(_estimation_model(), X0 + ERR, nav), max_iterations=1 if crippled else 20)
-        except FitError as exc:
-            return exc.result.solution
-        return fit.solution
-    raise ValueError(name)
+    """The same two lines for every estimator: its problem, then ``Estimator(problem, **options).solve()``."""
+    problem, estimator, options, crippling, scale = ESTIMATOR_TABLE[name]
+    pb = PROBLEMS[problem](data)
+    if crippled:
+        pb.measurements.sigma = pb.measurements.sigma / scale      # data weighted 100x too high: inconsistent
+    return estimator(pb, **(crippling if crippled else options)).solve()
 
 
-ESTIMATORS = ["batch", "sequential", "ekf+rts", "ekf", "ukf", "factor graph", "isam2", "sgp4 fit"]
+ESTIMATORS = list(ESTIMATOR_TABLE)
 
 
 @pytest.fixture(scope="module")
@@ -102,9 +104,14 @@ def test_fields_shapes_and_meaning(solutions, data, name):
     assert np.allclose(sol.covariance, sol.covariance.T, rtol=1e-8, atol=0)
     assert np.all(np.diag(sol.covariance)[np.diag(sol.covariance) != 0] > 0)
     rows = len(sol.kinds)
-    for arr in (sol.t, sol.postfit, sol.sigma, sol.edited, sol.rows):
+    for arr in (sol.t, sol.postfit, sol.row_sigma, sol.edited, sol.rows):
         assert len(arr) == rows
-    assert sol.edited.dtype == bool and np.all(sol.sigma > 0)
+    assert sol.edited.dtype == bool and np.all(sol.row_sigma > 0)
+    with pytest.raises(dataclasses.FrozenInstanceError):          # never edited after it is returned
+        sol.converged = not sol.converged
+    if sol.parameters is not None:                                # asked by Parameter: the same as by name
+        for p, n in zip(sol.parameters, sol.names):
+            assert sol.value(p) == sol.value(n)
     assert isinstance(sol.converged, bool) and sol.converged, sol.message
     assert isinstance(sol.epoch, float) and sol.t.min() - 1.0 <= sol.epoch <= sol.t.max() + 1.0
     if sol.prefit is not None:                          # signed residuals before the update, not a copy
@@ -116,7 +123,7 @@ def test_fields_shapes_and_meaning(solutions, data, name):
     assert np.any(post > 0) and np.any(post < 0)
     stats = sol.statistics()
     assert "chi2" in stats and all(k in stats for k in dict.fromkeys(sol.kinds))
-    if name in ("ekf+rts", "ekf", "ukf"):
+    if name in ("ekf+rts", "ekf", "ukf", "iterated ekf+rts"):
         assert sol.nis is not None and sol.epoch_times is not None and sol.epoch_states.shape[1] >= 6
 
 
@@ -130,7 +137,7 @@ def test_residuals_are_observed_minus_computed(solutions, data, name):
     assert sol.postfit[i] > 1.5                           # the 3 m high row stands out, positive
 
 
-@pytest.mark.parametrize("name", ["batch", "sequential", "ekf+rts", "ukf", "factor graph", "isam2", "sgp4 fit"])
+@pytest.mark.parametrize("name", [n for n in ESTIMATORS if n != "ekf"])
 def test_converged_is_computed(data, name):
     sol = _run(name, data, crippled=True)
     assert sol.converged is False and sol.message, name

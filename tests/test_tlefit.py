@@ -120,7 +120,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
     """`od tle fit --ephemeris` on the two ephemeris formats the toolkit writes: the same TLE from
     both, close to a fit of the live trajectory; a malformed file names its line."""
     from od.cli import main
-    from od.apps.output import write_ephemeris_csv, write_oem
+    from od.apps.study.ephemeris_files import write_ephemeris_csv, write_oem
     t = np.arange(0.0, 40000.0, 60.0)
     x = pair[0].state(t)
     write_oem(tmp_path / "a.oem", EPOCH, t, x, "A")
@@ -148,7 +148,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
 def test_od_tle_fit_from_a_job(tmp_path, capsys):
     """`od tle fit --job`: the job's satellite propagated and fitted; B* fixed from the command line."""
     from od.cli import main
-    from od.apps.jobs import DEFAULT_SIMULATE
+    from od.apps.simulate import DEFAULT_SIMULATE
     text = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 10.0").replace(
         "degree = 120", "degree = 20").replace("order = 120", "order = 20")
     job = tmp_path / "job.toml"

@@ -1,10 +1,13 @@
-"""Estimators: each consumes a :class:`Problem` and returns a :class:`Solution`.
+"""Estimators: each takes a :class:`Problem` and its ``solve()`` returns a :class:`Solution`.
 
 * :class:`BatchLeastSquares`, :class:`SequentialLeastSquares` -- weighted least squares;
 * :class:`ExtendedKalmanFilter` (with the RTS smoother), :class:`UnscentedNavigationFilter` -- filterpy;
+* :class:`IteratedFilterSmoother` -- the EKF+RTS iterated from a far a-priori (sparse tracking);
 * :class:`RobustSmoother` -- the gtsam factor graph (Levenberg-Marquardt or iSAM2);
-* :func:`fit_tle`, :func:`fit_problem` -- SGP4 mean elements from states or from a Problem's GPS
-  navigation fixes (the result holds a Solution).
+* :class:`EphemerisFit` -- an orbit (and gravity coefficients) fitted to an ephemeris;
+* :class:`DampedArcwiseLeastSquares` -- global and per-arc parameters (a gravity recovery);
+* :class:`SGP4Fit` -- SGP4 mean elements from a Problem's GPS navigation fixes; :func:`fit_tle` and
+  :func:`fit_trajectory` fit them to states (the result, a :class:`TLEFit`, is a Solution).
 
 >>> import numpy as np
 >>> from models.forces import ForceModel, PointMass
@@ -24,16 +27,22 @@
 >>> bool(sol.converged), bool(np.abs(sol.values[:3] - x0[:3]).max() < 1e-3)
 (True, True)
 """
+from .arcwise import ArcNormals, DampedArcwiseLeastSquares, solve_arcwise
 from .batch import BatchLeastSquares, SequentialLeastSquares, Unobservable
 from .ekf import ExtendedKalmanFilter, FilterDiverged
+from .ephemeris_fit import EphemerisFit, EphemerisProblem
 from .factorgraph import RobustSmoother
+from .iterated import IteratedFilterSmoother
+from .normal import solve_normal
 from .problem import Problem
 from .report import write_residual_report
 from .solution import Solution
 from .statistics import residual_statistics
-from .tlefit import FitError, TLEFit, fit_problem, fit_tle, fit_trajectory
+from .tlefit import FitError, SGP4Fit, TLEFit, fit_problem, fit_tle, fit_trajectory
 from .ukf import UnscentedNavigationFilter
 
 __all__ = ["Problem", "Solution", "BatchLeastSquares", "SequentialLeastSquares", "Unobservable",
-           "ExtendedKalmanFilter", "FilterDiverged", "UnscentedNavigationFilter", "RobustSmoother", "fit_tle", "fit_problem",
-           "fit_trajectory", "TLEFit", "FitError", "residual_statistics", "write_residual_report"]
+           "ExtendedKalmanFilter", "FilterDiverged", "UnscentedNavigationFilter", "IteratedFilterSmoother",
+           "RobustSmoother", "SGP4Fit", "EphemerisFit", "EphemerisProblem", "DampedArcwiseLeastSquares", "ArcNormals",
+           "solve_arcwise", "solve_normal", "fit_tle", "fit_problem", "fit_trajectory", "TLEFit", "FitError",
+           "residual_statistics", "write_residual_report"]

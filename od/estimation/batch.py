@@ -15,25 +15,16 @@ ill-conditioned system raises :class:`Unobservable` naming the parameters.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
-from measurements.container import Measurements
-
+from .normal import Unobservable, solve_normal
 from .problem import Problem
 from .solution import Solution
 
 __all__ = ["BatchLeastSquares", "SequentialLeastSquares", "Unobservable"]
-
-
-class Unobservable(np.linalg.LinAlgError):
-    """The normal matrix is singular or ill-conditioned; ``names`` lists the culprits."""
-
-    def __init__(self, names, detail):
-        self.names = names
-        super().__init__(f"normal matrix is singular or ill-conditioned ({detail}); unobservable or nearly so: "
-                         + ", ".join(names))
 
 
 def eliminate_clocks(r, A, w, groups):
@@ -198,15 +189,15 @@ class BatchLeastSquares:
         traj = pb.propagate(variational=True)
         r = self._residuals(traj)
         N, _, post = self._normal_equations(traj, r, np.where(edited, 0.0, w_all), P0, np.zeros(x.size))
-        cov = np.linalg.inv(N)
-        cov = 0.5 * (cov + cov.T)
+        _, cov, _ = solve_normal(N, np.zeros(x.size), pb.names, covariance=True)
         cart, J = pb.cartesian(x)
         return Solution(estimator="batch", epoch=0.0, names=list(pb.names), values=x.copy(), apriori=pb.apriori.copy(),
                         covariance=cov, t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(), measurements=m,
-                        prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=edited, iterations=log,
+                        prefit=prefit, postfit=post, row_sigma=m.sigma.copy(), edited=edited, iterations=log,
                         converged=converged, message=message, trajectory=traj,
                         eliminated_parameters=pb.clock.count, state_representation=pb.state,
-                        cartesian_state=cart, cartesian_covariance=J @ cov[:6, :6] @ J.T)
+                        cartesian_state=cart, cartesian_covariance=J @ cov[:6, :6] @ J.T,
+                        parameters=list(pb.parameters))
 
     def _robust_reduced(self, r):
         """Residuals minus a per-epoch clock taken as the median of the epoch's phase (else code) residuals."""
@@ -248,58 +239,47 @@ class BatchLeastSquares:
         return dx
 
     def _solve_normal(self, N, b, names=None):
-        """Cholesky solve of the equilibrated normal equations; raises Unobservable when singular."""
-        names = self.problem.names if names is None else names
-        d = np.sqrt(np.diag(N))
-        if np.any(d <= 0) or not np.all(np.isfinite(d)):
-            bad = [names[i] for i in np.nonzero(~(d > 0))[0]]
-            raise Unobservable(bad, "zero diagonal")
-        Ns = N / np.outer(d, d)
-        try:
-            L = np.linalg.cholesky(Ns)
-        except np.linalg.LinAlgError:
-            L = None
-        cond = None
-        if L is not None:
-            diag = np.diag(L)
-            cond = (diag.max() / diag.min()) ** 2
-        if L is None or cond > 1e14:
-            evals, evecs = np.linalg.eigh(Ns)
-            weak = evecs[:, np.argmin(evals)]
-            culprits = [names[i] for i in np.argsort(-np.abs(weak))[:4] if abs(weak[i]) > 0.2]
-            raise Unobservable(culprits or [names[int(np.argmax(np.abs(weak)))]],
-                               f"condition number {evals.max() / max(evals.min(), 1e-300):.1e}")
-        y = np.linalg.solve(L, b / d)
-        return np.linalg.solve(L.T, y) / d
+        """The equilibrated Cholesky solve of the normal equations (:func:`solve_normal`)."""
+        return solve_normal(N, b, self.problem.names if names is None else names)[0]
 
 
 class SequentialLeastSquares:
     """Operational (ODEM-style) sequential least squares: a batch over the arc so far, updated as data arrive.
 
-    ``SequentialLeastSquares(model, x0, gps=..., problem_kw={...}, **batch_options)``; ``update(new)``
-    appends the data, builds the :class:`Problem` over everything received and re-solves it from the
-    previous estimate (warm start: the state, and the force parameters, which keep their values),
-    keeping the original a-priori, so the result after the last update is the batch solution over
-    everything received.  Each update returns the Solution; ``history`` keeps the estimates.
+    ``SequentialLeastSquares(problem, update_interval=7200.0, **batch_options).solve()`` -> Solution.
+    The problem's measurements arrive in blocks of ``update_interval`` seconds (from t = 0); after
+    each block the batch over everything received so far is solved again from the previous estimate
+    (a warm start: the state, and the force parameters, which keep their values), with the problem's
+    original a-priori, so the Solution after the last block is the batch solution over all the data.
+    Its ``history`` holds the estimate after each block.
     """
 
-    def __init__(self, model, x0, gps=None, problem_kw=None, **batch_kw):
-        self.model, self.gps = model, gps
-        self.problem_kw = dict(problem_kw or {})
+    def __init__(self, problem: Problem, update_interval: float | None = None, **batch_kw):
+        if update_interval is not None and not update_interval > 0:
+            raise ValueError(f"update_interval must be positive, got {update_interval!r}")
+        self.problem = problem
+        self.interval = update_interval
         self.kw = batch_kw
-        self.x0_apriori = np.asarray(x0, float)
-        self.apriori_params = [p.value for p in model.estimated_parameters()]
-        self.measurements = None
-        self.history = []
-        self._start = self.x0_apriori.copy()
 
-    def update(self, new: Measurements) -> Solution:
-        self.measurements = new if self.measurements is None else Measurements.concat([self.measurements, new])
-        pb = Problem(self.model, self._start, self.measurements, gps=self.gps, **self.problem_kw)
-        n_core = 6 + len(self.apriori_params)
-        pb.apriori[:n_core] = np.concatenate([self.x0_apriori, self.apriori_params])   # the original a-priori
-        sol = BatchLeastSquares(pb, **self.kw).solve()
-        self._start = sol.values[:6].copy()
-        self.history.append({"t_last": float(self.measurements.t.max()), "iterations": len(sol.iterations),
-                             "values": sol.values[:n_core].copy()})
-        return sol
+    def _blocks(self):
+        """The end times of the blocks (the last one open)."""
+        t = self.problem.measurements.t
+        if self.interval is None:
+            return [np.inf]
+        starts = np.arange(0.0, float(t.max()), self.interval)
+        ends = list(starts[1:]) + [np.inf]
+        return [e for a, e in zip(starts, ends) if np.any((t >= a) & (t < e))]
+
+    def solve(self) -> Solution:
+        pb0 = self.problem
+        m = pb0.measurements
+        history, start, sol = [], None, None
+        n_core = 6 + len(pb0.force_parameters)
+        for end in self._blocks():
+            received = m.subset(m.t < end) if np.isfinite(end) else m
+            pb = pb0.with_measurements(received, start)
+            sol = BatchLeastSquares(pb, **self.kw).solve()
+            start = sol.cartesian_state
+            history.append({"t_last": float(received.t.max()), "iterations": len(sol.iterations),
+                            "values": sol.values[:n_core].copy()})
+        return dataclasses.replace(sol, estimator="sequential", history=history)

@@ -31,7 +31,7 @@ False and ``message`` says where and why.  A filter that ran to the end but is
 inconsistent (median NIS outside its band, many rows edited) is not converged
 either (:func:`filter_health`).
 
->>> # ExtendedKalmanFilter(Problem(model, x0, measurements, gps=gps, kinds=("gps_code", "gps_phase"))).run()
+>>> # ExtendedKalmanFilter(Problem(model, x0, measurements, gps=gps, kinds=("gps_code", "gps_phase"))).solve()
 """
 from __future__ import annotations
 
@@ -42,6 +42,7 @@ import numpy as np
 from filterpy.kalman import update as kf_update
 
 from measurements.modifiers import ReceiverClock
+from models.constants import GM_EARTH_IERS
 from models.forces import EmpiricalAcceleration
 from models.propagation import Propagator, SampledTrajectory
 
@@ -63,7 +64,7 @@ class PointTrajectory:
     micrometres off for 0.1 s at a LAGEOS orbit, none at the epoch itself."""
 
     MAX_DT = 1.0
-    GM = 3.986004418e14
+    GM = GM_EARTH_IERS
 
     def __init__(self, t, x):
         self.t, self.x = t, np.asarray(x, float)
@@ -99,7 +100,7 @@ def filter_health(nis, edited, stopped=""):
 
 
 class ExtendedKalmanFilter:
-    """``ExtendedKalmanFilter(problem, ...).run()`` -> Solution (smoothed with ``smoother=True``).
+    """``ExtendedKalmanFilter(problem, ...).solve()`` -> Solution (smoothed with ``smoother=True``).
 
     The problem's a-priori state sigmas and ambiguity sigma start the filter.  The model should
     contain an :class:`EmpiricalAcceleration` with one interval over the arc (its three terms
@@ -245,7 +246,7 @@ class ExtendedKalmanFilter:
         P = np.diag(np.concatenate([self.sigma_x0 ** 2, np.square(sig_p), [self.sigma_clock ** 2]]))
         return x, P
 
-    def run(self) -> Solution:
+    def solve(self) -> Solution:
         m = self.meas
         epochs = np.unique(np.round(m.t, 6))
         last_of_arc = {}
@@ -309,10 +310,11 @@ class ExtendedKalmanFilter:
                         names=self._names(history[0]["arcs"])[:n0], values=x0s[:n0].copy(),
                         apriori=np.concatenate([self.x0, [p.reference for p in self.params]]),
                         covariance=P0s[:n0, :n0].copy(), t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(),
-                        measurements=m, prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=edited,
+                        measurements=m, prefit=prefit, postfit=post, row_sigma=m.sigma.copy(), edited=edited,
                         iterations=[{"filter_s": filter_time, "epochs": len(history)}], converged=converged,
                         message=message, trajectory=traj, nis=nis, epoch_times=times, epoch_states=states,
-                        final_parameters=dict(zip([p.name for p in self.params], smoothed[-1][0][6:6 + npar])))
+                        final_values=smoothed[-1][0][:n0].copy(),
+                        parameters=list(self.problem.state_parameters) + list(self.params))
 
     @staticmethod
     def _rts(history):
@@ -326,7 +328,12 @@ class ExtendedKalmanFilter:
         for k in range(n - 2, -1, -1):
             h, h1 = history[k], history[k + 1]
             F = h1["F"]
-            C = np.linalg.solve(h1["P_pred"], F @ h["P_post"]).T     # P F' P_pred^-1 (both symmetric)
+            try:
+                C = np.linalg.solve(h1["P_pred"], F @ h["P_post"]).T     # P F' P_pred^-1 (both symmetric)
+            except np.linalg.LinAlgError:
+                # a state without variance (held, or without process noise): the pseudo-inverse
+                # leaves it where the filter had it
+                C = (np.linalg.pinv(h1["P_pred"], hermitian=True) @ (F @ h["P_post"])).T
             xs1, Ps1 = out[k + 1]
             xs = h["x_post"] + C @ (xs1 - h1["x_pred"])
             Ps = h["P_post"] + C @ (Ps1 - h1["P_pred"]) @ C.T

@@ -24,10 +24,11 @@ __all__ = ["RobustSmoother"]
 
 
 class RobustSmoother:
-    """``RobustSmoother(problem, robust="huber").solve()`` (Levenberg-Marquardt) or
-    ``.solve_incremental()`` (iSAM2) -> Solution; ``robust``: "huber", "cauchy" or "none"."""
+    """``RobustSmoother(problem, robust="huber").solve()`` -> Solution: Levenberg-Marquardt over the
+    whole graph, or with ``incremental={...}`` (the options of :meth:`solve_incremental`, ``{}`` for
+    the defaults) gtsam's iSAM2 as the data arrive; ``robust``: "huber", "cauchy" or "none"."""
 
-    def __init__(self, problem: Problem, robust="huber", k=None, max_iterations=50):
+    def __init__(self, problem: Problem, robust="huber", k=None, max_iterations=50, incremental: dict | None = None):
         if problem.state != "cartesian":
             raise ValueError("the factor graph needs a Cartesian epoch state")
         self.problem = problem
@@ -38,6 +39,7 @@ class RobustSmoother:
         self.n_orbit = 6 + len(problem.force_parameters)
         self._cache_key = None
         self.propagations = 0
+        self.incremental = incremental
 
     def _noise(self, sigma):
         base = gtsam.noiseModel.Isotropic.Sigma(1, float(sigma))
@@ -123,12 +125,17 @@ class RobustSmoother:
         return Solution(estimator=f"factor graph ({self.robust}{', iSAM2' if history is not None else ''})", epoch=0.0,
                         names=list(pb.names[:self.n_orbit]), values=X.copy(), apriori=pb.apriori[:self.n_orbit].copy(),
                         covariance=cov, t=m.t.copy(), kinds=m.kind.copy(), other=m.other.copy(), measurements=m,
-                        prefit=prefit, postfit=post, sigma=m.sigma.copy(), edited=np.zeros(len(m), bool),
+                        prefit=prefit, postfit=post, row_sigma=m.sigma.copy(), edited=np.zeros(len(m), bool),
                         iterations=[log], converged=converged, message=message, trajectory=traj,
                         eliminated_parameters=pb.clock.count + len(pb.ambiguity.parameters), weights=w,
-                        history=history)
+                        history=history, parameters=list(pb.parameters)[:self.n_orbit])
 
     def solve(self) -> Solution:
+        if self.incremental is not None:
+            return self.solve_incremental(**self.incremental)
+        return self._solve_batch()
+
+    def _solve_batch(self) -> Solution:
         pb = self.problem
         m = pb.measurements
         t0 = time.perf_counter()

@@ -27,6 +27,7 @@ import numpy as np
 from measurements.modifiers import AntennaOffset, PassBias, PhaseAmbiguity, RangeBias, ReceiverClock, Troposphere
 from measurements.registry import NAV_KINDS, model_for
 from measurements.slr import load_stations
+from models.constants import GM_EARTH
 from models.elements import cartesian_to_equinoctial, equinoctial_to_cartesian
 from models.parameters import Parameter, ParameterSet
 from models.propagation import Propagator
@@ -55,10 +56,13 @@ class Problem:
                  propagator_kw=None, antenna_rtn=None, slr_modifiers=None):
         self.model = model
         self.rotation = model.rotation
+        self._options = dict(gps=gps, stations=stations, kinds=kinds, satellite=satellite, sigma_x0=sigma_x0,
+                             ambiguity_sigma=ambiguity_sigma, slr_bias_sigma=slr_bias_sigma, state=state, t_end=t_end,
+                             propagator_kw=propagator_kw, antenna_rtn=antenna_rtn, slr_modifiers=slr_modifiers)
         self.state = state.lower()
         if self.state not in ("cartesian", "equinoctial"):
             raise ValueError("state must be 'cartesian' or 'equinoctial'")
-        self.gm = next((c.field.gm for c in model.components if hasattr(c, "field")), 3.986004415e14)
+        self.gm = next((c.field.gm for c in model.components if hasattr(c, "field")), GM_EARTH)
         kinds = kinds or DEFAULT_KINDS
         m = measurements.select(kind=[k for k in kinds if k in set(measurements.kind)])
         sats = sorted(set(str(x) for x in m.sat))
@@ -132,6 +136,20 @@ class Problem:
         self.antenna = AntennaOffset(antenna_rtn) if antenna_rtn is not None else None
         if self.antenna is not None:
             self.modifiers.append(self.antenna)
+
+    def with_measurements(self, measurements=None, start=None, **changes) -> "Problem":
+        """The same problem (model, options, a-priori) with other ``measurements`` (default: these),
+        started from the Cartesian state ``start`` (default: the current one); ``changes`` replace
+        construction options.  The a-priori values stay this problem's: the epoch state's and those of
+        every parameter both problems share (the force model's are the same Parameters)."""
+        opts = {**self._options, **changes}
+        x = self.cartesian()[0] if start is None else np.asarray(start, float)
+        pb = Problem(self.model, x, self.measurements if measurements is None else measurements, **opts)
+        first = dict(zip(self.parameters, self.apriori))
+        pb.apriori = np.array([first.get(q, a) for q, a in zip(pb.parameters, pb.apriori)])
+        if pb.state == self.state:
+            pb.apriori[:6] = self.apriori[:6]
+        return pb
 
     # ------------------------------------------------------------ values
     @property

@@ -1,6 +1,6 @@
 """The Solution every estimator returns, with the same meaning of every field.
 
-``values`` are the estimated parameters (``names``) at the time ``epoch``
+``values`` are the estimated parameters (``parameters``, named ``names``) at the time ``epoch``
 (seconds past the problem's epoch): the epoch state for batch least squares, the
 smoothers and the factor graph, the last filtered state for a filter run without
 a smoother.  Residuals are per measurement row of the problem (``rows`` index
@@ -19,16 +19,26 @@ factor graph) or None, ``postfit`` the signed residuals of the solution.
   iteration limit (iSAM2: the estimate stopped moving);
 * SGP4 fit -- the Gauss-Newton step fell below the tolerance.
 
-``message`` says why when ``converged`` is False.
+``message`` says why when ``converged`` is False.  ``row_sigma`` are the measurement rows' sigmas,
+``sigma_of(parameter)`` a parameter's formal sigma.
+
+A Solution is asked by Parameter -- the handles a study holds (``model.component(Drag).cd``, a burn's
+``parameters``) -- or by name; it is frozen: no field is assigned after an estimator returns it
+(an estimator that refines another's solution builds its own with ``dataclasses.replace``).
 
 >>> import numpy as np
->>> s = Solution(estimator="demo", epoch=0.0, names=["x"], values=np.array([1.0]), apriori=np.array([0.0]),
-...              covariance=np.array([[4.0]]), t=np.zeros(2), kinds=np.array(["a", "a"], object),
-...              postfit=np.array([0.1, -0.1]), sigma=np.ones(2), edited=np.zeros(2, bool), converged=True)
->>> s.sigma_of("x")
-2.0
+>>> from models.parameters import Parameter
+>>> cd = Parameter("drag.Cd", 2.0, estimated=True)
+>>> s = Solution(estimator="demo", epoch=0.0, names=["drag.Cd"], parameters=[cd], values=np.array([2.1]),
+...              apriori=np.array([2.0]), covariance=np.array([[0.04]]), t=np.zeros(2),
+...              kinds=np.array(["a", "a"], object), postfit=np.array([0.1, -0.1]), row_sigma=np.ones(2),
+...              edited=np.zeros(2, bool), converged=True)
+>>> s.value(cd), round(s.sigma_of(cd), 3)
+(2.1, 0.2)
 """
 from __future__ import annotations
+
+import dataclasses
 
 from dataclasses import dataclass, field
 
@@ -42,7 +52,7 @@ NIS_BAND = (0.2, 5.0)
 MAX_EDITED_FRACTION = 0.2
 
 
-@dataclass(kw_only=True)
+@dataclass(kw_only=True, frozen=True)
 class Solution:
     estimator: str
     epoch: float
@@ -53,7 +63,7 @@ class Solution:
     t: np.ndarray                      #: time tags of the residual rows [s past the epoch of the problem]
     kinds: np.ndarray
     postfit: np.ndarray
-    sigma: np.ndarray
+    row_sigma: np.ndarray              #: the measurement rows' sigmas
     edited: np.ndarray
     converged: bool
     message: str = ""
@@ -70,31 +80,63 @@ class Solution:
     nis: np.ndarray | None = None                    #: filters: NIS per row, per epoch
     epoch_times: np.ndarray | None = None            #: filters: the epochs of the state history
     epoch_states: np.ndarray | None = None           #: filters: the (smoothed) state at those epochs
-    final_parameters: dict | None = None             #: filters: parameter values at the last epoch
+    final_values: np.ndarray | None = None           #: filters: the estimate at the last epoch (``values`` order)
     weights: np.ndarray | None = None                #: factor graph: M-estimator weight per row
     history: list | None = None                      #: incremental solvers: the estimate after each block
+    parameters: list | None = None                   #: the Parameters behind ``names`` (None: names only)
+    local_values: np.ndarray | None = None           #: arc-wise estimators: each arc's own parameters
+    termination: str = ""                            #: why the estimator stopped when it converged
 
     def __post_init__(self):
+        def put(name, value):
+            object.__setattr__(self, name, value)
         if self.rows is None:
-            self.rows = np.arange(len(self.kinds))
+            put("rows", np.arange(len(self.kinds)))
         if self.other is None and self.measurements is not None:
-            self.other = self.measurements.other
+            put("other", self.measurements.other)
         if self.cartesian_state is None and self.state_representation == "cartesian" and len(self.values) >= 6:
-            self.cartesian_state = np.asarray(self.values[:6], float).copy()
-            self.cartesian_covariance = np.asarray(self.covariance)[:6, :6].copy()
+            put("cartesian_state", np.asarray(self.values[:6], float).copy())
+            put("cartesian_covariance", np.asarray(self.covariance)[:6, :6].copy())
+        if self.parameters is not None and len(self.parameters) != len(self.names):
+            raise ValueError(f"{len(self.parameters)} parameters for {len(self.names)} names")
 
-    def index(self, name):
-        try:
-            return self.names.index(name)
-        except ValueError:
-            raise KeyError(f"no estimated parameter {name!r}") from None
+    def index(self, key) -> int:
+        """The column of a Parameter (by identity) or of a name."""
+        if isinstance(key, str):
+            try:
+                return self.names.index(key)
+            except ValueError:
+                raise KeyError(f"no estimated parameter {key!r}") from None
+        for i, p in enumerate(self.parameters or ()):
+            if p is key:
+                return i
+        raise KeyError(f"parameter {getattr(key, 'name', key)!r} is not estimated in this solution")
 
-    def value(self, name):
-        return float(self.values[self.index(name)])
+    def value(self, key) -> float:
+        return float(self.values[self.index(key)])
 
-    def sigma_of(self, name):
-        i = self.index(name)
+    def sigma_of(self, key) -> float:
+        i = self.index(key)
         return float(np.sqrt(self.covariance[i, i]))
+
+    def values_of(self, keys) -> np.ndarray:
+        """The estimates of several parameters (a burn's three dv components)."""
+        return np.array([self.values[self.index(k)] for k in keys])
+
+    def covariance_of(self, keys) -> np.ndarray:
+        idx = [self.index(k) for k in keys]
+        return np.asarray(self.covariance)[np.ix_(idx, idx)]
+
+    def final_values_of(self, keys) -> np.ndarray:
+        """Filters: the estimates of the parameters at the last epoch."""
+        if self.final_values is None:
+            return self.values_of(keys)
+        return np.array([self.final_values[self.index(k)] for k in keys])
+
+    def without_data(self) -> "Solution":
+        """A copy without the trajectory and the measurements, small enough to send between processes;
+        every estimate, covariance and residual is kept."""
+        return dataclasses.replace(self, trajectory=None, measurements=None)
 
     def correlations(self):
         s = np.sqrt(np.diag(self.covariance))

@@ -29,7 +29,7 @@ def kind_statistics(sol):
     for k in dict.fromkeys(sol.kinds):
         m = (sol.kinds == k) & used
         r = sol.postfit[m]
-        z = r / sol.sigma[m]
+        z = r / sol.row_sigma[m]
         pre = sol.prefit[m] if sol.prefit is not None else np.zeros(0)
         out[k] = {"n": int(m.sum()), "edited": int(((sol.kinds == k) & sol.edited).sum()),
                   "mean": _nan_if_empty(np.mean, r),
@@ -37,7 +37,7 @@ def kind_statistics(sol):
                   "std": _nan_if_empty(np.std, r),
                   "normalised_rms": _nan_if_empty(lambda x: np.sqrt(np.mean(x ** 2)), z),
                   "prefit_rms": _nan_if_empty(lambda x: np.sqrt(np.nanmean(x ** 2)), pre)}
-    z = sol.postfit[used] / sol.sigma[used]
+    z = sol.postfit[used] / sol.row_sigma[used]
     dof = max(int(used.sum()) - len(sol.names) - int(sol.eliminated_parameters), 1)
     out["chi2"] = {"value": float(z @ z), "dof": dof, "normalised": float(z @ z / dof)}
     return out
@@ -66,7 +66,7 @@ def residual_statistics(sol, lags=10):
     white = {}
     for k in dict.fromkeys(sol.kinds):
         sel = (sol.kinds == k) & used
-        z = sol.postfit[sel] / sol.sigma[sel]
+        z = sol.postfit[sel] / sol.row_sigma[sel]
         if t is not None:
             z = z[np.argsort(t[sel], kind="stable")]
         Q, p = ljung_box(z, lags)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from sgp4.api import WGS72, Satrec
@@ -26,7 +26,8 @@ from models.tle import TLE
 
 from .solution import Solution
 
-__all__ = ["TLEFit", "FitError", "fit_tle", "fit_trajectory", "fit_problem", "osculating_to_mean", "ELEMENT_NAMES"]
+__all__ = ["TLEFit", "FitError", "SGP4Fit", "fit_tle", "fit_trajectory", "fit_problem", "osculating_to_mean",
+           "ELEMENT_NAMES"]
 
 MU_WGS72 = 398600.8e9                 # m^3/s^2 (SGP4's WGS-72 constants)
 XKE = 60.0 / math.sqrt(6378.135 ** 3 / 398600.8)
@@ -35,29 +36,26 @@ TWO_PI = 2.0 * math.pi
 JD_1950 = 2433281.5                  # 1949 December 31 00:00 UTC: SGP4's epoch origin
 
 
-class FitError(RuntimeError):
-    """A fit that could not converge; ``result`` holds the best iterate, flagged."""
-
-    def __init__(self, message, result=None):
-        super().__init__(message)
-        self.result = result
+class FitError(ValueError):
+    """Data a TLE fit cannot start from (too few samples, below the Earth's surface, no navigation
+    fixes).  A fit that starts but does not converge is not an error: its TLEFit says so."""
 
 
-@dataclass
-class TLEFit:
-    tle: TLE
-    elements: np.ndarray            # n [rad/min], e, i, raan, argp, M [rad], B* [1/earth radii]
-    covariance: np.ndarray
-    rms_rtn_m: np.ndarray           # radial, along-track, cross-track RMS over the fit span
-    rms_position_m: float           # 3D: sqrt(mean |dr|^2)
-    mean_sma_m: float
-    mean_sma_sigma_m: float
-    iterations: int
-    converged: bool
-    message: str = ""
+@dataclass(kw_only=True, frozen=True)
+class TLEFit(Solution):
+    """The SGP4 fit as a Solution (the seven elements, their covariance, the TEME position residuals)
+    with its products: the TLE, the RTN residual RMS over the span, the mean semi-major axis."""
+    tle: TLE = None
+    rms_rtn_m: np.ndarray = None    # radial, along-track, cross-track RMS over the fit span
+    rms_position_m: float = math.nan    # 3D: sqrt(mean |dr|^2)
+    mean_sma_m: float = math.nan
+    mean_sma_sigma_m: float = math.nan
     wall_s: float = 0.0
-    log: list = field(default_factory=list)
-    solution: Solution | None = None    #: the fit as a Solution (elements, covariance, TEME position residuals)
+
+    @property
+    def elements(self) -> np.ndarray:
+        """n [rad/min], e, i, raan, argp, M [rad], B* [1/earth radii]."""
+        return self.values
 
     @property
     def rms_component_m(self) -> float:
@@ -73,7 +71,8 @@ class TLEFit:
         return (f"{self.tle}\nfit RMS: position {self.rms_position_m:.1f} m 3D (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m; "
                 f"per coordinate {self.rms_component_m:.1f} m); "
                 f"mean semi-major axis {self.mean_sma_m / 1e3:.4f} km +- {self.mean_sma_sigma_m:.3f} m; "
-                f"{self.iterations} iterations, {self.wall_s * 1e3:.1f} ms{'' if self.converged else ' (NOT converged: ' + self.message + ')'}")
+                f"{len(self.iterations)} iterations, {self.wall_s * 1e3:.1f} ms"
+                f"{'' if self.converged else ' (NOT converged: ' + self.message + ')'}")
 
 
 def _satrec(el, epoch_days, satnum=99999):
@@ -230,18 +229,18 @@ def _gauss_newton(su, el, free, fit_bstar, bstar, bstar_sigma, max_iterations, t
     return el, cov, log, converged, msg
 
 
-def _residual_solution(su, el0, el, cov, log, converged, msg):
-    """The fit as a Solution: TEME position residual rows (pos_x, pos_y, pos_z per sample)."""
+def _residual_fields(su, el0, el, cov, log, converged, msg, epoch) -> dict:
+    """The Solution fields of the fit: TEME position residual rows (pos_x, pos_y, pos_z per sample)."""
     y0, y = su.model(el0), su.model(el)
     n = su.t.size
     kinds = np.tile(np.array(["pos_x", "pos_y", "pos_z"], object), n)
     pre = (su.r_teme - y0[:, :3]).ravel() if y0 is not None else None
     post = (su.r_teme - y[:, :3]).ravel()
     sig = np.repeat(1.0 / np.sqrt(su.weights), 3)
-    return Solution(estimator="sgp4 fit", epoch=0.0, names=list(ELEMENT_NAMES), values=el.copy(), apriori=el0.copy(),
-                    covariance=cov, t=np.repeat(su.t, 3), kinds=kinds, postfit=post, prefit=pre, sigma=sig,
-                    edited=np.zeros(3 * n, bool), converged=converged, message=msg, iterations=log,
-                    state_representation="sgp4")
+    return dict(estimator="sgp4 fit", epoch=epoch, names=list(ELEMENT_NAMES), values=el.copy(), apriori=el0.copy(),
+                covariance=cov, t=np.repeat(su.t, 3), kinds=kinds, postfit=post, prefit=pre, row_sigma=sig,
+                edited=np.zeros(3 * n, bool), converged=converged, message=msg, iterations=log,
+                state_representation="sgp4")
 
 
 def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit_bstar: bool = True,
@@ -270,8 +269,12 @@ def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit
                                                  tolerance)
     # statistics
     y = su.model(el)
-    if y is None:
-        raise FitError(msg or "SGP4 failed for the fitted elements")
+    if y is None:                       # SGP4 fails for the last iterate: report the starting elements
+        el, cov = el0, np.full((7, 7), np.nan)
+        y = su.model(el)
+        converged, msg = False, (msg or "SGP4 failed for the fitted elements") + "; the starting elements are returned"
+        if y is None:
+            raise FitError(msg)
     dr = su.r_teme - y[:, :3]
     R = rtn_matrix(su.r_teme, su.v_teme)
     d_rtn = np.einsum("nij,nj->ni", R, dr)
@@ -285,13 +288,9 @@ def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit
               math.degrees(el[4]) % 360, math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0,
               "U", intl_designator, 0, 999, 0, name)
     tle.lines()            # refuses overflowing fields
-    solution = _residual_solution(su, el0, el, cov, log, converged, msg)
-    solution.epoch = tle_epoch
-    result = TLEFit(tle, el, cov, rms_rtn, float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), a_mean, a_sig, len(log),
-                    converged, msg, time.perf_counter() - t0_wall, log, solution)
-    if not converged:
-        raise FitError(f"TLE fit: {msg}; the best iterate is in .result (flagged)", result)
-    return result
+    return TLEFit(**_residual_fields(su, el0, el, cov, log, converged, msg, tle_epoch), tle=tle, rms_rtn_m=rms_rtn,
+                  rms_position_m=float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), mean_sma_m=a_mean,
+                  mean_sma_sigma_m=a_sig, wall_s=time.perf_counter() - t0_wall)
 
 
 def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, step: float = 600.0, **kw) -> TLEFit:
@@ -302,6 +301,18 @@ def fit_trajectory(traj, epoch: Epoch, start: float = 0.0, orbits: float = 6.0, 
     end = min(start + orbits * period, traj.span[1])
     t = np.arange(start, end + 1e-6, step)
     return fit_tle(t, traj.state(t), epoch, **kw)
+
+
+class SGP4Fit:
+    """``SGP4Fit(problem, **options).solve()`` -> :class:`TLEFit`: SGP4 mean elements fitted to the
+    problem's GPS navigation fixes (``options`` as :func:`fit_tle`)."""
+
+    def __init__(self, problem, **options):
+        self.problem = problem
+        self.options = options
+
+    def solve(self) -> TLEFit:
+        return fit_problem(self.problem, **self.options)
 
 
 def fit_problem(problem, **kw) -> TLEFit:

@@ -8,7 +8,7 @@ navigation-fix model.  White acceleration noise ``q_acc`` (state noise
 compensation) keeps the filter open.  The filter has no smoother: the Solution's
 values are the filtered state at its last epoch (``Solution.epoch``).
 
->>> # UnscentedNavigationFilter(Problem(model, x0, fixes, kinds=("nav_x", "nav_y", "nav_z"))).run()
+>>> # UnscentedNavigationFilter(Problem(model, x0, fixes, kinds=("nav_x", "nav_y", "nav_z"))).solve()
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ class UnscentedNavigationFilter:
         rows = np.nonzero(np.abs(m.t - tk) < 1e-6)[0]
         return np.array([next(i for i in rows if m.kind[i] == k) for k in NAV_KINDS[:3]])
 
-    def run(self) -> Solution:
+    def solve(self) -> Solution:
         m = self.meas
         epochs = np.unique(np.round(m.t, 6))
         n = len(self.x0)
@@ -108,6 +108,7 @@ class UnscentedNavigationFilter:
         return Solution(estimator="ukf", epoch=times[-1], names=list(pb.names[:6]) + [p.name for p in self.params],
                         values=X[-1].copy(), apriori=self.x0.copy(), covariance=ukf.P.copy(), t=m.t.copy(),
                         kinds=m.kind.copy(), other=m.other.copy(), measurements=m, prefit=prefit, postfit=post,
-                        sigma=m.sigma.copy(), edited=edited, iterations=[{"filter_s": wall, "epochs": len(times)}],
+                        row_sigma=m.sigma.copy(), edited=edited, iterations=[{"filter_s": wall, "epochs": len(times)}],
                         converged=converged, message=message, trajectory=traj, nis=np.array(nis),
-                        epoch_times=np.array(times), epoch_states=X)
+                        epoch_times=np.array(times), epoch_states=X,
+                        parameters=list(pb.state_parameters) + list(self.params))
