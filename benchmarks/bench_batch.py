@@ -7,7 +7,10 @@ BatchLSEstimator: 11-22 s on this machine for that case).
 Run: python benchmarks/bench_batch.py
 """
 import resource
+import shutil
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,7 +24,9 @@ from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
 from od.estimation import BatchLeastSquares, Problem
-from od.apps.calibrate import load_calibration_job, run_calibration
+from od.apps.calibration import CALIBRATE, load_calibration_job
+from od.apps.calibration.run import run_method, scenario_for
+from od.apps.study import run_study
 
 
 def nav_case():
@@ -56,30 +61,31 @@ def nav_case():
 def main():
     nav_case()
     job = load_calibration_job(None)
+    out = Path(tempfile.mkdtemp(prefix="odbench-"))
     t0 = time.perf_counter()
-    folder, rep, results = run_calibration(job, progress=lambda *a: None, out_base="/tmp/odbench")
+    folder = run_study(CALIBRATE, job, out, log=lambda *a: None)
     total = time.perf_counter() - t0
+    rep = folder.results("calibrate")
     tm = rep["timing_s"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"od calibrate default, end to end: {total:.1f} s (target 60 s: {total / 60.0:.2f}x); truth propagation "
           f"{tm['truth_propagation_s']:.1f} s, tracking simulation {tm['simulation_s']:.1f} s, bootstrap "
           f"{tm['bootstrap_s']:.1f} s, report and figures {total - tm['total_s']:.1f} s")
-    for name, r in results.items():
-        b = r.burns[0] if r.burns else None
-        print(f"  {name:>15s}: {r.wall_s:5.1f} s" + (f"; dv error {b['error_percent']:+.3f} %" if b else "")
-              + (f"; {r.details['iterations']} iterations" if "iterations" in r.details else ""))
-    precise = tm["bootstrap_s"] + results["precise"].wall_s
+    methods = rep["methods"]
+    for name, r in methods.items():
+        b = r["burns"][0] if r["burns"] else None
+        print(f"  {name:>15s}: {r['wall_s']:5.1f} s" + (f"; dv error {b['error_percent']:+.3f} %" if b else "")
+              + (f"; {r['iterations']} iterations" if "iterations" in r else ""))
+    precise = tm["bootstrap_s"] + methods["precise"]["wall_s"]
     print(f"  one precise calibration of the day (bootstrap + batch): {precise:.1f} s (target 30 s: "
           f"{precise / 30.0:.2f}x); with the truth and tracking: {precise + tm['truth_propagation_s'] + tm['simulation_s']:.1f} s")
     print(f"  peak memory of this process: {peak:.0f} MB")
-    from od.apps.calibration import run_method
-    from od.apps.calibration.scenario import make_scenario
-    from od.apps.calibration.methods import bootstrap_state
-    sc = make_scenario(job)
-    ekf = run_method("precise-ekf", sc, bootstrap_state(sc))
+    scen, x0 = scenario_for(job, job.case.seed)          # the scenario the run built, kept in this process
+    ekf = run_method("precise-ekf", scen, x0)
     print(f"  EKF + RTS smoother on the same case: {ekf.wall_s:.1f} s, {ekf.details['measurements_per_s']:.0f} "
           f"measurements/s, 3D orbit RMS {ekf.orbit['rms_3d_m'] * 100:.2f} cm, dv error "
-          f"{ekf.burns[0]['error_percent']:+.3f} % (batch {results['precise'].burns[0]['error_percent']:+.3f} %)")
+          f"{ekf.burns[0]['error_percent']:+.3f} % (batch {methods['precise']['burns'][0]['error_percent']:+.3f} %)")
+    shutil.rmtree(out, ignore_errors=True)
 
 
 if __name__ == "__main__":

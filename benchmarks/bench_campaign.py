@@ -1,5 +1,6 @@
-"""Campaign throughput: the same small calibration campaign run serially in this process, then on a
-local Dask cluster of 1 and of 2 single-threaded worker processes (fresh folders each time).
+"""Campaign throughput: the same small calibration campaign run serially in this process, on two
+forked local worker processes, then on a local Dask cluster of 1 and of 2 single-threaded worker
+processes (fresh folders each time; the study's one runner behind each).
 
 Four 6 h cases of the embedded calibration job (burns of 24.5, 64.3, 174.5 and 611.2 s, 40x40
 truth, 30x30 estimation) x telemetry, operational and precise = 12 tasks.  Prints the wall times
@@ -14,7 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from od.apps.calibration.campaign import load_campaign, run_campaign
+from od.apps.calibration import CAMPAIGN
+from od.apps.calibration.campaign import load_campaign
+from od.apps.study import Runner, run_study
 
 CASES = "".join(f"""
 [[cases]]
@@ -42,15 +45,18 @@ def main():
     job.write_text(JOB)
     camp = load_campaign(job)
     times = {}
-    for label, kw in (("serial", {"serial": True}), ("1 worker", {"workers": 1}), ("2 workers", {"workers": 2})):
+    runners = (("serial", Runner(serial=True)), ("2 processes", Runner(workers=2)),
+               ("1 worker", Runner(workers=1, scheduler="local")), ("2 workers", Runner(workers=2, scheduler="local")))
+    for label, runner in runners:
         t0 = time.perf_counter()
-        out = run_campaign(camp, tmp / label.replace(" ", "_"), progress=False, log=lambda *a: None, **kw)
+        folder = run_study(CAMPAIGN, camp, tmp / label.replace(" ", "_"), runner=runner, log=lambda *a: None)
         times[label] = time.perf_counter() - t0
-        assert not out["failed"], out["failed"]
-        print(f"{label:>9s}: {out['ran']} tasks in {times[label]:.1f} s")
-    print(f"speed-up over serial: 1 worker {times['serial'] / times['1 worker']:.2f}x, "
-          f"2 workers {times['serial'] / times['2 workers']:.2f}x; 2 workers over 1: "
-          f"{times['1 worker'] / times['2 workers']:.2f}x")
+        out = folder.results("tasks")
+        assert not out["failed"], out["failures"]
+        print(f"{label:>11s}: {out['ran']} tasks in {times[label]:.1f} s")
+    print(f"speed-up over serial: 2 processes {times['serial'] / times['2 processes']:.2f}x, 1 Dask worker "
+          f"{times['serial'] / times['1 worker']:.2f}x, 2 workers {times['serial'] / times['2 workers']:.2f}x; "
+          f"2 workers over 1: {times['1 worker'] / times['2 workers']:.2f}x")
 
 
 if __name__ == "__main__":

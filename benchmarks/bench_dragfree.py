@@ -15,7 +15,7 @@ import numpy as np
 
 from od.apps.dragfree import dynamics as D
 from od.apps.dragfree.job import load_dragfree_job
-from od.apps.dragfree.run import run_case, simulation
+from od.apps.dragfree.run import simulate_case, simulation
 from od.apps.dragfree.simulation import orbit_period
 
 CRAY_S_PER_ORBIT = 86.0
@@ -41,22 +41,22 @@ def main():
           f"(x{t_py / t_c:.0f})")
     # the right-hand side's parts
     sim = simulation(job, case, 60.0)
-    par, env = sim.par, sim.env
-    off, rec, ca = env.tables[:3]
+    par, inputs = sim.par, sim.inputs
+    off, rec, ca = inputs.tables[:3]
     dy, diag, wk, R, thr = np.empty(12), np.empty(5), np.empty(24), np.empty((3, 3)), np.zeros(3)
     y = sim.y.copy()
     n = 20000
-    D.rhs(0.0, y, par, 5, 5, off, rec, ca, env.weather, env.sun, thr, 0.0, 0.0, 2000.0, dy, diag, wk, R)
+    D.rhs(0.0, y, par, 5, 5, off, rec, ca, inputs.weather, inputs.sun, thr, 0.0, 0.0, 2000.0, dy, diag, wk, R)
     t = time.perf_counter()
     for i in range(n):
-        D.rhs(0.1 * i, y, par, 5, 5, off, rec, ca, env.weather, env.sun, thr, 0.0, 0.0, 2000.0, dy, diag, wk, R)
+        D.rhs(0.1 * i, y, par, 5, 5, off, rec, ca, inputs.weather, inputs.sun, thr, 0.0, 0.0, 2000.0, dy, diag, wk, R)
     print(f"right-hand side called from Python (dispatch included): {(time.perf_counter() - t) / n * 1e6:.2f} us")
     # one revolution of each case
     print(f"\none revolution ({P:.1f} s) per case, compiled:")
     total = 0.0
     for c in job.cases():
-        r = run_case(job, replace(c, orbits=1.0))
-        f = r["figures"]
+        r = simulate_case(job, replace(c, orbits=1.0))
+        f = r["results"]
         total += f["seconds"]
         print(f"  {c.key:22s} {f['seconds']:.2f} s, {f['firings']} firings, {r['steps'].shape[0]} steps "
               f"(Cray X-MP: {CRAY_S_PER_ORBIT:.0f} s, x{CRAY_S_PER_ORBIT / f['seconds']:.0f})")

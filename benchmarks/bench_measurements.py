@@ -11,9 +11,8 @@ import numpy as np
 from measurements.geometry import integrated_doppler, isl_instantaneous
 from measurements.simulator import simulate
 from models.files import DATA_DIR
-from models.elements import kepler_to_cartesian
 from models.propagation import Propagator, SampledTrajectory
-from od.apps.jobs import load_job
+from od.apps.simulate import load_simulate_job as load_job
 
 
 def main():

@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from models.files import DATA_DIR
-from od.apps.jobs import DEFAULT_SIMULATE
+from od.apps.simulate import DEFAULT_SIMULATE
 from od.cli import main
 
 SIMULATE = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 1.0").replace(
@@ -26,7 +26,7 @@ CASES = [
     ("simulate", SIMULATE.replace("sigma = 0.01", "sigma = -0.01", 1), [], "tracking.slr.sigma"),
     ("simulate", SIMULATE.replace("cd = 2.3", "cd = -2.3", 1), [], "satellites[0].cd"),
     ("simulate", SIMULATE.replace("drag_area = 1.0", "drag_area = -1.0", 1), [], "satellites[0].drag_area"),
-    ("simulate", SIMULATE.replace("i_deg = 89.0", "i_deg = nan", 1), [], "initial state is not finite"),
+    ("simulate", SIMULATE.replace("i_deg = 89.0", "i_deg = nan", 1), [], "satellites[0].keplerian.i_deg"),
     ("simulate", SIMULATE.replace("degree = 20", "degree = 10.5", 1), [], "force_model.degree"),
     ("simulate", SIMULATE.replace('epoch = "2004-09-29T00:00:00"', 'epoch = "2004-09-31T00:00:00"', 1), [],
      "scenario.epoch"),
@@ -94,7 +94,8 @@ JOB_JUNK = ["nan", "inf", "-inf", "1e999", '"text"', "[]", "{}", "true", "-1", "
 def test_fuzzed_job_files_raise_a_job_error_or_load_identically(tmp_path, op, i, junk):
     """A corrupted job: a JobError naming the file, or a job whose tables are the original's -- or one
     whose changed value is itself a valid setting (a different but legal number)."""
-    from od.apps.jobs import JobError, load_job
+    from od.apps.simulate import load_simulate_job as load_job
+    from od.apps.study import JobError
     import tomllib
     lines = SIMULATE.split("\n")
     body = [k for k, x in enumerate(lines) if "=" in x and not x.lstrip().startswith("#")]

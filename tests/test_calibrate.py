@@ -7,16 +7,22 @@ import re
 import numpy as np
 import pytest
 
-from od.apps.calibrate import DEFAULT_CALIBRATE, empirical_intervals, load_calibration_job, run_calibration, tsiolkovsky_dv
-from od.apps.calibration import intervals_around, run_case
-from od.apps.jobs import JobError
+from od.apps.calibration import CALIBRATE, DEFAULT_CALIBRATE, load_calibration_job
+from od.apps.calibration.fitting import empirical_intervals, intervals_around
+from od.apps.calibration.run import calibrate_case
+from od.apps.calibration.telemetry import tsiolkovsky_dv
+from od.apps.study import JobError, Runner, run_study
+
+
+def run_case(job, runner=None):
+    return calibrate_case(job, None, runner)
 
 
 @pytest.fixture(scope="module")
 def calibration(tmp_path_factory):
     out = tmp_path_factory.mktemp("cal")
-    folder, rep, results = run_calibration(load_calibration_job(None), progress=lambda *a: None, out_base=out)
-    return folder, rep
+    folder = run_study(CALIBRATE, load_calibration_job(None), out, runner=Runner(workers=2))
+    return folder.path, folder.results("calibrate")
 
 
 def _burn(rep, method):
@@ -69,9 +75,11 @@ def test_no_calibration_baseline_is_worse(calibration):
 def test_outputs_written(calibration):
     folder, rep = calibration
     names = {p.name for p in folder.iterdir()}
-    assert {"report.json", "calibration.csv", "measurements.csv", "precise_residuals.png",
+    assert {"report.json", "report.md", "stage.json", "calibration.csv", "measurements.csv", "precise_residuals.png",
             "no_calibration_residuals.png", "empirical_along_track.png", "orbit_error_rtn.png", "slr_residuals.png",
             "dv_error_by_method.png"} <= names
+    assert folder.name == "calibration-2004-09-29-seed1"
+    assert "| precise | burn1 |" in (folder / "report.md").read_text()
     assert json.loads((folder / "report.json").read_text())["burns"][0]["true_dv_cm_s"] == \
         pytest.approx(rep["burns"][0]["true_dv_cm_s"])
     rows = (folder / "calibration.csv").read_text().splitlines()
@@ -100,8 +108,10 @@ def test_tsiolkovsky():
 @pytest.mark.parametrize("edit, message", [
     (("\n[[burns]]\n", "\n[[burns]]\nthrust_mN = 80\n"), "burns[0].thrust_mN"),
     (("\nedit_sigma = 5.0\n", "\nedit_sigma = 5.0\nempirical_sigma_nm = 5\n"), "estimation.empirical_sigma_nm"),
-    (("\n[truth]\n", "\n[truht]\n"), "unknown section [truht]"),
-    (('methods = ["telemetry",', 'methods = ["telepathy",'), "unknown method 'telepathy'"),
+    (("\n[truth]\n", "\n[truht]\n"), "unknown table '[truht]'"),
+    (('methods = ["telemetry",', 'methods = ["telepathy",'), "'scenario.methods[0]' must be one of"),
+    (("dv_sigma = 0.005", "dv = { estimate = true, sigma = 0.005 }"), "unknown key 'estimation.dv'"),
+    (("empirical_sigma = 5e-9", "empirical_sigma = -5e-9"), "'estimation.empirical_sigma' must be above 0"),
     (('start = "2004-09-29T13:52:33"', 'start = "2004-09-30T13:52:33"'), "burns[0].start"),
     (("[tracking]\n", "[tracking]\ngaps = [[0.0, 90000.0]]\n"), "tracking.gaps"),
     (("[thrusters]", '[[burns]]\nstart = "2004-09-29T13:52:50"\nduration = 10.0\nthrust = 0.08\n\n[thrusters]'),
@@ -178,10 +188,10 @@ def test_burn_methods_need_burns(tmp_path):
         _short_job(tmp_path, ["precise"], burns=False)
 
 
-def test_the_baseline_in_a_helper_process_gives_the_same_result(tmp_path):
+def test_the_methods_as_worker_tasks_give_the_same_results(tmp_path):
     job = _short_job(tmp_path, ["precise", "no-calibration"])
-    _, par = run_case(job, parallel=True)
-    _, ser = run_case(job, parallel=False)
+    _, par = run_case(job, Runner(workers=2))
+    _, ser = run_case(job, Runner(serial=True))
     for name in ("precise", "no-calibration"):
         assert par[name].slr["rms_all_m"] == pytest.approx(ser[name].slr["rms_all_m"], rel=1e-9)
         assert par[name].orbit["rms_3d_m"] == pytest.approx(ser[name].orbit["rms_3d_m"], rel=1e-9)

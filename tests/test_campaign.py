@@ -1,11 +1,18 @@
-"""`od campaign`: tasks per case, method and seed on Dask, atomic per-task results, resumable, a failed
-task reported without stopping the others, the report rebuilt from the task files."""
+"""`od campaign`: tasks per case, method and seed on the study's runner (worker processes, in-process or
+Dask), atomic per-task records with their settings digest, resumable, a failed task reported without
+stopping the others, the report rebuilt from the task records."""
 import json
 
 import pytest
 
+from od.apps.calibration import CAMPAIGN as CAMPAIGN_STUDY
 from od.apps.calibration import campaign as C
-from od.apps.jobs import JobError
+from od.apps.study import JobError, Runner, run_study
+
+
+def run(camp, base, runner=None, redo=False):
+    folder = run_study(CAMPAIGN_STUDY, camp, base, runner=runner or Runner(serial=True), redo=redo, log=lambda *a: None)
+    return {**folder.results("tasks"), "folder": folder.path}
 
 CAMPAIGN = """
 [campaign]
@@ -44,11 +51,11 @@ def campaign_file(tmp_path):
     return p
 
 
-def test_campaign_on_dask_is_resumable(campaign_file, tmp_path):
+def test_campaign_in_worker_processes_is_resumable(campaign_file, tmp_path):
     camp = C.load_campaign(campaign_file)
-    out = C.run_campaign(camp, tmp_path / "runs", workers=2, progress=False, log=lambda *a: None)
+    out = run(camp, tmp_path / "runs", Runner(workers=2))
     assert out["ran"] == 8 and not out["failed"] and out["workers"] == 2
-    tasks = sorted((out["folder"] / "tasks").glob("*.json"))
+    tasks = sorted(p for p in (out["folder"] / "tasks").glob("*.json") if p.name != "stage.json")
     assert len(tasks) == 8
     t = json.loads(tasks[0].read_text())
     assert t["status"] == "done" and t["result"]["burns"][0]["true_dv_cm_s"] > 0
@@ -62,34 +69,44 @@ def test_campaign_on_dask_is_resumable(campaign_file, tmp_path):
         if cells["method"] == "operational":
             assert abs(float(cells["error_percent"])) < 10
     assert (out["folder"] / "fig2_calibration_vs_duration.png").exists()
-    again = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
-    assert again["ran"] == 0 and again["skipped"] == 8
+    # an interrupted campaign (no stage record, one task record missing) runs only the missing task
+    (out["folder"] / "tasks" / "stage.json").unlink()
+    tasks[0].unlink()
+    again = run(camp, tmp_path / "runs")
+    assert again["ran"] == 1 and again["skipped"] == 7
+    # a changed case runs its tasks again; the other case's records are kept
+    changed = campaign_file.read_text().replace("duration = 174.5", "duration = 170.0")
+    campaign_file.write_text(changed)
+    third = run(C.load_campaign(campaign_file), tmp_path / "runs")
+    assert third["ran"] == 4 and third["skipped"] == 4
 
 
 def test_a_failed_task_is_reported_and_the_others_finish(campaign_file, tmp_path, monkeypatch):
     import od.apps.calibration.run as M
     real = M.run_method
 
-    def flaky(name, sc, x0=None, progress=None):
-        if name == "operational" and sc.seed == 2:
+    def flaky(name, scen, x0=None, progress=None):
+        if name == "operational" and scen.seed == 2:
             raise RuntimeError("simulated worker failure")
-        return real(name, sc, x0)
+        return real(name, scen, x0)
     monkeypatch.setattr(M, "run_method", flaky)
     camp = C.load_campaign(campaign_file)
-    camp["order"] = ["short-a"]
-    out = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
-    assert out["ran"] == 4 and len(out["failed"]) == 1
-    assert "simulated worker failure" in out["failed"][0]["error"]
-    assert len(list((out["folder"] / "tasks").glob("*.json"))) == 3
+    camp.order = ["short-a"]
+    out = run(camp, tmp_path / "runs")
+    assert out["ran"] == 4 and out["failed"] == 1
+    assert "simulated worker failure" in out["failures"][0]["error"]
+    records = [json.loads(p.read_text()) for p in (out["folder"] / "tasks").glob("*__*.json")]
+    assert sorted(r["status"] for r in records) == ["done", "done", "done", "failed"]
     assert "FAILED" in (out["folder"] / "report.md").read_text()
     monkeypatch.setattr(M, "run_method", real)
-    retry = C.run_campaign(camp, tmp_path / "runs", serial=True, progress=False, log=lambda *a: None)
+    retry = run(camp, tmp_path / "runs")
     assert retry["ran"] == 1 and not retry["failed"]                   # only the failed task runs again
     assert "FAILED" not in (out["folder"] / "report.md").read_text()
 
 
 @pytest.mark.parametrize("edit, message", [
-    (('methods = ["telemetry", "operational"]', 'methods = ["telemetry", "astrology"]'), "unknown method 'astrology'"),
+    (('methods = ["telemetry", "operational"]', 'methods = ["telemetry", "astrology"]'), "'campaign.methods\\[1\\]' must be one of"),
+    (("seeds = [1, 2]", "seeds = [1, 1]"), "lists a value twice"),
     (('name = "short-b"', 'name = "short-a"'), "repeats an earlier case"),
     (('start = "2004-09-29T02:30:00"', 'start = "2004-09-29T07:30:00"'), "short-b"),
     (('base = "default_calibrate.toml"', 'base = "nowhere.toml"'), "campaign.base"),
@@ -106,11 +123,11 @@ def test_campaign_job_errors_name_the_key(tmp_path, edit, message):
 def test_budget_campaign_has_one_variant_per_error_source():
     from models.files import DATA_DIR
     camp = C.load_campaign(DATA_DIR / "jobs" / "campaign_budget.toml")
-    sources = [camp["variants"][n][1] for n in camp["order"]]
+    sources = [camp.variants[n][1] for n in camp.order]
     assert sources[0] == "none" and sources[-1] == "all" and len(sources) == 10
-    for name in camp["order"]:
-        base, source = camp["variants"][name]
-        errors = camp["jobs"][name]["_case"].errors
+    for name in camp.order:
+        base, source = camp.variants[name]
+        errors = camp.jobs[name].case.errors
         if source == "none":
             assert errors == {}
         elif source != "all":
@@ -122,9 +139,8 @@ def test_campaign_runs_unchanged_on_a_running_scheduler(campaign_file, tmp_path)
     """--scheduler ADDRESS: the same tasks on a cluster the campaign did not start."""
     from dask.distributed import LocalCluster
     camp = C.load_campaign(campaign_file)
-    camp["order"], camp["methods"], camp["seeds"] = ["short-a"], ["telemetry"], [1]
+    camp.order, camp.methods, camp.seeds = ["short-a"], ["telemetry"], [1]
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        out = C.run_campaign(camp, tmp_path / "runs", scheduler=cluster.scheduler_address, progress=False,
-                             log=lambda *a: None)
+        out = run(camp, tmp_path / "runs", Runner(scheduler=cluster.scheduler_address))
         assert out["ran"] == 1 and not out["failed"] and out["workers"] == 1
         assert len(cluster.scheduler_info["workers"]) == 1               # the cluster outlives the campaign

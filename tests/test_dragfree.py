@@ -11,9 +11,9 @@ from scipy.integrate import solve_ivp
 
 from od.apps.dragfree import dynamics as D
 from od.apps.dragfree.job import DEFAULT_DRAGFREE, load_dragfree_job
-from od.apps.dragfree.run import run_case, simulation
+from od.apps.dragfree.run import simulate_case as run_case, simulation
 from od.apps.dragfree.simulation import G0, orbit_period
-from od.apps.jobs import JobError
+from od.apps.study import JobError
 from od.cli import main
 
 COL = {c: i for i, c in enumerate(D.REC_COLUMNS)}
@@ -57,8 +57,8 @@ def test_relative_motion_integrated_directly_matches_two_absolute_orbits(job):
     satellite's absolute orbits (both with drag and a fixed 16 N firing, tight DOP853), over 120 s."""
     case = high_case(job)
     sim = simulation(job, case, 200.0)
-    par, env = sim.par, sim.env
-    off, rec, ca = env.tables[:3]
+    par, inputs = sim.par, sim.inputs
+    off, rec, ca = inputs.tables[:3]
     mass = case.physical.mass
     thr = np.array([0.0, case.physical.thrust_along / mass, 0.0])
     y = sim.y.copy()
@@ -67,7 +67,7 @@ def test_relative_motion_integrated_directly_matches_two_absolute_orbits(job):
     ynew = np.empty(12)
     for k in range(240):
         on = 20 <= k < 22                                     # one 1 s firing
-        D.rkf45_step(k * h, y, h, par, 5, 5, off, rec, ca, env.weather, env.sun, thr if on else np.zeros(3),
+        D.relative_step(k * h, y, h, par, 5, 5, off, rec, ca, inputs.weather, inputs.sun, thr if on else np.zeros(3),
                      0.0, 0.0, mass, ynew, diag)
         y[:] = ynew
 
@@ -81,7 +81,7 @@ def test_relative_motion_integrated_directly_matches_two_absolute_orbits(job):
             out[j:j + 3] = z[j + 3:j + 6]
             out[j + 3:j + 6] = g
         r, v = z[6:9], z[9:12]
-        rho, _ = D.density_at(t, r, par, env.weather, env.sun, np.empty(3))
+        rho, _ = D.density_at(t, r, par, inputs.weather, inputs.sun, np.empty(3))
         vr = v - np.cross([0.0, 0.0, par[D.P_OMEGA]], r)
         out[9:12] += -0.5 * par[D.P_CDA] / mass * rho * np.linalg.norm(vr) * vr
         if 10.0 <= t < 11.0:
@@ -111,7 +111,7 @@ def test_thrust_balances_the_drag_impulse(job, high95):
     and the fuel is the 16 N thrusters' rate times their on-time."""
     r = high95
     st, cy = r["steps"], r["cycles"]
-    f = r["figures"]
+    f = r["results"]
     m = f["mass_kg"]
     dt = np.diff(st[:, 0])
     drag_impulse = -np.sum(st[:-1, COL["drag_t"]] * dt)                 # m/s over the span
@@ -139,7 +139,7 @@ def test_firings_follow_the_limit_cycle(job, high95):
     assert np.max(np.abs(errs)) < 0.05
     assert st[:, COL["x_t"]].max() < job.physical.x_max + 2e-6
     assert st[:, COL["x_t"]].min() > job.physical.x_aft
-    f = r["figures"]
+    f = r["results"]
     assert f["radial_firings"] == 0 and f["cross_firings"] == 0
     assert max(abs(v) for v in f["x_n_mm"]) < 1.0 and max(abs(v) for v in f["x_r_mm"]) < 1.0
 
@@ -148,15 +148,15 @@ def test_adaptive_switch_puts_the_coast_apex_at_x_min(job):
     r = run_case(job, replace(high_case(job, variant="adaptive"), orbits=0.2))
     apex = r["cycles"][3:, CYC["coast_apex"]]
     assert abs(np.median(apex) - job.physical.x_min) < 0.03e-3
-    assert abs(r["figures"]["mean_x_t_mm"]) < 0.1                     # the mean excursion near zero
+    assert abs(r["results"]["mean_x_t_mm"]) < 0.1                     # the mean excursion near zero
 
 
 def test_attitude_law_off_fires_the_lateral_thrusters(job):
     r = run_case(job, replace(job.law_off_case(), orbits=0.1))
-    f = r["figures"]
+    f = r["results"]
     assert f["radial_firings"] + f["cross_firings"] > 0
     assert max(abs(v) for v in f["x_n_mm"]) < 1.2                      # held at the +-1 mm deadband
-    on = run_case(job, replace(high_case(job, 1), orbits=0.1))["figures"]
+    on = run_case(job, replace(high_case(job, 1), orbits=0.1))["results"]
     assert on["radial_firings"] + on["cross_firings"] == 0
 
 
@@ -180,7 +180,7 @@ def test_od_dragfree_writes_its_report(tmp_path):
                                  "xdot_off_mm_s = [-0.308, -0.352, -0.437]": "xdot_off_mm_s = [-0.308]",
                                  "xdot_off_mm_s = [-0.240, -0.274, -0.330]": "xdot_off_mm_s = [-0.240]"})
     assert main(["dragfree", str(job), "-o", str(tmp_path / "runs"), "-q"]) == 0
-    (run,) = (tmp_path / "runs").iterdir()
+    run = tmp_path / "runs" / "dragfree"
     text = (run / "report.md").read_text()
     assert "Table 4.6" in text and "Table 4.7" in text and "Table 4.8" in text
     for png in ("along_excursions_high.png", "along_phase_plane_low.png", "density_latitude.png", "attitude_law.png"):
@@ -194,7 +194,7 @@ def test_wall_contact_stops_the_case_with_a_report(tmp_path, capsys, job):
     case = replace(high_case(job), orbits=0.1)
     case.physical = replace(case.physical, thrust_along=0.05)
     r = run_case(job, case)
-    f = r["figures"]
+    f = r["results"]
     assert f["status"] == D.STATUS_WALL
     assert "touched the cavity wall" in f["message"] and "along-track" in f["message"] and "t = " in f["message"]
     assert r["steps"][-1, 0] < 0.1 * f["revolution_s"]
@@ -219,6 +219,9 @@ def test_wall_contact_stops_the_case_with_a_report(tmp_path, capsys, job):
     ({"step_coast = 0.5 ": "step_coast = 3.0 "}, "control.step_coast"),
     ({"gains = [3.0, 200.0, 100.0, 3000.0]": "gains = [3.0, 200.0]"}, "control.gains"),
     ({"wall_mm = 10.0 ": "wall_mmm = 10.0 "}, "control.wall_mmm"),
+    ({"v = [0.001, 0.001, 7808.03729]": "v = [0.001, 0.001, 7.80803729]"}, "orbit.v"),
+    ({'levels = ["95%", "50%", "5%"]': 'levels = ["95%", "95%", "5%"]'}, "fuel.levels"),
+    ({'levels = ["95%", "50%", "5%"]': 'levels = ["95%", "50/%", "5%"]'}, "fuel.levels"),
 ])
 def test_bad_job_keys_are_named(tmp_path, capsys, change, key):
     path = small_job(tmp_path, **change)
@@ -259,5 +262,5 @@ def test_mission_segments_carry_the_state_and_the_fuel():
     assert seg[0, 9] == pytest.approx(job.turn_off_schedule(act, job.mission["start_mass"]))
     assert job.turn_off_schedule(act, 2034.0) == pytest.approx(-0.352e-3)
     # the fuel rate matches the one-orbit case's
-    one = run_case(job, replace(high_case(job), orbits=0.12))["figures"]["totals"]["fuel_kg"]
+    one = run_case(job, replace(high_case(job), orbits=0.12))["results"]["totals"]["fuel_kg"]
     assert m["fuel_kg"] == pytest.approx(one, rel=0.02)

@@ -9,17 +9,22 @@ import numpy as np
 import pytest
 
 from models.files import DATA_DIR
-from od.apps.fit import DEFAULT_FIT, load_fit_job, run
-from od.apps.jobs import JobError
+from od.apps.fit import DEFAULT_FIT, STUDY as FIT, load_fit_job
+from od.apps.study import JobError, Runner, run_study
 from od.cli import main
 
 CRD = DATA_DIR / "slr" / "lageos2-2016" / "lageos2_20160214.npt"
 
 
+def run(job, base):
+    """The fit study on ``job`` in ``base``: (solution.json of the run, its folder)."""
+    folder = run_study(FIT, job, base, runner=Runner(serial=True), log=lambda *a: None)
+    return folder.results("fit"), folder.path
+
+
 @pytest.fixture(scope="module")
 def full(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fit")
-    return run(load_fit_job(), folder), folder
+    return run(load_fit_job(), tmp_path_factory.mktemp("fit"))
 
 
 def test_fit_of_all_95_ranges(full):
@@ -43,8 +48,8 @@ def test_fit_of_all_95_ranges(full):
 
 
 def test_fit_of_the_first_passes_predicts_the_last(tmp_path):
-    job = load_fit_job(overrides={"fit.fit_until": "2016-02-14T03:00:00"})
-    out = run(job, tmp_path, validate=CRD)
+    job = load_fit_job(overrides={"fit.fit_until": "2016-02-14T03:00:00", "fit.validate": str(CRD)})
+    out, _ = run(job, tmp_path)
     assert out["converged"] and out["ranges_fitted"] == 70
     v = out["validation"]
     assert v["count"] == 25
@@ -68,6 +73,9 @@ def test_meteo_missing_for_a_pass_falls_back_to_the_standard_atmosphere():
     ({"sigma_m = 0.01": "sigma_mm = 0.01"}, "tracking.sigma_mm"),
     ({'bias = "station"': 'bias = "daily"'}, "measurement.bias"),
     ({'estimator = "batch"': 'estimator = "magic"'}, "fit.estimator"),
+    ({"edit_sigma = 5.0": "edit_sigma = nan"}, "fit.edit_sigma"),
+    ({"max_iterations = 15": "max_iterations = 0"}, "fit.max_iterations"),
+    ({"oem_step = 60.0": "oem_step = 0.0"}, "fit.oem_step"),
     ({'epoch = "2016-02-11T13:00:00"': 'epoch = "2016-02-31T13:00:00"'}, "fit.epoch"),
 ])
 def test_bad_fit_jobs_are_refused_with_the_key(tmp_path, capsys, change, key):
@@ -107,7 +115,7 @@ def test_the_toolkit_own_measurement_files_fit_too(tmp_path):
     """The same ranges written as the toolkit's CSV (half the round trip, tagged at reception) read back
     to the same transmit epochs and times of flight, and fit without meteorological records (the
     standard atmosphere, which the solution lists for every pass)."""
-    from od.apps.fit import measurements_of, read_stations, read_tracking
+    from od.apps.fit.readers import measurements_of, read_stations, read_tracking
     job = load_fit_job()
     stations = read_stations(job)
     crd = read_tracking(job.files, stations)
@@ -120,7 +128,7 @@ def test_the_toolkit_own_measurement_files_fit_too(tmp_path):
     text = text.replace(f'files = ["{DATA_DIR / "slr"}/lageos2-2016/lageos2_20160214.npt"]', f'files = ["{path}"]')
     p = tmp_path / "job.toml"
     p.write_text(text)
-    out = run(load_fit_job(p), tmp_path)
+    out, _ = run(load_fit_job(p), tmp_path)
     assert out["converged"] and out["ranges_fitted"] == 95
     assert out["residuals"]["rms_m"] < 0.05
     assert len(out["meteo_fallback_passes"]) == len(set(own.passes))
@@ -129,10 +137,11 @@ def test_the_toolkit_own_measurement_files_fit_too(tmp_path):
 def test_a_tle_starts_the_fit(tmp_path, full):
     """A TLE of LAGEOS-2 (here: SGP4 mean elements fitted to the fitted orbit, kilometres from it)
     is an a-priori state the fit converges from, to the same residuals."""
+    from od.apps.study.ephemeris_files import read_oem
     from od.estimation.tlefit import fit_tle
-    from od.apps.fit import read_oem_states
     out, folder = full
-    epoch, t, states = read_oem_states(folder / "orbit.oem")
+    epochs, states, _ = read_oem(folder / "orbit.oem")
+    epoch, t = epochs[0], np.asarray(epochs - epochs[0], float)
     sel = t <= t[0] + 86400.0
     tle = fit_tle(t[sel][::10], states[sel][::10], epoch, fit_bstar=False, satnum=22195, name="LAGEOS 2").tle
     (tmp_path / "l2.tle").write_text("LAGEOS 2\n" + "\n".join(tle.lines()) + "\n")
@@ -140,7 +149,7 @@ def test_a_tle_starts_the_fit(tmp_path, full):
     text = text.replace(f'cpf = "{DATA_DIR / "slr"}/lageos2-2016/lageos2_cpf_160213_5441.sgf"', f'tle = "{tmp_path / "l2.tle"}"')
     p = tmp_path / "job.toml"
     p.write_text(text)
-    res = run(load_fit_job(p), tmp_path)
+    res, _ = run(load_fit_job(p), tmp_path)
     assert res["converged"] and abs(res["residuals"]["rms_m"] - out["residuals"]["rms_m"]) < 0.002
 
 
@@ -148,8 +157,8 @@ def test_the_ekf_option_fits_the_real_ranges_from_the_cpf_state(tmp_path, full):
     """The EKF+RTS, iterated from the CPF's state (514 m off the fitted one, a-priori sigma 1 km):
     its first passes fit the orbit alone, the later ones Cr and the biases too; the smoothed states
     fit the ranges at the centimetre level and its epoch state agrees with the batch's."""
-    out = run(load_fit_job(overrides={"fit.estimator": "ekf"}), tmp_path)
-    assert out["converged"] and out["estimator"] == "ekf+rts", out["message"]
+    out, _ = run(load_fit_job(overrides={"fit.estimator": "ekf"}), tmp_path)
+    assert out["converged"] and out["estimator"] == "iterated ekf+rts", out["message"]
     passes = out["ekf_passes"]
     assert passes[0]["parameters_held"] and not passes[-1]["parameters_held"]
     assert passes[-1]["epoch_position_change_m"] < 0.01
@@ -168,16 +177,18 @@ def test_range_partials_with_all_modifiers_match_finite_differences():
     Shapiro delay and centre-of-mass offset add range corrections whose own dependence on the
     satellite state is below 1e-6 of the geometric one: central differences of the fully modified
     range of all 95 real ranges agree with the partials."""
-    from od.apps import fit as F
+    from od.apps.fit.apriori import apriori_state
+    from od.apps.fit.model import force_model, modifiers
+    from od.apps.fit.readers import measurements_of, read_stations, read_tracking, station_objects
+    from od.estimation import Problem
     from od.estimation.ekf import PointTrajectory
-    from od.estimation.problem import Problem
     job = load_fit_job()
-    tr = F.read_tracking(job.files, F.read_stations(job))
-    meas = F.measurements_of(tr, job.epoch, job.sigma_m, job.sat["name"], None)
-    model, rot, eph = F.force_model(job, job.epoch)
-    pb = Problem(model, F.apriori_state(job, model, rot, job.epoch), meas,
-                 stations=F.station_objects(tr.stations, tr.station, min(tr.epochs)), slr_bias_sigma=1.0,
-                 slr_modifiers=F.modifiers(job, tr, job.epoch, eph))
+    tr = read_tracking(job.files, read_stations(job))
+    meas = measurements_of(tr, job.epoch, job.sigma_m, job.sat["name"], None)
+    model, rot, eph = force_model(job, job.epoch)
+    pb = Problem(model, apriori_state(job, model, rot, job.epoch), meas,
+                 stations=station_objects(tr.stations, tr.station, min(tr.epochs)), slr_bias_sigma=1.0,
+                 slr_modifiers=modifiers(job, tr, job.epoch, eph))
     assert len(pb.modifiers) >= 6                       # clock, ambiguity, 4 corrections, bias
     traj = pb.propagate(variational=False)
     m = pb.measurements

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-import od.apps.formation as fm
+import od.apps.formation.analytics as fm
 
 
 def test_table1_pitch_angles_to_two_decimals():
@@ -99,9 +99,10 @@ def test_od_formation_writes_the_report(tmp_path):
 
     from od.cli import main
     assert main(["formation", "-q", "-o", str(tmp_path), "--cycle-days", "5"]) == 0
-    folder = next(tmp_path.iterdir())
+    folder = tmp_path / "grace-formation"
     names = {p.name for p in folder.iterdir()}
-    assert {"report.json", "separation.png", "phase_plane.png", "pointing_errors.png"} <= names
+    assert {"report.json", "report.md", "separation.png", "phase_plane.png", "pointing_errors.png"} <= names
+    assert "Table 1" in (folder / "report.md").read_text()
     rep = json.loads((folder / "report.json").read_text())
     assert rep["table1_pitch_deg"]["computed"] == {str(k): v for k, v in rep["table1_pitch_deg"]["paper"].items()}
     assert rep["mean_sma_difference"]["scatter_m"] < 0.5
@@ -120,7 +121,7 @@ def test_od_formation_job_with_its_own_cycles(tmp_path):
     job.write_text('[formation]\ncycle_days = 4\n[[formation.cycle]]\nlabel = "A"\ndb_model = "pitch2"\n'
                    '[[formation.cycle]]\nlabel = "B"\ndensity_scale = 1.5\ndays = 3\n')
     assert main(["formation", "-q", "-o", str(tmp_path / "out"), str(job)]) == 0
-    rep = json.loads(next((tmp_path / "out").iterdir()).joinpath("report.json").read_text())
+    rep = json.loads((tmp_path / "out" / "grace-formation" / "report.json").read_text())
     rows = rep["table2_simulation"]
     assert [(r["label"], r["db_model"], r["density_scale"], r["days_simulated"]) for r in rows] == \
         [("A", "pitch2", 2.49, 4.0), ("B", "constant", 1.5, 3.0)]
@@ -194,25 +195,25 @@ def test_formation_job_file_and_its_errors(tmp_path, capsys):
     from pathlib import Path
 
     from od.cli import main
-    from od.apps.formation_job import DEFAULTS, load_formation_job
-    from od.apps.jobs import JobError
+    from od.apps.formation import load_formation_job
+    from od.apps.study import JobError
     shipped = Path(__file__).resolve().parents[1] / "data" / "jobs" / "grace_formation.toml"
-    assert {k: v for k, v in load_formation_job(shipped).items()} == DEFAULTS
+    assert load_formation_job(shipped).raw == load_formation_job().raw          # the shipped job is the default
     assert main(["formation", "--print-default"]) == 0
     assert capsys.readouterr().out.strip() == shipped.read_text().strip()
     bad = tmp_path / "bad.toml"
     cases = [("[formation]\ncycle_dayz = 10\n", r"bad.toml: unknown key 'formation.cycle_dayz'"),
-             ("[formation]\ndensity_scale = \"high\"\n", r"'formation.density_scale' has the wrong type"),
+             ("[formation]\ndensity_scale = \"high\"\n", r"'formation.density_scale' must be a number"),
              ("[formation]\n[[formation.cycle]]\ndensity_scale = 2.0\ndb_mode = \"pitch2\"\n",
               r"unknown key 'formation.cycle\[0\].db_mode'"),
              ("[formation]\n[[formation.cycle]]\n[[formation.cycle]]\ndb_model = \"linear\"\n",
-              r"formation.cycle\[1\].db_model must be one of constant, pitch2")]
+              r"'formation.cycle\[1\].db_model' must be one of constant, pitch2")]
     for text, message in cases:
         bad.write_text(text)
         with pytest.raises(JobError, match=message):
             load_formation_job(bad)
     bad.write_text("[formation]\ndb_model = \"pitch2\"\n")             # one-cycle shorthand
-    assert load_formation_job(bad)["cycle"] == [{"db_model": "pitch2"}]
+    assert [(c["db_model"], c["density_scale"]) for c in load_formation_job(bad).cycles] == [("pitch2", 2.49)]
     bad.write_text("[formation]\ncycle_days = \n")
     assert main(["formation", "-q", str(bad)]) != 0
     assert "not valid TOML" in capsys.readouterr().err

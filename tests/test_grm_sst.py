@@ -10,7 +10,7 @@ import pytest
 from measurements.geometry import integrated_doppler, isl_instantaneous
 from models.files import DATA_DIR
 from models.propagation import Propagator
-from od.apps.jobs import load_job
+from od.apps.simulate import load_simulate_job as load_job
 
 
 @pytest.fixture(scope="module")

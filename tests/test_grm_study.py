@@ -2,16 +2,12 @@
 nominal fit, SST light-time solutions, the gravity recovery against a known field, and od grm's stages
 (resumable, atomic, refused without their inputs, bad job keys named)."""
 import json
-import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from models.files import DATA_DIR
 from od.apps.grm.job import DEFAULT_GRM, load_grm_job
-from od.apps.jobs import JobError
-from od.apps.output import read_ephemeris_parquet, read_oem
+from od.apps.study.ephemeris_files import read_ephemeris_parquet, read_oem
 from od.cli import main
 
 SHORT = {"duration_days = 32.0": "duration_days = 0.5", "degree = 360": "degree = 90", "synthetic = true": "synthetic = false",
@@ -40,8 +36,8 @@ def study(tmp_path_factory):
     return job, out / "grm-short"
 
 
-def figures(folder, stage):
-    return json.loads((folder / stage / "stage.json").read_text())["figures"]
+def results(folder, stage):
+    return json.loads((folder / stage / "stage.json").read_text())["results"]
 
 
 def test_default_job_is_the_study_setup():
@@ -56,7 +52,7 @@ def test_default_job_is_the_study_setup():
 def test_truth_stage_files_and_table_3_3_initial_latitudes(study):
     job_path, folder = study
     job = load_grm_job(job_path)
-    fig = figures(folder, "truth")
+    fig = results(folder, "truth")
     for k, (name, lat0) in enumerate((("GRM-1", 88.68881), ("GRM-2", 88.69073))):
         assert abs(fig[name]["initial_latitude_deg"] - lat0) < 2e-5          # Table 3.3 (geodetic)
         assert fig[name]["rectifications"] == 0 and fig[name]["max_encke_deviation_km"] < 40
@@ -74,7 +70,7 @@ def test_nominal_fit_converges_within_the_mission_requirement(study):
     its residual below the fit without them.  (Satellite 2 with satellite 1's field needs the whole arc:
     on half a day the resonant coefficients are not separable, so only its convergence is checked.)"""
     _, folder = study
-    fig = figures(folder, "nominal")
+    fig = results(folder, "nominal")
     assert fig["satellite_1"]["converged"] and fig["satellite_2"]["converged"]
     r = fig["rtn"]["GRM-1"]
     assert all(r[c]["within_requirement"] for c in ("radial", "along", "cross"))
@@ -85,7 +81,7 @@ def test_nominal_fit_converges_within_the_mission_requirement(study):
 
 def test_sst_every_light_time_solution_converges(study):
     _, folder = study
-    fig = figures(folder, "sst")
+    fig = results(folder, "sst")
     assert fig["nonconverged"] == {"A": 0, "B": 0} and fig["worst_light_time_residual_m"] < 1e-6
     assert fig["epochs"] == 10800
     lo, hi = fig["one_way_minus_instantaneous_mm_s"]["average"]
@@ -115,7 +111,7 @@ def test_an_interrupted_stage_leaves_nothing_under_its_final_name(tmp_path, monk
 
     def boom(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(truth, "run_truth", boom)
+    monkeypatch.setattr(truth, "truth_stage", boom)
     assert main(["grm", str(job), "-o", str(tmp_path / "runs"), "-q", "--stage", "truth"]) == 130
     folder = tmp_path / "runs" / "grm-short"
     assert not (folder / "truth").exists() and not list(folder.glob(".partial-*"))
@@ -142,6 +138,7 @@ def test_recovery_finds_perturbed_coefficients_of_a_known_field(study):
     from od.apps.grm import recovery as R
     from od.apps.grm.sst import load_sst
     from od.apps.grm.truth import load_truth
+    from od.estimation.arcwise import solve_arcwise
     from models.gravity import GravityField
     job_path, folder = study
     job = load_grm_job(job_path)
@@ -162,7 +159,7 @@ def test_recovery_finds_perturbed_coefficients_of_a_known_field(study):
     normals, _ = R.accumulate(job, nominal, states, co, obs, lt, obs_t)
     pre = normals.rms
     prior = np.full(12, 1.0 / 0.01 ** 2)                          # the states are known here (1 cm)
-    dl, dg, cov, cond, chi2 = R.solve_arcs(normals, prior, np.zeros((1, 12)))
+    dl, dg, cov, cond, chi2 = solve_arcwise(normals, prior, np.zeros((1, 12)))
     est = true_vals + delta + dg * 1e-9
     err = np.abs(est - true_vals)
     assert pre > 10e-6                                            # the perturbation is visible ...
@@ -172,10 +169,10 @@ def test_recovery_finds_perturbed_coefficients_of_a_known_field(study):
 def test_arc_reduction_equals_the_full_normal_equations():
     """Reducing each arc's states onto the global parameters and back-substituting gives the solution
     and the post-fit chi-square of the whole block-arrow system solved at once."""
-    from od.apps.grm.recovery import Normals, solve_arcs
+    from od.estimation.arcwise import ArcNormals, solve_arcwise as solve_arcs
     rng = np.random.default_rng(5)
     p, n_arcs = 7, 3
-    nm = Normals(p, n_arcs)
+    nm = ArcNormals(p, n_arcs, 12)
     rows = []
     for k in range(n_arcs):
         A = rng.normal(size=(60, 12 + p))
@@ -226,6 +223,7 @@ def test_full_truth_recovery_converges_with_the_omission_weight(study, tmp_path)
     from od.apps.grm.recovery import recover
     from od.apps.grm.sst import load_sst
     from od.apps.grm.truth import load_truth
+    from od.estimation.arcwise import solve_arcwise
     job_path, folder = study
     job = load_grm_job(job_path)
     job.recovery_iterations = 3

@@ -1,4 +1,4 @@
-"""Job files, the simulate command, and atomic outputs."""
+"""Job files, the simulate command, and the study folder's atomic outputs."""
 import json
 import re
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from od.cli import main
-from od.apps.jobs import DEFAULT_SIMULATE, JobError, load_job
-from od.apps.output import RunFolder, read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
-from od.apps.simulate import run_simulation
+from od.apps.simulate import DEFAULT_SIMULATE, STUDY as SIMULATE, load_simulate_job as load_job
+from od.apps.study import JobError, StudyFolder, run_study
+from od.apps.study.ephemeris_files import read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
 from models.time import Epoch
 
 SHORT = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 1.0").replace(
@@ -31,9 +31,11 @@ def test_default_job_is_valid():
 
 @pytest.mark.parametrize("edit, message", [
     (("[frames]", "[frames]\nearth_rotaton = 'gmst'"), "unknown key 'frames.earth_rotaton'"),
-    (("[integrator]", "[integrat]"), "unknown section [integrat]"),
+    (("[integrator]", "[integrat]"), "unknown table '[integrat]'"),
     (("a_km = 6878.137", "a = 6878.137"), "a is in metres"),
-    (("mass = 450.0", "mass = '450'"), "'satellites[0].mass' has the wrong type"),
+    (("mass = 450.0", "mass = '450'"), "'satellites[0].mass' must be a number, got str"),
+    (("mass = 450.0", "mass = 0.045"), "the mass is in kg"),
+    (("rtol = 1e-12", "rtol = nan"), "'integrator.rtol' must be a finite number"),
     (("epoch = \"2004-09-29T00:00:00\"", "epoch = \"2004-29-09\""), "scenario.epoch"),
     (("degree = 120", "degree = 400"), "synthetic=True"),
     (("i_deg = 89.0", "i_deg = 89.0\nincl = 3"), "unknown key 'satellites[0].keplerian.incl'"),
@@ -60,6 +62,20 @@ v = [0.0, 7.6, 0.0]
         load_job(write(tmp_path, text))
 
 
+def test_parameter_tables_reach_the_model_as_parameters(tmp_path):
+    """A job's {value, estimate, sigma, minimum, maximum} table is the Parameter the force model holds."""
+    from models.forces import Drag
+    text = SHORT.replace("cd = 2.3", "cd = { value = 2.1, estimate = true, sigma = 0.5, minimum = 1.0, maximum = 3.0 }", 1)
+    job = load_job(write(tmp_path, text))
+    cd = job.force_model(job.satellites[0]).component(Drag).cd
+    assert (cd.value, cd.estimated, cd.sigma, cd.minimum, cd.maximum) == (2.1, True, 0.5, 1.0, 3.0)
+    cd.value = 5.0                                   # an estimate is held within the job's bounds
+    assert cd.value == 3.0
+    bad = SHORT.replace("cd = 2.3", "cd = { value = 3.5, maximum = 3.0 }", 1)
+    with pytest.raises(JobError, match=r"satellites\[0\]\.cd.*outside its bounds"):
+        load_job(write(tmp_path, bad))
+
+
 def test_not_toml(tmp_path):
     with pytest.raises(JobError, match="not valid TOML"):
         load_job(write(tmp_path, "[scenario\nname="))
@@ -70,11 +86,11 @@ def test_simulate_short_job_end_to_end(tmp_path, capsys):
     rc = main(["simulate", str(p), "-q", "-o", str(tmp_path / "runs")])
     assert rc == 0
     out = capsys.readouterr().out
-    folder = next((tmp_path / "runs").iterdir())
-    assert str(folder) in out
+    folder = tmp_path / "runs" / "grace-like-pair"
+    assert str(folder) in out and [x.name for x in (tmp_path / "runs").iterdir()] == ["grace-like-pair"]
     names = sorted(x.name for x in folder.iterdir())
     assert names == ["GRACE-A.csv", "GRACE-A.oem", "GRACE-B.csv", "GRACE-B.oem", "measurements.csv",
-                     "measurements.parquet", "separation.png", "summary.json", "tracking.png"]
+                     "measurements.parquet", "separation.png", "stage.json", "summary.json", "tracking.png"]
     from measurements.container import Measurements
     meas = Measurements.from_csv(folder / "measurements.csv")
     assert set(meas.kind) == {"gps_code", "gps_phase", "slr_range", "kband_range", "isl_range_rate"}
@@ -106,21 +122,42 @@ def test_cli_reports_job_errors(tmp_path, capsys):
 
 def test_interrupted_run_leaves_no_results(tmp_path, monkeypatch):
     job = load_job(write(tmp_path, SHORT))
-    import od.apps.simulate as sim
+    import od.apps.simulate.run as sim
 
     def boom(*a, **k):
         raise KeyboardInterrupt
     monkeypatch.setattr(sim, "write_oem", boom)
     with pytest.raises(KeyboardInterrupt):
-        run_simulation(job, progress=False, out_base=tmp_path / "runs")
-    assert list((tmp_path / "runs").iterdir()) == []
+        run_study(SIMULATE, job, tmp_path / "runs")
+    # the folders the run created are gone again, and nothing else was written
+    assert not (tmp_path / "runs").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["job.toml"]
 
 
-def test_run_folder_is_renamed_only_on_success(tmp_path):
-    with RunFolder(tmp_path, "x") as run:
-        (run.path / "a.txt").write_text("1")
-        assert run.path.name.startswith(".partial-")
-    assert run.path.exists() and not run.path.name.startswith(".")
+def test_a_rerun_with_the_same_settings_is_skipped_and_a_changed_job_reruns(tmp_path, capsys):
+    p = write(tmp_path, SHORT.replace("duration_h = 1.0", "duration_h = 0.2"))
+    assert main(["simulate", str(p), "-q", "-o", str(tmp_path / "runs")]) == 0
+    record = tmp_path / "runs" / "grace-like-pair" / "stage.json"
+    first = json.loads(record.read_text())
+    assert main(["simulate", str(p), "-q", "-o", str(tmp_path / "runs")]) == 0
+    assert "skipped" in capsys.readouterr().out and json.loads(record.read_text()) == first
+    p.write_text(p.read_text().replace("output_step = 10.0", "output_step = 20.0"))
+    assert main(["simulate", str(p), "-q", "-o", str(tmp_path / "runs")]) == 0
+    again = json.loads(record.read_text())
+    assert again["digest"] != first["digest"] and again["results"]["output_step_s"] == 20.0
+
+
+def test_stage_folder_is_renamed_only_on_success(tmp_path):
+    folder = StudyFolder(tmp_path, "x", ("a",))
+    with folder.writing("a", "d") as stage:
+        (stage.path / "a.txt").write_text("1")
+        assert stage.path.name.startswith(".partial-")
+    assert (tmp_path / "x" / "a.txt").exists() and folder.done("a", "d")
+    with pytest.raises(RuntimeError):
+        with folder.writing("a", "e") as stage:
+            (stage.path / "b.txt").write_text("2")
+            raise RuntimeError("fails")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"] and folder.done("a", "d")
 
 
 def test_ephemeris_readers_name_bad_lines(tmp_path):
@@ -138,17 +175,16 @@ def test_ephemeris_readers_name_bad_lines(tmp_path):
 
 def test_example_jobs_are_valid():
     from models.files import DATA_DIR
-    from od.apps.formation_job import load_formation_job
+    from od.apps.formation import load_formation_job
     for path in sorted((DATA_DIR / "jobs").glob("*.toml")):
         if path.name == "grace_formation.toml":            # an `od formation` job: its own schema
-            from od.apps.formation_job import DEFAULTS
             job = load_formation_job(path)
-            assert [c["db_model"] for c in job["cycle"]] == ["constant", "pitch2"]
-            assert job == DEFAULTS                          # the file is the embedded default
+            assert [c["db_model"] for c in job.cycles] == ["constant", "pitch2"]
+            assert job.raw == load_formation_job().raw      # the file is the embedded default
             continue
         if path.name == "default_calibrate.toml":          # an `od calibrate` job
-            from od.apps.calibrate import load_calibration_job
-            assert load_calibration_job(path)["_case"].burns[0].duration == 64.3
+            from od.apps.calibration import load_calibration_job
+            assert load_calibration_job(path).case.burns[0].duration == 64.3
             continue
         if path.name == "grm_study.toml":                  # an `od grm` job
             from od.apps.grm.job import load_grm_job
@@ -165,9 +201,9 @@ def test_example_jobs_are_valid():
         if path.name.startswith("campaign_"):              # an `od campaign` job: every case checked
             from od.apps.calibration.campaign import load_campaign
             camp = load_campaign(path)
-            assert camp["order"] and all(camp["jobs"][n]["_case"] for n in camp["order"])
+            assert camp.order and all(camp.jobs[n].case for n in camp.order)
             if path.name == "campaign_table1.toml":
-                assert len(camp["order"]) == 9 and len(camp["jobs"]["2002-03-28-gap"]["_case"].burns) == 2
+                assert len(camp.order) == 9 and len(camp.jobs["2002-03-28-gap"].case.burns) == 2
             continue
         job = load_job(path)
         for sat in job.satellites:
@@ -212,23 +248,25 @@ def test_stale_partial_folders_of_dead_runs_are_swept(tmp_path):
     import sys
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()                    # a pid that no longer runs
-    stale = tmp_path / f".partial-old-20260101T000000-{dead}"
+    stale = tmp_path / f".partial-old-{dead}-1"
     stale.mkdir()
     (stale / "half.csv").write_text("1,2\n")
-    mine = tmp_path / f".partial-mine-20260101T000000-{os.getpid()}"
+    mine = tmp_path / f".partial-mine-{os.getpid()}-1"
     mine.mkdir()
-    with RunFolder(tmp_path, "new") as run:
-        assert stale in run.swept
+    with StudyFolder(tmp_path, "new", ("a",)).writing("a", "d"):
+        pass
     assert not stale.exists() and mine.exists()
 
 
 def test_sigterm_during_a_run_leaves_no_partial_folder(tmp_path):
     import os
     import signal
+
+    from od.apps.study.runner import interrupts_as_keyboard
     before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt):
-        with RunFolder(tmp_path, "run") as run:
-            (run.path / "a.txt").write_text("x")
+        with interrupts_as_keyboard(), StudyFolder(tmp_path, "run", ("a",)).writing("a", "d") as stage:
+            (stage.path / "a.txt").write_text("x")
             os.kill(os.getpid(), signal.SIGTERM)
     assert list(tmp_path.iterdir()) == []
     assert signal.getsignal(signal.SIGTERM) == before              # the handler is restored

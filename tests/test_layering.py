@@ -49,7 +49,11 @@ def _resolve(module, node):
     if target.split(".")[0] not in PACKAGES:
         return found
     names = [a.name for a in node.names]
-    found.append((target, [n for n in names if f"{target}.{n}" not in MODULES]))
+    plain = [n for n in names if f"{target}.{n}" not in MODULES]
+    if plain or not names:
+        # ``from pkg import submodule`` loads the submodule; the package itself is loaded by any
+        # import of one of its modules, so it is an edge only when names are taken from it
+        found.append((target, plain))
     found += [(f"{target}.{n}", []) for n in names if f"{target}.{n}" in MODULES]
     return found
 
@@ -144,7 +148,7 @@ def test_the_checks_catch_what_they_should():
     upward = ast.parse("from od.estimation import Problem").body[0]
     assert _layer(_resolve("models.forces.drag", upward)[0][0]) > _layer("models.forces.drag")
     private = ast.parse("from models.gravity import _unit_field").body[0]
-    assert _resolve("od.apps.jobs", private)[0][1] == ["_unit_field"]
+    assert _resolve("od.apps.tle", private)[0][1] == ["_unit_field"]
     assert find_cycles({"a": ["b"], "b": ["c"], "c": ["a"], "d": ["a"]}) == [["a", "b", "c"]]
     inside = ast.parse("def f():\n    from models.propagation import Propagator\n")
     assert any(isinstance(n, ast.ImportFrom) for n in ast.walk(inside))      # imports inside functions count

@@ -1,8 +1,12 @@
-"""Applications on the estimators: job files, ``od simulate``, ``od calibrate``, ``od formation``,
-``od tle fit`` and the atomic run folders they write.
+"""The application floor: every study on one skeleton (:mod:`od.apps.study`).
 
->>> from od.apps.jobs import load_job, DEFAULT_SIMULATE
->>> load_job(DEFAULT_SIMULATE).satellites[0].name
+* ``od simulate`` -- :mod:`od.apps.simulate`; ``od tle fit`` -- :mod:`od.apps.tle`;
+* ``od calibrate``, ``od campaign`` -- :mod:`od.apps.calibration`;
+* ``od formation`` -- :mod:`od.apps.formation`; ``od grm`` -- :mod:`od.apps.grm`;
+* ``od dragfree`` -- :mod:`od.apps.dragfree`; ``od fit`` -- :mod:`od.apps.fit`.
+
+>>> from od.apps.simulate import load_simulate_job
+>>> load_simulate_job().satellites[0].name
 'GRACE-A'
 """
-__all__ = ["jobs", "output", "simulate", "calibrate", "formation", "formation_job", "tle"]
+__all__ = ["study", "simulate", "tle", "calibration", "formation", "grm", "dragfree", "fit"]

@@ -1,38 +1,56 @@
-"""`od campaign JOB.toml`: many calibration cases, methods and seeds as Dask tasks.
+"""``od campaign JOB.toml``: many calibration cases, methods and seeds as tasks of the study's runner.
 
 A campaign job names a base calibration job and lists cases (``[[cases]]``), each overriding the
 base's tables (epoch, burns, satellite, tracking gaps, ...).  One task per case, method and seed:
-each rebuilds its scenario from the seed (the same truth and data for every method of a case and
-seed), runs one method and writes its result atomically to ``tasks/<case>__<method>__s<seed>.json``
-in the campaign folder.  A rerun skips the tasks whose result is there, so an interrupted campaign
-resumes; a failed task is recorded (and retried on the next run) without stopping the others.
+each builds the scenario of its case and seed (the same truth and data for every method of a case
+and seed), runs one method and comes back; its record is written atomically to
+``tasks/<case>__<method>__s<seed>.json`` in the campaign folder, with the digest of the case's
+settings.  A rerun skips the tasks whose record holds the current digest, so an interrupted
+campaign resumes and a changed case runs again; a failed task is recorded (and retried on the
+next run) without stopping the others.
 
-The tasks run on a local Dask cluster (one single-threaded worker process per core) or, with
-``--scheduler ADDRESS``, on a running cluster unchanged; ``--serial`` runs them in this process.
-The campaign report (``report.md``, ``campaign.csv``, ``table1.csv`` and the figures of seed 001)
-is rebuilt from the task files at the end of every run.
+The tasks run in local worker processes (one per core; ``--workers``), in this process
+(``--serial``) or on Dask (``--scheduler ADDRESS``, or ``local`` for a local cluster).  The campaign
+report (``report.md``, ``campaign.csv``, ``table1.csv`` and the figures of seed 001) is rebuilt from
+the task records at the end of every run.
 """
 from __future__ import annotations
 
 import copy
-import os
 import time
 import traceback
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from models.files import safe_filename, write_json
+from models.files import DATA_DIR
 
-from ..jobs import JobError, check_table, checked_name, read_toml
-from .job import BOOTSTRAP_METHODS, ERROR_SOURCES, METHODS, check_calibration_job
+from ..study import Records, Task, settings_digest
+from ..study.schema import JobBase, JobError, Key, Table, check_table, check_tables, checked_name, read_toml
+from .job import BOOTSTRAP_METHODS, ERROR_SOURCES, METHODS, CalibrationJob, calibration_job
 
-CAMPAIGN_SCHEMA = {"name": (str, True), "base": (str, True), "methods": (list, False), "seeds": (list, False),
-                   "output_dir": (str, False), "budget": (bool, False), "cases_from": (str, False)}
-#: [errors] keys that set how a source behaves rather than its size: kept with the source they shape
-SHAPE_KEYS = {"gps_products": ("gps_error_correlation_s",), "atmosphere": ("density_correlation_h",)}
+__all__ = ["CampaignJob", "load_campaign", "campaign_stage", "campaign_task", "task_name"]
+
+CAMPAIGN_KEYS = {"name": Key(str, required=True), "base": Key(str, required=True),
+                 "methods": Key(list, items=str, choices=METHODS, min_length=1, unique=True),
+                 "seeds": Key(list, items=int, minimum=0, min_length=1, unique=True), "output_dir": Key(str),
+                 "budget": Key(bool), "cases_from": Key(str)}
+PAPER_KEYS = {"slr_points": Key(int, minimum=0), "slr_no_calibration_cm": Key((int, float), minimum=0.0),
+              "slr_calibrated_cm": Key((int, float), minimum=0.0), "note": Key(str)}
+SCHEMA = {"campaign": Table(CAMPAIGN_KEYS, required=True), "cases": Table(None, array=True)}
 CASE_KEYS = {"name", "paper", "scenario", "satellite", "burns", "thrusters", "telemetry", "errors", "truth",
              "estimation", "baseline", "operational", "tracking"}
-PAPER_KEYS = {"slr_points": (int, False), "slr_no_calibration_cm": ((int, float), False),
-              "slr_calibrated_cm": ((int, float), False), "note": (str, False)}
+#: [errors] keys that set how a source behaves rather than its size: kept with the source they shape
+SHAPE_KEYS = {"gps_products": ("gps_error_correlation_s",), "atmosphere": ("density_correlation_h",)}
+
+
+@dataclass
+class CampaignJob(JobBase):
+    methods: list = field(default_factory=list)
+    seeds: list = field(default_factory=list)
+    jobs: dict = field(default_factory=dict)          #: case name -> CalibrationJob
+    paper: dict = field(default_factory=dict)
+    order: list = field(default_factory=list)
+    variants: dict = field(default_factory=dict)
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -45,45 +63,43 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_campaign(path) -> dict:
-    """Read and check a campaign job: its [campaign] table, the base job, and every case as a checked
-    calibration job (a case's error names the case and the key)."""
-    p = Path(path)
-    raw = read_toml(p)
-    unknown = set(raw) - {"campaign", "cases"}
-    if unknown:
-        raise JobError(f"{p}: unknown section(s) {sorted(unknown)}; a campaign has [campaign] and [[cases]]")
-    if "campaign" not in raw:
-        raise JobError(f"{p}: missing section [campaign]")
-    camp = raw["campaign"]
-    check_table(camp, CAMPAIGN_SCHEMA, "campaign", p)
-    checked_name(camp["name"], "campaign.name", p)
-    methods = camp.get("methods", ["telemetry", "operational", "precise", "no-calibration"])
-    for m in methods:
-        if m not in METHODS:
-            raise JobError(f"{p}: 'campaign.methods': unknown method {m!r}; known: {', '.join(METHODS)}")
-    seeds = camp.get("seeds", [1])
-    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
-        raise JobError(f"{p}: 'campaign.seeds' must be a list of integers, got {seeds!r}")
-    base_path = (p.parent / camp["base"]) if not Path(camp["base"]).is_absolute() else Path(camp["base"])
-    if not base_path.exists():
-        from models.files import DATA_DIR
-        alt = DATA_DIR / "jobs" / camp["base"]
-        if not alt.exists():
-            raise JobError(f"{p}: 'campaign.base': no calibration job {camp['base']!r} next to the campaign "
-                           f"or among the shipped jobs")
-        base_path = alt
-    base = read_toml(base_path)
+def _base_job(p: Path, name: str) -> Path:
+    base = (p.parent / name) if not Path(name).is_absolute() else Path(name)
+    if base.exists():
+        return base
+    alt = DATA_DIR / "jobs" / name
+    if not alt.exists():
+        raise JobError(f"{p}: 'campaign.base': no calibration job {name!r} next to the campaign or among the "
+                       "shipped jobs")
+    return alt
+
+
+def _cases(p, camp, raw):
     cases = list(raw.get("cases", []))
     if "cases_from" in camp:                       # the cases of another campaign job, then this file's
         other = p.parent / camp["cases_from"]
         if not other.exists():
             raise JobError(f"{p}: 'campaign.cases_from': no campaign job {camp['cases_from']!r} next to this one")
         cases = list(read_toml(other).get("cases", [])) + cases
-    if not isinstance(cases, list) or not cases:
+    if not cases:
         raise JobError(f"{p}: a campaign needs one or more [[cases]]")
+    return cases
+
+
+def load_campaign(path, overrides=None) -> CampaignJob:
+    """Read and check a campaign job: its [campaign] table, the base job, and every case as a checked
+    calibration job (a case's error names the case and the key)."""
+    p = Path(path)
+    raw = read_toml(p)
+    for key, value in (overrides or {}).items():
+        raw.setdefault("campaign", {})[key.split(".", 1)[1]] = value
+    check_tables(raw, SCHEMA, p)
+    camp = raw["campaign"]
+    name = checked_name(camp["name"], "campaign.name", p)
+    methods = camp.get("methods", ["telemetry", "operational", "precise", "no-calibration"])
+    base = read_toml(_base_job(p, camp["base"]))
     jobs, papers, names = {}, {}, []
-    for k, c in enumerate(cases):
+    for k, c in enumerate(_cases(p, camp, raw)):
         where = f"cases[{k}]"
         if not isinstance(c, dict) or "name" not in c:
             raise JobError(f"{p}: '{where}' needs a name")
@@ -91,35 +107,30 @@ def load_campaign(path) -> dict:
         if bad:
             raise JobError(f"{p}: unknown key(s) {sorted(bad)} in '{where}' ({c['name']}); allowed: "
                            f"{', '.join(sorted(CASE_KEYS))}")
-        name = checked_name(c["name"], f"{where}.name", p)
-        if name in names:
-            raise JobError(f"{p}: '{where}.name' {name!r} repeats an earlier case")
-        names.append(name)
-        papers[name] = dict(c.get("paper", {}))
-        check_table(papers[name], PAPER_KEYS, f"{where}.paper", p)
-        over = {kk: vv for kk, vv in c.items() if kk not in ("name", "paper")}
-        job = _merge(base, over)
+        case = checked_name(c["name"], f"{where}.name", p)
+        if case in names:
+            raise JobError(f"{p}: '{where}.name' {case!r} repeats an earlier case")
+        names.append(case)
+        papers[case] = dict(c.get("paper", {}))
+        check_table(papers[case], PAPER_KEYS, f"{where}.paper", p)
+        job = _merge(base, {kk: vv for kk, vv in c.items() if kk not in ("name", "paper")})
         if "burns" in c:
             job["burns"] = copy.deepcopy(c["burns"])
-        job.setdefault("scenario", {})["name"] = name
+        job.setdefault("scenario", {})["name"] = case
         job["scenario"]["methods"] = list(methods)
-        try:
-            jobs[name] = check_calibration_job(job, f"{p} [{where} {name}]")
-        except JobError as exc:
-            raise JobError(str(exc)) from None
+        jobs[case] = calibration_job(job, f"{p} [{where} {case}]")
     variants = {}
     if camp.get("budget", False):
         jobs, names, papers = _budget_variants(jobs, names, papers, p, variants)
-    return {"path": str(p), "name": camp["name"], "methods": list(methods), "seeds": list(seeds),
-            "output_dir": camp.get("output_dir", "runs"), "jobs": jobs, "paper": papers, "order": names,
-            "variants": variants}
+    return CampaignJob(p, {**raw, "base_job": base}, name, Path(camp.get("output_dir", "runs")), list(methods),
+                       list(camp.get("seeds", [1])), jobs, papers, names, variants)
 
 
 def _budget_variants(jobs, names, papers, p, variants):
     """An error budget: each case once per error source alone, once with all and once with none."""
     out_jobs, out_names, out_papers = {}, [], {}
     for name in names:
-        raw = {k: v for k, v in jobs[name].items() if not k.startswith("_")}
+        raw = jobs[name].raw
         errors = raw.get("errors", {})
         for source in ("none", *ERROR_SOURCES, "all"):
             if source == "all":
@@ -136,7 +147,7 @@ def _budget_variants(jobs, names, papers, p, variants):
             job["errors"] = keep
             job["scenario"]["name"] = vname
             job["scenario"]["noise_stream"] = name         # the same errors and noise as the base case
-            out_jobs[vname] = check_calibration_job(job, f"{p} [{vname}]")
+            out_jobs[vname] = calibration_job(job, f"{p} [{vname}]")
             out_names.append(vname)
             out_papers[vname] = papers.get(name, {})
             variants[vname] = (name, source)
@@ -144,36 +155,7 @@ def _budget_variants(jobs, names, papers, p, variants):
 
 
 def task_name(case, method, seed):
-    return safe_filename(f"{case}__{method}__s{seed}", "task")
-
-
-def run_task(job: dict, method: str, seed: int, out_file: str) -> dict:
-    """One task (runs in a worker): the scenario of (case, seed), one method, the result written
-    atomically.  Never raises: a failure is returned (and written under ``failed/``)."""
-    from .methods import bootstrap_state
-    from .run import run_method, summary
-    from .scenario import make_scenario
-    t0 = time.perf_counter()
-    case = job["_case"]
-    try:
-        sc = make_scenario(job, seed)
-        x0 = bootstrap_state(sc) if method in BOOTSTRAP_METHODS else None
-        res = run_method(method, sc, x0)
-        rep = summary(sc, {method: res})
-        out = {"status": "done", "case": case.name, "method": method, "seed": seed,
-               "wall_s": time.perf_counter() - t0, "burns_truth": rep["burns"], "result": rep["methods"][method],
-               "errors_drawn": rep["errors"]["drawn"], "durations_s": [b.duration for b in case.burns],
-               "series": _series(res)}
-        write_json(out_file, out)
-        return out
-    except Exception as exc:            # a task's failure is reported; the campaign goes on
-        out = {"status": "failed", "case": case.name, "method": method, "seed": seed,
-               "wall_s": time.perf_counter() - t0, "error": f"{type(exc).__name__}: {exc}",
-               "traceback": traceback.format_exc(limit=6)}
-        failed = Path(out_file).parent.parent / "failed" / Path(out_file).name
-        failed.parent.mkdir(exist_ok=True)
-        write_json(failed, out)
-        return out
+    return checked_name(f"{case}__{method}__s{seed}", "task", "campaign")
 
 
 def _series(res):
@@ -192,89 +174,60 @@ def _series(res):
     return out
 
 
-def run_campaign(camp: dict, out_base=None, scheduler=None, workers=None, serial=False, progress=True,
-                 log=print) -> dict:
-    """Run the campaign's missing tasks and rebuild its report; returns {"folder", "ran", "skipped",
-    "failed", "wall_s", "workers"}."""
-    folder = Path(out_base or camp["output_dir"]) / camp["name"]
-    (folder / "tasks").mkdir(parents=True, exist_ok=True)
+def campaign_task(job: CalibrationJob, method: str, seed: int, progress=None) -> dict:
+    """One task (runs in a worker): the scenario of (case, seed) and one method; its record.  A failure
+    comes back as a failed record, never as an exception."""
+    from .run import run_method, scenario_for, summary
+    t0 = time.perf_counter()
+    case = job.case
+    try:
+        scen, x0 = scenario_for(job, seed)
+        res = run_method(method, scen, x0 if method in BOOTSTRAP_METHODS else None)
+        rep = summary(scen, {method: res})
+        return {"status": "done", "case": case.name, "method": method, "seed": seed,
+                "wall_s": time.perf_counter() - t0, "burns_truth": rep["burns"], "result": rep["methods"][method],
+                "errors_drawn": rep["errors"]["drawn"], "durations_s": [b.duration for b in case.burns],
+                "series": _series(res)}
+    except Exception as exc:            # a task's failure is recorded; the campaign goes on
+        return {"status": "failed", "case": case.name, "method": method, "seed": seed,
+                "wall_s": time.perf_counter() - t0, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(limit=6)}
+
+
+def campaign_stage(camp: CampaignJob, ctx) -> dict:
+    """Run the campaign's tasks whose records are missing or stale; record each as it finishes."""
+    records = Records(ctx.path)
     todo, skipped = [], 0
-    for name in camp["order"]:
-        for method in camp["methods"]:
-            for seed in camp["seeds"]:
-                f = folder / "tasks" / (task_name(name, method, seed) + ".json")
-                if f.exists():
+    weight = {"precise": 3, "no-calibration": 3, "precise-ekf": 3, "detection": 3, "operational": 1, "telemetry": 0}
+    for name in camp.order:
+        job = camp.jobs[name]
+        for method in camp.methods:
+            for seed in camp.seeds:
+                key, digest = task_name(name, method, seed), settings_digest(job.digest, method, seed)
+                if records.get(key, digest) is not None:
                     skipped += 1
                 else:
-                    todo.append((name, method, seed, str(f)))
-    # the heavy tasks first, so the short ones fill the gaps at the end
-    weight = {"precise": 3, "no-calibration": 3, "precise-ekf": 3, "operational": 1, "telemetry": 0}
-    todo.sort(key=lambda x: -weight.get(x[1], 1))
-    log(f"campaign {camp['name']}: {len(todo)} tasks to run, {skipped} already done -> {folder}")
+                    todo.append((Task(key, campaign_task, (job, method, seed), weight=weight.get(method, 1)), digest))
+    digests = {t.key: d for t, d in todo}
+    ctx.progress.say(f"campaign {camp.name}: {len(todo)} tasks to run, {skipped} already done -> {ctx.path}")
+    failed = []
+
+    def record(task, result):
+        if isinstance(result, dict):
+            records.put(task.key, digests[task.key], result)
+        else:                                   # the worker itself died
+            result = {"status": "failed", "case": task.args[0].case.name, "method": task.args[1],
+                      "seed": task.args[2], "error": result.error}
+            records.put(task.key, digests[task.key], result)
+        if result.get("status") != "done":
+            failed.append(result)
+            ctx.progress.say(f"task {result['case']} {result['method']} seed {result['seed']} FAILED: "
+                             f"{result.get('error')}")
     t0 = time.perf_counter()
-    results, n_workers = [], 1
-    bar = _bar(len(todo), progress)
-    if todo and serial:
-        for name, method, seed, f in todo:
-            results.append(run_task(camp["jobs"][name], method, seed, f))
-            _tick(bar, results[-1], log)
-    elif todo:
-        from dask.distributed import Client, LocalCluster, as_completed
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=40)
-            client = Client(cluster)
-        try:
-            n_workers = len(client.scheduler_info()["workers"])
-            futures = [client.submit(run_task, camp["jobs"][name], method, seed, f, key=Path(f).stem, pure=False)
-                       for name, method, seed, f in todo]
-            for fut in as_completed(futures):
-                try:
-                    r = fut.result()
-                except Exception as exc:      # the worker itself died: recorded, the others go on
-                    r = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "case": fut.key}
-                results.append(r)
-                _tick(bar, r, log)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    if bar is not None:
-        bar.close()
-    wall = time.perf_counter() - t0
-    failed = [r for r in results if r.get("status") != "done"]
-    from .campaign_report import write_campaign_report
-    write_campaign_report(camp, folder, {"wall_s": wall, "workers": n_workers, "ran": len(results),
-                                         "skipped": skipped, "failed": len(failed), "serial": bool(serial)})
-    return {"folder": folder, "ran": len(results), "skipped": skipped, "failed": failed, "wall_s": wall,
-            "workers": n_workers}
-
-
-def _bar(n, progress):
-    if not progress or not n:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=n, unit="task", desc="campaign")
-
-
-def _tick(bar, r, log):
-    if bar is not None:
-        bar.update(1)
-    if r.get("status") != "done":
-        msg = f"task {r.get('case')} {r.get('method', '')} seed {r.get('seed', '')} FAILED: {r.get('error')}"
-        (bar.write if bar is not None else log)(msg)
-
-
-def main(args) -> int:
-    camp = load_campaign(args.job)
-    out = run_campaign(camp, args.output, args.scheduler, args.workers, args.serial, progress=not args.quiet)
-    print(f"od campaign: {camp['name']}: {out['ran']} tasks run ({len(out['failed'])} failed), {out['skipped']} "
-          f"skipped, in {out['wall_s']:.1f} s on {out['workers']} worker(s)")
-    for r in out["failed"]:
-        print(f"  FAILED {r.get('case')} {r.get('method', '')} seed {r.get('seed', '')}: {r.get('error')}")
-    print(f"wrote {out['folder']}/report.md")
-    return 1 if out["failed"] else 0
+    ctx.runner.run([t for t, _ in todo], ctx.progress, unit="task", desc="campaign", on_error="return",
+                   on_result=record)
+    if failed:                                  # the stage is not done: a rerun retries the failed tasks
+        ctx.stage.status, ctx.stage.message = "failed", f"{len(failed)} task(s) failed"
+    return {"ran": len(todo), "skipped": skipped, "failed": len(failed), "wall_s": time.perf_counter() - t0,
+            "workers": ctx.runner.used_workers, "serial": ctx.runner.backend == "inline",
+            "failures": [{k: f.get(k) for k in ("case", "method", "seed", "error")} for f in failed]}

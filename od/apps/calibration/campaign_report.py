@@ -10,7 +10,6 @@ first).  A task that failed, did not converge or is flagged degraded is listed, 
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -18,21 +17,21 @@ import numpy as np
 
 from models.files import atomic_write_text, save_figure
 
-from ..output import pyplot
+from ..study import Records
+from ..study.figures import pyplot
+from ..study.report import Report
 from .run import csv_text
 
 COLUMNS = ("case", "burn", "method", "seed", "duration_s", "converged", "degraded", "dv_cm_s", "sigma_cm_s",
            "true_dv_cm_s", "error_percent", "relative_to_telemetry_percent", "degraded_reason")
 
 
-def _load(folder: Path):
-    tasks = []
-    for f in sorted((folder / "tasks").glob("*.json")):
-        tasks.append(json.loads(f.read_text()))
-    failed = [json.loads(f.read_text()) for f in sorted((folder / "failed").glob("*.json"))] \
-        if (folder / "failed").exists() else []
-    done = {(t["case"], t["method"], t["seed"]) for t in tasks}
-    failed = [f for f in failed if (f["case"], f["method"], f["seed"]) not in done]
+def _load(camp, folder: Path):
+    """The finished and the failed task records of the campaign's current cases."""
+    records = [r for r in Records(folder / "tasks").all() if "case" in r and r.get("stage") is None]
+    current = {(c, m, s) for c in camp.order for m in camp.methods for s in camp.seeds}
+    tasks = [r for r in records if r.get("status") == "done" and (r["case"], r["method"], r["seed"]) in current]
+    failed = [r for r in records if r.get("status") != "done" and (r["case"], r["method"], r["seed"]) in current]
     return tasks, failed
 
 
@@ -40,14 +39,14 @@ def campaign_rows(camp, tasks):
     """One row per case, burn, method and seed; the telemetry rows with the running-mean f applied."""
     by = {(t["case"], t["method"], t["seed"]): t for t in tasks}
     rows = []
-    for seed in camp["seeds"]:
+    for seed in camp.seeds:
         history = []                                     # precise efficiencies of earlier burns (this seed)
-        for case in camp["order"]:
-            job = camp["jobs"][case]
-            durations = {b.name: b.duration for b in job["_case"].burns}
+        for case in camp.order:
+            job = camp.jobs[case]
+            durations = {b.name: b.duration for b in job.case.burns}
             tel = by.get((case, "telemetry", seed))
             pre = by.get((case, "precise", seed))
-            for method in camp["methods"]:
+            for method in camp.methods:
                 t = by.get((case, method, seed))
                 if t is None:
                     continue
@@ -61,10 +60,10 @@ def campaign_rows(camp, tasks):
                     if method == "telemetry":
                         # operations: f is the running mean of the earlier precise calibrations; the
                         # variants of an error budget are not a sequence, so they keep the job's f
-                        f = job["_case"].telemetry_scale if camp.get("variants") else \
+                        f = job.case.telemetry_scale if camp.variants else \
                             (float(np.mean(history)) if history else 1.0)
-                        row["dv_cm_s"] = b["dv_cm_s"] * f / job["_case"].telemetry_scale
-                        row["sigma_cm_s"] = b["sigma_cm_s"] * f / job["_case"].telemetry_scale
+                        row["dv_cm_s"] = b["dv_cm_s"] * f / job.case.telemetry_scale
+                        row["sigma_cm_s"] = b["sigma_cm_s"] * f / job.case.telemetry_scale
                         row["error_percent"] = 100 * (row["dv_cm_s"] - b["true_dv_cm_s"]) / b["true_dv_cm_s"]
                         row["scale_factor"] = f
                     rows.append(row)
@@ -79,12 +78,12 @@ def campaign_rows(camp, tasks):
                 for bp, bt in zip(pre["result"]["burns"], tel["result"]["burns"]):
                     if not bp.get("degraded"):
                         # efficiency = calibrated dv / Tsiolkovsky dv at f = 1
-                        history.append(bp["dv_cm_s"] / (bt["dv_cm_s"] / job["_case"].telemetry_scale))
+                        history.append(bp["dv_cm_s"] / (bt["dv_cm_s"] / job.case.telemetry_scale))
     return rows
 
 
 def write_campaign_report(camp, folder: Path, run_info: dict):
-    tasks, failed = _load(folder)
+    tasks, failed = _load(camp, folder)
     rows = campaign_rows(camp, tasks)
     atomic_write_text(folder / "campaign.csv", csv_text(rows, COLUMNS + ("scale_factor",)))
     table1 = _table1(camp, tasks)
@@ -92,9 +91,9 @@ def write_campaign_report(camp, folder: Path, run_info: dict):
                                                                 "paper_no_calibration_cm", "paper_calibrated_cm",
                                                                 "points", "no_calibration_cm", "calibrated_cm")))
     stats = _method_stats(rows)
-    budget = _budget(camp, rows) if camp.get("variants") else None
+    budget = _budget(camp, rows) if camp.variants else None
     md = _markdown(camp, rows, table1, stats, failed, run_info)
-    if "detection" in camp["methods"]:
+    if "detection" in camp.methods:
         md += _detection_markdown(camp, tasks)
     if budget:
         atomic_write_text(folder / "budget.csv", csv_text(budget, ("case", "method", "source", "seeds",
@@ -102,7 +101,9 @@ def write_campaign_report(camp, folder: Path, run_info: dict):
                                                                    "effect_rms_percent", "share_percent")))
         md += _budget_markdown(budget)
         _budget_figure(folder / "error_budget.png", budget)
-    atomic_write_text(folder / "report.md", md)
+    report = Report()
+    report.lines(md.splitlines())
+    report.write(folder / "report.md")
     if rows:
         _fig2(folder / "fig2_calibration_vs_duration.png", rows, camp)
     _fig3(folder / "fig3_residuals.png", camp, tasks)
@@ -122,7 +123,7 @@ def _detection_markdown(camp, tasks):
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     hits = total = fa = in_gap = 0
     start_err = []
-    for t in sorted(det, key=lambda t: (camp["order"].index(t["case"]) if t["case"] in camp["order"] else 0, t["seed"])):
+    for t in sorted(det, key=lambda t: (camp.order.index(t["case"]) if t["case"] in camp.order else 0, t["seed"])):
         r = t["result"]
         hits += r["hits"]
         total += r["burns_count"]
@@ -156,19 +157,19 @@ def _budget(camp, rows):
     out = []
     err = {}
     for r in rows:
-        if r["case"] not in camp["variants"] or r["degraded"] or r["error_percent"] is None \
+        if r["case"] not in camp.variants or r["degraded"] or r["error_percent"] is None \
                 or not math.isfinite(r["error_percent"]):
             continue
-        base, source = camp["variants"][r["case"]]
+        base, source = camp.variants[r["case"]]
         err[(base, r["method"], source, r["seed"])] = r["error_percent"]
-    for base in dict.fromkeys(b for b, _ in camp["variants"].values()):
-        for method in camp["methods"]:
+    for base in dict.fromkeys(b for b, _ in camp.variants.values()):
+        for method in camp.methods:
             sources = list(dict.fromkeys(src for (b, m, src, _) in err if b == base and m == method))
             if not sources:
                 continue
             effect, raw = {}, {}
             for src in sources:
-                seeds = [s for s in camp["seeds"] if (base, method, src, s) in err]
+                seeds = [s for s in camp.seeds if (base, method, src, s) in err]
                 raw[src] = np.array([err[(base, method, src, s)] for s in seeds])
                 paired = [err[(base, method, src, s)] - err[(base, method, "none", s)] for s in seeds
                           if (base, method, "none", s) in err]
@@ -236,11 +237,11 @@ def _budget_figure(path, budget):
 def _table1(camp, tasks):
     by = _first_seed(camp, tasks)
     out = []
-    for case in camp["order"]:
-        paper = camp["paper"].get(case, {})
+    for case in camp.order:
+        paper = camp.paper.get(case, {})
         nc, pr = by.get((case, "no-calibration")), by.get((case, "precise"))
         slr = lambda t: (t["result"].get("slr") or {}) if t else {}
-        out.append({"case": case, "duration_s": "+".join(f"{b.duration:g}" for b in camp["jobs"][case]["_case"].burns),
+        out.append({"case": case, "duration_s": "+".join(f"{b.duration:g}" for b in camp.jobs[case].case.burns),
                     "paper_points": paper.get("slr_points"), "paper_no_calibration_cm": paper.get("slr_no_calibration_cm"),
                     "paper_calibrated_cm": paper.get("slr_calibrated_cm"),
                     "points": slr(pr).get("window_n"),
@@ -275,7 +276,7 @@ def _fmt(v, spec=".2f"):
 
 
 def _markdown(camp, rows, table1, stats, failed, info):
-    L = [f"# Campaign {camp['name']}", "",
+    L = [f"# Campaign {camp.name}", "",
          f"{info['ran']} tasks run ({info['failed']} failed), {info['skipped']} skipped (done earlier), in "
          f"{info['wall_s']:.1f} s on {info['workers']} worker(s){' (serial)' if info.get('serial') else ''}.", "",
          "## Calibration error per method", "",
@@ -287,14 +288,14 @@ def _markdown(camp, rows, table1, stats, failed, info):
                  f"| {_fmt(PAPER_MEAN.get(m))} |")
     L += ["", "The paper's figures are relative to the telemetry (it has no truth); ours are against the "
               "simulated truth, and relative to our telemetry in the column before.", "",
-          "## Per burn", "", "| case | burn | duration [s] | " + " | ".join(camp["methods"]) + " |",
-          "|---|---|---|" + "---|" * len(camp["methods"])]
-    seed = camp["seeds"][0]
+          "## Per burn", "", "| case | burn | duration [s] | " + " | ".join(camp.methods) + " |",
+          "|---|---|---|" + "---|" * len(camp.methods)]
+    seed = camp.seeds[0]
     keyed = {(r["case"], r["burn"], r["method"]): r for r in rows if r["seed"] == seed}
-    for case in camp["order"]:
-        for b in camp["jobs"][case]["_case"].burns:
+    for case in camp.order:
+        for b in camp.jobs[case].case.burns:
             cells = []
-            for m in camp["methods"]:
+            for m in camp.methods:
                 r = keyed.get((case, b.name, m))
                 if r is None:
                     cells.append("-" if m != "no-calibration" else "(no burn)")
@@ -328,7 +329,7 @@ def _winners(rows, camp):
     classes = (("short (< 100 s)", 0, 100), ("medium (100-300 s)", 100, 300), ("long (>= 300 s)", 300, 1e9))
     for label, a, b in classes:
         best = []
-        for m in camp["methods"]:
+        for m in camp.methods:
             e = [abs(r["error_percent"]) for r in rows if r["method"] == m and a <= r["duration_s"] < b
                  and not r["degraded"] and r["error_percent"] is not None and math.isfinite(r["error_percent"])]
             if e:
@@ -348,7 +349,7 @@ def _winners(rows, camp):
 def _fig2(path, rows, camp):
     plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
-    for m, mk in zip(camp["methods"], "osd^v"):
+    for m, mk in zip(camp.methods, "osd^v"):
         sel = [r for r in rows if r["method"] == m and r["error_percent"] is not None
                and math.isfinite(r["error_percent"])]
         if not sel:
@@ -380,13 +381,13 @@ def _fig2(path, rows, camp):
 
 def _first_seed(camp, tasks):
     """{(case, method): task} of the campaign's first seed (the figures show one realisation)."""
-    return {(t["case"], t["method"]): t for t in tasks if t["seed"] == camp["seeds"][0]}
+    return {(t["case"], t["method"]): t for t in tasks if t["seed"] == camp.seeds[0]}
 
 
 def _fig3(path, camp, tasks):
     plt = pyplot()
     by = _first_seed(camp, tasks)
-    cases = [c for c in camp["order"] if (c, "precise") in by or (c, "no-calibration") in by]
+    cases = [c for c in camp.order if (c, "precise") in by or (c, "no-calibration") in by]
     if not cases:
         return
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
@@ -408,12 +409,12 @@ def _fig3(path, camp, tasks):
 def _fig4(path, camp, tasks):
     plt = pyplot()
     by = _first_seed(camp, tasks)
-    cases = [c for c in camp["order"] if (c, "precise") in by and (c, "no-calibration") in by]
+    cases = [c for c in camp.order if (c, "precise") in by and (c, "no-calibration") in by]
     if not cases:
         return
     fig, ax = plt.subplots(len(cases), 2, figsize=(12, 2.2 * len(cases)), squeeze=False)
     for i, c in enumerate(cases):
-        marks = [b.start for b in camp["jobs"][c]["_case"].burns]
+        marks = [b.start for b in camp.jobs[c].case.burns]
         for j, m in enumerate(("no-calibration", "precise")):
             s = by[(c, m)].get("series", {})
             for (t0, t1), v in zip(s.get("intervals", []), s.get("emp_T", [])):
@@ -431,7 +432,7 @@ def _fig4(path, camp, tasks):
 def _fig56(path, camp, tasks):
     plt = pyplot()
     by = _first_seed(camp, tasks)
-    cases = [c for c in camp["order"] if (c, "precise") in by]
+    cases = [c for c in camp.order if (c, "precise") in by]
     if not cases:
         return
     fig, ax = plt.subplots(len(cases), 1, figsize=(10, 2.2 * len(cases)), squeeze=False, sharex=False)
@@ -443,7 +444,7 @@ def _fig56(path, camp, tasks):
         d = np.asarray(s["d_rtn"]) * 100
         for j, (lab, col) in enumerate((("R", "tab:red"), ("T", "tab:blue"), ("N", "tab:green"))):
             ax[i, 0].plot(t, d[:, j], color=col, lw=0.7, label=lab)
-        for b in camp["jobs"][c]["_case"].burns:
+        for b in camp.jobs[c].case.burns:
             ax[i, 0].axvline(b.start / 3600, color="r", lw=0.8)
         ax[i, 0].set_title(f"{c}: precise orbit - truth", fontsize=9)
         ax[i, 0].set_ylabel("[cm]")

@@ -33,9 +33,8 @@ from models.frames import make_rotation
 
 from od.estimation import BatchLeastSquares, Problem, Unobservable
 
-from ..jobs import ParameterSetting, apply_parameter_settings, make_force_model
-from .methods import (MethodResult, bootstrap_state, burn_entry, capped_field, dv_magnitude, intervals_around,
-                      weighted)
+from .fitting import GPS_KINDS, bootstrap_state, capped_field, estimation_model, intervals_around, weighted
+from .results import MethodResult, burn_entry, dv_magnitude
 from .scenario import Scenario
 
 DEFAULTS = {"interval_min": 10.0, "empirical_sigma": 1e-7, "threshold": 8.0, "min_acceleration": 5e-7,
@@ -48,26 +47,26 @@ def settings(case):
     return {**DEFAULTS, **case.detection}
 
 
-def screening(sc: Scenario, x0, progress=lambda *a: None):
-    """The no-burn reduced-dynamic fit with short intervals and a loose a-priori: (solution, intervals)."""
-    case, st = sc.case, settings(sc.case)
+def screening(scen: Scenario, x0, progress=lambda *a: None):
+    """The no-burn reduced-dynamic fit with short intervals and a loose a-priori:
+    (solution, empirical accelerations)."""
+    case, st = scen.case, settings(scen.case)
     ivals = intervals_around(0.0, case.duration + 1.0, st["interval_min"] * 60.0, [])
-    model = make_force_model(sc.force_table, {}, case.epoch, case.satellite(x0, sc.mass0_apriori), case.path,
-                             extra=[EmpiricalAcceleration(ivals, sigma=st["empirical_sigma"], estimated=True)],
-                             rotation=sc.rotation)
-    apply_parameter_settings(model, {"drag.Cd": case.cd, "srp.Cr": case.cr}, case.path)
-    pb = Problem(model, x0, weighted(sc), gps=sc.gps, kinds=("gps_code", "gps_phase"),
+    emp = EmpiricalAcceleration(ivals, sigma=st["empirical_sigma"], estimated=True)
+    model = estimation_model(scen, x0, extra=[emp])
+    pb = Problem(model, x0, weighted(scen), gps=scen.gps, kinds=GPS_KINDS,
                  sigma_x0=case.est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]), t_end=case.duration)
     sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=int(case.est.get("max_iterations", 10))).solve()
     progress(f"detection: screening fit {'converged' if sol.converged else 'NOT converged'}, "
              f"{len(ivals)} intervals of {st['interval_min']:.0f} min")
-    return sol, ivals
+    return sol, emp
 
 
-def candidates(sol, ivals, st):
+def candidates(sol, emp, st):
     """Merged runs of intervals whose acceleration magnitude stands out:
     [(t0, t1, peak |a|, peak interval start, peak interval end), ...]."""
-    acc = np.array([[sol.value(f"emp[{k}].{c}") for c in "RTN"] for k in range(len(ivals))])
+    ivals = emp.intervals
+    acc = sol.values_of(emp.parameters).reshape(-1, 3)
     mag = np.linalg.norm(acc, axis=1)
     med = float(np.median(mag))
     mad = 1.4826 * float(np.median(np.abs(mag - med))) or 1e-12
@@ -88,44 +87,40 @@ class ShortArc:
     GPS constellation, start state (from the screening trajectory) and field: prepared once per
     candidate, fitted with a burn at each trial start."""
 
-    def __init__(self, sc: Scenario, traj, ta, tb, st):
-        data = weighted(sc)
+    def __init__(self, scen: Scenario, traj, ta, tb, st):
+        data = weighted(scen)
         sub = data.subset((data.t >= ta) & (data.t <= tb))
         self.ta = float(sub.t.min())
         self.arc = sub.rebased(self.ta)
         self.rot = make_rotation("iau2006", self.arc.epoch)
-        self.gps = ShiftedConstellation(sc.gps, self.ta, self.rot)
+        self.gps = ShiftedConstellation(scen.gps, self.ta, self.rot)
         self.x0 = traj.state(np.array([self.ta]))[0]
-        self.field = capped_field(sc, st["degree"])
-        self.sc, self.st = sc, st
+        self.field = capped_field(scen, st["degree"])
+        self.scen, self.st = scen, st
 
     def fit(self, start, duration, dv0):
-        """Chi-square and solution with a burn at [start, start + duration] (``duration`` 0: no burn)."""
-        case, st = self.sc.case, self.st
-        extra = []
+        """(chi-square, solution, burn) with a burn at [start, start + duration] (``duration`` 0: none)."""
+        st = self.st
+        burn = None
         if duration > 0:
-            b = FiniteBurn(start - self.ta, start - self.ta + duration, mode="dv", dv=tuple(dv0), frame="RTN",
-                           name="detected", estimated=True)
-            for i, p in enumerate(b.parameters):   # orbit-trim thrusters fire in the body x-y plane:
+            burn = FiniteBurn(start - self.ta, start - self.ta + duration, mode="dv", dv=tuple(dv0), frame="RTN",
+                              name="detected", estimated=True)
+            for i, p in enumerate(burn.parameters):   # orbit-trim thrusters fire in the body x-y plane:
                 p.sigma = st["radial_sigma"] if i == 0 else 0.1   # along- and cross-track, hardly radially
-            extra.append(b)
-        model = make_force_model(self.field, {}, self.arc.epoch, case.satellite(self.x0, self.sc.mass0_apriori),
-                                 case.path, extra=extra, rotation=self.rot)
-        apply_parameter_settings(model, {"drag.Cd": ParameterSetting(case.cd.value),
-                                         "srp.Cr": ParameterSetting(case.cr.value)}, case.path)
-        pb = Problem(model, self.x0, self.arc, gps=self.gps, kinds=("gps_code", "gps_phase"),
-                     sigma_x0=(100.0,) * 3 + (0.1,) * 3)
+        model = estimation_model(self.scen, self.x0, extra=[burn] if burn is not None else [], table=self.field,
+                                 estimate=False, epoch=self.arc.epoch, rotation=self.rot)
+        pb = Problem(model, self.x0, self.arc, gps=self.gps, kinds=GPS_KINDS, sigma_x0=(100.0,) * 3 + (0.1,) * 3)
         sol = BatchLeastSquares(pb, edit_sigma=math.inf, max_iterations=8).solve()
-        r = sol.postfit / sol.sigma
-        return float(np.sum(r ** 2)), sol
+        r = sol.postfit / sol.row_sigma
+        return float(np.sum(r ** 2)), sol, burn
 
 
-def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
+def refine(scen: Scenario, traj, cand, st, progress=lambda *a: None):
     """Start, duration and dv of one candidate with sigmas, and its verdict."""
-    case = sc.case
+    case = scen.case
     t0, t1, peak, pa, pb = cand
     # the short arc reaches ``arc_min`` of data either side: across a data gap it reaches further
-    data_t = np.unique(sc.measurements.t[np.isin(sc.measurements.kind, ("gps_code", "gps_phase"))])
+    data_t = np.unique(scen.measurements.t[np.isin(scen.measurements.kind, GPS_KINDS)])
     before, after = data_t[data_t < pa], data_t[data_t > pb]
     if not before.size or not after.size:
         return {"start_s": float("nan"), "false_alarm": True, "candidate_s": [t0, t1],
@@ -138,12 +133,12 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
                 "reason": "in a data gap: not localisable"}
     ta = max(0.0, min(pa, float(before[-1])) - st["arc_min"] * 60.0)
     tb = min(case.duration, max(pb, float(after[0])) + st["arc_min"] * 60.0)
-    short = ShortArc(sc, traj, ta, tb, st)
+    short = ShortArc(scen, traj, ta, tb, st)
     try:
-        chi0, _ = short.fit(0.0, 0.0, None)
+        chi0, _, _ = short.fit(0.0, 0.0, None)
     except Unobservable:
         chi0 = math.inf
-    mass = sc.mass0_apriori
+    mass = scen.mass0_apriori
     dv = np.array([0.0, peak * (pb - pa), 0.0])          # the peak interval holds about the whole dv
     dur = max(1.0, float(np.linalg.norm(dv)) * mass / st["thrust"])
     cache = {}
@@ -154,7 +149,7 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
             try:
                 cache[key] = short.fit(float(s), dur, tuple(dv))
             except Unobservable:
-                cache[key] = (math.inf, None)
+                cache[key] = (math.inf, None, None)
         return cache[key][0]
     starts = np.arange(pa - dur, pb, st["grid_s"])
     starts = starts[(starts > ta + 60.0) & (starts + dur < tb - 60.0)]
@@ -162,8 +157,8 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
         return {"start_s": float("nan"), "false_alarm": True, "reason": "no burn fits the candidate",
                 "candidate_s": [t0, t1]}
     best = float(min(starts, key=chi))
-    sol = cache[round(best, 3)][1]
-    dv = np.array([sol.value(f"detected.dv{i}") for i in range(3)])
+    _, sol, burn = cache[round(best, 3)]
+    dv = sol.values_of(burn.parameters)
     dur = max(1.0, float(np.linalg.norm(dv)) * mass / st["thrust"])   # the duration the fitted dv implies
     cache.clear()
     h = st["grid_s"] / 3.0
@@ -178,14 +173,13 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
         start = best - c1 / (2 * c2)
         sigma_t = float(1.0 / math.sqrt(c2))
     chi_best = chi(start)
-    sol = cache[round(float(start), 3)][1]
+    _, sol, burn = cache[round(float(start), 3)]
     # delta chi-square = 1 scaled by the fit's chi-square per degree of freedom (the weights do not
     # hold every error); still optimistic where the errors are correlated
     dof = max(1, int(np.count_nonzero(~sol.edited)) - len(sol.values) - sol.eliminated_parameters)
     sigma_t *= math.sqrt(max(1.0, chi_best / dof))
-    idx = [sol.index(f"detected.dv{i}") for i in range(3)]
-    dv = sol.values[idx]
-    cov = sol.covariance[np.ix_(idx, idx)]
+    dv = sol.values_of(burn.parameters)
+    cov = sol.covariance_of(burn.parameters)
     mag, sig = dv_magnitude(dv, cov)
     signif = mag / sig if sig > 0 else math.inf
     drop = chi0 - chi_best
@@ -200,20 +194,20 @@ def refine(sc: Scenario, traj, cand, st, progress=lambda *a: None):
     return out
 
 
-def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
+def detection(scen: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
     """Screen, refine each candidate, match to the truth burns; see the module docstring."""
     t_start = time.perf_counter()
-    st = settings(sc.case)
-    x0 = bootstrap_state(sc, progress) if x0 is None else x0
-    sol, ivals = screening(sc, x0, progress)
-    cands, background = candidates(sol, ivals, st)
-    found = [refine(sc, sol.trajectory, c, st, progress) for c in cands]
+    st = settings(scen.case)
+    x0 = bootstrap_state(scen, progress) if x0 is None else x0
+    sol, emp = screening(scen, x0, progress)
+    cands, background = candidates(sol, emp, st)
+    found = [refine(scen, sol.trajectory, c, st, progress) for c in cands]
     gaps = [d for d in found if "in_gap" in d]
     found = [d for d in found if "in_gap" not in d]
     detections = [d for d in found if not d["false_alarm"]]
     entries, matched = [], set()
     for d in detections:
-        best = min(sc.burns, key=lambda b: abs(b.start - d["start_s"]), default=None)
+        best = min(scen.burns, key=lambda b: abs(b.start - d["start_s"]), default=None)
         if best is not None and abs(best.start - d["start_s"]) < MATCH_WINDOW and best.name not in matched:
             matched.add(best.name)
             d["matched"] = best.name
@@ -225,19 +219,19 @@ def detection(sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
             entries.append(e)
         else:
             d["matched"] = None
-    missed = [b.name for b in sc.burns if b.name not in matched]
+    missed = [b.name for b in scen.burns if b.name not in matched]
     clean = [{k: v for k, v in d.items() if not k.startswith("_")} for d in found]
     unmatched = [d for d in detections if d.get("matched") is None]
     res = MethodResult("detection", sol.converged, "" if sol.converged else sol.message,
                        time.perf_counter() - t_start, entries, None, None, None,
-                       details={"candidates": clean, "hits": len(matched), "burns_count": len(sc.burns), "missed": missed,
+                       details={"candidates": clean, "hits": len(matched), "burns_count": len(scen.burns), "missed": missed,
                                 "rejected_candidates": sum(1 for d in found if d["false_alarm"]),
                                 "in_data_gaps": sorted({tuple(d["in_gap"]) for d in gaps}),
                                 "gap_candidates": len(gaps),
                                 "false_alarms": len(unmatched),
                                 "background_acceleration_nm_s2": 1e9 * background["median_acceleration"],
                                 "robust_sigma_nm_s2": 1e9 * background["robust_sigma"]})
-    progress(f"detection: {len(matched)} of {len(sc.burns)} burns found, {len(unmatched)} false alarm(s), "
+    progress(f"detection: {len(matched)} of {len(scen.burns)} burns found, {len(unmatched)} false alarm(s), "
              f"{res.details['rejected_candidates']} candidate(s) rejected, "
              f"{len(res.details['in_data_gaps'])} data gap(s) with a possible maneuver, in {res.wall_s:.1f} s")
     return res

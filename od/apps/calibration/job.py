@@ -5,10 +5,15 @@ estimation force models, the tracking, the truth error sources (``[errors]``, ea
 given) and the calibration methods to run (``scenario.methods``).  Everything that cannot be
 right -- a burn outside the arc, overlapping burns, data gaps that swallow the whole arc, an
 unknown method, a non-positive thrust -- is refused at load with the key named.
+
+>>> job = load_calibration_job()
+>>> job.case.burns[0].name, round(job.case.burns[0].duration, 1)
+('burn1', 64.3)
 """
 from __future__ import annotations
 
-import math
+import copy
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,13 +21,17 @@ import numpy as np
 
 from models.files import DATA_DIR
 from models.forces import Spacecraft
+from models.parameters import ParameterSpec
 from models.time import Epoch
 
-from ..jobs import (FORCE_SCHEMA, NUMBER, PARAMETER, JobError, ParameterSetting, SatelliteSpec, check_force_numbers,
-                    check_table, checked_name, parameter_setting, read_toml, satellite_spec)
+from ..study.folder import settings_digest
+from ..study.forces import FORCE_KEYS, PARAMETER_KEYS, SATELLITE_KEYS, SatelliteSpec, parameter_spec, satellite_spec
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_tables, checked_name, read_toml
+
+__all__ = ["DEFAULT_CALIBRATE", "METHODS", "BURN_METHODS", "BOOTSTRAP_METHODS", "ERROR_SOURCES", "SCHEMA", "PlannedBurn",
+           "CalibrationCase", "CalibrationJob", "load_calibration_job", "calibration_job"]
 
 DEFAULT_CALIBRATE = DATA_DIR / "jobs" / "default_calibrate.toml"
-FORCE_KEYS = tuple(FORCE_SCHEMA)
 #: the calibration methods, in report order: seed 001 section 3, the no-calibration baseline and the filter
 METHODS = ("telemetry", "operational", "precise", "no-calibration", "precise-ekf", "detection")
 #: the methods that calibrate given burns (the others also run on a day with no burn)
@@ -31,12 +40,18 @@ BURN_METHODS = ("telemetry", "operational", "precise", "precise-ekf")
 BOOTSTRAP_METHODS = ("precise", "no-calibration", "precise-ekf", "detection")
 DEFAULT_METHODS = ("telemetry", "operational", "precise", "no-calibration")
 
-ERROR_SCHEMA = {
-    "gps_orbit_m": (NUMBER, False), "gps_clock_ns": (NUMBER, False), "gps_error_correlation_s": (NUMBER, False),
-    "antenna_offset_m": (list, False), "attitude_deg": (NUMBER, False), "thrust_direction_deg": (NUMBER, False),
-    "ramp_s": (NUMBER, False), "timing_ms": (NUMBER, False), "mass_kg": (NUMBER, False),
-    "density_factor": (NUMBER, False), "density_correlation_h": (NUMBER, False), "efficiency_sigma": (NUMBER, False),
-    "mass_flow": (NUMBER, False),
+ERROR_KEYS = {
+    "gps_orbit_m": Key(NUMBER, minimum=0.0, maximum=100.0, unit="m"),
+    "gps_clock_ns": Key(NUMBER, minimum=0.0, maximum=1e3, unit="ns"),
+    "gps_error_correlation_s": Key(NUMBER, above=0.0, maximum=1e6, unit="s"),
+    "antenna_offset_m": Key(list, items=NUMBER, length=3, minimum=-1.0, maximum=1.0, unit="m"),
+    "attitude_deg": Key(NUMBER, minimum=0.0, maximum=10.0, unit="deg"),
+    "thrust_direction_deg": Key(NUMBER, minimum=0.0, maximum=10.0, unit="deg"),
+    "ramp_s": Key(NUMBER, minimum=0.0, maximum=100.0, unit="s"), "timing_ms": Key(NUMBER, minimum=0.0, maximum=1e4, unit="ms"),
+    "mass_kg": Key(NUMBER, minimum=0.0, maximum=1e3, unit="kg"),
+    "density_factor": Key(NUMBER, minimum=0.0, maximum=3.0),
+    "density_correlation_h": Key(NUMBER, above=0.0, maximum=1e4, unit="h"),
+    "efficiency_sigma": Key(NUMBER, minimum=0.0, maximum=0.5), "mass_flow": Key(NUMBER, minimum=0.0, maximum=0.5),
 }
 #: the error sources a budget switches one at a time (keys of [errors] that are sizes of an error)
 ERROR_SOURCES = {
@@ -49,110 +64,60 @@ ERROR_SOURCES = {
     "thruster_efficiency": ("efficiency_sigma",),
     "telemetry_mass_flow": ("mass_flow",),
 }
-
-CALIBRATION_SCHEMA = {
-    "scenario": {"name": (str, False), "epoch": (str, True), "duration_h": (NUMBER, False),
-                 "duration": (NUMBER, False), "seed": (int, False), "output_dir": (str, False),
-                 "methods": (list, False), "noise_stream": (str, False)},
-    "burns": None,
-    "thrusters": {"isp": (NUMBER, True), "offset_deg": (NUMBER, False)},
-    "telemetry": {"scale": (NUMBER, False), "previous_calibrations": (list, False)},
-    "errors": ERROR_SCHEMA,
-    "truth": FORCE_SCHEMA,
-    "estimation": {**FORCE_SCHEMA, "empirical_interval_min": (NUMBER, False), "empirical_sigma": (NUMBER, False),
-                   "cd": (PARAMETER, False), "cr": (PARAMETER, False), "dv": (dict, False),
-                   "x0_error": (list, False), "sigma_x0": (list, False), "edit_sigma": (NUMBER, False),
-                   "max_iterations": (int, False), "sigma_code": (NUMBER, False), "sigma_phase": (NUMBER, False)},
-    "baseline": {"empirical_sigma": (NUMBER, False), "empirical_interval_min": (NUMBER, False),
-                 "edit_sigma": (NUMBER, False)},
-    "operational": {"arc_h": (NUMBER, False), "sigma_position": (NUMBER, False), "dv_sigma": (NUMBER, False),
-                    "update_h": (NUMBER, False), "degree": (int, False)},
-    "detection": {"interval_min": (NUMBER, False), "empirical_sigma": (NUMBER, False), "threshold": (NUMBER, False),
-                  "min_acceleration": (NUMBER, False), "arc_min": (NUMBER, False), "thrust": (NUMBER, False),
-                  "grid_s": (NUMBER, False), "min_significance": (NUMBER, False), "min_chi2_drop": (NUMBER, False),
-                  "degree": (int, False), "radial_sigma": (NUMBER, False)},
-    "satellite": None, "tracking": None,
+ESTIMATION_KEYS = {
+    **FORCE_KEYS,
+    "empirical_interval_min": Key(NUMBER, above=0.0, maximum=1440.0, unit="min"),
+    "empirical_sigma": Key(NUMBER, above=0.0, maximum=1e-3, unit="m/s^2"),
+    "cd": Key((int, float, dict), minimum=0.0, maximum=20.0, table=PARAMETER_KEYS),
+    "cr": Key((int, float, dict), minimum=0.0, maximum=10.0, table=PARAMETER_KEYS),
+    "dv_sigma": Key(NUMBER, above=0.0, maximum=100.0, unit="m/s", doc="a-priori sigma of each RTN dv component"),
+    "x0_error": Key(list, items=NUMBER, length=6, minimum=-1e5, maximum=1e5),
+    "sigma_x0": Key(list, items=NUMBER, length=6, above=0.0, maximum=1e7, infinite=True),
+    "edit_sigma": Key(NUMBER, above=0.0, infinite=True), "max_iterations": Key(int, minimum=1, maximum=100),
+    "sigma_code": Key(NUMBER, above=0.0, maximum=100.0, unit="m"),
+    "sigma_phase": Key(NUMBER, above=0.0, maximum=1.0, unit="m"),
 }
-BURN_SCHEMA = {"start": (str, False), "start_s": (NUMBER, False), "duration": (NUMBER, True),
-               "thrust": (NUMBER, True), "direction_rtn": (list, False), "efficiency": (NUMBER, False),
-               "name": (str, False)}
-_POSITIVE = {"scenario": ("duration_h", "duration"), "thrusters": ("isp",), "telemetry": ("scale",),
-             "estimation": ("empirical_interval_min", "empirical_sigma", "edit_sigma", "max_iterations",
-                            "sigma_code", "sigma_phase"),
-             "baseline": ("empirical_sigma", "empirical_interval_min", "edit_sigma"),
-             "operational": ("arc_h", "sigma_position", "dv_sigma", "update_h", "degree"),
-             "errors": ("gps_error_correlation_s", "density_correlation_h"),
-             "detection": ("interval_min", "empirical_sigma", "threshold", "min_acceleration", "arc_min", "thrust",
-                           "grid_s", "min_significance", "min_chi2_drop", "degree", "radial_sigma")}
-_NON_NEGATIVE = {"errors": ("gps_orbit_m", "gps_clock_ns", "attitude_deg", "thrust_direction_deg", "ramp_s",
-                            "timing_ms", "mass_kg", "density_factor", "efficiency_sigma", "mass_flow")}
-
-
-def _finite_vector(v, n, where, path):
-    if not (isinstance(v, list) and len(v) == n
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
-        raise JobError(f"{path}: '{where}' must be {n} finite numbers, got {v!r}")
-    return np.asarray(v, float)
-
-
-def load_calibration_job(path=None) -> dict:
-    """Read and check a calibration job; every problem names the key.  Returns the raw tables with
-    the checked case under ``"_case"`` (a :class:`Case`)."""
-    p = Path(path) if path is not None else DEFAULT_CALIBRATE
-    return check_calibration_job(read_toml(p), p)
-
-
-def check_calibration_job(raw: dict, p) -> dict:
-    """The checks of :func:`load_calibration_job` on tables already read (``p``: where they came from)."""
-    raw = {k: v for k, v in raw.items() if not k.startswith("_")}
-    for sec, val in raw.items():
-        if sec not in CALIBRATION_SCHEMA:
-            raise JobError(f"{p}: unknown section [{sec}]; allowed: {', '.join(CALIBRATION_SCHEMA)}")
-        if sec == "burns":
-            if not isinstance(val, list) or not all(isinstance(b, dict) for b in val):
-                raise JobError(f"{p}: 'burns' must be one or more [[burns]] tables")
-            continue
-        if not isinstance(val, dict):
-            raise JobError(f"{p}: [{sec}] must be a table")
-        if CALIBRATION_SCHEMA[sec] is not None:
-            check_table(val, CALIBRATION_SCHEMA[sec], sec, p)
-    methods = raw.get("scenario", {}).get("methods", list(DEFAULT_METHODS))
-    needs_burns = isinstance(methods, list) and any(m in BURN_METHODS for m in methods)
-    for sec in ("scenario", "satellite", "burns", "thrusters", "truth", "estimation"):
-        if sec == "burns" and not needs_burns:
-            raw.setdefault("burns", [])
-        if sec not in raw:
-            raise JobError(f"{p}: missing section [{sec}]" if sec != "burns" else
-                           f"{p}: missing [[burns]] (the methods {', '.join(m for m in methods if m in BURN_METHODS)} "
-                           "calibrate given burns)")
-    for sec, keys in _POSITIVE.items():
-        for k in keys:
-            v = raw.get(sec, {}).get(k)
-            if v is not None and not (math.isfinite(v) and v > 0):
-                raise JobError(f"{p}: '{sec}.{k}' must be positive and finite, got {v!r}")
-    for sec, keys in _NON_NEGATIVE.items():
-        for k in keys:
-            v = raw.get(sec, {}).get(k)
-            if v is not None and not (math.isfinite(v) and v >= 0):
-                raise JobError(f"{p}: '{sec}.{k}' must be a finite number >= 0, got {v!r}")
-    for sec in ("truth", "estimation"):
-        check_force_numbers(raw[sec], sec, p)
-    methods = raw["scenario"].get("methods", list(DEFAULT_METHODS))
-    for m in methods:
-        if m not in METHODS:
-            raise JobError(f"{p}: 'scenario.methods': unknown method {m!r}; known: {', '.join(METHODS)}")
-    if not methods:
-        raise JobError(f"{p}: 'scenario.methods' is empty; known: {', '.join(METHODS)}")
-    if "antenna_offset_m" in raw.get("errors", {}):
-        _finite_vector(raw["errors"]["antenna_offset_m"], 3, "errors.antenna_offset_m", p)
-    checked_name(raw["scenario"].get("name", "calibration"), "scenario.name", p)
-    raw["_path"] = str(p)
-    raw["_case"] = make_case(raw)
-    return raw
+SCHEMA = {
+    "scenario": Table({"name": Key(str), "epoch": Key(str, required=True),
+                       "duration_h": Key(NUMBER, above=0.0, maximum=240.0, unit="h"),
+                       "duration": Key(NUMBER, above=0.0, maximum=864000.0, unit="s"), "seed": Key(int, minimum=0),
+                       "output_dir": Key(str), "methods": Key(list, items=str, choices=METHODS, min_length=1, unique=True),
+                       "noise_stream": Key(str)}, required=True),
+    "burns": Table({"start": Key(str), "start_s": Key(NUMBER, above=0.0, unit="s"),
+                    "duration": Key(NUMBER, required=True, above=0.0, maximum=86400.0, unit="s"),
+                    "thrust": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="N"),
+                    "direction_rtn": Key(list, items=NUMBER, length=3),
+                    "efficiency": Key(NUMBER, above=0.0, maximum=2.0), "name": Key(str)}, array=True),
+    "thrusters": Table({"isp": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="s"),
+                        "offset_deg": Key(NUMBER, minimum=0.0, below=90.0, unit="deg")}, required=True),
+    "telemetry": Table({"scale": Key(NUMBER, above=0.0, maximum=2.0),
+                        "previous_calibrations": Key(list, items=NUMBER, above=0.0, maximum=2.0, min_length=1)}),
+    "errors": Table(ERROR_KEYS),
+    "truth": Table(FORCE_KEYS, required=True),
+    "estimation": Table(ESTIMATION_KEYS, required=True),
+    "baseline": Table({"empirical_sigma": Key(NUMBER, above=0.0, maximum=1e-3, unit="m/s^2"),
+                       "empirical_interval_min": Key(NUMBER, above=0.0, maximum=1440.0, unit="min"),
+                       "edit_sigma": Key(NUMBER, above=0.0, infinite=True)}),
+    "operational": Table({"arc_h": Key(NUMBER, above=0.0, maximum=240.0, unit="h"),
+                          "sigma_position": Key(NUMBER, above=0.0, maximum=1e4, unit="m"),
+                          "dv_sigma": Key(NUMBER, above=0.0, maximum=100.0, unit="m/s"),
+                          "update_h": Key(NUMBER, above=0.0, maximum=240.0, unit="h"),
+                          "degree": Key(int, minimum=2, maximum=360)}),
+    "detection": Table({"interval_min": Key(NUMBER, above=0.0, maximum=1440.0, unit="min"),
+                        "empirical_sigma": Key(NUMBER, above=0.0, maximum=1.0, unit="m/s^2"),
+                        "threshold": Key(NUMBER, above=0.0), "min_acceleration": Key(NUMBER, above=0.0, unit="m/s^2"),
+                        "arc_min": Key(NUMBER, above=0.0, maximum=1440.0, unit="min"),
+                        "thrust": Key(NUMBER, above=0.0, maximum=1e4, unit="N"),
+                        "grid_s": Key(NUMBER, above=0.0, maximum=3600.0, unit="s"),
+                        "min_significance": Key(NUMBER, above=0.0), "min_chi2_drop": Key(NUMBER, above=0.0),
+                        "degree": Key(int, minimum=2, maximum=360), "radial_sigma": Key(NUMBER, above=0.0, unit="m/s")}),
+    "satellite": Table({k: v for k, v in SATELLITE_KEYS.items() if k != "burns"}, required=True),
+    "tracking": Table(None),
+}
 
 
 @dataclass
-class Burn:
+class PlannedBurn:
     """One burn as the job gives it: the commanded start and duration (the estimators' knowledge), the
     total thrust of the firing thrusters along their axes [N], the planned RTN direction, and the truth
     efficiency (the actual dv over the Tsiolkovsky dv of the nominal Isp)."""
@@ -169,7 +134,7 @@ class Burn:
 
 
 @dataclass
-class Case:
+class CalibrationCase:
     """The checked calibration case: arc, satellite, burns, thrusters, settings of every method."""
     path: str
     name: str
@@ -185,9 +150,9 @@ class Case:
     errors: dict
     gaps: list
     est: dict
-    cd: ParameterSetting
-    cr: ParameterSetting
-    dv: ParameterSetting
+    cd: ParameterSpec
+    cr: ParameterSpec
+    dv_sigma: float
     baseline: dict = field(default_factory=dict)
     operational: dict = field(default_factory=dict)
     detection: dict = field(default_factory=dict)
@@ -200,44 +165,72 @@ class Case:
         import zlib
         return int(seed) + 1_000_003 * (zlib.crc32(self.noise_stream.encode()) % 1_000_003)
 
-    def satellite(self, x0, mass0=None):
-        """A fresh estimation satellite (own spacecraft) from x0 with the a-priori Cd and Cr."""
+    def satellite(self, x0, mass0=None, estimate_cr: bool = True, estimate=True) -> SatelliteSpec:
+        """A fresh estimation satellite (its own spacecraft) from x0 with the a-priori Cd and Cr; Cr
+        fixed when not ``estimate_cr``, both fixed when not ``estimate``."""
         t = self.truth_sat.spacecraft
-        sc = Spacecraft(t.mass0 if mass0 is None else mass0, t.drag_area, t.srp_area, self.truth_sat.name)
-        return SatelliteSpec(self.truth_sat.name, sc, self.cd.value, self.cr.value, np.asarray(x0, float),
-                             settings={"drag.Cd": self.cd, "srp.Cr": self.cr})
+        craft = Spacecraft(t.mass0 if mass0 is None else mass0, t.drag_area, t.srp_area, self.truth_sat.name)
+        cd = self.cd if estimate else dataclasses.replace(self.cd, estimate=False)
+        cr = self.cr if (estimate and estimate_cr) else dataclasses.replace(self.cr, estimate=False)
+        return SatelliteSpec(self.truth_sat.name, craft, cd, cr, np.asarray(x0, float))
 
 
-def make_case(raw) -> Case:
-    path = raw["_path"] if "_path" in raw else "job"
-    sc = raw["scenario"]
-    epoch = Epoch(sc["epoch"], "UTC")
-    duration = float(sc.get("duration", sc.get("duration_h", 24.0) * 3600.0))
-    sat_raw = dict(raw["satellite"])
-    sat_raw.pop("burns", None)
-    truth_sat = satellite_spec(sat_raw, 0, path)
+@dataclass
+class CalibrationJob(JobBase):
+    """A checked calibration job: its tables and the case they describe."""
+    case: CalibrationCase = None
+
+    @property
+    def digest(self) -> str:
+        """The settings digest of the case (a campaign's task records carry it)."""
+        return settings_digest({k: self.raw.get(k) for k in sorted(self.raw)})
+
+
+def load_calibration_job(path=None, overrides=None) -> CalibrationJob:
+    """Read and check a calibration job (None: the embedded default); every problem names the key."""
+    p = Path(path) if path is not None else DEFAULT_CALIBRATE
+    raw = read_toml(p)
+    for key, value in (overrides or {}).items():
+        table, _, name = key.partition(".")
+        raw.setdefault(table, {})[name] = value
+    return calibration_job(raw, p)
+
+
+def calibration_job(raw: dict, p) -> CalibrationJob:
+    """The checks of :func:`load_calibration_job` on tables already read (``p``: where they came from)."""
+    raw = copy.deepcopy(raw)
+    methods = raw.get("scenario", {}).get("methods", list(DEFAULT_METHODS))
+    if isinstance(methods, list) and not any(m in BURN_METHODS for m in methods):
+        raw.setdefault("burns", [])
+    check_tables(raw, SCHEMA, p)
+    if "burns" not in raw:
+        raise JobError(f"{p}: missing [[burns]] (the methods {', '.join(m for m in methods if m in BURN_METHODS)} "
+                       "calibrate given burns)")
+    name = checked_name(raw["scenario"].get("name", "calibration"), "scenario.name", p)
+    case = make_case(raw, p)
+    return CalibrationJob(Path(p) if not isinstance(p, Path) else p, raw, name,
+                          Path(raw["scenario"].get("output_dir", "runs")), case)
+
+
+def _burns(raw, epoch, duration, path):
     burns = []
     for k, b in enumerate(raw["burns"]):
         where = f"burns[{k}]"
-        check_table(b, BURN_SCHEMA, where, path)
         if ("start" in b) == ("start_s" in b):
             raise JobError(f"{path}: give '{where}.start' (UTC) or '{where}.start_s' (s past the epoch), one of them")
         try:
             t0 = (Epoch(b["start"], "UTC") - epoch) if "start" in b else float(b["start_s"])
         except ValueError as exc:
             raise JobError(f"{path}: '{where}.start': {exc}") from None
-        dur, thrust = float(b["duration"]), float(b["thrust"])
-        for key, v in (("duration", dur), ("thrust", thrust), ("efficiency", b.get("efficiency", 1.0))):
-            if not (math.isfinite(v) and v > 0):
-                raise JobError(f"{path}: '{where}.{key}' must be positive and finite, got {v!r}")
+        dur = float(b["duration"])
         if not 0 < t0 < duration - dur:
             raise JobError(f"{path}: '{where}.start' must put the burn inside the arc (0..{duration:.0f} s), "
                            f"got {t0:.1f} s to {t0 + dur:.1f} s")
-        d = _finite_vector(b.get("direction_rtn", [0.0, 1.0, 0.0]), 3, f"{where}.direction_rtn", path)
+        d = np.asarray(b.get("direction_rtn", [0.0, 1.0, 0.0]), float)
         if not np.linalg.norm(d) > 0:
             raise JobError(f"{path}: '{where}.direction_rtn' must not be zero")
-        burns.append(Burn(b.get("name", f"burn{k + 1}"), t0, dur, thrust, d / np.linalg.norm(d),
-                          float(b.get("efficiency", 1.0))))
+        burns.append(PlannedBurn(b.get("name", f"burn{k + 1}"), t0, dur, float(b["thrust"]), d / np.linalg.norm(d),
+                                 float(b.get("efficiency", 1.0))))
     names = [b.name for b in burns]
     if len(set(names)) != len(names):
         raise JobError(f"{path}: 'burns': names must differ, got {names}")
@@ -246,42 +239,50 @@ def make_case(raw) -> Case:
         if burns[j].start < burns[i].end:
             raise JobError(f"{path}: 'burns[{j}]' ({burns[j].name}, {burns[j].start:.1f} s) overlaps 'burns[{i}]' "
                            f"({burns[i].name}, {burns[i].start:.1f}..{burns[i].end:.1f} s)")
-    burns = [burns[i] for i in order]
+    return [burns[i] for i in order]
+
+
+def make_case(raw, path) -> CalibrationCase:
+    scen = raw["scenario"]
+    try:
+        epoch = Epoch(scen["epoch"], "UTC")
+    except ValueError as exc:
+        raise JobError(f"{path}: 'scenario.epoch': {exc}") from None
+    if "duration" in scen and "duration_h" in scen:
+        raise JobError(f"{path}: give scenario.duration (s) or scenario.duration_h, not both")
+    duration = float(scen.get("duration", scen.get("duration_h", 24.0) * 3600.0))
+    truth_sat = satellite_spec(raw["satellite"], "satellite", path)
+    burns = _burns(raw, epoch, duration, path)
     gaps = _gaps(raw.get("tracking", {}).get("gaps", []), duration, path)
     th = raw["thrusters"]
-    offset = float(th.get("offset_deg", 0.0))
-    if not 0 <= offset < 90:
-        raise JobError(f"{path}: 'thrusters.offset_deg' must be within 0..90 deg, got {offset!r}")
     tel = raw.get("telemetry", {})
     scale = float(tel.get("scale", 1.0))
     prev = tel.get("previous_calibrations")
     if prev is not None:
-        if not prev or not all(isinstance(x, (int, float)) and math.isfinite(x) and x > 0 for x in prev):
-            raise JobError(f"{path}: 'telemetry.previous_calibrations' must be positive efficiencies, got {prev!r}")
         if "scale" in tel:
             raise JobError(f"{path}: give 'telemetry.scale' or 'telemetry.previous_calibrations', not both")
         scale = float(np.mean(prev))
     est = raw["estimation"]
-    methods = tuple(sc.get("methods", DEFAULT_METHODS))
-    return Case(path, sc.get("name", "calibration"), epoch, duration, int(sc.get("seed", 1)), methods, truth_sat,
-                burns, float(th["isp"]), offset, scale, dict(raw.get("errors", {})), gaps, est,
-                parameter_setting(est.get("cd"), "estimation.cd", path, 2.0),
-                parameter_setting(est.get("cr"), "estimation.cr", path, 1.0),
-                parameter_setting(est.get("dv", {"estimate": True, "sigma": 0.005}), "estimation.dv", path, 0.0),
-                dict(raw.get("baseline", {})), dict(raw.get("operational", {})), dict(raw.get("detection", {})),
-                sc.get("noise_stream", sc.get("name", "calibration")))
+    return CalibrationCase(str(path), scen.get("name", "calibration"), epoch, duration, int(scen.get("seed", 1)),
+                           tuple(scen.get("methods", DEFAULT_METHODS)), truth_sat, burns, float(th["isp"]),
+                           float(th.get("offset_deg", 0.0)), scale, dict(raw.get("errors", {})), gaps, est,
+                           parameter_spec(est.get("cd"), "estimation.cd", path, 2.0, 0.0, 20.0),
+                           parameter_spec(est.get("cr"), "estimation.cr", path, 1.0, 0.0, 10.0),
+                           float(est.get("dv_sigma", 0.005)), dict(raw.get("baseline", {})),
+                           dict(raw.get("operational", {})), dict(raw.get("detection", {})),
+                           scen.get("noise_stream", scen.get("name", "calibration")))
 
 
 def _gaps(gaps, duration, path):
     """The tracking gaps [[t0, t1], ...] s past the epoch, checked; refused when they cover the arc."""
     out = []
-    if not isinstance(gaps, list):
-        raise JobError(f"{path}: 'tracking.gaps' must be a list of [start, end] pairs (s past the epoch)")
+    Key(list).check(gaps, "tracking.gaps", path)
     for k, g in enumerate(gaps):
-        a, b = _finite_vector(g, 2, f"tracking.gaps[{k}]", path)
+        Key(list, items=NUMBER, length=2, minimum=0.0).check(g, f"tracking.gaps[{k}]", path)
+        a, b = float(g[0]), float(g[1])
         if not b > a:
             raise JobError(f"{path}: 'tracking.gaps[{k}]' must end after it starts, got {g!r}")
-        out.append((float(a), float(b)))
+        out.append((a, b))
     covered, t = sorted(out), 0.0
     for a, b in covered:
         if a > t:

@@ -1,116 +1,104 @@
-"""One calibration case end to end: the scenario, every method of the job, the report and figures.
+"""One calibration case end to end: the scenario, every method of the job as a task, the outputs.
 
-``run_case(job, seed)`` computes (no files); ``run_calibration(job)`` also writes the run folder:
-``report.json``, ``calibration.csv`` (one row per burn and method), residual reports of the precise
-and no-calibration fits (seed 001 Fig. 3), the along-track empirical accelerations without and with
-calibration (Fig. 4), the RTN orbit error around the burns (Figs. 5-6), SLR residuals (Table 1) and
-the dv error of each method.
+``calibrate_case(job, seed, runner)`` computes (no files): the scenario is built (and the bootstrap
+state fitted) once in this process; each method is a task of the study's runner, so that with two
+cores the precise calibration and the no-calibration baseline run side by side in forked workers
+that inherit the scenario (a Dask worker rebuilds it from the seed: the same truth and data).
+``write_case(folder, ...)`` writes ``report.json``, ``calibration.csv`` (one row per burn and
+method), the residual reports of the precise and no-calibration fits (seed 001 Fig. 3), the figures
+and ``report.md``.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-import multiprocessing as mp
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
-from models.files import atomic_write_text
+from models.files import atomic_write_text, write_json
 from od.estimation import write_residual_report
 
-from ..output import RunFolder, pyplot, save_figure, write_json
+from ..study import Progress, Report, Task
 from .detection import detection
-from .job import BOOTSTRAP_METHODS
-from .methods import (MethodResult, bootstrap_state, no_calibration, operational, precise, precise_ekf,
-                      telemetry)
+from .figures import plot_dv_errors, plot_empirical, plot_orbit_error, plot_slr
+from .fitting import bootstrap_state
+from .job import BOOTSTRAP_METHODS, CalibrationJob
+from .operational import operational
+from .precise import no_calibration, precise, precise_ekf
+from .results import MethodResult
 from .scenario import Scenario, make_scenario
+from .telemetry import telemetry
+
+__all__ = ["METHOD_FUNCTIONS", "run_method", "calibrate_case", "method_task", "scenario_for", "summary",
+           "write_case", "print_summary", "csv_text", "calibration_rows"]
 
 #: every calibration method by its job name
-RUNNERS = {"telemetry": telemetry, "operational": operational, "precise": precise, "no-calibration": no_calibration,
-           "precise-ekf": precise_ekf, "detection": detection}
+METHOD_FUNCTIONS = {"telemetry": telemetry, "operational": operational, "precise": precise,
+                    "no-calibration": no_calibration, "precise-ekf": precise_ekf, "detection": detection}
+#: heavier methods start first
+WEIGHT = {"precise": 3, "no-calibration": 3, "precise-ekf": 3, "detection": 3, "operational": 1, "telemetry": 0}
+
+#: the scenarios (and bootstrap states) this process built, by (job digest, seed): the tasks of a
+#: case share them, and forked workers inherit them
+_MEMO: dict = {}
 
 
-def run_method(name: str, sc: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
+def run_method(name: str, scen: Scenario, x0=None, progress=lambda *a: None) -> MethodResult:
     """Run the calibration method ``name`` on a scenario (``x0``: a bootstrap state to share)."""
-    if name not in RUNNERS:
-        raise ValueError(f"unknown calibration method {name!r}; known: {', '.join(RUNNERS)}")
-    if name in ("telemetry", "operational"):
-        return RUNNERS[name](sc, progress=progress)
-    return RUNNERS[name](sc, x0=x0, progress=progress)
+    if name not in METHOD_FUNCTIONS:
+        raise ValueError(f"unknown calibration method {name!r}; known: {', '.join(METHOD_FUNCTIONS)}")
+    return METHOD_FUNCTIONS[name](scen, x0=x0, progress=progress)
 
 
-#: what a forked helper process works on (set just before the fork; the child inherits it)
-_FORKED = {}
+def scenario_for(job: CalibrationJob, seed: int, progress=lambda *a: None) -> tuple:
+    """(scenario, bootstrap state or None) of ``job`` and ``seed``, built once per process."""
+    key = (job.digest, int(seed))
+    if key not in _MEMO:
+        scen = make_scenario(job, seed, progress)
+        x0 = bootstrap_state(scen, progress) if any(m in BOOTSTRAP_METHODS for m in job.case.methods) else None
+        _MEMO.clear()                      # one case at a time: a campaign's worker does not hoard them
+        _MEMO[key] = (scen, x0)
+    return _MEMO[key]
 
 
-def _run_forked(name):
-    """In the child: run one method on the inherited scenario; return it without the unpicklable
-    trajectory (the report needs only the solution's residual arrays)."""
-    sc, x0 = _FORKED["scenario"], _FORKED["x0"]
-    res = run_method(name, sc, x0)
+def _portable(res: MethodResult) -> MethodResult:
+    """The result without what cannot travel back from a worker (the solution's trajectory and data)."""
     sol = res.extra.get("solution")
     if sol is not None:
-        res.extra["solution"] = dataclasses.replace(sol, trajectory=None, measurements=None)
+        res.extra["solution"] = sol.without_data()
     return res
 
 
-def _parallel_ok():
-    return ((os.cpu_count() or 1) >= 2 and "fork" in mp.get_all_start_methods()
-            and os.environ.get("ODKIT_SERIAL") is None)
+def method_task(job: CalibrationJob, seed: int, method: str, quiet: bool = True, progress=None) -> MethodResult:
+    """One method on the scenario of (job, seed): the task of ``od calibrate``."""
+    say = Progress(quiet).say
+    scen, x0 = scenario_for(job, seed, say)
+    return _portable(run_method(method, scen, x0 if method in BOOTSTRAP_METHODS else None, say))
 
 
-def run_case(job: dict, seed: int | None = None, methods=None, progress=lambda *a: None, parallel=True):
-    """(scenario, {method: MethodResult}) of one case and seed; the methods share one bootstrap state.
-
-    With two or more cores, the no-calibration baseline runs in a forked helper process while the
-    precise calibration runs here (``parallel=False`` or ``ODKIT_SERIAL=1``: one after the other);
-    the results are the same either way."""
-    case = job["_case"]
+def calibrate_case(job: CalibrationJob, seed: int | None = None, runner=None, progress: Progress | None = None):
+    """(scenario, {method: MethodResult}) of one case and seed, the methods as tasks of ``runner``."""
+    from ..study import Runner
+    progress = progress or Progress(quiet=True)
+    runner = runner or Runner(serial=True)
+    seed = job.case.seed if seed is None else int(seed)
     t0 = time.perf_counter()
-    sc = make_scenario(job, seed, progress)
-    results = {}
-    x0 = None
-    names = list(methods or case.methods)
-    if any(n in BOOTSTRAP_METHODS for n in names):
-        x0 = bootstrap_state(sc, progress)
-    future, pool = None, None
-    if parallel and "no-calibration" in names and "precise" in names and _parallel_ok():
-        _FORKED.update(scenario=sc, x0=x0)
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
-        future = pool.submit(_run_forked, "no-calibration")
-    try:
-        for name in names:
-            if future is not None and name == "no-calibration":
-                continue
-            results[name] = run_method(name, sc, x0, progress)
-        if future is not None:
-            try:
-                results["no-calibration"] = future.result()
-                r = results["no-calibration"]
-                progress(f"no-calibration (helper process): {'converged' if r.converged else r.message} in "
-                         f"{r.wall_s:.1f} s")
-            except Exception as exc:           # the helper failed: run it here instead
-                progress(f"no-calibration: helper process failed ({type(exc).__name__}: {exc}); running it here")
-                results["no-calibration"] = run_method("no-calibration", sc, x0, progress)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-        _FORKED.clear()
-    results = {n: results[n] for n in names}
-    sc.timing["total_s"] = time.perf_counter() - t0
-    return sc, results
+    scen, _ = scenario_for(job, seed, progress.say)
+    names = list(job.case.methods)
+    tasks = [Task(m, method_task, (job, seed, m, progress.quiet), weight=WEIGHT.get(m, 1)) for m in names]
+    results = runner.run(tasks)
+    scen.timing["total_s"] = time.perf_counter() - t0
+    return scen, dict(zip(names, results))
 
 
-def summary(sc: Scenario, results: dict) -> dict:
-    case = sc.case
-    return {"job": case.path, "name": case.name, "epoch_utc": case.epoch.iso("UTC"), "seed": sc.seed,
+def summary(scen: Scenario, results: dict) -> dict:
+    case = scen.case
+    return {"job": case.path, "name": case.name, "epoch_utc": case.epoch.iso("UTC"), "seed": scen.seed,
             "burns": [{"name": b.name, "commanded_start_s": p.start, "commanded_duration_s": p.duration,
                        "true_start_s": b.start, "true_end_s": b.end, "true_dv_cm_s": 100 * b.dv,
                        "true_dv_rtn_cm_s": (100 * b.dv_rtn).tolist(), "efficiency": b.efficiency,
                        "fuel_kg": b.fuel, "telemetry_fuel_kg": b.fuel_telemetry}
-                      for b, p in zip(sc.burns, case.burns)],
-            "errors": {"settings": case.errors, "drawn": sc.draw.as_dict()},
-            "tracking": sc.tracking_report.as_dict(), "timing_s": sc.timing,
+                      for b, p in zip(scen.burns, case.burns)],
+            "errors": {"settings": case.errors, "drawn": scen.draw.as_dict()},
+            "tracking": scen.tracking_report.as_dict(), "timing_s": scen.timing,
             "methods": {k: v.as_dict() for k, v in results.items()}}
 
 
@@ -138,114 +126,28 @@ def csv_text(rows, columns):
     return "\n".join([",".join(columns)] + [",".join(cell(r.get(c)) for c in columns) for r in rows]) + "\n"
 
 
-def run_calibration(job: dict, progress=print, out_base=None, seed=None):
-    """Run the case and write its run folder; returns (folder, summary dict, results)."""
-    case = job["_case"]
-    sc, results = run_case(job, seed, progress=progress)
-    rep = summary(sc, results)
-    scn = job["scenario"]
-    with RunFolder(out_base or scn.get("output_dir", "runs"), case.name) as run:
-        marks = [b.start for b in case.burns]
-        for name, tag in (("precise", "precise"), ("no-calibration", "no_calibration")):
-            r = results.get(name)
-            if r is not None and "solution" in r.extra:
-                rep["methods"][name]["statistics"] = write_residual_report(
-                    r.extra["solution"], run.path, tag, f"ionosphere-free residuals, {name}", mark=marks[0] if marks else None)
-        r = results.get("precise-ekf")
+def write_case(folder, scen: Scenario, results: dict) -> dict:
+    """Write the case's outputs into ``folder``; returns the report dictionary."""
+    rep = summary(scen, results)
+    marks = [b.start for b in scen.case.burns]
+    mark = marks[0] if marks else None
+    for name, tag, title in (("precise", "precise", "ionosphere-free residuals, precise"),
+                             ("no-calibration", "no_calibration", "ionosphere-free residuals, no-calibration"),
+                             ("precise-ekf", "precise_ekf", "residuals, EKF + RTS smoother")):
+        r = results.get(name)
         if r is not None and "solution" in r.extra:
-            rep["methods"]["precise-ekf"]["statistics"] = write_residual_report(
-                r.extra["solution"], run.path, "precise_ekf", "residuals, EKF + RTS smoother", mark=marks[0] if marks else None)
-        write_json(run.path / "report.json", rep)
-        atomic_write_text(run.path / "calibration.csv", csv_text(calibration_rows(results), CSV_COLUMNS))
-        sc.measurements.to_csv(run.path / "measurements.csv")
-        fits = {k: results[k] for k in ("no-calibration", "precise") if k in results and "emp_T" in results[k].extra}
-        if fits:
-            plot_empirical(run.path / "empirical_along_track.png", fits, marks)
-            plot_orbit_error(run.path / "orbit_error_rtn.png", fits, marks)
-            plot_slr(run.path / "slr_residuals.png", fits, marks)
-        plot_dv_errors(run.path / "dv_error_by_method.png", results)
-    return run.final, rep, results
-
-
-# ------------------------------------------------------------------------------------------- figures
-
-
-
-def plot_empirical(path, fits, marks):
-    """Seed 001 Fig. 4: along-track empirical accelerations without (top) and with calibration."""
-    plt = pyplot()
-    fig, ax = plt.subplots(len(fits), 1, figsize=(9, 3 * len(fits)), sharex=True, squeeze=False)
-    for a, (label, r) in zip(ax[:, 0], fits.items()):
-        for (t0, t1), v in zip(r.extra["intervals"], r.extra["emp_T"]):
-            a.plot([t0 / 3600.0, t1 / 3600.0], [v * 1e9, v * 1e9], "b-")
-        for m in marks:
-            a.axvline(m / 3600.0, color="r", lw=0.8)
-        a.set_ylabel("along-track [nm/s^2]")
-        a.set_title(label)
-        a.grid(alpha=0.3)
-    ax[-1, 0].set_xlabel("time since epoch [h]")
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
-def plot_orbit_error(path, fits, marks):
-    """Seed 001 Figs. 5-6 (against the truth here): RTN orbit error of each fit, burns marked."""
-    plt = pyplot()
-    fig, ax = plt.subplots(len(fits), 1, figsize=(9, 3 * len(fits)), sharex=True, squeeze=False)
-    for a, (label, r) in zip(ax[:, 0], fits.items()):
-        for j, (lab, col) in enumerate((("radial", "tab:red"), ("along-track", "tab:blue"),
-                                        ("cross-track", "tab:green"))):
-            a.plot(r.extra["t"] / 3600.0, r.extra["d_rtn"][:, j] * 100, color=col, lw=0.8, label=lab)
-        for m in marks:
-            a.axvline(m / 3600.0, color="r", lw=0.8)
-        a.set_ylabel("estimate - truth [cm]")
-        a.set_title(label)
-        a.grid(alpha=0.3)
-    ax[0, 0].legend(loc="best")
-    ax[-1, 0].set_xlabel("time since epoch [h]")
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
-def plot_slr(path, fits, marks):
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    for (label, r), mk in zip(fits.items(), ("x", "o")):
-        if "slr_t" in r.extra:
-            ax.plot(r.extra["slr_t"] / 3600.0, r.extra["slr_res"] * 100, mk, ms=3,
-                    label=f"{label} (RMS {r.slr['rms_all_m'] * 100:.1f} cm)")
-    for m in marks:
-        ax.axvline(m / 3600.0, color="r", lw=0.8)
-    ax.set_yscale("symlog", linthresh=5)
-    ax.set_ylabel("SLR residual [cm]")
-    ax.set_xlabel("time since epoch [h]")
-    ax.legend(loc="best")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
-def plot_dv_errors(path, results: dict):
-    """The dv error of each method and burn, with its 1-sigma."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
-    names = [n for n, r in results.items() if r.burns]
-    for k, name in enumerate(names):
-        r: MethodResult = results[name]
-        for j, b in enumerate(r.burns):
-            if not math.isfinite(b.get("dv_cm_s", float("nan"))):
-                continue
-            sig = 100 * b["sigma_cm_s"] / b["true_dv_cm_s"]
-            ax.errorbar(k + 0.1 * j, b["error_percent"], yerr=sig, fmt="o" if not b["degraded"] else "x",
-                        color=f"C{j}", capsize=3, label=b["name"] if k == 0 else None)
-    ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xticks(range(len(names)), names)
-    ax.set_ylabel("dv error against the truth [%]")
-    ax.grid(alpha=0.3)
-    if names:
-        ax.legend(loc="best")
-    fig.tight_layout()
-    save_figure(fig, path)
+            rep["methods"][name]["statistics"] = write_residual_report(r.extra["solution"], folder, tag, title, mark=mark)
+    write_json(folder / "report.json", rep)
+    atomic_write_text(folder / "calibration.csv", csv_text(calibration_rows(results), CSV_COLUMNS))
+    scen.measurements.to_csv(folder / "measurements.csv")
+    fits = {k: results[k] for k in ("no-calibration", "precise") if k in results and "emp_T" in results[k].extra}
+    if fits:
+        plot_empirical(folder / "empirical_along_track.png", fits, marks)
+        plot_orbit_error(folder / "orbit_error_rtn.png", fits, marks)
+        plot_slr(folder / "slr_residuals.png", fits, marks)
+    plot_dv_errors(folder / "dv_error_by_method.png", results)
+    report_markdown(rep, folder).write(folder / "report.md")
+    return rep
 
 
 def print_summary(rep: dict, folder=None, out=print):
@@ -268,3 +170,28 @@ def print_summary(rep: dict, folder=None, out=print):
             out(f"  {name:>14s}{state}")
     if folder is not None:
         out(f"wrote {folder}/")
+
+
+def report_markdown(rep: dict, folder) -> Report:
+    """``report.md`` of a case: per method and burn the dv against the truth, the orbit, the SLR."""
+    r = Report(f"Maneuver calibration: {rep['name']} (seed {rep['seed']})")
+    r.para(f"Job `{rep['job']}`; epoch {rep['epoch_utc']} UTC.  True dv per burn: " + "; ".join(
+        f"{b['name']} {b['true_dv_cm_s']:.4f} cm/s (efficiency {b['efficiency']:.3f})" for b in rep["burns"]) + ".")
+    rows = []
+    for name, m in rep["methods"].items():
+        for b in m["burns"]:
+            rows.append([name, b["name"], f"{b['dv_cm_s']:.4f}", f"{b.get('sigma_cm_s', math.nan):.4f}",
+                         f"{b['error_percent']:+.3f}", "yes" if m["converged"] else "no",
+                         b.get("degraded_reason") or ("" if m["converged"] else m["message"])])
+    r.table(["method", "burn", "dv [cm/s]", "sigma [cm/s]", "error [%]", "converged", "degraded because"], rows)
+    orbits = [[name, *(f"{x * 100:.2f}" for x in m["orbit"]["rms_rtn_m"]), f"{m['orbit']['rms_3d_m'] * 100:.2f}",
+               f"{m['slr']['rms_all_m'] * 100:.2f}" if (m.get("slr") or {}).get("n") else "-"]
+              for name, m in rep["methods"].items() if (m.get("orbit") or {}).get("rms_rtn_m")]
+    if orbits:
+        r.para("Orbit minus the truth over the day, and the SLR residuals (not fitted):")
+        r.table(["method", "radial [cm]", "along [cm]", "cross [cm]", "3D [cm]", "SLR RMS [cm]"], orbits)
+    for png, alt in (("dv_error_by_method.png", "dv error by method"), ("empirical_along_track.png", "empirical"),
+                     ("orbit_error_rtn.png", "orbit error"), ("slr_residuals.png", "SLR residuals")):
+        if (folder / png).exists():
+            r.figure(png, alt)
+    return r

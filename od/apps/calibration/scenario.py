@@ -34,8 +34,8 @@ from models.forces import Drag, FiniteBurn
 from models.frames import make_rotation
 from models.propagation import Propagator
 
-from ..jobs import make_force_model
-from .job import FORCE_KEYS, Case
+from ..study.forces import FORCE_KEYS, build_force_model
+from .job import CalibrationCase, CalibrationJob
 
 
 def small_rotation(rng, sigma_deg):
@@ -85,7 +85,7 @@ class ErrorDraw:
                           for b in self.burns]}
 
 
-def draw_errors(case: Case, seed: int) -> ErrorDraw:
+def draw_errors(case: CalibrationCase, seed: int) -> ErrorDraw:
     """The error realisation of ``seed``: its own random stream, independent of the tracking noise."""
     e = case.errors
     rng = np.random.default_rng([case.stream_seed(seed), 20040929])
@@ -105,7 +105,7 @@ def draw_errors(case: Case, seed: int) -> ErrorDraw:
     return draw
 
 
-def as_fired(case: Case, plan, d):
+def as_fired(case: CalibrationCase, plan, d):
     """(start, end, RTN direction, effective Isp) of the burn ``plan`` as it really fired with the
     errors ``d``: the effective Isp folds in the efficiency and the thrusters' offset, so that the
     fuel flow F_eff / (Isp_eff g0) stays thrust / (Isp g0)."""
@@ -113,7 +113,7 @@ def as_fired(case: Case, plan, d):
             case.isp * d["efficiency"] * math.cos(math.radians(case.offset_deg)))
 
 
-def truth_burns(case: Case, draw: ErrorDraw, spacecraft):
+def truth_burns(case: CalibrationCase, draw: ErrorDraw, spacecraft):
     """The truth model's burns: thrust-mode segments (ramps as four-step staircases) with mass flow."""
     comps = []
     ramp = case.errors.get("ramp_s", 0.0)
@@ -138,7 +138,7 @@ def truth_burns(case: Case, draw: ErrorDraw, spacecraft):
 @dataclass
 class Scenario:
     """The truth and the data of one seed: what every calibration method is given (and judged by)."""
-    case: Case
+    case: CalibrationCase
     seed: int
     rotation: object
     truth: object                        #: the truth trajectory
@@ -156,9 +156,9 @@ class Scenario:
         return {k: v for k, v in self.case.est.items() if k in FORCE_KEYS}
 
 
-def tracking_table(case: Case, job: dict, draw: ErrorDraw) -> dict:
+def tracking_table(case: CalibrationCase, job: CalibrationJob, draw: ErrorDraw) -> dict:
     """The job's [tracking] with the truth error sources laid over it."""
-    tr = copy.deepcopy(dict(job.get("tracking", {})))
+    tr = copy.deepcopy(dict(job.raw.get("tracking", {})))
     gps = tr.setdefault("gps", {})
     e = case.errors
     if np.any(draw.antenna):
@@ -174,9 +174,9 @@ def tracking_table(case: Case, job: dict, draw: ErrorDraw) -> dict:
     return tr
 
 
-def make_scenario(job: dict, seed: int | None = None, progress=lambda *a: None) -> Scenario:
+def make_scenario(job: CalibrationJob, seed: int | None = None, progress=lambda *a: None) -> Scenario:
     """Draw the errors, propagate the truth with its burns, simulate the tracking."""
-    case: Case = job["_case"]
+    case = job.case
     seed = case.seed if seed is None else int(seed)
     timing = {}
     rotation = make_rotation("iau2006", case.epoch)
@@ -185,8 +185,8 @@ def make_scenario(job: dict, seed: int | None = None, progress=lambda *a: None) 
     sc = truth_sat.spacecraft
     sc.burns, sc._flows = [], None
     burns = truth_burns(case, draw, sc)
-    model = make_force_model(job["truth"], {}, case.epoch, truth_sat, case.path, extra=burns, rotation=rotation,
-                             days=case.duration / 86400.0 + 1.0)
+    model = build_force_model(job.raw["truth"], epoch=case.epoch, satellite=truth_sat, extra=burns, rotation=rotation,
+                              days=case.duration / 86400.0 + 1.0, path=case.path, where="truth")
     if draw.density is not None:
         drag = model.component(Drag)
         if drag is not None:

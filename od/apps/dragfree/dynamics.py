@@ -19,9 +19,9 @@ with f_drag,T < 0 the along-track drag, so both laws pull the outer satellite to
 position x = (x_R, x_T, x_N) is measured in the outer satellite's RTN frame, and x' is its rate
 in that rotating frame.
 
-Integration (§4.5): Runge-Kutta-Fehlberg 4(5), 5th-order solution, fixed steps of 0.5 s while
-coasting and 20 ms while any thruster fires, each step shortened to land exactly on the next
-predicted switch.
+Integration (§4.5): Runge-Kutta-Fehlberg 4(5), 5th-order solution (the toolkit's tableau,
+:data:`models.propagation.tableaux.RKF45_A`), fixed steps of 0.5 s while coasting and 20 ms while
+any thruster fires, each step shortened to land exactly on the next predicted switch.
 
 The along-track controller is §4.6's steps 1-15:
 
@@ -57,8 +57,10 @@ import numpy as np
 
 from models.atmosphere.jacchia import density_of
 from models.compiled import kernel_jit
+from models.forces.drag import drag_physics
 from models.frames import geodetic_point, rtn_rows
 from models.gravity import field_acceleration
+from models.propagation.tableaux import RKF45_A, RKF45_B5, RKF45_C
 
 # ----------------------------------------------------------------------------- parameter vector
 P_GM, P_RE, P_THETA0, P_OMEGA, P_CDA, P_F_AT, P_F_LAT, P_MDOT_AT, P_MDOT_LAT = range(9)
@@ -151,7 +153,8 @@ def density_at(t, r, par, sw, sun, u):
 def rhs(t, y, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, dy, diag, wk, R):
     """Derivative of y = [r_pm, v_pm, eps, eps_dot] (eqs. 4.4, 4.6).  ``thr``: thrust acceleration
     (R, T, N) [m/s^2]; ``diag`` receives the outer satellite's drag (R, T, N), density and height.
-    ``wk`` (24,) and ``R`` (3, 3): scratch space."""
+    ``wk`` (36,) and ``R`` (3, 3): scratch space.  The drag is the force model's term
+    (:func:`models.forces.drag.drag_physics`) in the atmosphere turning about the GCRF z axis."""
     th = par[P_THETA0] + par[P_OMEGA] * t
     c, s = math.cos(th), math.sin(th)
     r_pm = y[0:3]
@@ -165,14 +168,13 @@ def rhs(t, y, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, dy, diag
     _gravity_gcrf(r_pm, c, s, par, N, M, off, rec, ca, g_pm, wk[12:15])
     _gravity_gcrf(r_om, c, s, par, N, M, off, rec, ca, g_om, wk[12:15])
     rho, h = density_at(t, r_om, par, sw, sun, wk[15:18])
-    w = par[P_OMEGA]
-    vr0 = v_om[0] + w * r_om[1]
-    vr1 = v_om[1] - w * r_om[0]
-    vr2 = v_om[2]
-    vmag = math.sqrt(vr0 * vr0 + vr1 * vr1 + vr2 * vr2)
-    k = -0.5 * par[P_CDA] / mass * rho * vmag
     drag = wk[18:21]
-    drag[0], drag[1], drag[2] = k * vr0, k * vr1, k * vr2
+    drag[:] = 0.0
+    Mz = wk[24:33].reshape((3, 3))                    # the Earth's rotation about z: its third row is z
+    Mz[:] = 0.0
+    Mz[2, 2] = 1.0
+    drag_physics(rho, wk[15:18], r_om, v_om, Mz, par[P_OMEGA], par[P_CDA], 1.0, mass, False, drag, R, R,
+                 wk[21:24].reshape((3, 1)))
     rtn_rows(r_om, v_om, R)
     d_r = drag[0] * R[0, 0] + drag[1] * R[0, 1] + drag[2] * R[0, 2]
     d_t = drag[0] * R[1, 0] + drag[1] * R[1, 1] + drag[2] * R[1, 2]
@@ -190,37 +192,27 @@ def rhs(t, y, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, dy, diag
     diag[0], diag[1], diag[2], diag[3], diag[4] = d_r, d_t, d_n, rho, h
 
 
-# Runge-Kutta-Fehlberg 4(5) (Fehlberg 1969), 5th-order solution
-_FA = np.array([[0.0, 0.0, 0.0, 0.0, 0.0],
-                [1 / 4, 0.0, 0.0, 0.0, 0.0],
-                [3 / 32, 9 / 32, 0.0, 0.0, 0.0],
-                [1932 / 2197, -7200 / 2197, 7296 / 2197, 0.0, 0.0],
-                [439 / 216, -8.0, 3680 / 513, -845 / 4104, 0.0],
-                [-8 / 27, 2.0, -3544 / 2565, 1859 / 4104, -11 / 40]])
-_FC = np.array([0.0, 1 / 4, 3 / 8, 12 / 13, 1.0, 1 / 2])
-_FB5 = np.array([16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55])
-
-
 @kernel_jit
-def rkf45_step(t, y, h, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, out, diag):
-    """One RKF4(5) step of :func:`rhs` (thrust and attitude held over the step); ``diag`` at its start."""
+def relative_step(t, y, h, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, out, diag):
+    """One step of :func:`rhs` with the toolkit's RKF4(5) tableau (thrust and attitude held over the
+    step); ``diag`` at its start."""
     K = np.empty((6, 12))
     yt = np.empty(12)
     dg = np.empty(5)
-    wk = np.empty(24)
+    wk = np.empty(36)
     R = np.empty((3, 3))
     rhs(t, y, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, K[0], diag, wk, R)
     for st in range(1, 6):
         for i in range(12):
             acc = 0.0
             for j in range(st):
-                acc += _FA[st, j] * K[j, i]
+                acc += RKF45_A[st, j] * K[j, i]
             yt[i] = y[i] + h * acc
-        rhs(t + _FC[st] * h, yt, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, K[st], dg, wk, R)
+        rhs(t + RKF45_C[st] * h, yt, par, N, M, off, rec, ca, sw, sun, thr, alpha, beta, mass, K[st], dg, wk, R)
     for i in range(12):
         acc = 0.0
         for j in range(6):
-            acc += _FB5[j] * K[j, i]
+            acc += RKF45_B5[j] * K[j, i]
         out[i] = y[i] + h * acc
 
 
@@ -387,11 +379,11 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
                 ctl[C_FIRINGS_FORE] += 1.0
         # ---- radial (axis 0) and cross-track (axis 2) deadbands
         for ax in (0, 2):
-            sc = C_SIGN_R if ax == 0 else C_SIGN_N
+            sign = C_SIGN_R if ax == 0 else C_SIGN_N
             tc = C_T_OFF_R if ax == 0 else C_T_OFF_N
-            if ctl[sc] != 0.0 and t >= ctl[tc] - tol:
-                ctl[sc] = 0.0                                   # the firing's fuel was counted at its start
-            if ctl[sc] == 0.0 and abs(x[ax]) >= par[P_LAT_DB] and x[ax] * x[3 + ax] > 0.0:
+            if ctl[sign] != 0.0 and t >= ctl[tc] - tol:
+                ctl[sign] = 0.0                                   # the firing's fuel was counted at its start
+            if ctl[sign] == 0.0 and abs(x[ax]) >= par[P_LAT_DB] and x[ax] * x[3 + ax] > 0.0:
                 a_l = par[P_F_LAT] / mass
                 side = 1.0 if x[ax] > 0.0 else -1.0
                 ce = C_LAT_END_R if ax == 0 else C_LAT_END_N
@@ -404,7 +396,7 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
                     a_dist = (ctl[cv] + abs(x[3 + ax])) / (t - ctl[ce])
                     v_in = min(math.sqrt(2.0 * a_dist * (abs(x[ax]) + 0.5 * par[P_LAT_DB])), 1e-3)
                 dur = (abs(x[3 + ax]) + v_in) / a_l
-                ctl[sc] = side                                   # eps'' = -f: push the satellite towards the ball
+                ctl[sign] = side                                   # eps'' = -f: push the satellite towards the ball
                 ctl[tc] = t + dur
                 ctl[ce] = t + dur
                 ctl[cs] = side
@@ -454,7 +446,7 @@ def simulate_chunk(t, t_end, y, ctl, par, N, M, off, rec, ca, sw, sun, record, r
             h = t_ev - t
         if h < tol:
             h = tol
-        rkf45_step(t, y, h, par, N, M, off, rec, ca, sw, sun, thr, ctl[C_ALPHA], ctl[C_BETA], mass, ynew, diag)
+        relative_step(t, y, h, par, N, M, off, rec, ca, sw, sun, thr, ctl[C_ALPHA], ctl[C_BETA], mass, ynew, diag)
         if not math.isfinite(diag[3]):
             ctl[C_STATUS] = STATUS_DENSITY
             break

@@ -19,10 +19,9 @@ import numpy as np
 from models.files import write_json
 from models.gravity import load_field
 
-from ..output import RunFolder
-from ..parallel import run_tasks
+from ..study import Task
 from . import dynamics as D
-from .simulation import DragFreeSimulation, Environment, orbit_figures, orbit_period, sun_table, weather_table
+from .simulation import CaseInputs, DragFreeSimulation, orbit_results, orbit_period, sun_table, weather_table
 from .tables import STUDY
 
 @functools.lru_cache(maxsize=4)
@@ -31,19 +30,19 @@ def _field(name, degree, gm, radius):
     return load_field(name, degree).with_constants(gm, radius)
 
 
-def environment(job, act, span_s: float) -> Environment:
+def case_inputs(job, act, span_s: float) -> CaseInputs:
     import erfa
     f = _field(job.gravity, job.degree, job.gm, job.radius)
     j1, j2 = act.epoch.jd("UTC")
-    return Environment(act.epoch, f.gm, f.radius, f.degree, f.order, f.tables, float(erfa.gmst82(j1, j2)), job.omega,
+    return CaseInputs(act.epoch, f.gm, f.radius, f.degree, f.order, f.tables, float(erfa.gmst82(j1, j2)), job.omega,
                        sun_table(act, span_s), weather_table(act, span_s))
 
 
 def simulation(job, case, span_s: float, compiled: bool = True) -> DragFreeSimulation:
-    return DragFreeSimulation(environment(job, case.activity, span_s), case.physical, job.r0, job.v0, compiled)
+    return DragFreeSimulation(case_inputs(job, case.activity, span_s), case.physical, job.r0, job.v0, compiled)
 
 
-def run_case(job, case, progress=None) -> dict:
+def simulate_case(job, case, progress=None) -> dict:
     """One case over ``case.orbits`` revolutions: the Table 4.6/4.7 figures of its first ``job.orbits``,
     its excursion and attitude ranges, and the records for the figures."""
     P = orbit_period(job.gm, job.r0, job.v0)
@@ -53,7 +52,7 @@ def run_case(job, case, progress=None) -> dict:
     out = sim.run(span, progress=progress)
     seconds = time.perf_counter() - t0
     st = out["steps"]
-    fig = orbit_figures(out["cycles"], out["lateral"], 0.0, job.orbits * P, sim.mdot)
+    res = orbit_results(out["cycles"], out["lateral"], 0.0, job.orbits * P, sim.mdot)
     one = st[:, 0] < job.orbits * P
     s1 = st[one]
     cols = {c: i for i, c in enumerate(D.REC_COLUMNS)}
@@ -64,7 +63,7 @@ def run_case(job, case, progress=None) -> dict:
 
     # the attitude after the start-up transient (the study's figures settle within the first minutes)
     settled = s1[s1[:, 0] > 600.0] if s1.shape[0] else s1
-    fig.update({
+    res.update({
         "case": case.key, "activity": case.activity.name, "fuel": case.fuel, "variant": case.variant,
         "mass_kg": case.physical.mass, "revolution_s": P, "seconds": seconds,
         "seconds_per_orbit": seconds / case.orbits,
@@ -80,13 +79,13 @@ def run_case(job, case, progress=None) -> dict:
         "mean_x_t_mm": float(_time_mean(s1[:, 0], s1[:, cols["x_t"]]) * 1e3) if s1.shape[0] > 1 else math.nan,
         "totals": sim.totals(),
     })
-    fig["six_month_kg"] = fig.get("fuel_kg", math.nan) * job.revolutions_six_months
+    res["six_month_kg"] = res.get("fuel_kg", math.nan) * job.revolutions_six_months
     lat = out["lateral"]
     for ax, name in ((0, "radial"), (2, "cross")):
         t = lat[lat[:, 1] == ax, 0] if lat.size else np.empty(0)
-        fig[f"{name}_interval_s"] = ([float(np.median(np.diff(t))), float(np.percentile(np.diff(t), 10)),
+        res[f"{name}_interval_s"] = ([float(np.median(np.diff(t))), float(np.percentile(np.diff(t), 10)),
                                       float(np.percentile(np.diff(t), 90))] if t.size > 2 else None)
-    return {"figures": fig, "steps": st, "cycles": out["cycles"], "lateral": out["lateral"]}
+    return {"results": res, "steps": st, "cycles": out["cycles"], "lateral": out["lateral"]}
 
 
 def _time_mean(t, x):
@@ -103,7 +102,7 @@ def run_mission(job, act, progress=None) -> dict:
     from dataclasses import replace
     phys = replace(job.physical, mass=job.mission["start_mass"], xdot_off=job.turn_off_schedule(act, job.mission["start_mass"]),
                    adaptive=job.mission["switch"] == "adaptive")
-    sim = DragFreeSimulation(environment(job, act, span), phys, job.r0, job.v0)
+    sim = DragFreeSimulation(case_inputs(job, act, span), phys, job.r0, job.v0)
     seg = job.mission["segment_days"] * 86400.0
     rows = []
     t0 = time.perf_counter()
@@ -140,85 +139,70 @@ def run_mission(job, act, progress=None) -> dict:
 
 
 def _case_task(job, case, progress=None):
-    return run_case(job, case, progress)
+    """One case (a task): its results and records."""
+    return simulate_case(job, case)
 
 
 def _mission_task(job, act, progress=None):
-    return run_mission(job, act, progress)
+    """One activity's six-month mission (a task); ``progress`` in simulated days."""
+    return run_mission(job, act, (lambda t: progress(t / 86400.0)) if progress is not None else None)
 
 
-def run_all(job, folder: Path, mission: bool = False, quiet: bool = True) -> dict:
-    """Every case of the job (constant switch, adaptive switch, the law-off case), the mission when
-    asked, the figures and the report, into ``folder``."""
-    from . import figures, report
+def _cases(job):
     cases = job.cases("constant")
     if job.adaptive:
         cases += job.cases("adaptive")
     if job.law_off["enabled"]:
         cases.append(job.law_off_case())
+    return cases
+
+
+def dragfree_stage(job, ctx) -> dict:
+    """Every case of the job (constant switch, adaptive switch, the law-off case), the mission when
+    asked, as tasks of the study's runner; the figures, ``results.json`` and ``report.md``."""
+    from . import figures, report
+    cases = _cases(job)
     t0 = time.perf_counter()
-    bar = None
-    if not quiet:
-        from tqdm import tqdm
-        bar = tqdm(total=len(cases), desc="dragfree cases", leave=False)
-    results = []
-    for k in range(0, len(cases), max(job.workers, 1)):
-        chunk = cases[k:k + max(job.workers, 1)]
-        results += run_tasks([(c.key, _case_task, (job, c)) for c in chunk], job.workers)
-        if bar is not None:
-            bar.update(len(chunk))
-    if bar is not None:
-        bar.close()
+    results = ctx.runner.run([Task(c.key, _case_task, (job, c)) for c in cases], ctx.progress, unit="case",
+                             desc="dragfree cases")
     wall_cases = time.perf_counter() - t0
+    folder = ctx.path
     (folder / "cases").mkdir(exist_ok=True)
     for c, r in zip(cases, results):
         np.savez_compressed(folder / "cases" / f"{c.key}.npz", steps=r["steps"], cycles=r["cycles"], lateral=r["lateral"],
                             step_columns=np.array(D.REC_COLUMNS), cycle_columns=np.array(D.CYCLE_COLUMNS),
                             lateral_columns=np.array(D.LATERAL_COLUMNS))
-    summary = {"job": str(job.path), "cases": {c.key: r["figures"] for c, r in zip(cases, results)},
-               "seconds_cases": wall_cases, "study": STUDY, "density_band": figures.density_band(job)}
-    if mission:
+    summary = {"job": str(job.path), "cases": {c.key: r["results"] for c, r in zip(cases, results)},
+               "seconds_cases": wall_cases, "workers": ctx.runner.used_workers, "study": STUDY,
+               "density_band": figures.density_band(job)}
+    if job.mission["enabled"]:
         t1 = time.perf_counter()
-        mbar = None
-        if not quiet:
-            from tqdm import tqdm
-            P = orbit_period(job.gm, job.r0, job.v0)
-            mbar = tqdm(total=round(job.mission["revolutions"] * P / 86400.0, 1), unit="day", desc="dragfree mission",
-                        leave=False)
-
-        def prog(t):
-            if mbar is not None:
-                mbar.n = round(t / 86400.0, 1)
-                mbar.refresh()
-        res = run_tasks([(f"mission {a.name}", _mission_task, (job, a)) for a in job.activities], job.workers, prog)
-        if mbar is not None:
-            mbar.close()
+        days = job.mission["revolutions"] * orbit_period(job.gm, job.r0, job.v0) / 86400.0
+        res = ctx.runner.run([Task(f"mission {a.name}", _mission_task, (job, a), size=days) for a in job.activities],
+                             ctx.progress, unit="day", desc="dragfree mission")
         summary["mission"] = {r["activity"]: r for r in res}
         summary["seconds_mission"] = time.perf_counter() - t1
     figures.all_figures(job, summary, {c.key: r for c, r in zip(cases, results)}, folder)
     write_json(folder / "results.json", summary)
     report.write_report(job, summary, folder)
-    return summary
+    return {"cases": {k: {kk: f.get(kk) for kk in ("fuel_kg", "firings", "message", "status")}
+                      for k, f in summary["cases"].items()}, "seconds_cases": wall_cases,
+            "mission": {k: {kk: m.get(kk) for kk in ("fuel_kg", "message", "status")}
+                        for k, m in summary.get("mission", {}).items()}, "seconds_mission": summary.get("seconds_mission")}
 
 
-def main(args) -> int:
-    from .job import load_dragfree_job
-    job = load_dragfree_job(args.job)
-    mission = bool(args.mission or job.mission["enabled"])
-    base = Path(args.output) if args.output else job.output_dir
-    with RunFolder(base, job.name) as run:
-        summary = run_all(job, run.path, mission=mission, quiet=args.quiet)
-    failed = {k: f["message"] for k, f in summary["cases"].items() if f.get("message")}
+def dragfree_summary(job, folder) -> int:
+    r = folder.results("dragfree")
+    failed = {k: f["message"] for k, f in r["cases"].items() if f.get("message")}
     for k, m in failed.items():
         print(f"od dragfree: case {k}: {m}", file=sys.stderr)
-    for k, m in summary.get("mission", {}).items():
+    for k, m in r["mission"].items():
         if m.get("message"):
             print(f"od dragfree: mission {k}: {m['message']}", file=sys.stderr)
-    print(f"od dragfree: {len(summary['cases'])} cases in {summary['seconds_cases']:.1f} s"
-          + (f", mission in {summary['seconds_mission']:.0f} s" if "mission" in summary else "")
-          + f" -> {run.final}")
-    print(f"report: {run.final / 'report.md'}")
-    return 1 if failed or any(m.get("message") for m in summary.get("mission", {}).values()) else 0
+    print(f"od dragfree: {len(r['cases'])} cases in {r['seconds_cases']:.1f} s"
+          + (f", mission in {r['seconds_mission']:.0f} s" if r["mission"] else "") + f" -> {folder.path}")
+    print(f"report: {folder.path / 'report.md'}")
+    return 1 if failed or any(m.get("message") for m in r["mission"].values()) else 0
 
 
 def load_results(folder) -> dict:

@@ -46,7 +46,7 @@ class Physical:
 
 
 @dataclass
-class Environment:
+class CaseInputs:
     """Gravity tables, Earth rotation, the epoch, the Sun and the space weather of a case."""
     epoch: Epoch
     gm: float
@@ -70,8 +70,8 @@ class DragFreeSimulation:
     ``run(duration)`` advances by ``duration`` seconds and returns that span's records; the state,
     the controller and the mass carry over to the next call."""
 
-    def __init__(self, env: Environment, phys: Physical, r0, v0, compiled: bool = True):
-        self.env, self.phys = env, phys
+    def __init__(self, inputs: CaseInputs, phys: Physical, r0, v0, compiled: bool = True):
+        self.inputs, self.phys = inputs, phys
         self.fn = D.simulate_chunk if compiled else D.simulate_chunk.py_func
         self.par = self._parameters()
         r0, v0 = np.asarray(r0, float), np.asarray(v0, float)
@@ -95,7 +95,7 @@ class DragFreeSimulation:
         return self.phys.thrust_along / (G0 * self.phys.isp)
 
     def _parameters(self):
-        e, p = self.env, self.phys
+        e, p = self.inputs, self.phys
         par = np.zeros(D.N_PAR)
         par[D.P_GM], par[D.P_RE], par[D.P_THETA0], par[D.P_OMEGA] = e.gm, e.radius, e.theta0, e.omega
         par[D.P_CDA] = p.cd * p.area
@@ -117,8 +117,8 @@ class DragFreeSimulation:
     def run(self, duration: float, record: bool = True, chunk: float = 1000.0, progress=None) -> dict:
         """Advance ``duration`` seconds; returns {"steps", "cycles", "lateral"} arrays for the span (steps
         only when ``record``) and the controller's totals at its end."""
-        N, M = self.env.degree, self.env.order
-        off, rec, ca = self.env.tables[:3]
+        N, M = self.inputs.degree, self.inputs.order
+        off, rec, ca = self.inputs.tables[:3]
         t_stop = self.t + float(duration)
         parts = {"steps": [], "cycles": [], "lateral": []}
         while self.t < t_stop - 1e-9 and self.ctl[D.C_STATUS] == D.STATUS_OK:
@@ -130,8 +130,8 @@ class DragFreeSimulation:
             cyc_out = np.empty((n_cyc, len(D.CYCLE_COLUMNS)))
             lat_out = np.empty((int(span / self.phys.h_coast) + 10, len(D.LATERAL_COLUMNS)))
             counts = np.zeros(3)
-            self.t = self.fn(self.t, t1, self.y, self.ctl, self.par, N, M, off, rec, ca, self.env.weather,
-                             self.env.sun, record, rec_out, cyc_out, lat_out, counts)
+            self.t = self.fn(self.t, t1, self.y, self.ctl, self.par, N, M, off, rec, ca, self.inputs.weather,
+                             self.inputs.sun, record, rec_out, cyc_out, lat_out, counts)
             parts["steps"].append(rec_out[:int(counts[0])].copy())
             parts["cycles"].append(cyc_out[:int(counts[1])].copy())
             parts["lateral"].append(lat_out[:int(counts[2])].copy())
@@ -180,7 +180,7 @@ def orbit_period(gm, r0, v0):
     return 2.0 * math.pi * math.sqrt(a ** 3 / gm)
 
 
-def orbit_figures(cycles, lateral, t0, t1, mdot) -> dict:
+def orbit_results(cycles, lateral, t0, t1, mdot) -> dict:
     """Table 4.6/4.7 rows for the along-track firings that start within [t0, t1)."""
     c = cycles[(cycles[:, 0] >= t0) & (cycles[:, 0] < t1)]
     lat = lateral[(lateral[:, 0] >= t0) & (lateral[:, 0] < t1)] if lateral.size else lateral

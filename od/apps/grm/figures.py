@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..output import pyplot, save_figure
+from ..study.figures import pyplot, save_figure
 
 DAY = 86400.0
 
@@ -30,15 +30,15 @@ def series(ax, job, t, y, label=None, color="C0"):
     ax.plot(t[k] / DAY, y[k], color=color, lw=0.8, label=label)
 
 
-def truth_figures(job, trajs, folder):
-    """The deviation of each truth orbit from its Table 2.3 Encke reference (radial and along-track, in
-    the reference's frame) and the separation of the pair."""
-    from .truth import reference_deviation
+def truth_figures(job, trajs, deviations, folder):
+    """The deviation of each truth orbit from its Table 2.3 Encke reference (``deviations``: radial,
+    along-track, cross-track in the reference's frame [m], one array per satellite) and the separation
+    of the pair."""
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     t = trajs[0].t
-    for k, tr in enumerate(trajs):
-        d = reference_deviation(job, k, tr) / 1e3
+    for k, dev in enumerate(deviations):
+        d = dev / 1e3
         series(axes[0], job, t, d[:, 0], job.satellites[k].name, f"C{k}")
         series(axes[1], job, t, d[:, 1], job.satellites[k].name, f"C{k}")
     axes[0].set_ylabel("radial from reference [km]")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.constants import earth_constants
+from models.constants import constant_sets, earth_constants
 from models.files import DATA_DIR
 from models.forces import EarthGravity, ForceModel
 from models.frames import ConstantRateRotation
@@ -24,7 +24,7 @@ from models.propagation.multistep import check_corrector
 from models.propagation import Propagator
 from models.time import Epoch
 
-from ..jobs import NUMBER, JobError, check_table, checked_name, number_list, read_study_job
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables, number_list
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
@@ -32,27 +32,48 @@ RATE_SPAN = 8.0           #: s, integration time of the range-rates the recovery
 STAGES = ("truth", "nominal", "sst", "recovery")
 MISSION = {"radial": 100.0, "along": 300.0, "cross": 300.0}    #: m, GRM gravity-mission requirement (3 sigma)
 
-FIELD_KEYS = {"gravity": (str, True), "degree": (int, True), "synthetic": (bool, False), "seed": (int, False),
-              "constants": (str, True), "rescale": (bool, False)}
+FIELD_KEYS = {"gravity": Key(str, required=True), "degree": Key(int, required=True, minimum=2, maximum=2190),
+              "synthetic": Key(bool), "seed": Key(int, minimum=0), "constants": Key(str, required=True,
+                                                                              choices=constant_sets()),
+              "rescale": Key(bool)}
 SCHEMA = {
-    "study": {"name": (str, False), "epoch": (str, True), "duration_days": (NUMBER, True),
-              "repeat_s": (NUMBER, False), "step": (NUMBER, False), "order": (int, False),
-              "corrector": (str, False), "output_dir": (str, False), "oem": (bool, False), "workers": (int, False)},
-    "truth": FIELD_KEYS,
-    "nominal": dict(FIELD_KEYS, resonant_orders=(list, False), zonals=(list, False), observation_step=(NUMBER, False),
-                    step=(NUMBER, False), max_iterations=(int, False), arc_days=(list, False),
-                    compare_without_resonant=(bool, False)),
-    "sst": {"noise_um_s": (NUMBER, False), "seed": (int, False)},
-    "recovery": {"degree": (int, False), "resonant": (bool, False), "observation_step": (NUMBER, False),
-                 "step": (NUMBER, False), "state_sigma_m": (NUMBER, False), "iterations": (int, False),
-                 "arc_days": (NUMBER, False), "omission_um_s": (NUMBER, False),
-                 "kaula_factor": (NUMBER, False)},
-    "satellites": None,
+    "study": Table({"name": Key(str), "epoch": Key(str, required=True),
+                    "duration_days": Key(NUMBER, required=True, above=0.0, maximum=400.0, unit="days"),
+                    "repeat_s": Key(NUMBER, above=0.0, unit="s"), "step": Key(NUMBER, above=0.0, maximum=60.0, unit="s"),
+                    "order": Key(int, minimum=2, maximum=16), "corrector": Key(str, choices=("pece", "pec")),
+                    "output_dir": Key(str), "oem": Key(bool)}, required=True),
+    "truth": Table(FIELD_KEYS, required=True),
+    "nominal": Table({**FIELD_KEYS, "resonant_orders": Key(list, items=int, minimum=1, maximum=300, unique=True),
+                      "zonals": Key(list, items=int, minimum=2, maximum=300, unique=True),
+                      "observation_step": Key(NUMBER, above=0.0, unit="s"), "step": Key(NUMBER, above=0.0, maximum=30.0,
+                                                                                         unit="s"),
+                      "max_iterations": Key(int, minimum=1, maximum=100),
+                      "arc_days": Key(list, items=NUMBER, above=0.0, maximum=400.0, unit="days"),
+                      "compare_without_resonant": Key(bool)}, required=True),
+    "sst": Table({"noise_um_s": Key(NUMBER, above=0.0, maximum=1e6, unit="um/s"), "seed": Key(int, minimum=0)}),
+    "recovery": Table({"degree": Key(int, minimum=2, maximum=120), "resonant": Key(bool),
+                       "observation_step": Key(NUMBER, above=0.0, unit="s"),
+                       "step": Key(NUMBER, above=0.0, maximum=30.0, unit="s"),
+                       "state_sigma_m": Key(NUMBER, above=0.0, maximum=1e7, unit="m"),
+                       "iterations": Key(int, minimum=1, maximum=100),
+                       "arc_days": Key(NUMBER, above=0.0, maximum=400.0, unit="days"),
+                       "omission_um_s": Key(NUMBER, minimum=0.0, maximum=1e7, unit="um/s"),
+                       "kaula_factor": Key(NUMBER, minimum=0.0, maximum=1e3)}),
+    "satellites": Table({"name": Key(str, required=True),
+                         "r": Key(list, required=True, items=NUMBER, length=3, unit="m"),
+                         "v": Key(list, required=True, items=NUMBER, length=3, minimum=-2e4, maximum=2e4, unit="m/s"),
+                         "reference": Key(dict, required=True, table={
+                             "a": Key(NUMBER, required=True, above=6.2e6, below=5e7, unit="m"),
+                             "e": Key(NUMBER, minimum=0.0, below=0.5), "i_deg": Key(NUMBER, required=True, minimum=0.0,
+                                                                                   maximum=180.0),
+                             "raan_deg": Key(NUMBER, required=True, minimum=-360.0, maximum=360.0),
+                             "argp_deg": Key(NUMBER, minimum=-360.0, maximum=360.0),
+                             "mean_anomaly": Key(NUMBER, required=True, unit="rad"),
+                             "mean_motion": Key(NUMBER, required=True, above=0.0, maximum=0.01, unit="rad/s"),
+                             "raan_rate": Key(NUMBER, minimum=-1e-3, maximum=1e-3, unit="rad/s"),
+                             "argp_rate": Key(NUMBER, minimum=-1e-3, maximum=1e-3, unit="rad/s")})},
+                        required=True, array=True, min_items=2),
 }
-SAT_KEYS = {"name": (str, True), "r": (list, True), "v": (list, True), "reference": (dict, True)}
-REF_KEYS = {"a": (NUMBER, True), "e": (NUMBER, False), "i_deg": (NUMBER, True), "raan_deg": (NUMBER, True),
-            "argp_deg": (NUMBER, False), "mean_anomaly": (NUMBER, True), "mean_motion": (NUMBER, True),
-            "raan_rate": (NUMBER, False), "argp_rate": (NUMBER, False)}
 
 
 @dataclass
@@ -78,19 +99,14 @@ class GrmSatellite:
     reference: np.ndarray          #: Encke reference elements (see models.propagation.fixed_abm)
 
 
-@dataclass
-class GrmJob:
-    path: Path
-    raw: dict
-    name: str
+@dataclass(kw_only=True)
+class GrmJob(JobBase):
     epoch: Epoch
     duration: float                 #: s, a whole number of steps
     repeat: float                   #: s, the epoch of the repeat comparison (Tables 3.2-3.3)
     step: float
     order: int
-    output_dir: Path
     oem: bool
-    workers: int
     truth: FieldSpec
     nominal: FieldSpec
     satellites: list
@@ -201,44 +217,32 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     ``overrides``: {"table.key": value} replacing the file's values before the checks (a shortened
     arc for a notebook: {"study.duration_days": 0.25, "truth.degree": 60})."""
     p = Path(path) if path is not None else DEFAULT_GRM
-    raw = read_study_job(p, SCHEMA, ("study", "truth", "nominal"), overrides)
+    raw = load_tables(p, SCHEMA, overrides)
     st = raw["study"]
     try:
         epoch = Epoch(st["epoch"])
     except Exception as exc:                                        # noqa: BLE001 - named below
         raise JobError(f"{p}: 'study.epoch' is not an ISO date ({exc})") from None
     step = float(st.get("step", 4.0))
-    if not (math.isfinite(step) and 0 < step <= 60):
-        raise JobError(f"{p}: 'study.step' must be within (0, 60] s, got {step!r}")
     days = float(st["duration_days"])
-    if not (math.isfinite(days) and 0 < days <= 400):
-        raise JobError(f"{p}: 'study.duration_days' must be within (0, 400], got {days!r}")
     duration = round(days * 86400.0 / step) * step
     repeat = float(st.get("repeat_s", min(32 * SIDEREAL_DAY, duration)))
     if not 0 < repeat <= duration:
         raise JobError(f"{p}: 'study.repeat_s' {repeat} must be within the arc (0, {duration:.0f}] s")
     order = int(st.get("order", 10))
-    if not 2 <= order <= 16:
-        raise JobError(f"{p}: 'study.order' must be within 2..16, got {order}")
     try:
         corrector = check_corrector(st.get("corrector", "pece"), order)
     except ValueError as exc:
         raise JobError(f"{p}: 'study.corrector': {exc}") from None
-    sats = raw.get("satellites")
-    if not isinstance(sats, list) or len(sats) != 2:
+    sats = raw["satellites"]
+    if len(sats) != 2:
         raise JobError(f"{p}: '[[satellites]]' must list the two satellites (lead, trailing)")
     sat_list = []
     for k, s in enumerate(sats):
         where = f"satellites[{k}]"
-        if not isinstance(s, dict):
-            raise JobError(f"{p}: '{where}' must be a table")
-        check_table(s, SAT_KEYS, where, p)
-        check_table(s["reference"], REF_KEYS, f"{where}.reference", p)
         rf = s["reference"]
         a = float(rf["a"])
         e = float(rf.get("e", 0.0))
-        if not (6.2e6 < a < 5e7) or not 0 <= e < 0.5:
-            raise JobError(f"{p}: '{where}.reference': a must be an orbit radius in metres and 0 <= e < 0.5")
         el = np.array([a, e, math.radians(rf["i_deg"]), math.radians(rf["raan_deg"]),
                        math.radians(rf.get("argp_deg", 0.0)), float(rf["mean_anomaly"]), float(rf.get("raan_rate", 0.0)),
                        float(rf.get("argp_rate", 0.0)), float(rf["mean_motion"]), 0.0])
@@ -249,19 +253,13 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     nm = raw["nominal"]
     orders = nm.get("resonant_orders", [16, 17, 33, 49, 82])
     zonals = nm.get("zonals", [2, 3])
-    for key, vals, lo in (("resonant_orders", orders, 1), ("zonals", zonals, 2)):
-        if not all(isinstance(v, int) and not isinstance(v, bool) and lo <= v <= 300 for v in vals):
-            raise JobError(f"{p}: 'nominal.{key}' must list integers within {lo}..300, got {vals!r}")
     arc_days = nm.get("arc_days", [4.0, 16.0])
-    if not all(isinstance(v, (int, float)) and 0 < v for v in arc_days):
-        raise JobError(f"{p}: 'nominal.arc_days' must list positive numbers of days, got {arc_days!r}")
     rec = raw.get("recovery", {})
     sst = raw.get("sst", {})
     job = GrmJob(
         path=p, raw=raw, name=checked_name(st.get("name", "grm-study"), "study.name", p), epoch=epoch, duration=duration,
         repeat=repeat, step=step, order=order, corrector=corrector,
         output_dir=Path(st.get("output_dir", "runs")), oem=bool(st.get("oem", True)),
-        workers=int(st.get("workers", 2)),
         truth=_field_spec(raw["truth"], "truth", p), nominal=_field_spec(nm, "nominal", p), satellites=sat_list,
         resonant_orders=list(orders), zonals=list(zonals),
         observation_step=float(nm.get("observation_step", 64.0)), fit_step=float(nm.get("step", 8.0)),
@@ -286,12 +284,4 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
             and arc >= 16 * RATE_SPAN):
         raise JobError(f"{p}: 'recovery.arc_days' {job.recovery_arc_days:g} must be a whole number of recovery "
                        f"steps and at least {16 * RATE_SPAN:g} s")
-    if not 2 <= job.recovery_degree <= 120:
-        raise JobError(f"{p}: 'recovery.degree' must be within 2..120, got {job.recovery_degree}")
-    if not job.recovery_omission >= 0.0:
-        raise JobError(f"{p}: 'recovery.omission_um_s' must be zero or positive, got {job.recovery_omission * 1e6:g}")
-    if not job.recovery_kaula >= 0.0:
-        raise JobError(f"{p}: 'recovery.kaula_factor' must be zero or positive, got {job.recovery_kaula:g}")
-    if job.workers < 1:
-        raise JobError(f"{p}: 'study.workers' must be at least 1")
     return job

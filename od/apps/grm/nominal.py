@@ -23,70 +23,32 @@ import numpy as np
 from models.forces import EarthGravity, ForceModel
 from models.frames import rtn_matrix
 from models.propagation import UniformTrajectory
-from models.propagation.fixed_abm import run_abm
-from models.propagation.kernel import CompiledForces
+from od.estimation.ephemeris_fit import EphemerisFit, EphemerisProblem
 
-from ..output import read_ephemeris_parquet, write_ephemeris_parquet
+from ..study import Task
+from ..study.ephemeris_files import read_ephemeris_parquet, write_ephemeris_parquet
 from .job import MISSION
-from ..parallel import run_tasks
 from .truth import load_truth
-
-POSITION_TOL = 0.01         #: m, epoch-position correction below which a whole-arc iteration has settled
-RMS_TOL = 1e-3              #: relative change of the residual RMS below which it has settled
-
 
 def fit_orbit(job, truth, k, field, coefficients, progress=None):
     """Fit satellite k's true ephemeris (``truth``: its UniformTrajectory) with ``field``, estimating the
-    epoch state and ``coefficients``.  Returns a dict: state, coefficient estimates and sigmas, the
-    iteration log, converged (computed), the adjusted field."""
+    epoch state and ``coefficients`` (:class:`od.estimation.EphemerisFit`: the study's compiled
+    integrator, the first iterations on the job's shorter ``arc_days``).  Returns a dict: state,
+    coefficient estimates and sigmas, the iteration log, converged (computed), the adjusted field."""
     sat = job.satellites[k]
     model = ForceModel([EarthGravity(field, estimate=coefficients)], job.rotation())
     grav = model.components[0]
-    params = list(grav.parameters)
-    x0 = truth.state(0.0).copy()
-    stride = int(round(job.observation_step / job.fit_step))
-    schedule = [d * 86400.0 for d in job.arc_days if d * 86400.0 < job.duration] + [job.duration] * job.max_iterations
-    schedule = schedule[:max(job.max_iterations, 1)]
-    log = []
-    converged = False
-    last_rms = None
-    scale = np.concatenate([np.full(3, 1.0), np.full(3, 1e-3), np.full(len(params), 1e-9)])
-    for it, arc in enumerate(schedule):
-        n_steps = int(round(arc / job.fit_step))
-        n_steps -= n_steps % stride
-        fast = CompiledForces(model, 0.0, arc)
-        run = run_abm(fast, x0, 0.0, job.fit_step, n_steps, job.order, reference=sat.reference, params=params,
-                      stride=stride, progress=(lambda t, base=sum(schedule[:it]): progress(base + t))
-                      if progress is not None else None)
-        dr = truth.state(run.t)[:, :3] - run.x[:, :3]
-        H = run.X[:, :3, :].reshape(-1, 6 + len(params)) * scale
-        y = dr.reshape(-1)
-        rms = float(np.sqrt(np.mean(dr ** 2)))
-        sol, *_ = np.linalg.lstsq(H, y, rcond=None)
-        dx = sol * scale
-        whole = arc >= job.duration - 1e-6
-        log.append({"iteration": it + 1, "arc_days": arc / 86400.0, "rms_m": rms, "max_m": float(np.abs(dr).max()),
-                    "position_correction_m": float(np.linalg.norm(dx[:3]))})
-        settled = whole and last_rms is not None and abs(rms - last_rms) <= RMS_TOL * last_rms \
-            and np.linalg.norm(dx[:3]) < POSITION_TOL
-        if settled:
-            converged = True
-            break
-        x0 = x0 + dx[:6]
-        for p, d in zip(params, dx[6:]):
-            p.value = p.value + d
-        last_rms = rms if whole else None
-    # formal sigmas from the last normal matrix, scaled by the post-fit residual
-    N = H.T @ H
-    cov = np.linalg.pinv(N) * (rms ** 2) * (3 * len(run.t)) / max(3 * len(run.t) - H.shape[1], 1)
-    sig = np.sqrt(np.clip(np.diag(cov), 0, None)) * scale
-    adjusted = grav.field
-    return {"satellite": sat.name, "x0": x0.tolist(), "converged": converged, "iterations": log,
-            "rms_m": rms, "coefficients": [
-                {"name": p.name, "kind": c[0], "n": c[1], "m": c[2], "start": float((field.C if c[0] == "C" else field.S)[c[1], c[2]]),
-                 "estimate": float(p.value), "sigma": float(s)}
-                for p, c, s in zip(params, coefficients, sig[6:])],
-            "field": adjusted}
+    problem = EphemerisProblem(model, truth.state(0.0).copy(), truth, job.duration, job.fit_step, job.order,
+                               sat.reference, job.observation_step)
+    sol = EphemerisFit(problem, [d * 86400.0 for d in job.arc_days], job.max_iterations, progress).solve()
+    values, sigmas = sol.values_of(grav.parameters), np.sqrt(np.clip(np.diag(sol.covariance_of(grav.parameters)), 0,
+                                                                              None))
+    return {"satellite": sat.name, "x0": sol.values[:6].tolist(), "converged": sol.converged,
+            "iterations": sol.iterations, "rms_m": sol.iterations[-1]["rms_m"], "coefficients": [
+                {"name": p.name, "kind": c[0], "n": c[1], "m": c[2],
+                 "start": float((field.C if c[0] == "C" else field.S)[c[1], c[2]]), "estimate": float(v),
+                 "sigma": float(s)} for p, c, v, s in zip(grav.parameters, coefficients, values, sigmas)],
+            "field": grav.field}
 
 
 def nominal_ephemeris(job, k, field, x0, progress=None):
@@ -102,7 +64,7 @@ def rtn_differences(truth, orbit):
     return np.einsum("nij,nj->ni", R, xt[:, :3] - orbit.x[:, :3])
 
 
-def rtn_figures(d):
+def rtn_summary(d):
     out = {}
     for i, c in enumerate(("radial", "along", "cross")):
         out[c] = {"min_m": float(d[:, i].min()), "max_m": float(d[:, i].max()), "rms_m": float(np.sqrt(np.mean(d[:, i] ** 2))),
@@ -121,55 +83,63 @@ def truth_coefficients(job, coefficients):
     return out
 
 
+def _days(progress):
+    return (lambda t: progress(t / 86400.0)) if progress is not None else None
+
+
 def _fit_task(job, truth_folder, k, resonant, field=None, coefficients=None, progress=None):
     truth = load_truth(job, truth_folder)[k]
     field = field if field is not None else job.nominal_field(resonant)
     coefficients = job.fit_coefficients(resonant) if coefficients is None else coefficients
-    return fit_orbit(job, truth, k, field, coefficients, progress)
+    return fit_orbit(job, truth, k, field, coefficients, _days(progress))
 
 
 def _ephemeris_task(job, truth_folder, k, field, x0, folder, label, progress=None):
     truth = load_truth(job, truth_folder)[k]
-    nom = nominal_ephemeris(job, k, field, x0, progress)
+    nom = nominal_ephemeris(job, k, field, x0, _days(progress))
     name = job.satellites[k].name
     write_ephemeris_parquet(folder / f"{name}{label}.parquet", nom.t, nom.x, nom.a,
                             {"object": name, "epoch_utc": job.epoch.iso("UTC"), "field": field.name,
                              "step_s": job.step, "kind": "nominal orbit" + label})
     d = rtn_differences(truth, nom)
     np.save(folder / f"{name}{label}_rtn.npy", d.astype(np.float32))
-    return rtn_figures(d)
+    return rtn_summary(d)
 
 
-def run_nominal(job, truth_folder, folder, progress=None) -> dict:
+def nominal_stage(job, ctx) -> dict:
+    """Satellite 1's fit (and the fit without the resonant terms, side by side), satellite 2's fit with
+    satellite 1's adjusted field, then the nominal ephemerides, as tasks of the study's runner."""
+    truth_folder, folder = ctx.input("truth"), ctx.path
     coeffs = job.fit_coefficients(True)
-    tasks = [("nominal fit satellite 1", _fit_task, (job, truth_folder, 0, True))]
+    size = sum(d for d in job.arc_days if d * 86400.0 < job.duration) + job.max_iterations * job.duration / 86400.0
+    tasks = [Task("nominal fit satellite 1", _fit_task, (job, truth_folder, 0, True), size=size)]
     if job.compare_without_resonant:
-        tasks.append(("fit without resonant terms", _fit_task, (job, truth_folder, 0, False)))
-    fits = run_tasks(tasks, job.workers, progress)
+        tasks.append(Task("fit without resonant terms", _fit_task, (job, truth_folder, 0, False), size=size))
+    fits = ctx.runner.run(tasks, ctx.progress, unit="day", desc="grm nominal fits")
     fit1 = fits[0]
-    fit2 = run_tasks([("nominal fit satellite 2", _fit_task, (job, truth_folder, 1, True, fit1["field"], []))],
-                     1, progress)[0]
-    eph = [("ephemeris 1", _ephemeris_task, (job, truth_folder, 0, fit1["field"], fit1["x0"], folder, "")),
-           ("ephemeris 2", _ephemeris_task, (job, truth_folder, 1, fit1["field"], fit2["x0"], folder, ""))]
+    fit2 = _fit_task(job, truth_folder, 1, True, fit1["field"], [])
+    days = job.duration / 86400.0
+    eph = [Task("ephemeris 1", _ephemeris_task, (job, truth_folder, 0, fit1["field"], fit1["x0"], folder, ""), size=days),
+           Task("ephemeris 2", _ephemeris_task, (job, truth_folder, 1, fit1["field"], fit2["x0"], folder, ""), size=days)]
     if job.compare_without_resonant:
-        eph.append(("ephemeris without resonant", _ephemeris_task,
-                    (job, truth_folder, 0, fits[1]["field"], fits[1]["x0"], folder, "_no_resonant")))
-    rtn = run_tasks(eph, job.workers, progress)
+        eph.append(Task("ephemeris without resonant", _ephemeris_task,
+                        (job, truth_folder, 0, fits[1]["field"], fits[1]["x0"], folder, "_no_resonant"), size=days))
+    rtn = ctx.runner.run(eph, ctx.progress, unit="day", desc="grm nominal orbits")
     truth_vals = truth_coefficients(job, coeffs)
     for c, tv in zip(fit1["coefficients"], truth_vals):
         c["truth"] = tv
-    figures = {"satellite_1": {k: v for k, v in fit1.items() if k != "field"},
+    results = {"satellite_1": {k: v for k, v in fit1.items() if k != "field"},
                "satellite_2": {k: v for k, v in fit2.items() if k != "field"},
                "rtn": {job.satellites[0].name: rtn[0], job.satellites[1].name: rtn[1]},
                "field": fit1["field"].name, "fit_step_s": job.fit_step, "observation_step_s": job.observation_step}
     if job.compare_without_resonant:
-        figures["without_resonant"] = {k: v for k, v in fits[1].items() if k != "field"}
-        figures["rtn"]["without_resonant"] = rtn[2]
+        results["without_resonant"] = {k: v for k, v in fits[1].items() if k != "field"}
+        results["rtn"]["without_resonant"] = rtn[2]
     np.savez(folder / "adjusted_field.npz", C=fit1["field"].C, S=fit1["field"].S, gm=fit1["field"].gm,
              radius=fit1["field"].radius)
     from .figures import rtn_plots
     rtn_plots(job, folder)
-    return figures
+    return results
 
 
 def load_nominal(job, folder):
@@ -189,15 +159,15 @@ def adjusted_field(job, folder):
                         base.name + " (adjusted to the truth)", base.tide_system, None)
 
 
-def report_section(job, fig):
+def report_section(job, res):
     n1, n2 = job.satellites[0].name, job.satellites[1].name
-    s1 = fig["satellite_1"]
+    s1 = res["satellite_1"]
     out = ["## Nominal orbits (§3.3-3.4, Table 2.5)", "",
-           f"Field: {fig['field']}; fit of the true positions every {fig['observation_step_s']:g} s with the orbit "
-           f"integrated at {fig['fit_step_s']:g} s; {len(s1['coefficients'])} coefficients and the epoch state.", ""]
+           f"Field: {res['field']}; fit of the true positions every {res['observation_step_s']:g} s with the orbit "
+           f"integrated at {res['fit_step_s']:g} s; {len(s1['coefficients'])} coefficients and the epoch state.", ""]
     for key, label in (("satellite_1", n1), ("satellite_2", n2), ("without_resonant", f"{n1} without resonant terms")):
-        if key in fig:
-            f = fig[key]
+        if key in res:
+            f = res[key]
             last = f["iterations"][-1]
             out.append(f"- {label}: {'converged' if f['converged'] else 'NOT converged'} after "
                        f"{len(f['iterations'])} iterations, position RMS {f['rms_m']:.2f} m "
@@ -206,7 +176,7 @@ def report_section(job, fig):
             "requirement 100 m radial, 300 m along and cross):", "",
             "| orbit | radial min/max [m] | along min/max [m] | cross min/max [m] | within requirement |",
             "|---|---|---|---|---|"]
-    for name, r in fig["rtn"].items():
+    for name, r in res["rtn"].items():
         ok = all(r[c]["within_requirement"] for c in ("radial", "along", "cross"))
         out.append(f"| {name} | {r['radial']['min_m']:+.1f} / {r['radial']['max_m']:+.1f} | "
                    f"{r['along']['min_m']:+.1f} / {r['along']['max_m']:+.1f} | "

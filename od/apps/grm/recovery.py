@@ -39,18 +39,18 @@ p = 1373 and 32 arcs that is 15 MB + 32 x 133 kB.
 """
 from __future__ import annotations
 
-import json
 import math
 import time
 
 import numpy as np
-import scipy.linalg
 
 from models.forces import EarthGravity, ForceModel
 from models.gravity import GravityField
 from models.propagation.fixed_abm import AbmIntegrator
 from models.propagation.kernel import CompiledForces
+from od.estimation.arcwise import ArcNormals, DampedArcwiseLeastSquares
 
+from ..study import Task
 from .job import RATE_SPAN
 from .nominal import adjusted_field, load_nominal, rtn_differences, truth_coefficients
 from .sst import load_sst
@@ -101,39 +101,9 @@ def arcs(job):
     return list(zip(edges[:-1], edges[1:]))
 
 
-class Normals:
-    """The normal equations of one pass, arc-wise: per arc k the local block N_ll (12 x 12, both epoch
-    states), the coupling N_lg (12 x p) and b_l; the global block N_gg (p x p) and b_g; r^T W r and the
-    number of observations.  All in the scaled units of ``scale`` (m, mm/s, 1e-9)."""
-
-    def __init__(self, p, n_arcs):
-        self.p = p
-        self.Nll = np.zeros((n_arcs, 12, 12))
-        self.Nlg = np.zeros((n_arcs, 12, p))
-        self.bl = np.zeros((n_arcs, 12))
-        self.Ngg = np.zeros((p, p))
-        self.bg = np.zeros(p)
-        self.rr = 0.0
-        self.nobs = 0
-        self.residuals = []
-        self.scale = np.concatenate([np.ones(3), np.full(3, 1e-3), np.ones(3), np.full(3, 1e-3), np.full(p, 1e-9)])
-
-    def add(self, k, A, r, w):
-        """Rows A (n x (12 + p), scaled) with residuals r of weight w, observed in arc k."""
-        N = w * (A.T @ A)
-        b = w * (A.T @ r)
-        self.Nll[k] += N[:12, :12]
-        self.Nlg[k] += N[:12, 12:]
-        self.bl[k] += b[:12]
-        self.Ngg += N[12:, 12:]
-        self.bg += b[12:]
-        self.rr += w * float(r @ r)
-        self.nobs += r.size
-        self.residuals.append(r)
-
-    @property
-    def rms(self):
-        return float(np.sqrt(np.mean(np.concatenate(self.residuals) ** 2)))
+def state_scale(p: int) -> np.ndarray:
+    """The scaled units of one arc's parameters and the coefficients: m, mm/s (both satellites), 1e-9."""
+    return np.concatenate([np.ones(3), np.full(3, 1e-3), np.ones(3), np.full(3, 1e-3), np.full(p, 1e-9)])
 
 
 def _arc_orbits(job, field, coefficients, x0s, t0, t1, variational):
@@ -162,7 +132,8 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
     lag = int(round(RATE_SPAN / step))
     obs_index = {int(round(t / step)): i for i, t in enumerate(obs_t)}
     w = 1.0 / (job.sst_noise if sigma is None else sigma) ** 2
-    normals = Normals(p, len(arc_states))
+    normals = ArcNormals(p, len(arc_states), 12)
+    scale = state_scale(p)
     rtn = [[], []]
     elapsed = 0.0
     for k, ((t0, t1), x0s) in enumerate(zip(arcs(job), arc_states)):
@@ -188,7 +159,7 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
                 g[:, 0:6] = np.einsum("ni,nij->nj", e, ra.X[:, :3, :6])
                 g[:, 6:12] = -np.einsum("ni,nij->nj", e, rb.X[:, :3, :6])
                 g[:, 12:] = np.einsum("ni,nij->nj", e, ra.X[:, :3, 6:] - rb.X[:, :3, 6:])
-                g *= normals.scale
+                g *= scale
             else:
                 g = np.zeros((rho.size, 0))
             if prev is not None:
@@ -198,11 +169,9 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
                 oi = np.array([obs_index[int(node[j])] for j in sel])
                 r = obs[oi] - ((rho[sel] - rho[sel - lag]) / RATE_SPAN + lt[oi])
                 if variational:
-                    normals.add(k, (g[sel] - g[sel - lag]) / RATE_SPAN, r, w)
+                    normals.add(k, (g[sel] - g[sel - lag]) / RATE_SPAN, r, w, oi)
                 else:
-                    normals.residuals.append(r)
-                    normals.nobs += r.size
-                    normals.rr += w * float(r @ r)
+                    normals.add_residuals(r, w, oi)
             prev = (g[-lag:].copy(), rho[-lag:].copy(), node[-lag:].copy())
             done += n
             if progress is not None:
@@ -210,39 +179,6 @@ def accumulate(job, field, arc_states, coefficients, obs, lt, obs_t, progress=No
         elapsed += t1 - t0
     rtn = [np.concatenate(r) for r in rtn] if truth is not None else None
     return normals, rtn
-
-
-def solve_arcs(normals, prior, offsets, prior_g=None, offset_g=None):
-    """Solve the arc-wise normal equations: the local states are reduced onto the coefficients
-    (N_r = N_gg - sum_k N_gl N_ll^-1 N_lg), the reduced system is solved by :func:`solve_normal`, and
-    each arc's state correction is back-substituted.  ``prior`` (12,) is the states' a-priori
-    information and ``offsets`` (n_arcs, 12) the a-priori minus current states (scaled units), so the
-    constraint holds on the total correction across iterations; ``prior_g`` and ``offset_g`` (p,) are
-    the same for the coefficients (none by default).
-
-    Returns (state corrections (n_arcs, 12), coefficient corrections (p,), their covariance, condition
-    number of the reduced system, predicted post-fit r^T W r)."""
-    Nr = normals.Ngg.copy()
-    br = normals.bg.copy()
-    facs = []
-    for k in range(normals.Nll.shape[0]):
-        Nl = normals.Nll[k] + np.diag(prior)
-        bl = normals.bl[k] + prior * offsets[k]
-        cf = scipy.linalg.cho_factor(Nl, lower=True)
-        X = scipy.linalg.cho_solve(cf, np.column_stack([normals.Nlg[k], bl]))
-        Nr -= normals.Nlg[k].T @ X[:, :-1]
-        br -= normals.Nlg[k].T @ X[:, -1]
-        facs.append((cf, bl))
-    Nr = 0.5 * (Nr + Nr.T)
-    if prior_g is None:
-        prior_g, offset_g = np.zeros(normals.p), np.zeros(normals.p)
-    dg, cov, cond = solve_normal(Nr, br + prior_g * offset_g, prior_g)
-    dl = np.array([scipy.linalg.cho_solve(cf, bl - normals.Nlg[k] @ dg) for k, (cf, bl) in enumerate(facs)])
-    chi2 = normals.rr - 2 * float(normals.bg @ dg) + float(dg @ normals.Ngg @ dg)
-    for k in range(dl.shape[0]):
-        chi2 += -2 * float(normals.bl[k] @ dl[k]) + float(dl[k] @ normals.Nll[k] @ dl[k]) \
-            + 2 * float(dl[k] @ normals.Nlg[k] @ dg)
-    return dl, dg, cov, cond, chi2
 
 
 def coefficient_values(field: GravityField, coefficients) -> np.ndarray:
@@ -271,20 +207,7 @@ def degree_errors(coefficients, values, truth, sigma=None):
     return out
 
 
-def solve_normal(N, b, prior):
-    """(dx, covariance, condition number) of (N + diag(prior)) dx = b, Jacobi-equilibrated (the columns
-    of coefficients of different degree and of the states differ by orders of magnitude) and Cholesky."""
-    Na = N + np.diag(prior)
-    d = 1.0 / np.sqrt(np.diag(Na))
-    M = Na * d[:, None] * d[None, :]
-    cf = scipy.linalg.cho_factor(M, lower=True, check_finite=True)
-    dx = d * scipy.linalg.cho_solve(cf, d * b)
-    Minv = scipy.linalg.cho_solve(cf, np.eye(M.shape[0]))
-    ev = np.linalg.eigvalsh(M)
-    return dx, Minv * d[:, None] * d[None, :], float(ev[-1] / ev[0])
-
-
-def _rtn_figures(job, rtn):
+def _rtn_summary(job, rtn):
     return {job.satellites[k].name: {c: [float(d[:, i].min()), float(d[:, i].max()), float(np.sqrt(np.mean(d[:, i] ** 2)))]
                                      for i, c in enumerate(("radial", "along", "cross"))} for k, d in enumerate(rtn)}
 
@@ -297,20 +220,83 @@ def kaula_information(coefficients, factor):
     return np.array([(n ** 2 / (factor * 1e-5 / 1e-9)) ** 2 for _, n, _ in coefficients])
 
 
-STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)    #: the damped Gauss-Newton's line search
+UNIT = np.concatenate([np.ones(3), np.full(3, 1e-3)])      #: the arc states' scaled units (m, mm/s)
+
+
+class SSTRecoveryProblem:
+    """The recovery as the problem of :class:`od.estimation.arcwise.DampedArcwiseLeastSquares`: the
+    globals are the coefficients (unit 1e-9), the locals both satellites' epoch states per arc (m,
+    mm/s); the observations the truth's 8 s range-rates with their noise, the model the pair of
+    orbits with the coefficients' field."""
+    kind = "sst_range_rate"
+
+    def __init__(self, job, truth, sst, base, apriori, omission=0.0, progress=None):
+        self.job, self.truth, self.base, self.progress = job, truth, base, progress
+        self.coefficients = recovery_coefficients(job)
+        self.names = [f"{k}{n},{m}" for k, n, m in self.coefficients]
+        step = job.recovery_observation_step
+        obs_t = np.arange(step, job.duration + 1e-6, step)
+        self.t = obs_t[obs_t >= RATE_SPAN + job.step]
+        self.obs, self.lt = _observations(job, truth, sst, self.t)
+        self.spans = arcs(job)
+        self.n_arcs, self.local_size = len(self.spans), 12
+        self.x_ap = np.array([[apriori[0].state(np.array([t0]))[0], apriori[1].state(np.array([t0]))[0]]
+                              for t0, _ in self.spans])
+        self.noise = job.sst_noise
+        self.sigma = math.hypot(job.sst_noise, omission)
+        self.start_values = coefficient_values(base, self.coefficients)
+
+    def _values(self, g):
+        return g * 1e-9
+
+    def states(self, loc):
+        return np.asarray(loc).reshape(self.n_arcs, 2, 6) * UNIT
+
+    def start(self):
+        return self.start_values / 1e-9, (self.x_ap / UNIT).reshape(self.n_arcs, 12)
+
+    def apriori(self):
+        """(state mean, state information, coefficient mean, coefficient information), scaled: the
+        states about the a-priori orbits (sigma ``state_sigma_m`` and a thousandth of it in m/s), the
+        coefficients about the unadjusted nominal field (the Kaula rule; none when its factor is 0)."""
+        job = self.job
+        return ((self.x_ap / UNIT).reshape(self.n_arcs, 12), np.full(12, 1.0 / job.recovery_state_sigma ** 2),
+                coefficient_values(job.nominal_field(True), self.coefficients) / 1e-9,
+                kaula_information(self.coefficients, job.recovery_kaula))
+
+    def normals(self, g, loc):
+        field = recovered_field(self.base, self.coefficients, self._values(g))
+        normals, _ = accumulate(self.job, field, self.states(loc), self.coefficients, self.obs, self.lt, self.t,
+                                self.progress, sigma=self.sigma)
+        return normals
+
+    def evaluate(self, g, loc):
+        field = recovered_field(self.base, self.coefficients, self._values(g))
+        res, rtn = accumulate(self.job, field, self.states(loc), self.coefficients, self.obs, self.lt, self.t,
+                              truth=self.truth, variational=False, sigma=self.sigma)
+        res.extra["rtn"] = rtn
+        return res
+
+
+def _log_entry(e, job, n_arcs):
+    """An iteration of the estimator as the stage records it (um/s, the largest state correction in m)."""
+    dl = e["largest_local_correction"].reshape(n_arcs, 2, 6)
+    out = {"iteration": e["iteration"], "observations": e["observations"], "prefit_rms_um_s": e["prefit_rms"] * 1e6,
+           "predicted_rms_um_s": e["predicted_rms"] * 1e6, "seconds_accumulate": e["seconds_accumulate"],
+           "seconds_solve": e["seconds_solve"], "condition_number": e["condition_number"],
+           "largest_state_correction_m": float(np.linalg.norm(dl[:, :, :3], axis=2).max())}
+    if "step_fraction" in e:
+        out["step_fraction"] = e["step_fraction"]
+    out.update(line_search=[[f, r * 1e6] for f, r in e["line_search"]], achieved_rms_um_s=e["achieved_rms"] * 1e6,
+               seconds_line_search=e["seconds_line_search"])
+    return out
 
 
 def recover(job, truth, sst, base, apriori, folder, label, progress=None, omission=0.0) -> dict:
     """One recovery experiment: observations from ``truth``/``sst``; model from the field ``base`` and
-    the a-priori orbits ``apriori`` (two trajectories: each arc starts from their states at its start).
-
-    Damped Gauss-Newton over ``recovery.iterations`` passes: each pass with the variational equations
-    forms the normal equations; the update is then tried at the fractions :data:`STEP_FRACTIONS` by
-    passes without them (a fraction of the cost) and the first that lowers the cost (the data's
-    chi-square plus the arc states' a-priori term) is kept.
-    When none does, the model cannot fit the data any better from there and the iteration stops
-    (``stalled``).  The kept iterate's pass gives the achieved residual and the RTN differences of
-    the arc orbits against the truth.
+    the a-priori orbits ``apriori`` (two trajectories: each arc starts from their states at its start),
+    solved by the damped arc-wise Gauss-Newton of :mod:`od.estimation.arcwise` over
+    ``recovery.iterations`` passes.
 
     ``omission`` [m/s] is the signal of the truth that the estimated coefficients cannot represent
     (its degrees above the set).  It is added in quadrature to the noise in the weights: against
@@ -319,85 +305,28 @@ def recover(job, truth, sst, base, apriori, folder, label, progress=None, omissi
     Converged means the achieved RMS within twice the noise, or, where the omission sets the floor,
     a full Gauss-Newton step that lowers the RMS by less than 1 %."""
     t_start = time.perf_counter()
-    coefficients = recovery_coefficients(job)
-    p = len(coefficients)
+    pb = SSTRecoveryProblem(job, truth, sst, base, apriori, omission, progress)
+    sol = DampedArcwiseLeastSquares(pb, max(job.recovery_iterations, 1)).solve()
+    coefficients, p = pb.coefficients, len(pb.coefficients)
     tv = truth_values(job, coefficients)
-    start = coefficient_values(base, coefficients)
-    values = start.copy()
-    step = job.recovery_observation_step
-    obs_t = np.arange(step, job.duration + 1e-6, step)
-    obs_t = obs_t[obs_t >= RATE_SPAN + job.step]
-    obs, lt = _observations(job, truth, sst, obs_t)
-    spans = arcs(job)
-    x_ap = np.array([[apriori[0].state(np.array([t0]))[0], apriori[1].state(np.array([t0]))[0]] for t0, _ in spans])
-    states = x_ap.copy()                                  # (n_arcs, 2, 6)
-    unit = np.concatenate([np.ones(3), np.full(3, 1e-3)])
-    prior = np.full(12, 1.0 / job.recovery_state_sigma ** 2)   # sigma S m and S/1000 m/s: 1/S^2 in scaled units
-    prior_g = kaula_information(coefficients, job.recovery_kaula)   # of the coefficients (scaled unit 1e-9) ...
-    prior_mean = coefficient_values(job.nominal_field(True), coefficients)   # ... about the unadjusted nominal field
-    log = []
-    field = base
-    sigma = None
-    stalled = False
-    sigma_data = math.hypot(job.sst_noise, omission)
-    settled = False
-
-    def cost(res, st, v):                                 # data chi-square + the a-priori terms
-        off = ((x_ap - st) / unit).reshape(len(spans), 12)
-        return res.rr + float(np.sum(prior * off ** 2)) + float(np.sum(prior_g * ((prior_mean - v) / 1e-9) ** 2))
-
-    first, rtn = accumulate(job, field, states, coefficients, obs, lt, obs_t, truth=truth, variational=False,
-                            sigma=sigma_data)
-    start_rms = current = first.rms
-    current_cost = cost(first, states, values)
-    for it in range(max(job.recovery_iterations, 1)):
-        t0 = time.perf_counter()
-        normals, _ = accumulate(job, field, states, coefficients, obs, lt, obs_t, progress, sigma=sigma_data)
-        t_acc = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        offsets = ((x_ap - states) / unit).reshape(len(spans), 12)
-        dl, dg, cov, cond, chi2 = solve_arcs(normals, prior, offsets, prior_g, (prior_mean - values) / 1e-9)
-        t_solve = time.perf_counter() - t1
-        entry = {"iteration": it + 1, "observations": normals.nobs, "prefit_rms_um_s": normals.rms * 1e6,
-                 "predicted_rms_um_s": math.sqrt(max(chi2, 0.0) / normals.nobs) * sigma_data * 1e6,
-                 "seconds_accumulate": t_acc, "seconds_solve": t_solve, "condition_number": cond,
-                 "largest_state_correction_m": float(np.linalg.norm(dl.reshape(len(spans), 2, 6)[:, :, :3], axis=2).max())}
-        t2 = time.perf_counter()
-        tried = []
-        for frac in STEP_FRACTIONS:
-            s_try = states + frac * (dl.reshape(len(spans), 2, 6) * unit)
-            v_try = values + frac * dg * 1e-9
-            f_try = recovered_field(base, coefficients, v_try)
-            res, rtn_try = accumulate(job, f_try, s_try, coefficients, obs, lt, obs_t, truth=truth, variational=False,
-                                      sigma=sigma_data)
-            c_try = cost(res, s_try, v_try)
-            tried.append([frac, res.rms * 1e6])
-            if c_try < current_cost:
-                settled = frac == 1.0 and current - res.rms < 0.01 * current
-                states, values, field, rtn, current, current_cost = s_try, v_try, f_try, rtn_try, res.rms, c_try
-                sigma = np.sqrt(np.clip(np.diag(cov), 0, None)) * 1e-9
-                entry["step_fraction"] = frac
-                break
-        entry.update(line_search=tried, achieved_rms_um_s=current * 1e6, seconds_line_search=time.perf_counter() - t2)
-        log.append(entry)
-        if "step_fraction" not in entry:
-            stalled = True
-            break
-        if current <= 1.05 * job.sst_noise or settled:
-            break
-    convergence = "noise" if current <= 2.0 * job.sst_noise else "floor" if settled else None
+    values = sol.values * 1e-9
+    fitted = bool(sol.iterations) and any("step_fraction" in e for e in sol.iterations)
+    sigma = np.sqrt(np.clip(np.diag(sol.covariance), 0, None)) * 1e-9 if fitted else None
     deg_rec = degree_errors(coefficients, values, tv, sigma)
-    deg_nom = degree_errors(coefficients, start, tv)
-    np.savez(folder / f"recovered_{label}.npz", coefficients=np.array([f"{k}{n},{m}" for k, n, m in coefficients]),
-             start=start, estimate=values, sigma=sigma if sigma is not None else np.full(p, np.nan), truth=tv,
-             arc_states=states, arc_apriori=x_ap)
+    deg_nom = degree_errors(coefficients, pb.start_values, tv)
+    np.savez(folder / f"recovered_{label}.npz", coefficients=np.array(pb.names), start=pb.start_values,
+             estimate=values, sigma=sigma if sigma is not None else np.full(p, np.nan), truth=tv,
+             arc_states=pb.states(sol.local_values), arc_apriori=pb.x_ap)
     from .figures import degree_plot
     degree_plot(job, deg_rec, deg_nom, folder / f"degree_errors_{label}.png", label)
-    return {"iterations": log, "converged": convergence is not None, "convergence": convergence, "stalled": stalled, "start_rms_um_s": start_rms * 1e6,
-            "achieved_rms_um_s": current * 1e6, "data_sigma_um_s": sigma_data * 1e6, "arcs": len(spans), "parameters": 12 * len(spans) + p,
+    return {"iterations": [_log_entry(e, job, pb.n_arcs) for e in sol.iterations], "converged": sol.converged,
+            "convergence": sol.termination or None, "stalled": sol.history[0]["stalled"],
+            "start_rms_um_s": float(np.sqrt(np.mean(sol.prefit ** 2))) * 1e6 if sol.prefit is not None else math.nan,
+            "achieved_rms_um_s": float(np.sqrt(np.mean(sol.postfit ** 2))) * 1e6, "data_sigma_um_s": pb.sigma * 1e6,
+            "arcs": pb.n_arcs, "parameters": 12 * pb.n_arcs + p,
             "degree_errors_recovered": {str(k): v for k, v in deg_rec.items()},
             "degree_errors_nominal": {str(k): v for k, v in deg_nom.items()},
-            "rtn_after": _rtn_figures(job, rtn), "seconds": time.perf_counter() - t_start}
+            "rtn_after": _rtn_summary(job, sol.history[0]["rtn"]), "seconds": time.perf_counter() - t_start}
 
 
 def control_field(job) -> GravityField:
@@ -416,9 +345,13 @@ def control_field(job) -> GravityField:
                         tf.tide_system, None)
 
 
+def _days(progress):
+    return (lambda t: progress(t / 86400.0)) if progress is not None else None
+
+
 def _full_task(job, truth_folder, sst_folder, nominal_folder, base, folder, progress=None):
     return recover(job, load_truth(job, truth_folder), load_sst(sst_folder), base, load_nominal(job, nominal_folder),
-                   folder, "full", progress, omission=job.recovery_omission)
+                   folder, "full", _days(progress), omission=job.recovery_omission)
 
 
 def _control_task(job, nominal_folder, base, folder, progress=None):
@@ -426,25 +359,28 @@ def _control_task(job, nominal_folder, base, folder, progress=None):
     field_ = control_field(job)
     trajs = [job.orbit(k, field_)[0] for k in range(len(job.satellites))]
     return recover(job, trajs, sst_series(job, trajs), base, load_nominal(job, nominal_folder), folder, "control",
-                   progress)
+                   _days(progress))
 
 
-def run_recovery(job, truth_folder, nominal_folder, sst_folder, folder, progress=None) -> dict:
+def recovery_stage(job, ctx) -> dict:
     """The recovery against the full truth (its degrees above the estimated set alias into it) and
-    against a control truth restricted to the estimated set (the estimator alone), in parallel."""
-    from ..parallel import run_tasks
+    against a control truth restricted to the estimated set (the estimator alone), side by side."""
+    truth_folder, nominal_folder, sst_folder, folder = (ctx.input("truth"), ctx.input("nominal"), ctx.input("sst"),
+                                                        ctx.path)
     t_start = time.perf_counter()
-    nfig = json.loads((nominal_folder / "stage.json").read_text())["figures"]
+    nres = ctx.results("nominal")
     base = adjusted_field(job, nominal_folder)
     p = len(recovery_coefficients(job))
     n_arcs = len(arcs(job))
-    full, control = run_tasks([("recovery against the full truth", _full_task,
-                                (job, truth_folder, sst_folder, nominal_folder, base, folder)),
-                               ("recovery against the control truth", _control_task, (job, nominal_folder, base, folder))],
-                              job.workers, progress)
+    days = job.duration / 86400.0
+    full, control = ctx.runner.run(
+        [Task("recovery against the full truth", _full_task,
+              (job, truth_folder, sst_folder, nominal_folder, base, folder), size=days),
+         Task("recovery against the control truth", _control_task, (job, nominal_folder, base, folder), size=days)],
+        ctx.progress, unit="day", desc="grm recovery")
     return {"parameters": 12 * n_arcs + p, "coefficients": p, "arcs": n_arcs, "arc_days": job.recovery_arc_days,
             "normal_matrix_mb": (p * p + n_arcs * 12 * (12 + p)) * 8 / 1e6,
-            "full": full, "control": control, "rtn_before": nfig["rtn"], "seconds": time.perf_counter() - t_start,
+            "full": full, "control": control, "rtn_before": nres["rtn"], "seconds": time.perf_counter() - t_start,
             "noise_um_s": job.sst_noise * 1e6, "observation_step_s": job.recovery_observation_step}
 
 

@@ -13,9 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from measurements.geometry import isl_instantaneous, one_way_ranges
+from models.constants import C_LIGHT
 from models.propagation import UniformTrajectory
 
-from ..output import write_parquet_columns
+from ..study.ephemeris_files import write_parquet_columns
 from .truth import load_truth
 
 MARGIN = 0.01              #: s, extrapolation allowed before the arc's start (light time ~1 ms)
@@ -32,8 +33,8 @@ def sst_series(job, trajs):
     h = job.step
     t_all = np.arange(0, job.n_steps + 1) * h
     rho_a, rho_b, info = one_way_ranges(a, b, t_all)
-    res_a = np.abs(rho_a - 299792458.0 * info["tof_s"][0])
-    res_b = np.abs(rho_b - 299792458.0 * info["tof_s"][1])
+    res_a = np.abs(rho_a - C_LIGHT * info["tof_s"][0])
+    res_b = np.abs(rho_b - C_LIGHT * info["tof_s"][1])
     rate_a = np.diff(rho_a) / h
     rate_b = np.diff(rho_b) / h
     inst = isl_instantaneous(a, b, t_all[1:])
@@ -48,8 +49,11 @@ def _band(x):
     return [float(np.min(x)), float(np.max(x))]
 
 
-def run_sst(job, truth_folder, nominal_folder, folder, progress=None) -> dict:
+def sst_stage(job, ctx) -> dict:
+    """Integrated one-way Doppler and instantaneous range-rate on both links, true (and nominal, when the
+    nominal stage has run)."""
     import time
+    truth_folder, nominal_folder, folder = ctx.input("truth"), ctx.input("nominal"), ctx.path
     t0 = time.perf_counter()
     truth = load_truth(job, truth_folder)
     s = sst_series(job, truth)
@@ -57,7 +61,7 @@ def run_sst(job, truth_folder, nominal_folder, folder, progress=None) -> dict:
     day = 86400.0
     first = s["t"] <= 2 * day
     last = s["t"] >= s["t"][-1] - 2 * day
-    fig = {"epochs": int(s["t"].size), "seconds_truth": seconds_truth,
+    res = {"epochs": int(s["t"].size), "seconds_truth": seconds_truth,
            "range_rate_first_2_days_m_s": _band(s["inst"][first]), "range_rate_last_2_days_m_s": _band(s["inst"][last]),
            "one_way_difference_um_s": _band((s["rate_A"] - s["rate_B"]) * 1e6),
            "one_way_minus_instantaneous_first_last_2_days_mm_s": [_band((s["rate"] - s["inst"])[first] * 1e3),
@@ -73,15 +77,15 @@ def run_sst(job, truth_folder, nominal_folder, folder, progress=None) -> dict:
         from .nominal import load_nominal
         t1 = time.perf_counter()
         n = sst_series(job, load_nominal(job, nominal_folder))
-        fig["seconds_nominal"] = time.perf_counter() - t1
-        fig["nominal_minus_true_mm_s"] = {"A": _band((n["rate_A"] - s["rate_A"]) * 1e3),
+        res["seconds_nominal"] = time.perf_counter() - t1
+        res["nominal_minus_true_mm_s"] = {"A": _band((n["rate_A"] - s["rate_A"]) * 1e3),
                                           "B": _band((n["rate_B"] - s["rate_B"]) * 1e3)}
-        fig["nominal_nonconverged"] = {"A": n["nonconverged_A"], "B": n["nonconverged_B"]}
+        res["nominal_nonconverged"] = {"A": n["nonconverged_A"], "B": n["nonconverged_B"]}
         cols.update({"nominal_rate_A": n["rate_A"], "nominal_rate_B": n["rate_B"], "nominal_rate": n["rate"]})
     write_parquet_columns(folder / "sst.parquet", cols, {"h_s": job.step, "epoch_utc": job.epoch.iso("UTC")})
     from .figures import sst_plots
     sst_plots(job, cols, folder)
-    return fig
+    return res
 
 
 def load_sst(folder):

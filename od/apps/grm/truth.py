@@ -17,8 +17,8 @@ import numpy as np
 from models.frames import geodetic_from_itrf
 from models.propagation import UniformTrajectory
 
-from ..parallel import run_tasks
-from ..output import read_ephemeris_parquet, write_ephemeris_parquet, write_oem
+from ..study import Task
+from ..study.ephemeris_files import read_ephemeris_parquet, write_ephemeris_parquet, write_oem
 
 #: Table 3.2: the study's final states at T = 2,757,250.896 s (OSU86F 360x360)
 STUDY_FINAL = {
@@ -37,45 +37,52 @@ def ephemeris_path(folder: Path, name: str) -> Path:
 
 
 def propagate_satellite(job, k, progress=None):
-    """(UniformTrajectory, run figures) of satellite k over the job's arc with the truth field."""
+    """(UniformTrajectory, run results) of satellite k over the job's arc with the truth field
+    (``progress(t)``: the time reached [s])."""
     field_ = job.truth.load()
     t0 = time.perf_counter()
     traj, stats = job.orbit(k, field_, progress=progress)
     wall = time.perf_counter() - t0
-    figures = {"evaluations": stats["evaluations"], "rectifications": stats["rectifications"],
+    results = {"evaluations": stats["evaluations"], "rectifications": stats["rectifications"],
                "max_encke_deviation_km": stats["max_deviation_m"] / 1e3, "seconds": wall,
                "us_per_evaluation": wall / max(stats["evaluations"], 1) * 1e6,
                "field": field_.name, "degree": field_.degree}
-    return traj, figures
+    return traj, results
 
 
 def _satellite_task(job, k, folder, progress=None):
-    """One satellite: propagate and write its files; returns its figures."""
-    traj, figures = propagate_satellite(job, k, progress)
-    write_satellite(job, k, traj, figures, folder)
-    return figures
+    """One satellite (a task): propagate and write its files; returns its results."""
+    traj, results = propagate_satellite(job, k, (lambda t: progress(t / 86400.0)) if progress else None)
+    write_satellite(job, k, traj, results, folder)
+    return results
 
 
-def write_satellite(job, k, traj, figures, folder):
+def write_satellite(job, k, traj, results, folder):
     sat = job.satellites[k]
     meta = {"object": sat.name, "epoch_utc": job.epoch.iso("UTC"), "frame": "GCRF (Table 2.4 constant-rate Earth rotation)",
-            "field": figures["field"], "degree": figures["degree"], "step_s": job.step,
+            "field": results["field"], "degree": results["degree"], "step_s": job.step,
             "synthetic": "yes: degrees above the field file are seeded Kaula-rule coefficients" if job.truth.synthetic
             else "no"}
     write_ephemeris_parquet(ephemeris_path(folder, sat.name), traj.t, traj.x, traj.a, meta)
     if job.oem:
         write_oem(Path(folder) / f"{sat.name}.oem", job.epoch, traj.t, traj.x, sat.name,
-                  comments=[f"GRM truth orbit, field {figures['field']} {figures['degree']}x{figures['degree']}",
+                  comments=[f"GRM truth orbit, field {results['field']} {results['degree']}x{results['degree']}",
                             "gravity only; Earth rotation: constant rate from GHA 100.3399460 deg (GRM Table 2.4)"])
 
 
-def run_truth(job, folder: Path, progress=None) -> dict:
-    """Both satellites, in parallel processes when ``job.workers`` > 1; returns the figures per satellite."""
-    folder = Path(folder)
+def truth_stage(job, ctx) -> dict:
+    """Both satellites as tasks of the study's runner (side by side on two cores), then the repeat
+    results of Tables 3.2-3.3 and the truth figures; returns the results per satellite."""
     names = [s.name for s in job.satellites]
-    tasks = [(f"truth {n}", _satellite_task, (job, k, folder)) for k, n in enumerate(names)]
-    figures = run_tasks(tasks, job.workers, progress)
-    return dict(zip(names, figures))
+    tasks = [Task(f"truth {n}", _satellite_task, (job, k, ctx.path), size=job.duration / 86400.0)
+             for k, n in enumerate(names)]
+    results = dict(zip(names, ctx.runner.run(tasks, ctx.progress, unit="day", desc="grm truth")))
+    trajs = load_truth(job, ctx.path)
+    for k, (name, tr) in enumerate(zip(names, trajs)):
+        results[name].update(repeat_results(job, tr, k))
+    from .figures import truth_figures
+    truth_figures(job, trajs, [reference_deviation(job, k, tr) for k, tr in enumerate(trajs)], ctx.path)
+    return results
 
 
 def load_truth(job, folder: Path):
@@ -100,14 +107,14 @@ def reference_deviation(job, k, traj):
     """Satellite k's deviation from its Table 2.3 Encke reference at the trajectory's nodes, in the
     reference's radial, along-track, cross-track frame, (n, 3) [m]."""
     from models.frames import rtn_matrix
-    from models.propagation.fixed_abm import REF_ELEMENTS, reference_states
+    from models.propagation.references import REF_ELEMENTS, reference_states
     ref = np.empty((traj.t.size, 9))
     reference_states(REF_ELEMENTS, job.satellites[k].reference, 0.0, traj.t, ref)
     return np.einsum("nij,nj->ni", rtn_matrix(ref[:, :3], ref[:, 3:6]), traj.x[:, :3] - ref[:, :3])
 
 
-def repeat_figures(job, traj, k):
-    """Table 3.2 and 3.3 figures of one satellite: the state at the repeat epoch against the study's, and
+def repeat_results(job, traj, k):
+    """Table 3.2 and 3.3 results of one satellite: the state at the repeat epoch against the study's, and
     the ground-track repeat (great-circle distance on the a_e sphere between the initial and final
     sub-satellite points; time error = that distance over the ground speed)."""
     x0 = traj.state(0.0)

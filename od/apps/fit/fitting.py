@@ -1,0 +1,58 @@
+"""The fit of a job's tracking: the measurements before ``fit_until``, the stations, the force model, the
+a-priori state and the corrections in one Problem, solved by batch least squares or by the iterated
+EKF+RTS (:class:`od.estimation.IteratedFilterSmoother`)."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from models.time import Epoch
+from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
+
+from ..study.schema import JobError
+from .apriori import apriori_state
+from .model import force_model, modifiers
+from .readers import measurements_of, read_stations, read_tracking, station_objects
+
+__all__ = ["fit"]
+
+
+def fit(job, tracking=None, forces=None, corrections=None):
+    """The fit of the job's tracking (optionally with other forces or corrections, for the ablation):
+    (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None."""
+    tr = tracking or read_tracking(job.files, read_stations(job))
+    stations = tr.stations
+    first = min(tr.epochs)
+    epoch = job.epoch if job.epoch is not None else \
+        Epoch.from_mjd(math.floor(float(first.mjd("UTC")) * 24.0) / 24.0 - 1.0 / 24.0)
+    use = np.array([job.fit_until is None or e < job.fit_until for e in tr.epochs])
+    if not use.any():
+        raise JobError(f"{job.path}: no ranges before fit.fit_until = {job.fit_until.iso('UTC', 0)}")
+    if first < epoch:
+        raise JobError(f"{job.path}: 'fit.epoch' {epoch.iso('UTC', 0)} is after the first range "
+                       f"({first.iso('UTC', 0)})")
+    meas = measurements_of(tr, epoch, job.sigma_m, job.sat["name"], use)
+    mid = Epoch.from_mjd(0.5 * (float(first.mjd("UTC")) + float(max(tr.epochs).mjd("UTC"))))
+    sta = station_objects(stations, tr.station, mid)
+    model, rot, eph = force_model(job, epoch, forces)
+    x0 = apriori_state(job, model, rot, epoch)
+    c = corrections or job.corrections
+    sig = (job.apriori["sigma_position_m"],) * 3 + (job.apriori["sigma_velocity_m_s"],) * 3
+
+    t0 = time.perf_counter()
+    problem = Problem(model, x0, meas, stations=sta, sigma_x0=sig,
+                      slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
+                      slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
+    if job.estimator == "batch":
+        sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
+    else:
+        try:
+            sol = IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
+        except FilterDiverged as exc:
+            raise RuntimeError(f"{exc}; a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
+                               "(fit.estimator = \"batch\", the default) may fit these data") from None
+    seconds = time.perf_counter() - t0
+    return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
+                          "seconds": seconds, "used": use, "model": model}

@@ -1,0 +1,155 @@
+"""The fit job: tracking files, station coordinates, the a-priori state, the satellite, the force model
+(the toolkit's force-model table, the geodetic model by default), the measurement corrections and
+the estimator; every key's type and range in :data:`SCHEMA`, files checked to exist at load.
+
+>>> job = load_fit_job()
+>>> job.name, job.estimator, len(job.files)
+('lageos2-2016', 'batch', 1)
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from models.files import DATA_DIR
+from models.time import Epoch
+
+from ..study.forces import FORCE_KEYS
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
+
+__all__ = ["DEFAULT_FIT", "SCHEMA", "FitJob", "load_fit_job", "FORCE_DEFAULTS"]
+
+DEFAULT_FIT = DATA_DIR / "jobs" / "lageos2_fit.toml"
+#: the fit's force model where the job says nothing: the geodetic model of laser-ranging orbits
+FORCE_DEFAULTS = {"gravity": "GGM05S", "degree": 40, "earth_rotation": "iau2006", "third_bodies": ["sun", "moon"],
+                  "atmosphere": "none", "srp": True, "relativity": True, "solid_tides": True, "empirical": "none"}
+SCHEMA = {
+    "fit": Table({"name": Key(str, required=True), "epoch": Key(str), "fit_until": Key(str),
+                  "estimator": Key(str, choices=("batch", "ekf")), "max_iterations": Key(int, minimum=1, maximum=200),
+                  "edit_sigma": Key(NUMBER, above=0.0, infinite=True), "output_dir": Key(str),
+                  "process_noise": Key(NUMBER, above=0.0, maximum=1e-3, unit="m/s^2/sqrt(s)"),
+                  "oem_step": Key(NUMBER, above=0.0, maximum=86400.0, unit="s"),
+                  "validate": Key(str, doc="a tracking file predicted from the fitted orbit, not fitted"),
+                  "ablation": Key(bool, doc="fit again with each correction switched off in turn")}, required=True),
+    "tracking": Table({"files": Key(list, required=True, items=str, min_length=1),
+                       "sigma_m": Key(NUMBER, above=0.0, maximum=100.0, unit="m")}, required=True),
+    "stations": Table({"sinex": Key(list, required=True, items=str, min_length=1), "eccentricities": Key(list, items=str)},
+                      required=True),
+    "satellite": Table({"name": Key(str, required=True), "mass": Key(NUMBER, required=True, above=0.0, maximum=1e6,
+                                                                     unit="kg"),
+                        "area": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="m^2"),
+                        "cr": Key(NUMBER, minimum=0.0, maximum=10.0), "estimate_cr": Key(bool),
+                        "cr_sigma": Key(NUMBER, above=0.0, infinite=True),
+                        "com_offset_m": Key(NUMBER, minimum=0.0, maximum=10.0, unit="m")}, required=True),
+    "apriori": Table({"cpf": Key(str), "tle": Key(str), "state": Key(list, items=NUMBER, length=6),
+                      "state_epoch": Key(str), "sigma_position_m": Key(NUMBER, above=0.0, maximum=1e8, unit="m"),
+                      "sigma_velocity_m_s": Key(NUMBER, above=0.0, maximum=1e4, unit="m/s")}, required=True),
+    "force_model": Table(FORCE_KEYS),
+    "measurement": Table({"troposphere": Key(str, choices=("mendes-pavlis", "marini-murray", "none")),
+                          "station_tides": Key(bool), "shapiro": Key(bool), "centre_of_mass": Key(bool),
+                          "bias": Key(str, choices=("station", "pass", "none")),
+                          "bias_sigma_m": Key(NUMBER, above=0.0, maximum=1e4, unit="m")}),
+}
+
+
+@dataclass(kw_only=True)
+class FitJob(JobBase):
+    files: list
+    sinex: list
+    eccentricities: list
+    epoch: Epoch | None
+    fit_until: Epoch | None
+    validate: Path | None = None
+    ablation: bool = False
+    estimator: str = "batch"
+    max_iterations: int = 15
+    process_noise: float = 3e-10     #: the EKF's white-noise acceleration [m/s^2/sqrt(s)]
+    edit_sigma: float = 5.0
+    sigma_m: float = 0.01
+    oem_step: float = 60.0
+    sat: dict = field(default_factory=dict)
+    apriori: dict = field(default_factory=dict)
+    forces: dict = field(default_factory=dict)
+    corrections: dict = field(default_factory=dict)
+
+    def inputs(self) -> list:
+        """Every file the fit reads besides the job."""
+        return [*self.files, *self.sinex, *self.eccentricities, *[v for k, v in self.apriori.items()
+                                                                  if k in ("cpf", "tle")]] + \
+            ([self.validate] if self.validate else [])
+
+
+def _path(job_path: Path, v: str) -> Path:
+    p = Path(v)
+    if p.is_absolute() or p.exists():
+        return p
+    for base in (job_path.parent, DATA_DIR.parent):
+        if (base / p).exists():
+            return base / p
+    return p
+
+
+def _files(p, key, lst) -> list:
+    out = [_path(p, x) for x in lst]
+    for f in out:
+        if not f.exists():
+            raise JobError(f"{p}: '{key}': file not found: {f}")
+    return out
+
+
+def _epoch(p, key, v) -> Epoch:
+    try:
+        return Epoch(v)
+    except Exception as exc:                                   # noqa: BLE001 - named below
+        raise JobError(f"{p}: '{key}' is not an ISO date ({exc})") from None
+
+
+def _apriori(p, ap) -> dict:
+    if sum(k in ap for k in ("cpf", "tle", "state")) != 1:
+        raise JobError(f"{p}: '[apriori]' needs one of 'cpf' (a CPF file), 'tle' (a TLE file) or 'state' "
+                       "(GCRF r, v at state_epoch)")
+    apr = {"sigma_position_m": float(ap.get("sigma_position_m", 1000.0)),
+           "sigma_velocity_m_s": float(ap.get("sigma_velocity_m_s", 1.0))}
+    if "cpf" in ap:
+        apr["cpf"] = _files(p, "apriori.cpf", [ap["cpf"]])[0]
+    elif "tle" in ap:
+        apr["tle"] = _files(p, "apriori.tle", [ap["tle"]])[0]
+    else:
+        if "state_epoch" not in ap:
+            raise JobError(f"{p}: 'apriori.state' needs 'apriori.state_epoch'")
+        apr["state"] = np.array(ap["state"], float)
+        apr["state_epoch"] = _epoch(p, "apriori.state_epoch", ap["state_epoch"])
+    return apr
+
+
+def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
+    """Read and check a fit job (None: the LAGEOS-2 case); every problem names the key."""
+    p = Path(path) if path is not None else DEFAULT_FIT
+    raw = load_tables(p, SCHEMA, overrides)
+    ft, tr, stn, sat = raw["fit"], raw["tracking"], raw["stations"], raw["satellite"]
+    ms = raw.get("measurement", {})
+    validate = None
+    if "validate" in ft:
+        validate = Path(ft["validate"])
+        if not validate.exists():
+            raise JobError(f"--validate: file not found: {validate}")
+    return FitJob(
+        path=p, raw=raw, name=checked_name(ft["name"], "fit.name", p), output_dir=Path(ft.get("output_dir", "runs")),
+        files=_files(p, "tracking.files", tr["files"]), sinex=_files(p, "stations.sinex", stn["sinex"]),
+        eccentricities=_files(p, "stations.eccentricities", stn.get("eccentricities", [])),
+        epoch=_epoch(p, "fit.epoch", ft["epoch"]) if "epoch" in ft else None,
+        fit_until=_epoch(p, "fit.fit_until", ft["fit_until"]) if "fit_until" in ft else None,
+        validate=validate, ablation=bool(ft.get("ablation", False)), estimator=ft.get("estimator", "batch"),
+        max_iterations=int(ft.get("max_iterations", 15)), process_noise=float(ft.get("process_noise", 3e-10)),
+        edit_sigma=float(ft.get("edit_sigma", 5.0)), sigma_m=float(tr.get("sigma_m", 0.01)),
+        oem_step=float(ft.get("oem_step", 60.0)),
+        sat={"name": sat["name"], "mass": float(sat["mass"]), "area": float(sat["area"]), "cr": float(sat.get("cr", 1.13)),
+             "estimate_cr": bool(sat.get("estimate_cr", True)), "cr_sigma": float(sat.get("cr_sigma", math.inf)),
+             "com_offset_m": float(sat.get("com_offset_m", 0.0))},
+        apriori=_apriori(p, raw["apriori"]), forces={**FORCE_DEFAULTS, **raw.get("force_model", {})},
+        corrections={"troposphere": ms.get("troposphere", "mendes-pavlis"), "station_tides": bool(ms.get("station_tides", True)),
+                     "shapiro": bool(ms.get("shapiro", True)), "centre_of_mass": bool(ms.get("centre_of_mass", True)),
+                     "bias": ms.get("bias", "station"), "bias_sigma_m": float(ms.get("bias_sigma_m", 1.0))})
