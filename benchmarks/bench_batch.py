@@ -26,7 +26,7 @@ from models.time import Epoch
 from od.estimation import BatchLeastSquares, Problem
 from od.apps.calibration import CALIBRATE, load_calibration_job
 from od.apps.calibration.run import run_method, scenario_for
-from od.apps.study import run_study
+from od.apps.study import Runner, run_study
 
 
 def nav_case():
@@ -63,7 +63,7 @@ def main():
     job = load_calibration_job(None)
     out = Path(tempfile.mkdtemp(prefix="odbench-"))
     t0 = time.perf_counter()
-    folder = run_study(CALIBRATE, job, out, log=lambda *a: None)
+    folder = run_study(CALIBRATE, job, out, runner=Runner(), log=lambda *a: None)    # as od calibrate runs it
     total = time.perf_counter() - t0
     rep = folder.results("calibrate")
     tm = rep["timing_s"]

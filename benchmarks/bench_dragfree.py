@@ -43,7 +43,7 @@ def main():
     sim = simulation(job, case, 60.0)
     par, inputs = sim.par, sim.inputs
     off, rec, ca = inputs.tables[:3]
-    dy, diag, wk, R, thr = np.empty(12), np.empty(5), np.empty(24), np.empty((3, 3)), np.zeros(3)
+    dy, diag, wk, R, thr = np.empty(12), np.empty(5), np.empty(36), np.empty((3, 3)), np.zeros(3)
     y = sim.y.copy()
     n = 20000
     D.rhs(0.0, y, par, 5, 5, off, rec, ca, inputs.weather, inputs.sun, thr, 0.0, 0.0, 2000.0, dy, diag, wk, R)

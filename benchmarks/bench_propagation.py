@@ -56,7 +56,8 @@ def main():
         traj, wall = timed(prop, x0, **kw)
         err = np.linalg.norm(traj.state(ts)[:, :3] - x_ref[:, :3], axis=1).max() * 1e3
         base = base or wall
-        print(f"{name:<34} {wall:8.2f} {traj.evaluations:7d} {len(traj.steps):6d} {err:13.3f}   x{wall / base:.2f}")
+        steps = len(traj.steps) if hasattr(traj, "steps") else traj.t.size - 1     # a fixed-step run: its nodes
+        print(f"{name:<34} {wall:8.2f} {traj.evaluations:7d} {steps:6d} {err:13.3f}   x{wall / base:.2f}")
 
 
 if __name__ == "__main__":
