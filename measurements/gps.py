@@ -149,16 +149,32 @@ def almanac_constellation(rotation, path=DEFAULT_ALMANAC) -> AlmanacConstellatio
 class SP3Constellation(GPSConstellation):
     """Precise orbits from an SP3-c/d file (positions in km, ITRF), Lagrange-interpolated."""
 
-    def __init__(self, epoch0: Epoch, times, positions: dict, rotation, order: int = 10):
+    def __init__(self, epoch0: Epoch, times, positions: dict, rotation, order: int = 10, clocks: dict | None = None):
         super().__init__(sorted(positions), rotation)
         self.ts = np.asarray(times, float)           # seconds past the rotation's epoch
-        self.P = np.stack([positions[p] for p in self.prns])    # (nsat, ntime, 3), metres ITRF
+        self.P = np.stack([positions[p] for p in self.prns])    # (nsat, ntime, 3), metres ITRF; NaN: bad
         self.order = order
+        #: (nsat, ntime) satellite clock offsets [s]; NaN where the file flags them bad or gives none
+        self.C = np.stack([clocks[p] for p in self.prns]) if clocks else np.full(self.P.shape[:2], np.nan)
 
-    def positions_itrf(self, idx, t):
-        m = self.order
+    def clocks(self, idx, t, method: str = "linear"):
+        """Satellite clock offsets [s] at t: ``linear`` between the two neighbouring records (the
+        clocks' random walk makes a high-order fit of 15-minute clocks worse, not better), or
+        ``lagrange`` (the orbit's 10-point interpolation, for comparison).  NaN where a record used
+        is flagged bad: a satellite is never interpolated across a gap."""
+        idx, t = np.asarray(idx), np.asarray(t, float)
         if np.min(t) < self.ts[0] or np.max(t) > self.ts[-1]:
             raise ValueError(f"time outside the SP3 span [{self.ts[0]:.0f}, {self.ts[-1]:.0f}] s")
+        if method == "lagrange":
+            return self._lagrange(self.C[:, :, None], idx, t)[:, 0]
+        if method != "linear":
+            raise ValueError(f"unknown clock interpolation {method!r}; use 'linear' or 'lagrange'")
+        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
+        f = (t - self.ts[k]) / (self.ts[k + 1] - self.ts[k])
+        return (1.0 - f) * self.C[idx, k] + f * self.C[idx, k + 1]
+
+    def _lagrange(self, values, idx, t):
+        m = self.order
         i0 = np.clip(np.searchsorted(self.ts, t) - m // 2, 0, self.ts.size - m)
         nodes = i0[:, None] + np.arange(m)
         tn = self.ts[nodes]
@@ -167,26 +183,29 @@ class SP3Constellation(GPSConstellation):
             for k in range(m):
                 if j != k:
                     w[:, j] *= (t - tn[:, k]) / (tn[:, j] - tn[:, k])
-        return np.einsum("nm,nmk->nk", w, self.P[np.asarray(idx)[:, None], nodes])
+        return np.einsum("nm,nmk->nk", w, values[np.asarray(idx)[:, None], nodes])
+
+    def positions_itrf(self, idx, t):
+        """ITRF positions (N,3); NaN where a record of the interpolation window is flagged bad."""
+        t = np.asarray(t, float)
+        if np.min(t) < self.ts[0] or np.max(t) > self.ts[-1]:
+            raise ValueError(f"time outside the SP3 span [{self.ts[0]:.0f}, {self.ts[-1]:.0f}] s")
+        return self._lagrange(self.P, idx, t)
 
 
-def read_sp3(path, rotation) -> SP3Constellation:
-    """GPS satellites of an SP3 file (time system GPS assumed unless the header says UTC/TAI).
+BAD_CLOCK = 999999.0          #: SP3 writes 999999.999999 for a bad or missing clock [us]
 
-    Refused, naming the line: a malformed or impossible epoch line, epochs that do not increase, a
-    position record before the first epoch, a non-numeric or non-finite position, a satellite given
-    twice at one epoch, and a satellite missing at some epoch (no silent drop)."""
-    times, pos = [], {}
+
+def _sp3_records(path, epoch0):
+    """(times, {prn: [xyz]}, {prn: [clock s]}, {prn: first line}) of one SP3 file; see :func:`read_sp3`."""
+    times, pos, clk, first_line = [], {}, {}, {}
     system = "GPS"
-    epoch0 = rotation.epoch
-    cur = None
-    seen = set()
-    first_line = {}
+    cur, seen = None, set()
     try:
-        lines = list(enumerate(open(path, encoding="ascii", errors="strict"), 1))
+        text = Path(path).read_bytes().decode("ascii")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path}: not an ASCII SP3 file ({exc.reason} at byte {exc.start})") from None
-    for lineno, line in lines:
+    for lineno, line in enumerate(text.replace("\r\n", "\n").split("\n"), 1):
         if line.startswith("%c") and lineno < 20 and len(line) > 12:
             ts = line[9:12].strip()
             if ts in ("GPS", "UTC", "TAI"):
@@ -211,31 +230,74 @@ def read_sp3(path, rotation) -> SP3Constellation:
         elif line.startswith("PG"):
             if cur is None:
                 raise ValueError(f"{path}:{lineno}: position record before the first epoch line")
-            fields = [line[4 + 14 * k:18 + 14 * k] for k in range(3)]
-            if any(len(f) < 14 or decimals(f.strip()) != 6 for f in fields):
-                raise ValueError(f"{path}:{lineno}: a position is not an SP3 field F14.6 (line cut short?): "
-                                 f"{line.rstrip()!r}")
-            try:
-                xyz = [float(f) * 1e3 for f in fields]
-            except ValueError:
-                raise ValueError(f"{path}:{lineno}: non-numeric position in {line.rstrip()!r}") from None
-            if not all(math.isfinite(v) for v in xyz):
-                raise ValueError(f"{path}:{lineno}: non-finite position in {line.rstrip()!r}")
+            xyz, c = _sp3_position(line, path, lineno)
             prn = line[1:4].replace(" ", "0")
             if prn in seen:
                 raise ValueError(f"{path}:{lineno}: {prn} given twice at this epoch")
             seen.add(prn)
             first_line.setdefault(prn, lineno)
             pos.setdefault(prn, []).append(xyz)
+            clk.setdefault(prn, []).append(c)
     if not times:
         raise ValueError(f"{path}: no epochs found: not an SP3 file")
     for prn, v in pos.items():
         if len(v) != len(times):
             raise ValueError(f"{path}:{first_line[prn]}: {prn} has positions at {len(v)} of the {len(times)} epochs")
+    return times, pos, clk, first_line
+
+
+def _sp3_position(line, path, lineno):
+    """(xyz [m] or NaN when flagged bad (0.000000), clock [s] or NaN when flagged bad or blank)."""
+    fields = [line[4 + 14 * k:18 + 14 * k] for k in range(3)]
+    if any(len(f) < 14 or decimals(f.strip()) != 6 for f in fields):
+        raise ValueError(f"{path}:{lineno}: a position is not an SP3 field F14.6 (line cut short?): "
+                         f"{line.rstrip()!r}")
+    try:
+        xyz = [float(f) * 1e3 for f in fields]
+    except ValueError:
+        raise ValueError(f"{path}:{lineno}: non-numeric position in {line.rstrip()!r}") from None
+    if not all(math.isfinite(v) for v in xyz):
+        raise ValueError(f"{path}:{lineno}: non-finite position in {line.rstrip()!r}")
+    if all(v == 0.0 for v in xyz):
+        xyz = [math.nan] * 3
+    cf = line[46:60].strip()
+    try:
+        c = float(cf) if cf else math.nan
+    except ValueError:
+        raise ValueError(f"{path}:{lineno}: non-numeric clock {cf!r}") from None
+    return xyz, (c * 1e-6 if math.isfinite(c) and abs(c) < BAD_CLOCK else math.nan)
+
+
+def read_sp3(path, rotation, order: int = 10) -> SP3Constellation:
+    """GPS satellites of one SP3-c/d file, or of consecutive files given as a list (time system GPS
+    assumed unless the header says UTC/TAI), with their clocks.
+
+    Refused, naming the file and line: a malformed or impossible epoch line, epochs that do not
+    increase (within a file or from one file to the next), a position record before the first epoch, a
+    non-numeric or non-finite position or clock, a satellite given twice at one epoch, and a satellite
+    missing at some epoch (no silent drop).  Positions flagged bad (0.000000) and clocks flagged bad
+    (999999.999999) become NaN: such a satellite is excluded near them, not interpolated across."""
+    paths = list(path) if isinstance(path, (list, tuple)) else [path]
+    epoch0 = rotation.epoch
+    times, pos, clk = [], {}, {}
+    for p in paths:
+        tt, pp, cc, first = _sp3_records(p, epoch0)
+        if times and tt[0] == times[-1]:                   # consecutive files may repeat the boundary epoch
+            tt, pp, cc = tt[1:], {k: v[1:] for k, v in pp.items()}, {k: v[1:] for k, v in cc.items()}
+        if times and tt and not tt[0] > times[-1]:
+            raise ValueError(f"{p}: starts before the end of {paths[paths.index(p) - 1]}: give the files in time order")
+        for prn in set(pos) | set(pp):
+            if prn not in pp or prn not in pos and times:
+                missing = p if prn not in pp else paths[0]
+                raise ValueError(f"{missing}: {prn} is missing from this file but present in the others")
+        for prn in pp:
+            pos.setdefault(prn, []).extend(pp[prn])
+            clk.setdefault(prn, []).extend(cc[prn])
+        times.extend(tt)
     full = {p: np.array(v) for p, v in pos.items()}
     if not full:
-        raise ValueError(f"{path}: no GPS satellite positions")
-    return SP3Constellation(epoch0, times, full, rotation)
+        raise ValueError(f"{paths[0]}: no GPS satellite positions")
+    return SP3Constellation(epoch0, times, full, rotation, order, {p: np.array(v) for p, v in clk.items()})
 
 
 def write_sp3(path, constellation: GPSConstellation, t, epoch0: Epoch):

@@ -92,7 +92,7 @@ def _path(job_path: Path, v: str) -> Path:
     return p
 
 
-def _files(p, key, lst) -> list:
+def existing_files(p, key, lst) -> list:
     out = [_path(p, x) for x in lst]
     for f in out:
         if not f.exists():
@@ -114,9 +114,9 @@ def _apriori(p, ap) -> dict:
     apr = {"sigma_position_m": float(ap.get("sigma_position_m", 1000.0)),
            "sigma_velocity_m_s": float(ap.get("sigma_velocity_m_s", 1.0))}
     if "cpf" in ap:
-        apr["cpf"] = _files(p, "apriori.cpf", [ap["cpf"]])[0]
+        apr["cpf"] = existing_files(p, "apriori.cpf", [ap["cpf"]])[0]
     elif "tle" in ap:
-        apr["tle"] = _files(p, "apriori.tle", [ap["tle"]])[0]
+        apr["tle"] = existing_files(p, "apriori.tle", [ap["tle"]])[0]
     else:
         if "state_epoch" not in ap:
             raise JobError(f"{p}: 'apriori.state' needs 'apriori.state_epoch'")
@@ -138,8 +138,8 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
             raise JobError(f"--validate: file not found: {validate}")
     return FitJob(
         path=p, raw=raw, name=checked_name(ft["name"], "fit.name", p), output_dir=Path(ft.get("output_dir", "runs")),
-        files=_files(p, "tracking.files", tr["files"]), sinex=_files(p, "stations.sinex", stn["sinex"]),
-        eccentricities=_files(p, "stations.eccentricities", stn.get("eccentricities", [])),
+        files=existing_files(p, "tracking.files", tr["files"]), sinex=existing_files(p, "stations.sinex", stn["sinex"]),
+        eccentricities=existing_files(p, "stations.eccentricities", stn.get("eccentricities", [])),
         epoch=_epoch(p, "fit.epoch", ft["epoch"]) if "epoch" in ft else None,
         fit_until=_epoch(p, "fit.fit_until", ft["fit_until"]) if "fit_until" in ft else None,
         validate=validate, ablation=bool(ft.get("ablation", False)), estimator=ft.get("estimator", "batch"),

@@ -50,7 +50,10 @@ FORCE_KEYS = {
     "space_weather": Key((str, dict), choices=("celestrak",), table=WEATHER_KEYS),
     "harris_priester_n": Key(NUMBER, above=0.0, maximum=12.0),
     "srp": Key(bool), "shadow": Key(bool), "relativity": Key(bool), "solid_tides": Key(bool),
-    "empirical": Key(str, choices=("none", "once-per-rev")),
+    "empirical": Key(str, choices=("none", "once-per-rev", "piecewise"),
+                     doc="once-per-rev: constant and 1/rev RTN over the arc; piecewise: constant RTN per interval"),
+    "empirical_interval": Key(NUMBER, minimum=60.0, maximum=86400.0, unit="s",
+                              doc="the length of each piecewise-constant interval"),
     "empirical_sigma": Key(NUMBER, above=0.0, maximum=1e-3, unit="m/s^2"),
     "earth_rotation": Key(str, choices=ROTATIONS),
 }
@@ -199,6 +202,11 @@ def build_force_model(fm: dict, *, epoch, satellite: SatelliteSpec, frames: dict
     if fm.get("empirical", "none") == "once-per-rev":
         comps.append(EmpiricalAcceleration([(0.0, max(days, 1.0) * 86400.0)], harmonic=True,
                                            sigma=fm.get("empirical_sigma", 1e-9), estimated=True))
+    elif fm.get("empirical", "none") == "piecewise":
+        step = float(fm.get("empirical_interval", 900.0))
+        edges = np.arange(0.0, days * 86400.0 + step, step)
+        comps.append(EmpiricalAcceleration(list(zip(edges[:-1], edges[1:])), sigma=fm.get("empirical_sigma", 1e-8),
+                                           estimated=True))
     comps += list(satellite.burns) + list(extra)
     needs = any(c.needs_ephemeris for c in comps)
     if ephemeris is None and needs:
