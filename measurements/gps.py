@@ -173,6 +173,21 @@ class SP3Constellation(GPSConstellation):
         f = (t - self.ts[k]) / (self.ts[k + 1] - self.ts[k])
         return (1.0 - f) * self.C[idx, k] + f * self.C[idx, k + 1]
 
+    def clock_sigma(self, idx, t):
+        """The expected error [s] of the linear clock interpolation at t.  A clock that wanders like a
+        random walk between records leaves, between two of them, a Brownian bridge: at the fraction f
+        of the interval its variance is q f (1 - f), with q the variance of one interval's increment,
+        half that of the records' second differences.  q comes from each satellite's own records
+        (a robust spread of the second differences), so a cesium clock of an old satellite weighs
+        less than a rubidium one; zero at the records themselves."""
+        idx, t = np.asarray(idx), np.asarray(t, float)
+        d2 = np.diff(self.C, 2, axis=1)
+        med = np.nanmedian(d2, axis=1, keepdims=True)
+        spread = 1.4826 * np.nanmedian(np.abs(d2 - med), axis=1)
+        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
+        f = np.clip((t - self.ts[k]) / (self.ts[k + 1] - self.ts[k]), 0.0, 1.0)
+        return spread[idx] * np.sqrt(0.5 * f * (1.0 - f))
+
     def _lagrange(self, values, idx, t):
         m = self.order
         i0 = np.clip(np.searchsorted(self.ts, t) - m // 2, 0, self.ts.size - m)

@@ -190,6 +190,11 @@ def test_example_jobs_are_valid():
             from od.apps.grm.job import load_grm_job
             assert load_grm_job(path).n_steps == 691200
             continue
+        if path.name == "grace_b_gps_fit.toml":            # an `od fit` job, the GPS case
+            from od.apps.fit import GpsFitJob, load_any_fit_job
+            job = load_any_fit_job(path)
+            assert isinstance(job, GpsFitJob) and job.sat["mass"] == 480.0 and len(job.orbits) == 3
+            continue
         if path.name == "lageos2_fit.toml":                # an `od fit` job
             from od.apps.fit import load_fit_job
             assert load_fit_job(path).sat["mass"] == 405.38

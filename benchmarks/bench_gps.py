@@ -1,0 +1,61 @@
+"""GRACE-B from its own GPS data (27 July 2010): the figures of the real-data GPS case.
+
+Targets: the RINEX day read in <= 5 s; the kinematic code solution <= 1 m 3D RMS against CODE's
+reduced-dynamic orbit; the day's reduced-dynamic fit in <= 60 s, <= 5 cm 3D RMS and <= 2 cm radial
+against the reference; ionosphere-free phase residuals <= 1.5 cm RMS.  Prints each figure with its
+target, the time of each step, and the phase residual near the 15-minute GPS clock records (what
+the clocks cost).
+Run: python benchmarks/bench_gps.py [--hours H]
+"""
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from measurements.rinex import read_rinex_obs
+from models.files import DATA_DIR
+from od.apps.fit import STUDY
+from od.apps.fit.gps.job import load_gps_fit_job
+from od.apps.study import run_study
+
+JOB = DATA_DIR / "jobs" / "grace_b_gps_fit.toml"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--hours", type=float, default=24.0)
+    args = ap.parse_args()
+    read_rinex_obs(JOB.parent.parent / "gps" / "grace-b-2010" / "GRCB2080.10D")      # warm the imports
+    t0 = time.perf_counter()
+    obs = read_rinex_obs(JOB.parent.parent / "gps" / "grace-b-2010" / "GRCB2080.10D")
+    t_read = time.perf_counter() - t0
+    print(f"RINEX day read (Compact RINEX, {obs.t.size} epochs, {len(obs.sats)} satellites): {t_read:.2f} s "
+          f"(target 5 s)")
+    job = load_gps_fit_job(JOB, {"fit.hours": args.hours})
+    t0 = time.perf_counter()
+    folder = run_study(STUDY, job, Path(tempfile.mkdtemp(prefix="odbench-")), log=lambda *a: None)
+    wall = time.perf_counter() - t0
+    out = folder.results("fit")
+    sec = out["seconds"]
+    ref = out["reference"]
+    rd, kc, kl = ref["reduced_dynamic"], ref["kinematic_code"], ref["kinematic_levelled"]
+    r = out["residuals"]["kinds"]
+    print(f"{args.hours:g} h: {out['rows']['code']} code + {out['rows']['phase']} phase rows, "
+          f"{'converged' if out['converged'] else 'NOT converged'} in {out['iterations']} iterations")
+    print("  steps [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in sec.items()) + f"; whole command {wall:.1f} s")
+    print(f"  reduced-dynamic fit: {sec['fit']:.1f} s (target 60 s); with the a-priori and reductions "
+          f"{sec['apriori'] + sec['reduction'] + sec['fit']:.1f} s")
+    for label, s, target in (("reduced-dynamic", rd, "5 cm 3D, 2 cm radial"), ("kinematic code", kc, "1 m 3D"),
+                             ("kinematic levelled code", kl, "-")):
+        print(f"  {label:>24s} - reference: 3D RMS {s['rms_3d_m'] * 100:7.2f} cm, R {s['rms_m'][0] * 100:6.2f}, "
+              f"T {s['rms_m'][1] * 100:6.2f}, N {s['rms_m'][2] * 100:6.2f} cm; max 3D {s['max_3d_m'] * 100:.1f} cm "
+              f"(target {target})")
+    near = out["phase_near_clock_records"]
+    print(f"  residual RMS: code {r['gps_code']['rms_m'] * 100:.1f} cm, phase {r['gps_phase']['rms_m'] * 100:.2f} cm "
+          f"(target 1.5 cm; {r['gps_phase']['edited']} of {r['gps_phase']['count'] + r['gps_phase']['edited']} edited); "
+          f"phase within {near['window_s']:.0f} s of a clock record {near['rms_m'] * 100:.2f} cm")
+    print(f"  outputs: {folder.path}")
+
+
+if __name__ == "__main__":
+    main()

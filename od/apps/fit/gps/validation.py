@@ -1,0 +1,107 @@
+"""The GPS fit judged: residuals per satellite and arc, the orbit and the kinematic solutions against
+the reference orbit in R, T, N, and the ablation (the reference comparison with each correction
+switched off)."""
+from __future__ import annotations
+
+import numpy as np
+
+from models.frames import to_rtn
+from models.propagation import Propagator
+
+__all__ = ["reference_rtn", "kinematic_rtn", "rtn_summary", "residual_tables", "ABLATION", "ablation_row",
+           "fitted_trajectory"]
+
+#: the ablation's rows: (label, the corrections switched off, the job's other settings changed)
+ABLATION = (("satellite antenna offsets and variations", {"satellite_antenna": False}, {}),
+            ("phase wind-up", {"wind_up": False}, {}),
+            ("relativistic clock term", {"relativity": False}, {}),
+            ("Shapiro delay", {"shapiro": False}, {}),
+            ("receiver antenna offset", {"receiver_antenna": False}, {}),
+            ("Lagrange clock interpolation (instead of linear)", {}, {"clock_interpolation": "lagrange"}))
+
+
+def fitted_trajectory(fit, t_end=None):
+    """The orbit propagated from the fitted epoch state with the fitted parameters."""
+    x, _ = fit.problem.cartesian(np.asarray(fit.solution.values))
+    end = t_end if t_end is not None else float(fit.problem.t_end)
+    return Propagator(fit.problem.model, method="dop853").propagate(x, end)
+
+
+def _reference_gcrf(ref, rot, t):
+    r, v = ref.at(t)
+    rg, vg = np.empty_like(r), np.empty_like(v)
+    for i, ti in enumerate(t):
+        rg[i], vg[i] = rot.itrf_to_gcrf(float(ti), r[i], v[i])
+    return rg, vg
+
+
+def reference_rtn(fit, traj, step=10.0):
+    """(t, RTN differences (N,3) [m]) of the fitted orbit minus the reference, every ``step`` s."""
+    ref, rot = fit.inputs.reference, fit.inputs.rotation
+    t_end = min(float(fit.problem.t_end) - 1.0, float(ref.t[-1]))
+    t = np.arange(max(0.0, float(ref.t[0])), t_end + 1e-6, step)
+    rg, vg = _reference_gcrf(ref, rot, t)
+    return t, to_rtn(rg, vg, traj.state(t)[:, :3] - rg)
+
+
+def kinematic_rtn(fit, kin):
+    """(t, RTN differences) of the valid kinematic positions minus the reference."""
+    ref, rot = fit.inputs.reference, fit.inputs.rotation
+    ok = kin.valid & (kin.t <= ref.t[-1]) & (kin.t >= ref.t[0])
+    t = kin.t[ok]
+    rg, vg = _reference_gcrf(ref, rot, t)
+    return t, to_rtn(rg, vg, kin.r[ok] - rg)
+
+
+def rtn_summary(rtn) -> dict:
+    d3 = np.linalg.norm(rtn, axis=1)
+    return {"count": int(rtn.shape[0]), "rms_m": [float(np.sqrt(np.mean(rtn[:, i] ** 2))) for i in range(3)],
+            "max_m": [float(np.max(np.abs(rtn[:, i]))) for i in range(3)],
+            "mean_m": [float(np.mean(rtn[:, i])) for i in range(3)],
+            "rms_3d_m": float(np.sqrt(np.mean(d3 ** 2))), "max_3d_m": float(np.max(d3))}
+
+
+def residual_tables(fit) -> dict:
+    """Post-fit residual statistics of code and phase per GPS satellite and per phase arc."""
+    m = fit.problem.measurements
+    res = np.asarray(fit.solution.postfit)
+    ed = np.asarray(fit.solution.edited, bool) if fit.solution.edited is not None else np.zeros(len(m), bool)
+    out = {"kinds": {}, "satellites": {}, "arcs": []}
+    for kind in ("gps_code", "gps_phase"):
+        k = (m.kind == kind) & ~ed
+        out["kinds"][kind] = {"count": int(k.sum()), "rms_m": float(np.sqrt(np.mean(res[k] ** 2))) if k.any() else None,
+                              "edited": int(((m.kind == kind) & ed).sum())}
+    for prn in sorted(set(m.other)):
+        row = {}
+        for kind, key in (("gps_code", "code"), ("gps_phase", "phase")):
+            k = (m.other == prn) & (m.kind == kind) & ~ed
+            row[f"{key}_rms_m"] = float(np.sqrt(np.mean(res[k] ** 2))) if k.any() else None
+            row[f"{key}_count"] = int(k.sum())
+        row["edited"] = int(((m.other == prn) & ed).sum())
+        out["satellites"][str(prn)] = row
+    phase = m.kind == "gps_phase"
+    for a in np.unique(m.arc[phase]):
+        k = phase & (m.arc == a)
+        kk = k & ~ed
+        arc = fit.arcs.table[int(a)]
+        out["arcs"].append({"arc": int(a), "sat": arc["sat"], "start_s": float(m.t[k].min()),
+                            "end_s": float(m.t[k].max()), "count": int(k.sum()), "edited": int((k & ed).sum()),
+                            "rms_m": float(np.sqrt(np.mean(res[kk] ** 2))) if kk.any() else None,
+                            "started_by": arc["started_by"]})
+    return out
+
+
+def ablation_row(job, label, off, settings, prepared):
+    """The fit again with the corrections ``off`` switched off (or the settings changed): the
+    reference comparison and the phase residual RMS."""
+    from dataclasses import replace
+
+    from .fitting import fit_gps
+    j = replace(job, **settings) if settings else job
+    corr = {**job.corrections, **off}
+    f = fit_gps(j, corr=corr, prepared=prepared)
+    traj = fitted_trajectory(f)
+    _, rtn = reference_rtn(f, traj)
+    res = residual_tables(f)
+    return {"without": label, "reference": rtn_summary(rtn), "phase_rms_m": res["kinds"]["gps_phase"]["rms_m"],
+            "converged": bool(f.solution.converged)}
