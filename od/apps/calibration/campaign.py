@@ -199,10 +199,10 @@ def campaign_stage(camp: CampaignJob, ctx) -> dict:
     records = Records(ctx.path)
     todo, skipped = [], 0
     weight = {"precise": 3, "no-calibration": 3, "precise-ekf": 3, "detection": 3, "operational": 1, "telemetry": 0}
-    for name in camp.order:
+    for name in camp.order:                 # case, seed, method: a process builds each scenario once
         job = camp.jobs[name]
-        for method in camp.methods:
-            for seed in camp.seeds:
+        for seed in camp.seeds:
+            for method in camp.methods:
                 key, digest = task_name(name, method, seed), settings_digest(job.digest, method, seed)
                 if records.get(key, digest) is not None:
                     skipped += 1

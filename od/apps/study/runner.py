@@ -139,7 +139,9 @@ class Runner:
         try:
             with interrupts_as_keyboard():
                 if self.backend == "inline" or (self.backend == "processes" and len(tasks) == 1):
-                    self._inline(tasks, order, bar, finished)
+                    # in one process the tasks' own order: tasks that share a memoised input (a
+                    # campaign case's scenario) stay together; heaviest first only balances workers
+                    self._inline(tasks, list(range(len(tasks))), bar, finished)
                 elif self.backend == "processes":
                     self._processes(tasks, order, bar, finished)
                 else:
