@@ -116,7 +116,7 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
                         edit_sigma=4.0, max_pdop=None, max_iterations=10, antenna_body=None, partner="behind",
                         satellite_factor=5.0, **model_kw) -> KinematicPositions:
     """Positions (of the centre of mass) and clocks from ionosphere-free code ``pc`` (epochs,
-    satellites) [m] with NaN where absent; ``t_tag`` (epochs,) receiver time tags [s]; ``sat_index``
+    satellites) [m] with NaN where absent; ``sigma`` [m]: one number or one per (epoch, satellite); ``t_tag`` (epochs,) receiver time tags [s]; ``sat_index``
     the transmitter index of each column of ``pc``; ``antenna_body`` the receiver antenna's offset
     from the centre of mass in the body frame of :func:`~measurements.gnss.receiver_axes` [m];
     ``max_pdop``: epochs of weaker geometry get NaN.  A satellite whose residual RMS over the data
@@ -127,7 +127,8 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
     links = _Links(tx, pc, np.asarray(t_tag, float), np.asarray(sat_index), antenna_body, partner, model_kw)
     X = np.zeros((ne, 4))
     used = np.isfinite(pc)
-    w = np.full((ne, ns), 1.0 / sigma ** 2)
+    S = np.broadcast_to(np.asarray(sigma, float), (ne, ns))
+    w = 1.0 / S ** 2
     it = 0
     for it in range(1, max_iterations + 1):
         res, A, (e, s, u) = links.residuals(X, used)
@@ -143,18 +144,18 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
         step = np.nanmax(np.abs(dx[good, :3])) if good.any() else 0.0
         if it > 3 and step < 1e-4:
             break
-    used, res = _screen(links, X, used, sigma, edit_sigma, min_satellites)
+    used, res = _screen(links, X, used, S, edit_sigma, min_satellites)
     excluded = {}
     for _ in range(3):
-        bad = _bad_satellites(res, used, satellite_factor, sigma)
+        bad = _bad_satellites(res, used, satellite_factor, S)
         if not bad:
             break
         excluded.update(bad)
         used[:, list(bad)] = False
-        used, res = _screen(links, X, used, sigma, edit_sigma, min_satellites)
+        used, res = _screen(links, X, used, S, edit_sigma, min_satellites)
     nsat = used.sum(axis=1)
     _, A, _ = links.residuals(X, used)
-    _, N, good = _epoch_solve(A, np.ones((ne, ns)), np.zeros((ne, ns)), used)
+    _, N, good = _epoch_solve(A, w / np.median(w), np.zeros((ne, ns)), used)
     good &= nsat >= min_satellites
     pdop = np.full(ne, np.nan)
     pdop[good] = np.sqrt(np.trace(np.linalg.inv(N[good])[:, :3, :3], axis1=1, axis2=2))
@@ -167,18 +168,20 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
                               pdop, np.where(good, rms, np.nan), used & good[:, None], res, it, excluded)
 
 
-def _bad_satellites(res, used, factor, sigma) -> dict:
-    """Columns whose residual RMS is ``factor`` times the median column's and above 2 sigma."""
+def _bad_satellites(res, used, factor, S) -> dict:
+    """Columns whose normalised residual RMS is ``factor`` times the median column's and above 2;
+    returns their residual RMS [m]."""
     n = used.sum(axis=0)
+    z = np.sqrt(np.where(used, res / S, 0.0).__pow__(2).sum(axis=0) / np.maximum(n, 1))
     rms = np.sqrt(np.where(used, res, 0.0).__pow__(2).sum(axis=0) / np.maximum(n, 1))
     have = n > 0
     if have.sum() < 3:
         return {}
-    med = float(np.median(rms[have]))
-    return {int(j): float(rms[j]) for j in np.nonzero(have & (rms > factor * med) & (rms > 2.0 * sigma))[0]}
+    med = float(np.median(z[have]))
+    return {int(j): float(rms[j]) for j in np.nonzero(have & (z > factor * med) & (z > 2.0))[0]}
 
 
-def _leave_one_out(A, res, used, flagged):
+def _leave_one_out(A, res, used, flagged, w):
     """For each flagged epoch, the link whose removal leaves the smallest residual sum of squares
     (the linearised re-solution without it): a blunder spreads into the other residuals, so the
     largest residual is not always the bad link."""
@@ -189,30 +192,31 @@ def _leave_one_out(A, res, used, flagged):
         has = keep[:, j]
         keep[:, j] = False
         Ak, rk = A[flagged], np.nan_to_num(res[flagged])
-        dx, _, good = _epoch_solve(Ak, np.ones(keep.shape), rk, keep)
+        dx, _, good = _epoch_solve(Ak, w[flagged], rk, keep)
         post = np.where(keep, rk - np.einsum("eki,ei->ek", Ak, np.nan_to_num(dx)), 0.0)
-        rss = np.where(good & has, np.sum(post ** 2, axis=1), np.inf)
+        rss = np.where(good & has, np.sum(w[flagged] * post ** 2, axis=1), np.inf)
         better = rss < rss_best
         best[better], rss_best[better] = j, rss[better]
     return best
 
 
-def _screen(links, X, used, sigma, edit_sigma, min_satellites, rounds=4):
-    """Drop, while an epoch's worst residual exceeds ``edit_sigma`` sigma and it keeps more than the
-    minimum, the link whose removal fits the rest best; re-solve the epoch."""
+def _screen(links, X, used, S, edit_sigma, min_satellites, rounds=4):
+    """Drop, while an epoch's worst residual exceeds ``edit_sigma`` of its sigma ``S`` and the epoch
+    keeps more than the minimum, the link whose removal fits the rest best; re-solve the epoch."""
     ne, ns = links.pc.shape
+    w = 1.0 / S ** 2
     for _ in range(rounds):
         for _inner in range(3):
             res, A, _ = links.residuals(X, used)
-            dx, _, good = _epoch_solve(A, np.ones((ne, ns)), np.nan_to_num(res), used)
+            dx, _, good = _epoch_solve(A, w, np.nan_to_num(res), used)
             X[good] += dx[good]
         res, A, _ = links.residuals(X, used)
         n = used.sum(axis=1)
-        worst = np.nanmax(np.where(used, np.abs(res), -1.0), axis=1)
-        flagged = np.nonzero((worst > edit_sigma * sigma) & (n > min_satellites))[0]
+        worst = np.nanmax(np.where(used, np.abs(res) / S, -1.0), axis=1)
+        flagged = np.nonzero((worst > edit_sigma) & (n > min_satellites))[0]
         if not flagged.size:
             break
-        drop = _leave_one_out(A, res, used, flagged)
+        drop = _leave_one_out(A, res, used, flagged, w)
         sel = drop >= 0
         used[flagged[sel], drop[sel]] = False
     return used, res

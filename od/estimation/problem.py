@@ -46,19 +46,21 @@ class Problem:
     ``sigma_x0``: a-priori sigmas of the epoch state (the force parameters use their own
     ``Parameter.sigma``; inf: no a-priori); ``ambiguity_sigma`` [m]; ``slr_bias_sigma``: estimate one
     range bias per SLR station with this a-priori sigma (None: no biases); ``state``: "cartesian" or
-    "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m);
+    "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m), estimated
+    about that value with a-priori ``antenna_sigma`` [m] when given;
     ``slr_modifiers``: the corrections of laser ranges (default: the Marini-Murray troposphere of
     simulated ranges; real ranges: :class:`measurements.modifiers.MendesPavlis` and the others).
     """
 
     def __init__(self, model, x0, measurements, *, gps=None, stations=None, kinds=None, satellite=None,
                  sigma_x0=None, ambiguity_sigma=1e3, slr_bias_sigma=None, state="cartesian", t_end=None,
-                 propagator_kw=None, antenna_rtn=None, slr_modifiers=None):
+                 propagator_kw=None, antenna_rtn=None, antenna_sigma=None, slr_modifiers=None):
         self.model = model
         self.rotation = model.rotation
         self._options = dict(gps=gps, stations=stations, kinds=kinds, satellite=satellite, sigma_x0=sigma_x0,
                              ambiguity_sigma=ambiguity_sigma, slr_bias_sigma=slr_bias_sigma, state=state, t_end=t_end,
-                             propagator_kw=propagator_kw, antenna_rtn=antenna_rtn, slr_modifiers=slr_modifiers)
+                             propagator_kw=propagator_kw, antenna_rtn=antenna_rtn, antenna_sigma=antenna_sigma,
+                             slr_modifiers=slr_modifiers)
         self.state = state.lower()
         if self.state not in ("cartesian", "equinoctial"):
             raise ValueError("state must be 'cartesian' or 'equinoctial'")
@@ -91,7 +93,7 @@ class Problem:
                              f"is outside the arc [0, {self.t_end:.3f}] s ({outside.size} rows outside)")
         self.propagator_kw = dict(propagator_kw or {})
         self._state_parameters(np.asarray(x0, float), sigma_x0)
-        self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers)
+        self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers, antenna_sigma)
         self.force_parameters = model.estimated_parameters()
         est_mod = [p for mod in self.modifiers for p in mod.parameters if p.estimated]
         self.parameters = ParameterSet(self.state_parameters + self.force_parameters + est_mod)
@@ -120,7 +122,7 @@ class Problem:
         self.state_parameters = [Parameter(n, v, scale=s, sigma=sg, estimated=True)
                                  for n, v, s, sg in zip(names, x0, scales, self.sigma_x0)]
 
-    def _modifiers(self, ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers=None):
+    def _modifiers(self, ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers=None, antenna_sigma=None):
         m = self.measurements
         self.clock = ReceiverClock(m)
         self.ambiguity = PhaseAmbiguity(np.unique(m.arc[m.kind == "gps_phase"]), ambiguity_sigma)
@@ -133,7 +135,8 @@ class Problem:
             if slr_bias_sigma is not None:
                 self.bias = RangeBias(list(dict.fromkeys(m.other[m.kind == "slr_range"])), slr_bias_sigma)
                 self.modifiers.append(self.bias)
-        self.antenna = AntennaOffset(antenna_rtn) if antenna_rtn is not None else None
+        self.antenna = None if antenna_rtn is None else (
+            AntennaOffset(antenna_rtn) if antenna_sigma is None else AntennaOffset(antenna_rtn, antenna_sigma, True))
         if self.antenna is not None:
             self.modifiers.append(self.antenna)
 

@@ -185,7 +185,7 @@ def fit_gps(job, corr=None, prepared=None) -> GpsFit:
     sig = (10.0,) * 3 + (0.01,) * 3
     t0 = time.perf_counter()
     problem = Problem(model, x_ap, meas, gps=inputs.orbits, sigma_x0=sig, ambiguity_sigma=100.0, t_end=t_end,
-                      antenna_rtn=antenna_rtn(job, corr))
+                      antenna_rtn=antenna_rtn(job, corr), antenna_sigma=0.05 if job.sat["estimate_antenna"] else None)
     if job.estimator == "batch":
         sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
     else:

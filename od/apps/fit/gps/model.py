@@ -40,7 +40,7 @@ def force_model(job, epoch, forces=None, empirical=True, like=None):
     sc = Spacecraft(sat["mass"], sat["area"], sat["area"], sat["name"])
     spec = SatelliteSpec(sat["name"], sc,
                          ParameterSpec(sat["cd"], sat["estimate_cd"], sat["cd_sigma"], minimum=0.5, maximum=6.0),
-                         ParameterSpec(sat["cr"], sat["estimate_cr"], sat["cr_sigma"], minimum=0.1, maximum=4.0), np.zeros(6))
+                         ParameterSpec(sat["cr"], sat["estimate_cr"], sat["cr_sigma"], minimum=0.1, maximum=10.0), np.zeros(6))
     share = {}
     if like is not None:
         share = {"rotation": like.rotation, "ephemeris": like.ephemeris}

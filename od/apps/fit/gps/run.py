@@ -31,8 +31,8 @@ def _write_residuals(path, fit):
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def _near_clock_records(fit, window=60.0):
-    """Phase residual RMS of the rows received within ``window`` s of a GPS clock record, where the
+def _near_clock_records(fit, window=1.0):
+    """Phase residual RMS of the rows received at a GPS clock record (within ``window`` s), where the
     interpolated clock is the record itself: the observation model's own fidelity."""
     m = fit.problem.measurements
     res = np.asarray(fit.solution.postfit)
