@@ -122,3 +122,15 @@ def test_windows_line_endings(tmp_path):
     g.write_bytes(f.read_bytes().replace(b"\n", b"\r\n"))
     a, b = read_rinex_obs(f), read_rinex_obs(g)
     assert a.sats == b.sats and np.array_equal(np.nan_to_num(a.obs["L1"]), np.nan_to_num(b.obs["L1"]))
+
+
+def test_one_hour_ekf_rts_option():
+    """fit.estimator = "ekf": the EKF+RTS (process noise in place of the empirical accelerations),
+    iterated from the a-priori, gives an orbit within 20 cm of CODE's on the same hour."""
+    from od.apps.fit.gps.fitting import fit_gps
+    from od.apps.fit.gps.validation import fitted_trajectory, reference_rtn, rtn_summary
+    job = load_gps_fit_job(JOB, {**SHORT, "fit.estimator": "ekf", "fit.max_iterations": 3})
+    fit = fit_gps(job)
+    assert fit.solution.estimator != "batch" and fit.solution.converged, fit.solution.message
+    s = rtn_summary(reference_rtn(fit, fitted_trajectory(fit))[1])
+    assert s["rms_3d_m"] < 0.20, s

@@ -181,7 +181,8 @@ def fit_gps(job, corr=None, prepared=None) -> GpsFit:
     t0 = time.perf_counter()
     meas, links = reduced_measurements(job, inputs, arcs, tx, cols, fit_idx, traj0, corr)
     sec["reduction"] = time.perf_counter() - t0
-    model = force_model(job, inputs.obs.epoch, like=model0)
+    # the filter's process noise stands for the empirical accelerations: it carries none of its own
+    model = force_model(job, inputs.obs.epoch, like=model0, empirical=job.estimator == "batch")
     sig = (10.0,) * 3 + (0.01,) * 3
     t0 = time.perf_counter()
     problem = Problem(model, x_ap, meas, gps=inputs.orbits, sigma_x0=sig, ambiguity_sigma=100.0, t_end=t_end,
