@@ -16,7 +16,18 @@ from .apriori import apriori_state
 from .model import force_model, modifiers
 from .readers import measurements_of, read_stations, read_tracking, station_objects
 
-__all__ = ["fit"]
+__all__ = ["fit", "solve"]
+
+
+def solve(problem, job, when_diverged: str):
+    """The job's estimator on ``problem``: batch least squares, or the iterated EKF+RTS, whose
+    divergence becomes a RuntimeError ending in ``when_diverged`` (what may fit the data instead)."""
+    if job.estimator == "batch":
+        return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
+    try:
+        return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
+    except FilterDiverged as exc:
+        raise RuntimeError(f"{exc}; {when_diverged}") from None
 
 
 def fit(job, tracking=None, forces=None, corrections=None):
@@ -45,14 +56,8 @@ def fit(job, tracking=None, forces=None, corrections=None):
     problem = Problem(model, x0, meas, stations=sta, sigma_x0=sig,
                       slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
                       slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
-    if job.estimator == "batch":
-        sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
-    else:
-        try:
-            sol = IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
-        except FilterDiverged as exc:
-            raise RuntimeError(f"{exc}; a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
-                               "(fit.estimator = \"batch\", the default) may fit these data") from None
+    sol = solve(problem, job, "a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
+                              "(fit.estimator = \"batch\", the default) may fit these data")
     seconds = time.perf_counter() - t0
     return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
                           "seconds": seconds, "used": use, "model": model}

@@ -22,9 +22,10 @@ from measurements.container import Measurements, MeasurementError
 from measurements.gnss_preprocess import find_arcs, smoothed_code
 from models.frames import make_rotation
 from models.propagation import Propagator
-from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
+from od.estimation import BatchLeastSquares, Problem
 from od.estimation.kinematic import kinematic_positions
 
+from ..fitting import solve
 from .model import antenna_rtn, corrections, force_model, measurements_of, transmitters
 from .readers import read_inputs
 
@@ -165,7 +166,7 @@ def reduced_measurements(job, inputs, arcs, tx, cols, fit_idx, traj, corr=None):
         raise MeasurementError(f"{job.observations}: no observation left after the GPS clocks flagged bad")
     e, s = e[ok], s[ok]
     red = {k: v[ok] for k, v in red.items()}
-    return measurements_of(job, obs, arcs, t[ok], red, e, s, job.sat["name"]), (e, s, red)
+    return measurements_of(job, obs, arcs, red, e, s, job.sat["name"]), (e, s, red)
 
 
 def fit_gps(job, corr=None, prepared=None) -> GpsFit:
@@ -187,13 +188,6 @@ def fit_gps(job, corr=None, prepared=None) -> GpsFit:
     t0 = time.perf_counter()
     problem = Problem(model, x_ap, meas, gps=inputs.orbits, sigma_x0=sig, ambiguity_sigma=100.0, t_end=t_end,
                       antenna_rtn=antenna_rtn(job, corr), antenna_sigma=0.05 if job.sat["estimate_antenna"] else None)
-    if job.estimator == "batch":
-        sol = BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
-    else:
-        try:
-            sol = IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
-        except FilterDiverged as exc:
-            raise RuntimeError(f"{exc}; the batch estimator (fit.estimator = \"batch\", the default) may fit these "
-                               "data") from None
+    sol = solve(problem, job, "the batch estimator (fit.estimator = \"batch\", the default) may fit these data")
     sec["fit"] = time.perf_counter() - t0
     return GpsFit(job, inputs, arcs, kin_code, kin_lev, x_ap, problem, sol, sec, links)

@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from measurements.container import Measurements
-from measurements.gnss import (LAMBDA_NL, Transmitters, body_to_frame, receiver_axes, relativistic_clock, shapiro,
+from measurements.gnss import (LAMBDA_NL, Transmitters, receiver_axes, relativistic_clock, shapiro,
                                wind_up)
-from models.constants import C_LIGHT
 from models.forces import Spacecraft
 from models.parameters import ParameterSpec
 
@@ -97,7 +96,7 @@ def corrections(job, tx, t, cols, r_rx, v_rx, arc, corr=None) -> dict:
     return out
 
 
-def measurements_of(job, obs, arcs, t_keep, red, e, s, sat_name) -> Measurements:
+def measurements_of(job, obs, arcs, red, e, s, sat_name) -> Measurements:
     """Code and phase rows of the links (epoch e, column s) with the reductions ``red`` taken off;
     each arc's phase levelled to its code (the ambiguity then starts near zero).  Each row's sigma
     adds the interpolated GPS clock's expected error to the job's sigma."""
