@@ -197,16 +197,24 @@ class _CrdReader:
         self.sessions.append(cur)
         self.cur = cur
         self.day0 = int(math.floor(float(start.mjd("UTC"))))
+        self.start_sod = float(start.seconds_of_day("UTC"))
         self.last_sod = None
         self.day_shift = 0
 
-    def _epoch(self, lineno, tok):
+    def _epoch(self, lineno, tok, ranging=True):
+        """The record's epoch from its seconds of day.  The first range of a session takes the day that
+        puts it nearest the session's start; each later range moves on a day when its time of day falls
+        more than half a day below the last one's (a pass across midnight).  Other records (meteorology,
+        calibrations, which may be hours before the pass or belong to the day before) each take the
+        day nearest the start, and leave the ranges' count alone."""
         sod = self.num(tok, lineno, "the seconds of day")
         if not -1.0 <= sod < 86401.0:
             raise IlrsFormatError(f"{self.path}:{lineno}: seconds of day {tok} outside 0..86400")
+        nearest = int(round((self.start_sod - sod) / 86400.0))
+        if not ranging:
+            return Epoch.from_day_seconds(self.day0 + nearest, sod, "UTC")
         if self.last_sod is None:
-            if sod < float(self.cur.start.seconds_of_day("UTC")) - 3600.0:     # the first record after midnight
-                self.day_shift = 1
+            self.day_shift = nearest
         elif sod < self.last_sod - 43200.0:
             self.day_shift += 1
         self.last_sod = sod
@@ -215,7 +223,7 @@ class _CrdReader:
     def data(self, lineno, rid, f):
         """A range (10, 11), meteorological (20) or calibration (40) record of the current session."""
         path, cur = self.path, self.cur
-        ep = self._epoch(lineno, f[0])
+        ep = self._epoch(lineno, f[0], ranging=rid in ("10", "11"))
         if rid in ("10", "11"):
             tof = self.num(f[1], lineno, "the time of flight")
             if not 0.0 < tof < 10.0:

@@ -159,3 +159,17 @@ def test_any_one_character_change_reads_or_is_refused_with_its_line(tmp_path, k,
     for s in sessions:
         for r in s.ranges:
             assert 0 < r.time_of_flight < 10 and math.isfinite(r.time_of_flight)
+
+
+def test_a_calibration_record_before_the_session_start_keeps_the_day():
+    """Potsdam's session of 17 January 2022 opens (h4) at 20:24:52 and holds a calibration record of
+    18:52: the ranges stay on the 17th, inside the session's h4 span, not a day later."""
+    from models.files import DATA_DIR
+    sessions = read_crd(DATA_DIR / "slr" / "sentinel3a-2022" / "sentinel3a_202201.npt")
+    for s in sessions:
+        assert s.ranges, "a session without ranges"
+        lo = min(r.epoch for r in s.ranges)
+        hi = max(r.epoch for r in s.ranges)
+        assert -3600.0 < (lo - s.start) and (hi - s.start) < 6 * 3600.0, (s.station_id, s.start.iso("UTC", 0))
+    pot = [s for s in sessions if s.station_id == "7841" and s.start.iso("UTC", 0) == "2022-01-17T20:24:52"]
+    assert len(pot) == 1 and pot[0].ranges[0].epoch.iso("UTC", 0)[:10] == "2022-01-17"
