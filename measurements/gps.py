@@ -64,6 +64,10 @@ class ShiftedConstellation(GPSConstellation):
         return self.base.positions_itrf(np.asarray(idx), np.asarray(t, float) + self.offset)
 
 
+
+class LightTimeError(RuntimeError):
+    """The light-time iteration did not converge: the orbit is too far from the ranges' geometry."""
+
 def rotate_to_gcrf(rotation, t, r_itrf):
     """Vectorised ITRF -> GCRF using the rotation's node tables (or per-time matrices)."""
     t = np.ascontiguousarray(t, dtype=float).ravel()
@@ -369,6 +373,6 @@ def light_time(r_rx, t_rx, transmitter, tol=1e-13, max_iter=10, before=None):
     resid = np.abs(rho - C_LIGHT * tau)
     if np.any(delta >= tol):
         k = int(np.argmax(delta))
-        raise RuntimeError(f"light-time iteration did not converge for link {k} at t = {t_rx[k]:.3f} s "
+        raise LightTimeError(f"light-time iteration did not converge for link {k} at t = {t_rx[k]:.3f} s "
                            f"(last change {delta[k]:.3e} s after {max_iter} iterations)")
     return rho, tau, r_tx, it, float(resid.max()) if resid.size else 0.0

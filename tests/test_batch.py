@@ -71,6 +71,27 @@ def test_non_convergence_is_reported_with_the_last_iterate(case):
     assert np.all(np.isfinite(sol.values))
 
 
+def test_a_diverging_iteration_is_reported_with_the_last_good_iterate(case, monkeypatch):
+    """An iteration whose orbit cannot be propagated (a step that took it into the Earth) ends the
+    fit as not converged, naming the iteration, with the previous iterate's estimate and residuals."""
+    from models.propagation import PropagationError
+    truth, est, meas = case
+    pb = Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))
+    calls = []
+    original = pb.propagate
+
+    def failing(*a, **kw):
+        calls.append(kw.get("variational"))
+        if len(calls) == 2:
+            raise PropagationError("step size underflow at t = 100.000 s")
+        return original(*a, **kw)
+    monkeypatch.setattr(pb, "propagate", failing)
+    sol = BatchLeastSquares(pb, max_iterations=5).solve()
+    assert not sol.converged and "diverged" in sol.message and "iteration 2" in sol.message, sol.message
+    assert np.all(np.isfinite(sol.values)) and np.all(np.isfinite(sol.postfit))
+    assert np.allclose(sol.values[:6], X0 + ERR)        # the estimate iteration 1 started from
+
+
 def test_a_burn_without_data_is_named_unobservable(case):
     truth, est, meas = case
     burn = FiniteBurn(T - 600.0, T - 536.0, mode="dv", name="late", estimated=True)   # sigma inf: no a-priori

@@ -21,6 +21,9 @@ import time
 import numpy as np
 from scipy import sparse
 
+from measurements.gps import LightTimeError
+from models.propagation import PropagationError
+
 from .normal import Unobservable, solve_normal
 from .problem import Problem
 from .solution import Solution
@@ -137,13 +140,31 @@ class BatchLeastSquares:
         passes = 0
         pb.initialise_ambiguities()
         x = pb.values()
+        x_good = None
+        N_last = None
         for it in range(1, self.max_iter + 1):
             t_it = time.perf_counter()
             pb.set_values(x)
             x = pb.values()            # parameters with bounds (Cd >= 0) hold the clamped value: use it
             x_cart = pb.cartesian(x)[0]
-            traj = pb.propagate(variational=True)
-            r = self._residuals(traj)
+            try:
+                traj = pb.propagate(variational=True)
+            except PropagationError as exc:
+                if x_good is None:
+                    raise
+                # the last step took the orbit where it cannot be propagated: a diverging iteration
+                message = (f"diverged: the orbit of iteration {it} could not be propagated ({exc}); returning "
+                           f"the estimate of iteration {it - 1}, the last whose orbit could")
+                return self._solution(x_good, edited, prefit, log, False, message, w_all, N_last)
+            try:
+                r = self._residuals(traj)
+            except LightTimeError as exc:
+                if x_good is None:
+                    raise
+                message = (f"diverged: the orbit of iteration {it} is too far off to be ranged ({exc}); returning "
+                           f"the estimate of iteration {it - 1}")
+                return self._solution(x_good, edited, prefit, log, False, message, w_all, N_last)
+            x_good = x.copy()
             # editing, only once the solution has settled (these residuals are then post-fit):
             # each epoch's clock is the median of its phase (or code) residuals -- robust to the
             # outliers being tested -- and the threshold scales with a robust 1.4826 x median |z|
