@@ -273,7 +273,7 @@ class Measurements:
             sel = (m.kind == kind) & (m.sat == sat) & (m.other == other)
             out += ["META_START", "TIME_SYSTEM = TAI", f"PARTICIPANT_1 = {other}", f"PARTICIPANT_2 = {sat}",
                     "MODE = SEQUENTIAL", "PATH = 1,2,1" if kind == "slr_range" else "PATH = 1,2",
-                    f"RANGE_UNITS = km", f"COMMENT odkit kind {kind}", "META_STOP", "DATA_START"]
+                    "RANGE_UNITS = km", f"COMMENT odkit kind {kind}", "META_STOP", "DATA_START"]
             times = (m.epoch + m.t[sel]).iso("TAI", 9)
             for ti, v in zip(np.atleast_1d(times), m.value[sel]):
                 out.append(f"{self._TDM_KEYWORD[kind]} = {ti} {float(v) / 1e3:.12f}")     # km, km/s to 1e-12

@@ -92,7 +92,9 @@ def slr_geometry(traj, station: Station, rotation, t):
     Up and down legs are solved iteratively with the station moving with the Earth
     (inertial frame); value = c (tau_up + tau_down) / 2.  Returns dict: value, H (N,6)
     w.r.t. the satellite state at t, elevation, tau, and the ITRF line of sight and
-    rotation matrices the modifiers (troposphere) need.
+    rotation matrices the modifiers (troposphere) need, and the satellite's GCRF position and
+    velocity at the bounce (``r_bounce``, ``v_bounce``) with the unit line of sight from the
+    station (``u_down``), for its reflector offset.
     """
     t = np.asarray(t, float)
     s_rx = rotate_to_gcrf(rotation, t, np.repeat(station.r_itrf[None], t.size, 0))
@@ -104,7 +106,7 @@ def slr_geometry(traj, station: Station, rotation, t):
         rotation, tt, np.repeat(station.r_itrf[None], tt.size, 0)))
     geom = 0.5 * (rho_d + rho_u)
     # elevation at the station (ITRF, geodetic up)
-    Ms = np.stack([rotation.matrix(float(ti)) for ti in t])
+    Ms = np.asarray(rotation.matrix(t)).reshape(t.size, 3, 3)
     los_itrf = np.einsum("nij,nj->ni", Ms, r_b - s_rx)
     elev = np.arcsin(np.clip(_unit(los_itrf) @ station.up(), -1, 1))
     # partials with the light-time terms of both legs (satellite velocity v, station velocity w x s)
@@ -121,7 +123,7 @@ def slr_geometry(traj, station: Station, rotation, t):
     H[:, :3] = 0.5 * (g_d + g_u)
     H[:, 3:] = -tau_d[:, None] * H[:, :3]       # r(t_b) = r(t) - tau_d v(t)
     return {"value": geom, "H": H, "elevation": elev, "tau": tau_u + tau_d, "tau_down": tau_d,
-            "los_itrf": los_itrf, "rotations": Ms, "iterations": max(it1, it2), "residual": max(res1, res2)}
+            "los_itrf": los_itrf, "rotations": Ms, "r_bounce": r_b, "v_bounce": v_b, "u_down": u_d, "iterations": max(it1, it2), "residual": max(res1, res2)}
 
 
 def slr_range(traj, station: Station, rotation, t, bias=0.0, troposphere=True):

@@ -8,6 +8,8 @@
   form, as the ILRS analyses use);
 - :func:`shapiro_delay`: the one-way relativistic range delay in the Earth's field (IERS 2010
   eq. 11.17 with gamma = 1);
+- :func:`ground_track_axes`: the body axes of an Earth-observation satellite in yaw steering
+  (nadir pointing, the x axis along the ground track), where its retroreflector offset is given;
 - :func:`solid_tide_displacement`: the station displacement by the solid Earth tides of the Sun
   and Moon, IERS 2010 §7.1.1 step 1 (degree-2 and degree-3 nominal Love and Shida numbers, with
   the latitude dependence of h2 and l2), in the conventional tide-free system: the permanent
@@ -26,7 +28,7 @@ import numpy as np
 from models.constants import C_LIGHT, GM_EARTH_IERS
 
 __all__ = ["mendes_pavlis_zenith", "fcul_a", "mendes_pavlis", "water_vapour_pressure", "shapiro_delay",
-           "solid_tide_displacement", "LAGEOS_COM_OFFSET", "GM_EARTH", "GM_SUN", "GM_MOON"]
+           "solid_tide_displacement", "ground_track_axes", "LAGEOS_COM_OFFSET", "GM_EARTH", "GM_SUN", "GM_MOON"]
 
 GM_EARTH = GM_EARTH_IERS            #: the IERS Conventions' values of the tide and Shapiro formulas
 GM_SUN = 1.32712442099e20
@@ -121,3 +123,18 @@ def solid_tide_displacement(r_station, r_sun, r_moon):
         f3 = gm / GM_EARTH * R_EARTH ** 5 / bn ** 4
         out += f3 * (h3 * u * (2.5 * c ** 3 - 1.5 * c) + l3 * (7.5 * c * c - 1.5) * (e - c * u))
     return out
+
+
+def ground_track_axes(r, v, omega):
+    """Body axes (ex, ey, ez), each (N,3) in the frame of r, v (GCRF), of a nadir-pointing satellite
+    in yaw steering: z to the Earth's centre, x along the velocity over the rotating Earth (the
+    ground track; ``omega`` the Earth's rate about the frame's z axis) projected on the local
+    horizontal, y = z x x.  The yaw steering turns x by up to about 4 deg from the inertial
+    velocity at the equator of a low polar orbit, and not at all at the poles."""
+    r = np.atleast_2d(r)
+    v = np.atleast_2d(v)
+    ez = -r / np.linalg.norm(r, axis=1, keepdims=True)
+    v_ground = v - np.cross(np.array([0.0, 0.0, omega]), r)
+    along = v_ground - ez * np.einsum("ij,ij->i", v_ground, ez)[:, None]
+    ex = along / np.linalg.norm(along, axis=1, keepdims=True)
+    return ex, np.cross(ez, ex), ez

@@ -17,7 +17,8 @@ applies only the modifiers without parameters.
 * real two-way laser ranges (:mod:`measurements.laser`): :class:`MendesPavlis` (the ILRS
   troposphere from each pass's meteorological records, at the laser wavelength),
   :class:`StationTides` (IERS solid-tide station displacement along the line of sight),
-  :class:`Shapiro` (relativistic delay), :class:`CentreOfMass` (the reflector offset), and
+  :class:`Shapiro` (relativistic delay), :class:`CentreOfMass` (a spherical satellite's reflector
+  offset), :class:`ReflectorOffset` (the reflector's offset in a yaw-steering body frame), and
   :class:`PassBias` (one bias per pass).  Two-way ranges carry each leg's correction once: the
   value is half the round trip.
 
@@ -33,10 +34,11 @@ from models.frames import rtn_matrix
 from models.parameters import Parameter
 
 from .geometry import elevation_delay, marini_murray_delay
-from .laser import mendes_pavlis, shapiro_delay, solid_tide_displacement, standard_meteo
+from .laser import ground_track_axes, mendes_pavlis, shapiro_delay, solid_tide_displacement, standard_meteo
 
 __all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset",
-           "MendesPavlis", "StationTides", "Shapiro", "CentreOfMass", "PassBias"]
+           "MendesPavlis", "StationTides", "Shapiro", "CentreOfMass", "ReflectorOffset",
+           "PassBias"]
 
 
 class Modifier:
@@ -276,6 +278,38 @@ class CentreOfMass(Modifier):
     def apply(self, ctx, rows, prediction, sel):
         prediction.value[sel] -= self.offset
         return []
+
+
+class ReflectorOffset(Modifier):
+    """The retroreflector of a nadir-pointing satellite ``offset`` metres from its centre of mass, in
+    the yaw-steering body frame of :func:`~measurements.laser.ground_track_axes` (x along the ground
+    track, z to nadir): the range to the reflector is the range to the centre of mass plus the
+    offset's projection on the line of sight.  Its three components (``reflector.x|y|z``) may be
+    estimated.  On a multi-day arc the along-track component is near a shift of the orbit in time
+    and the nadir component near the station biases; the cross-track one is well determined."""
+    kinds = ("slr_range",)
+
+    def __init__(self, offset=(0.0, 0.0, 0.0), sigma=1.0, estimated=False):
+        super().__init__()
+        self.parameters = [Parameter(f"reflector.{ax}", float(v), scale=0.01, sigma=sigma, estimated=estimated)
+                           for ax, v in zip("xyz", offset)]
+        self.has_parameters = estimated
+
+    @property
+    def offset(self):
+        return np.array([p.value for p in self.parameters])
+
+    def apply(self, ctx, rows, prediction, sel):
+        cols = []
+        omega = ctx.rotation.omega
+        for j, keep, station, geometry in _slr_legs(prediction, sel):
+            k = np.nonzero(keep)[0]
+            axes = ground_track_axes(geometry["r_bounce"][k], geometry["v_bounce"][k], omega)
+            u = geometry["u_down"][k]
+            d = np.stack([np.einsum("ij,ij->i", u, a) for a in axes], axis=1)     # d range / d offset
+            prediction.value[j[k]] += d @ self.offset
+            cols.extend((j[k], p, d[:, i]) for i, p in enumerate(self.parameters))
+        return cols
 
 
 class PassBias(_GroupBias):
