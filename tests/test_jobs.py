@@ -208,6 +208,8 @@ def test_example_jobs_are_valid():
             from od.apps.fit import load_fit_job
             job = load_fit_job(path)
             assert job.sat["mass"] == 1150.0 and job.apriori["phase_search_s"] == 300.0
+            assert [b["name"] for b in job.burns] == ["burn1", "burn2", "burn3", "burn4"]
+            assert job.calibration["holdout_every"] == 3 and job.detection["window_days"] == 2.0
             continue
         if path.name == "dragfree.toml":                   # an `od dragfree` job
             from od.apps.dragfree.job import load_dragfree_job

@@ -18,42 +18,74 @@ def test_the_along_track_shift_of_the_june_element_set():
     hundreds of kilometres to a few (what is left: the orbit's drift over the two days)."""
     job = load_fit_job(JOB)
     tr = read_tracking(job.files, read_stations(job))
-    use = np.array([not e < job.fit_from and e < job.fit_until for e in tr.epochs])
-    meas = measurements_of(tr, job.epoch, job.sigma_m, job.sat["name"], use)
+    lo, hi = Epoch("2022-01-03T00:00:00"), Epoch("2022-01-06T23:00:00")
+    use = np.array([not e < lo and e < hi for e in tr.epochs])
+    meas = measurements_of(tr, lo, job.sigma_m, job.sat["name"], use)
     mid = Epoch.from_mjd(0.5 * (float(min(tr.epochs).mjd("UTC")) + float(max(tr.epochs).mjd("UTC"))))
     stations = station_objects(tr.stations, tr.station, mid)
     tle = read_tle_file(job.apriori["tle"])[-1]
-    shift, at_best, at_zero = along_track_shift(tle, meas, stations, job.epoch, 300.0)
+    shift, at_best, at_zero = along_track_shift(tle, meas, stations, lo, 300.0)
     assert -110.0 < shift < -90.0
     assert at_zero > 1e5 and at_best < 1e4
 
 
-def _fit_burn_arc(burns=True):
+def _burn4_case(**calibration):
+    """The calibration job shortened to the burn of 23 February, one day either side, no detection."""
     from dataclasses import replace
-
-    from od.apps.fit.fitting import fit
-    job = load_fit_job(DATA_DIR / "jobs" / "sentinel3a_burn4.toml")
-    if not burns:
-        job = replace(job, burns=[])
-    problem, sol, _ = fit(job)
-    keep = ~np.asarray(sol.edited, bool)
-    rms = float(np.sqrt(np.mean(np.asarray(sol.postfit)[keep] ** 2)))
-    return job, sol, rms
+    job = load_fit_job(JOB)
+    cal = {**job.calibration, "before_days": 1.0, "after_days": 1.0, **calibration}
+    return replace(job, burns=[b for b in job.burns if b["name"] == "burn4"], calibration=cal, detection=None)
 
 
-def test_the_burn_of_23_february_from_the_laser_ranges():
-    """21-25 February 2022, the 13.25 s burn at its planned time, its RTN velocity change estimated
-    from a 1 m/s a-priori: the ranges fit to decimetres (the retroreflector's offset is not modelled:
-    the station biases take most of it), the burn comes out along the track at several mm/s, and the
-    same arc with no burn modelled misses the ranges by hundreds of metres."""
-    job, sol, rms = _fit_burn_arc()
-    assert sol.converged, sol.message
-    assert rms < 1.0, rms
-    dv = np.array([sol.values[sol.names.index(f"burn4.dv{i}")] for i in range(3)])
-    assert 4e-3 < dv[1] < 1.2e-2, dv
-    assert abs(dv[0]) < 0.3 * dv[1] and abs(dv[2]) < 0.3 * dv[1], dv
-    _, _, rms_none = _fit_burn_arc(burns=False)
-    assert rms_none > 100 * rms, (rms_none, rms)
+def test_the_burn_of_23_february_calibrated_and_checked_against_itself():
+    """23 February 2022, the 13.25 s burn at its planned time with its RTN velocity change estimated
+    from a 1 m/s a-priori, one day of ranges either side: the arc across the burn fits to a few cm
+    (the whole-case run: 0.85 cm); the same arc with no burn modelled does not; the burn comes out
+    along the track near 7.7 mm/s; the arcs before and after alone give the same along-track change
+    within their scaled sigmas; every third pass after the burn, left out, is predicted to decimetres."""
+    from od.apps.fit.calibration import calibrate
+    from od.apps.study.runner import Runner
+    job = _burn4_case()
+    tr = read_tracking(job.files, read_stations(job))
+    out = calibrate(job, tr, Runner(serial=True), None)
+    (g,) = out["groups"]
+    b = out["burns"]["burn4"]
+    assert b["determined"]
+    assert g["rms_m"]["across"] < 0.03, g["rms_m"]
+    assert g["rms_m"]["baseline"] > 5 * g["rms_m"]["across"], g["rms_m"]
+    dv = np.array(b["dv_rtn_m_s"])
+    assert 7.3e-3 < dv[1] < 8.1e-3 and abs(dv[0]) < 2e-3 and abs(dv[2]) < 2e-3, dv
+    assert g["difference_sigmas"][1] < 3.0, g
+    assert abs(g["net_dv_across_m_s"][1] - g["net_dv_pre_post_m_s"][1]) < 1e-4, g
+    assert g["held_out"]["count"] > 0 and g["held_out"]["rms_m"] < 0.3, g["held_out"]
+
+
+def test_a_burn_without_enough_passes_gets_no_number():
+    """A side of the burn with fewer passes than calibration.min_passes: the burn is reported as not
+    determined, with the reason, and no velocity change; nothing is fitted for it."""
+    from od.apps.fit.calibration import calibrate
+    from od.apps.study.runner import Runner
+    job = _burn4_case(min_passes=1000)
+    out = calibrate(job, read_tracking(job.files, read_stations(job)), Runner(serial=True), None)
+    b = out["burns"]["burn4"]
+    assert not b["determined"] and "at least 1000 needed" in b["reason"] and "dv_rtn_m_s" not in b
+    assert out["groups"] == [] and out["arcs"] == {}
+
+
+def test_a_non_converged_arc_gives_no_number(monkeypatch):
+    """An across arc that did not converge: its burn is not determined (the arc's message as the
+    reason), whatever value the last iterate holds."""
+    from od.apps.fit import calibration
+    from od.apps.study.runner import Runner
+
+    def fake(job, role, group, tracking, progress=None):
+        return {"converged": role != "across", "message": "not converged after 20 iterations", "rms_m": 1.0,
+                "burns": {"burn4": {"dv_rtn_m_s": [0.0, 9.9, 0.0]}}}
+    monkeypatch.setattr(calibration, "calibration_arc", fake)
+    job = _burn4_case()
+    out = calibration.calibrate(job, read_tracking(job.files, read_stations(job)), Runner(serial=True), None)
+    b = out["burns"]["burn4"]
+    assert not b["determined"] and "did not converge" in b["reason"] and "dv_rtn_m_s" not in b
 
 
 def _here(text):
@@ -71,3 +103,50 @@ def test_overlapping_burns_are_named(tmp_path, capsys):
     text = (DATA_DIR / "jobs" / "sentinel3a_burn4.toml").read_text() + (
         '\n[[burns]]\nname = "second"\ntime = "2022-02-23T07:38:40"\nduration_s = 10.0\n')
     refused_by_fit(tmp_path, capsys, _here(text), r"burns 'burn4' and 'second' overlap")
+
+
+def _calibration_text(**edits):
+    text = _here(JOB.read_text())
+    for old, new in edits.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
+def test_a_calibration_burn_outside_the_data_is_named(tmp_path, capsys):
+    refused_by_fit(tmp_path, capsys, _calibration_text(**{'time = "2022-02-23T07:38:37"': 'time = "2022-03-23T07:38:37"'}),
+                   r"burn 'burn4' at 2022-03-23T07:38:37 is outside the data")
+
+
+def test_two_burns_the_data_cannot_separate_are_named(tmp_path, capsys):
+    """Two burns twenty minutes apart with no pass between them: from the across arc's normal
+    equations, before any fit, one is determined far worse than 1 mm/s: refused, naming both."""
+    head = _calibration_text(**{"before_days = 2.0": "before_days = 0.5", "after_days = 2.0": "after_days = 0.5"})
+    head = head.split("# the operator's plan")[0]
+    burns = "".join(f'\n[[burns]]\nname = "{n}"\ntime = "{t}"\nduration_s = 13.25\ndv_sigma_m_s = 1.0\n'
+                    for n, t in (("burn4", "2022-02-23T07:38:37"), ("burn4b", "2022-02-23T07:58:37")))
+    refused_by_fit(tmp_path, capsys, head + burns, r"burns 'burn4' and 'burn4b' are closer than the data can separate")
+
+
+def test_a_station_without_coordinates_valid_in_2022_is_named(tmp_path, capsys):
+    """Yarragadee's SINEX solution made to end in 2020: the job names the station and the epoch."""
+    snx = (DATA_DIR / "slr" / "lageos2-2016" / "SLRF2014_POS+VEL_2030.0_200428.snx").read_text().splitlines()
+    out, inside = [], False
+    for line in snx:
+        if line.startswith("+SOLUTION/EPOCHS"):
+            inside = True
+        elif line.startswith("-SOLUTION/EPOCHS"):
+            inside = False
+        elif inside and line.startswith(" 7090 "):
+            line = line[:29] + "20:001:00000" + line[41:]
+        out.append(line)
+    p = tmp_path / "slrf.snx"
+    p.write_text("\n".join(out) + "\n")
+    text = _calibration_text(**{'"' + str(DATA_DIR) + '/slr/lageos2-2016/SLRF2014_POS+VEL_2030.0_200428.snx"': f'"{p}"'})
+    refused_by_fit(tmp_path, capsys, text, r"station 7090: no SINEX solution valid at 2022")
+
+
+def test_a_bad_calibration_key_is_named(tmp_path, capsys):
+    refused_by_fit(tmp_path, capsys, _calibration_text(**{"before_days = 2.0": "before_dayz = 2.0"}), r"before_dayz")
+    refused_by_fit(tmp_path, capsys, _calibration_text(**{"holdout_every = 3": "holdout_every = -1"}),
+                   r"holdout_every")

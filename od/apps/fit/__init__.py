@@ -42,6 +42,9 @@ def _stage(job, ctx):
     if isinstance(job, GpsFitJob):
         from .gps.run import gps_fit_stage
         return gps_fit_stage(job, ctx)
+    if job.calibration is not None:
+        from .calibration_stage import calibration_stage
+        return calibration_stage(job, ctx)
     from .run import fit_stage
     return fit_stage(job, ctx)
 
@@ -61,9 +64,32 @@ def _gps_summary(job, folder) -> int:
     return 0
 
 
+def _calibration_summary(job, folder) -> int:
+    out = folder.results("fit")
+    parts = []
+    for name, b in out["burns"].items():
+        if b["determined"]:
+            dv = b["dv_rtn_m_s"]
+            parts.append(f"{name} dv R/T/N {dv[0] * 1e3:+.2f}/{dv[1] * 1e3:+.2f}/{dv[2] * 1e3:+.2f} mm/s")
+        else:
+            parts.append(f"{name} not determined ({b['reason']})")
+    rms = ", ".join(f"{n} {a['across']['rms_m'] * 100:.2f} cm (no burn: {a['baseline']['rms_m'] * 100:.1f} cm)"
+                    for n, a in out["arcs"].items())
+    det = out.get("detection")
+    found = (f"; detection: {len(det['events'])} events, {det['false_alarms']} false alarms, missed "
+             f"{', '.join(det['missed']) or 'none'}") if det else ""
+    print(f"od fit {job.name}: {'; '.join(parts)}; across-arc RMS {rms}{found} -> {folder.path}")
+    if not out["converged"]:
+        print(f"od fit: a calibration arc did not converge: {out['message']}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _summary(job, folder) -> int:
     if isinstance(job, GpsFitJob):
         return _gps_summary(job, folder)
+    if job.calibration is not None:
+        return _calibration_summary(job, folder)
     out = folder.results("fit")
     r = out["residuals"]
     per = ", ".join(f"{k} {v['rms_m'] * 100:.2f}" if v['rms_m'] is not None else f"{k} all edited"

@@ -50,6 +50,34 @@ def along_track_shift(tle, meas, stations, epoch, window_s, eop="iers"):
     return dt, float(sf.min()), float(score(0.0)[0])
 
 
+#: the span and spacing of the SGP4 positions a TLE's numerical a-priori state is fitted to [s]
+SGP4_FIT_SPAN_S, SGP4_FIT_STEP_S = 86400.0, 120.0
+
+
+def numerical_state(model, sgp, epoch, shift, x, iterations=10, tol_m=1.0):
+    """The epoch state whose numerical orbit (``model``) best follows the element set's SGP4 positions
+    (shifted ``shift`` s along the track) over :data:`SGP4_FIT_SPAN_S`: SGP4's state at one instant
+    holds its short-period terms, and started from it the numerical orbit's period is off by
+    kilometres of semi-major axis, some hundreds of kilometres a day along the track; fitted to a
+    day of positions it keeps the element set's mean motion.  Gauss-Newton on the state alone."""
+    from models.propagation import Propagator
+    t = np.arange(0.0, SGP4_FIT_SPAN_S + 1.0, SGP4_FIT_STEP_S)
+    r_ref, _ = sgp.gcrf(epoch + (shift + t))
+    r_ref = np.asarray(r_ref).reshape(-1, 3)
+    eye = np.eye(6)
+    for _ in range(iterations):
+        traj = Propagator(model, method="dop853").propagate(x, float(t[-1]), variational=True)
+        r = traj.state(t)[:, :3]
+        A = np.concatenate([traj.measurement_partials(t, np.repeat(eye[i][None], t.size, 0))[:, :6] for i in range(3)])
+        b = (r_ref - r).T.ravel()
+        scale = np.array([1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3])
+        dx = np.linalg.lstsq(A * scale, b, rcond=None)[0] * scale
+        x = x + dx
+        if np.max(np.abs(dx[:3])) < tol_m:
+            break
+    return x
+
+
 def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
     """The a-priori GCRF state at the fit epoch: from the CPF (its middle, velocity from its
     interpolant, turned into the GCRF and propagated to the epoch), from the TLE (SGP4 at the fit
@@ -77,8 +105,10 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
             if info is not None:
                 info["phase_search"] = {"shift_s": shift, "median_residual_m": at_best,
                                         "median_residual_unshifted_m": at_zero}
-        r, v = SGP4(tles[-1]).gcrf(epoch + shift)
-        return np.concatenate([r[0, 0], v[0, 0]])
+        sgp = SGP4(tles[-1])
+        r, v = sgp.gcrf(epoch + shift)
+        x = np.concatenate([r[0, 0], v[0, 0]])
+        return numerical_state(model, sgp, epoch, shift, x)
     else:
         x = job.apriori["state"]
         t_s = job.apriori["state_epoch"] - epoch

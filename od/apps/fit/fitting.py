@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 
 from models.time import Epoch
 from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
@@ -30,43 +29,53 @@ def solve(problem, job, when_diverged: str):
         raise RuntimeError(f"{exc}; {when_diverged}") from None
 
 
-def fit(job, tracking=None, forces=None, corrections=None):
+def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclude=None):
     """The fit of the job's tracking (optionally with other forces or corrections, for the ablation):
-    (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None."""
+    (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None.
+    ``solve_it=False``: the problem at the a-priori state, unsolved (solution None); ``exclude``: ranges
+    (a mask over the tracking) left out, to be predicted instead."""
     tr = tracking or read_tracking(job.files, read_stations(job))
     stations = tr.stations
-    use = np.array([(job.fit_until is None or e < job.fit_until) and (job.fit_from is None or not e < job.fit_from)
-                    for e in tr.epochs])
+    use = tr.between(job.fit_from, job.fit_until)
+    if exclude is not None:
+        use &= ~exclude
     if not use.any():
         span = ", ".join(f"{w} fit.{k} = {getattr(job, k).iso('UTC', 0)}" for k, w in
                          (("fit_from", "from"), ("fit_until", "before")) if getattr(job, k) is not None)
         raise JobError(f"{job.path}: no ranges {span}")
-    first = min(e for e, u in zip(tr.epochs, use) if u)
+    first = tr.epoch_at(tr.seconds[use].min())
     epoch = job.epoch if job.epoch is not None else \
         Epoch.from_mjd(math.floor(float(first.mjd("UTC")) * 24.0) / 24.0 - 1.0 / 24.0)
     if first < epoch:
         raise JobError(f"{job.path}: 'fit.epoch' {epoch.iso('UTC', 0)} is after the first range "
                        f"({first.iso('UTC', 0)})")
     meas = measurements_of(tr, epoch, job.sigma_m, job.sat["name"], use)
-    last = max(e for e, u in zip(tr.epochs, use) if u)
+    last = tr.epoch_at(tr.seconds[use].max())
     for b in job.burns:
         if not (first < b["time"] and b["time"] < last):
             raise JobError(f"{job.path}: burn '{b['name']}' at {b['time'].iso('UTC', 0)} is outside the fitted ranges "
                            f"({first.iso('UTC', 0)} to {last.iso('UTC', 0)})")
-    mid = Epoch.from_mjd(0.5 * (float(first.mjd("UTC")) + float(max(tr.epochs).mjd("UTC"))))
+    mid = tr.epoch_at(0.5 * (tr.seconds[use].min() + tr.seconds.max()))
     sta = station_objects(stations, tr.station, mid)
-    model, rot, eph = force_model(job, epoch, forces)
+    # the model's span: the ranges fitted and a day beyond them (held-out ranges, the written orbit)
+    model, rot, eph = force_model(job, epoch, forces, days=(last - epoch) / 86400.0 + 1.0)
     apriori_info = {}
     x0 = apriori_state(job, model, rot, epoch, meas, sta, apriori_info)
     c = corrections or job.corrections
     sig = (job.apriori["sigma_position_m"],) * 3 + (job.apriori["sigma_velocity_m_s"],) * 3
 
     t0 = time.perf_counter()
-    problem = Problem(model, x0, meas, stations=sta, sigma_x0=sig,
-                      slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
-                      slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
+
+    def problem_of(m, start):
+        return Problem(model, start, m, stations=sta, sigma_x0=sig,
+                       slr_bias_sigma=c["bias_sigma_m"] if c["bias"] == "station" else None,
+                       slr_modifiers=modifiers(job, tr, epoch, eph, corrections))
+    ctx = {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
+           "used": use, "model": model, "apriori": apriori_info}
+    if not solve_it:
+        return problem_of(meas, x0), None, ctx
+    problem = problem_of(meas, x0)
     sol = solve(problem, job, "a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
                               "(fit.estimator = \"batch\", the default) may fit these data")
-    seconds = time.perf_counter() - t0
-    return problem, sol, {"epoch": epoch, "tracking": tr, "stations": sta, "rotation": rot, "ephemeris": eph,
-                          "seconds": seconds, "used": use, "model": model, "apriori": apriori_info}
+    ctx["seconds"] = time.perf_counter() - t0
+    return problem, sol, ctx

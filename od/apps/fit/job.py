@@ -44,6 +44,14 @@ SCHEMA = {
                         "area": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="m^2"),
                         "cr": Key(NUMBER, minimum=0.0, maximum=10.0), "estimate_cr": Key(bool),
                         "cr_sigma": Key(NUMBER, above=0.0, infinite=True),
+                        "cd": Key(NUMBER, minimum=0.0, maximum=10.0), "estimate_cd": Key(bool),
+                        "cd_sigma": Key(NUMBER, above=0.0, infinite=True),
+                        "reflector_offset_m": Key(list, items=NUMBER, length=3, minimum=-10.0, maximum=10.0, unit="m",
+                                                  doc="the retroreflector's offset from the centre of mass in the "
+                                                      "yaw-steering frame (x flight direction over the ground, "
+                                                      "z nadir)"),
+                        "estimate_reflector_offset": Key(bool),
+                        "reflector_sigma_m": Key(NUMBER, above=0.0, maximum=100.0, unit="m"),
                         "com_offset_m": Key(NUMBER, minimum=0.0, maximum=10.0, unit="m")}, required=True),
     "apriori": Table({"cpf": Key(str), "tle": Key(str), "state": Key(list, items=NUMBER, length=6),
                       "state_epoch": Key(str),
@@ -56,7 +64,42 @@ SCHEMA = {
     "burns": Table({"name": Key(str, required=True), "time": Key(str, required=True, doc="the burn's median time (UTC, ISO)"),
                     "duration_s": Key(NUMBER, required=True, above=0.0, maximum=86400.0, unit="s"),
                     "dv_sigma_m_s": Key(NUMBER, above=0.0, infinite=True, unit="m/s",
-                                        doc="a-priori sigma of each RTN component (inf: none)")}, array=True),
+                                        doc="a-priori sigma of each RTN component (inf: none)"),
+                    "dv_sigma_rtn_m_s": Key(list, items=NUMBER, length=3, above=0.0, infinite=True, unit="m/s",
+                                            doc="a-priori sigmas of the R, T and N components (instead of "
+                                                "dv_sigma_m_s)")}, array=True),
+    "calibration": Table({"before_days": Key(NUMBER, above=0.0, maximum=30.0, unit="d",
+                                             doc="the arc before a group's first burn"),
+                          "after_days": Key(NUMBER, above=0.0, maximum=30.0, unit="d",
+                                            doc="the arc after a group's last burn"),
+                          "group_hours": Key(NUMBER, minimum=0.0, maximum=240.0, unit="h",
+                                             doc="burns closer than this share one arc"),
+                          "holdout_hours": Key(NUMBER, minimum=0.0, maximum=240.0, unit="h",
+                                               doc="the ranges after the arc predicted, not fitted"),
+                          "holdout_every": Key(int, minimum=0, maximum=100,
+                                               doc="every n-th pass after the burns is predicted, not fitted "
+                                                   "(0: none)"),
+                          "min_passes": Key(int, minimum=1, maximum=1000,
+                                            doc="passes needed on each side of a group to determine its burns"),
+                          "separation_sigma_m_s": Key(NUMBER, above=0.0, maximum=1.0, unit="m/s",
+                                                      doc="two burns of a group one of which the data determine "
+                                                          "worse than this are refused")}),
+    "detection": Table({"window_days": Key(NUMBER, minimum=0.5, maximum=30.0, unit="d",
+                                           doc="the consecutive windows fitted on their own"),
+                        "rms_threshold_m": Key(NUMBER, above=0.0, maximum=1e4, unit="m",
+                                               doc="a window fitting worse than this holds an event"),
+                        "da_threshold_m": Key(NUMBER, above=0.0, maximum=1e5, unit="m",
+                                              doc="a semi-major axis step between clean windows above this"),
+                        "scan_days": Key(NUMBER, above=0.0, maximum=10.0, unit="d",
+                                         doc="the arc either side of a flagged boundary scanned for the burn"),
+                        "scan_step_s": Key(NUMBER, minimum=1.0, maximum=3600.0, unit="s"),
+                        "fine_step_s": Key(NUMBER, minimum=0.1, maximum=600.0, unit="s"),
+                        "window_chi2": Key(NUMBER, above=0.0, maximum=1e4,
+                                           doc="the chi-square rise (variance factors) bounding an event's window"),
+                        "max_burns": Key(int, minimum=1, maximum=10, doc="events sought per flagged arc"),
+                        "degree": Key(int, minimum=2, maximum=360, doc="the gravity degree of the detection fits"),
+                        "radial_sigma_m_s": Key(NUMBER, above=0.0, infinite=True, unit="m/s",
+                                                doc="the a-priori sigma of an event's radial dv")}),
     "measurement": Table({"troposphere": Key(str, choices=("mendes-pavlis", "marini-murray", "none")),
                           "station_tides": Key(bool), "shapiro": Key(bool), "centre_of_mass": Key(bool),
                           "bias": Key(str, choices=("station", "pass", "none")),
@@ -73,6 +116,8 @@ class FitJob(JobBase):
     fit_until: Epoch | None
     fit_from: Epoch | None = None
     burns: list = field(default_factory=list)
+    calibration: dict | None = None   #: the ``[calibration]`` settings (None: one fit of the whole span)
+    detection: dict | None = None     #: the ``[detection]`` settings (None: no maneuver detection)
     validate: Path | None = None
     ablation: bool = False
     estimator: str = "batch"
@@ -145,8 +190,11 @@ def _burns(p, raw) -> list:
     out = []
     for k, b in enumerate(raw):
         name = checked_name(b["name"], f"burns[{k}].name", p)
+        if "dv_sigma_m_s" in b and "dv_sigma_rtn_m_s" in b:
+            raise JobError(f"{p}: 'burns[{k}]': give dv_sigma_m_s or dv_sigma_rtn_m_s, not both")
+        sig = [float(v) for v in b["dv_sigma_rtn_m_s"]] if "dv_sigma_rtn_m_s" in b else [float(b.get("dv_sigma_m_s", 1.0))] * 3
         out.append({"name": name, "time": _epoch(p, f"burns[{k}].time", b["time"]), "duration_s": float(b["duration_s"]),
-                    "dv_sigma_m_s": float(b.get("dv_sigma_m_s", 1.0))})
+                    "dv_sigma_m_s": sig})
     if len({b["name"] for b in out}) != len(out):
         raise JobError(f"{p}: two burns share a name")
     out.sort(key=lambda b: float(b["time"].mjd("UTC")))
@@ -154,6 +202,24 @@ def _burns(p, raw) -> list:
         if (b["time"] - a["time"]) < 0.5 * (a["duration_s"] + b["duration_s"]):
             raise JobError(f"{p}: burns '{a['name']}' and '{b['name']}' overlap")
     return out
+
+
+def _calibration(p, raw):
+    if "calibration" not in raw:
+        return None
+    from .calibration import DEFAULT_CALIBRATION
+    if not raw.get("burns"):
+        raise JobError(f"{p}: '[calibration]' needs the [[burns]] it calibrates")
+    return {**DEFAULT_CALIBRATION, **raw["calibration"]}
+
+
+def _detection(p, raw):
+    if "detection" not in raw:
+        return None
+    from .detection import DEFAULT_DETECTION
+    if "calibration" not in raw:
+        raise JobError(f"{p}: '[detection]' runs with a '[calibration]' table (the burns it is compared with)")
+    return {**DEFAULT_DETECTION, **raw["detection"]}
 
 
 def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
@@ -180,8 +246,13 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
         oem_step=float(ft.get("oem_step", 60.0)),
         sat={"name": sat["name"], "mass": float(sat["mass"]), "area": float(sat["area"]), "cr": float(sat.get("cr", 1.13)),
              "estimate_cr": bool(sat.get("estimate_cr", True)), "cr_sigma": float(sat.get("cr_sigma", math.inf)),
-             "com_offset_m": float(sat.get("com_offset_m", 0.0))},
-        burns=_burns(p, raw.get("burns", [])),
+             "cd": float(sat.get("cd", 2.3)), "estimate_cd": bool(sat.get("estimate_cd", False)),
+             "cd_sigma": float(sat.get("cd_sigma", math.inf)),
+             "com_offset_m": float(sat.get("com_offset_m", 0.0)),
+             "reflector_offset_m": [float(v) for v in sat["reflector_offset_m"]] if "reflector_offset_m" in sat else None,
+             "estimate_reflector_offset": bool(sat.get("estimate_reflector_offset", False)),
+             "reflector_sigma_m": float(sat.get("reflector_sigma_m", 1.0))},
+        burns=_burns(p, raw.get("burns", [])), calibration=_calibration(p, raw), detection=_detection(p, raw),
         apriori=_apriori(p, raw["apriori"]), forces={**FORCE_DEFAULTS, **raw.get("force_model", {})},
         corrections={"troposphere": ms.get("troposphere", "mendes-pavlis"), "station_tides": bool(ms.get("station_tides", True)),
                      "shapiro": bool(ms.get("shapiro", True)), "centre_of_mass": bool(ms.get("centre_of_mass", True)),

@@ -27,6 +27,25 @@ class Tracking:
     station: np.ndarray
     passes: np.ndarray
     files: list
+    reference: Epoch | None = None   #: the epoch ``seconds`` count from (the first range's)
+    seconds: np.ndarray | None = None  #: the transmit epochs as seconds past ``reference``, for selections
+
+    def __post_init__(self):
+        if self.seconds is None and self.epochs:
+            self.reference = self.epochs[0]
+            self.seconds = np.array([e - self.reference for e in self.epochs])
+
+    def between(self, lo=None, hi=None) -> np.ndarray:
+        """The ranges transmitted at or after ``lo`` and before ``hi`` (Epochs; None: no bound)."""
+        keep = np.ones(self.seconds.size, bool)
+        if lo is not None:
+            keep &= self.seconds >= (lo - self.reference)
+        if hi is not None:
+            keep &= self.seconds < (hi - self.reference)
+        return keep
+
+    def epoch_at(self, seconds: float) -> Epoch:
+        return self.reference + float(seconds)
 
 
 def read_tracking(files, stations) -> Tracking:
@@ -108,13 +127,17 @@ def station_objects(stations, codes, epoch) -> dict:
 def measurements_of(tr: Tracking, epoch: Epoch, sigma: float, sat: str, select=None) -> Measurements:
     """Two-way ranges (half the round trip) tagged at reception: transmit epoch + time of flight."""
     idx = np.arange(tr.tof.size) if select is None else np.nonzero(select)[0]
-    t = np.array([(tr.epochs[i] - epoch) + tr.tof[i] for i in idx])
+    t = tr.seconds[idx] - (epoch - tr.reference) + tr.tof[idx]
     n = idx.size
     return Measurements(epoch, t, ["slr_range"] * n, C_LIGHT * tr.tof[idx] / 2.0, [sigma] * n, [sat] * n,
                         tr.station[idx], tr.passes[idx])
 
 
 def meteo_of(tr: Tracking, epoch: Epoch) -> dict:
-    return {k: ([m.epoch - epoch for m in s.meteo], [m.pressure_mbar for m in s.meteo],
-                [m.temperature_k for m in s.meteo], [m.humidity_percent for m in s.meteo])
-            for k, s in enumerate(tr.sessions)}
+    """Per pass its meteorological records: (seconds past ``epoch``, pressure, temperature, humidity)."""
+    if getattr(tr, "_meteo", None) is None:        # the records' times past the tracking's reference, once
+        tr._meteo = {k: (np.array([m.epoch - tr.reference for m in s.meteo]), [m.pressure_mbar for m in s.meteo],
+                         [m.temperature_k for m in s.meteo], [m.humidity_percent for m in s.meteo])
+                     for k, s in enumerate(tr.sessions)}
+    shift = epoch - tr.reference
+    return {k: (list(t - shift), p, T, h) for k, (t, p, T, h) in tr._meteo.items()}

@@ -68,7 +68,7 @@ def _validation(job, problem, sol, ctx, traj) -> dict:
     vt = read_tracking([validate], ctx["tracking"].stations)
     sel = None
     if job.fit_until is not None and Path(validate).resolve() in [Path(f).resolve() for f in job.files]:
-        sel = np.array([not (e < job.fit_until) for e in vt.epochs])
+        sel = vt.between(job.fit_until, None)
     vm, vres = predict(job, problem, sol, ctx, vt, sel, traj)
     return {"file": str(validate), "count": int(vres.size), "rms_m": float(np.sqrt(np.mean(vres ** 2))),
             "stations": residual_statistics(vres, np.asarray(vm.other), np.asarray(vm.arc),
@@ -85,8 +85,9 @@ def fit_stage(job, ctx) -> dict:
     res = np.asarray(sol.postfit)
     stats = residual_statistics(res, np.asarray(m.other), np.asarray(m.arc), edited)
     x, _ = problem.cartesian(np.asarray(sol.values))
-    all_t = np.array([(e - fctx["epoch"]) for e in fctx["tracking"].epochs])
-    traj = Propagator(problem.model, method="dop853").propagate(x, float(all_t.max()) + 600.0)
+    # the orbit over the fitted ranges (held-out ranges further on are predicted by their own propagation)
+    t_last = float(np.max(m.t)) + 600.0
+    traj = Propagator(problem.model, method="dop853").propagate(x, t_last)
     out = _outline(job, problem, sol, fctx, stats)
     if "phase_search" in fctx["apriori"]:
         out["apriori_phase_search"] = dict(fctx["apriori"]["phase_search"])
@@ -100,7 +101,7 @@ def fit_stage(job, ctx) -> dict:
     if cmp_ is not None:
         out["cpf"] = _cpf_summary(job, fctx, cmp_)
     _write_residuals(folder / "residuals.csv", m, res, edited, fctx["epoch"])
-    tt = np.arange(0.0, float(all_t.max()) + 600.0, job.oem_step)
+    tt = np.arange(0.0, t_last, job.oem_step)
     write_oem(folder / "orbit.oem", fctx["epoch"], tt, traj.state(tt), job.sat["name"],
               comments=[f"od fit {job.name}: {len(m)} laser ranges, RMS {stats['rms_m'] * 100:.2f} cm"])
     if job.validate is not None:

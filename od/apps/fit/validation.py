@@ -44,10 +44,12 @@ def residual_statistics(res, station, passes, edited):
     return out
 
 
-def predict(job, problem, sol, ctx, tracking, select=None, traj=None):
+def predict(job, problem, sol, ctx, tracking, select=None, traj=None, unseen_bias="zero"):
     """Residuals of ``tracking``'s ranges (``select``) computed from the fitted orbit and parameters,
-    without fitting them: the fitted biases of the stations the fit saw, zero for others.  ``traj``:
-    the fitted orbit, used when it covers the ranges (else propagated anew)."""
+    without fitting them: the fitted biases of the stations the fit saw; for others zero, or with
+    ``unseen_bias="mean"`` the mean of the fitted ones (the part common to every station is the
+    satellite's: its reflector's signature).  ``traj``: the fitted orbit, used when it covers the
+    ranges (else propagated anew)."""
     from models.propagation import Propagator
     from od.estimation import Problem
     epoch = ctx["epoch"]
@@ -56,14 +58,17 @@ def predict(job, problem, sol, ctx, tracking, select=None, traj=None):
         raise JobError("the validation file starts before the fit epoch")
     problem.set_values(sol.values)
     x, _ = problem.cartesian(np.asarray(sol.values))
-    sta = station_objects(tracking.stations, tracking.station, min(tracking.epochs))
+    sta = station_objects(tracking.stations, tracking.station, tracking.epoch_at(tracking.seconds.min()))
     sta.update(ctx["stations"])
     t_end = float(meas.t.max()) + 60.0
     vprob = Problem(problem.model, x, meas, stations=sta, slr_bias_sigma=1.0,
                     slr_modifiers=modifiers(job, tracking, epoch, ctx["ephemeris"]), t_end=t_end)
+    fitted = [float(v) for n, v in zip(sol.names, sol.values) if n.startswith("slr_bias[")]
     for name, p in zip(vprob.names, vprob.parameters):
         if name in sol.names:
             p.value = float(sol.values[sol.names.index(name)])
+        elif unseen_bias == "mean" and name.startswith("slr_bias[") and fitted:
+            p.value = float(np.mean(fitted))
     if traj is None or max(traj.span) < float(meas.t.max()) + 1.0:
         traj = Propagator(problem.model, method="dop853").propagate(x, t_end)
     computed, _ = vprob.predict(traj, np.arange(len(vprob.measurements)), partials=False)
