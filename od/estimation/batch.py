@@ -149,20 +149,15 @@ class BatchLeastSquares:
             x_cart = pb.cartesian(x)[0]
             try:
                 traj = pb.propagate(variational=True)
-            except PropagationError as exc:
-                if x_good is None:
-                    raise
-                # the last step took the orbit where it cannot be propagated: a diverging iteration
-                message = (f"diverged: the orbit of iteration {it} could not be propagated ({exc}); returning "
-                           f"the estimate of iteration {it - 1}, the last whose orbit could")
-                return self._solution(x_good, edited, prefit, log, False, message, w_all, N_last)
-            try:
                 r = self._residuals(traj)
-            except LightTimeError as exc:
+            except (PropagationError, LightTimeError) as exc:
                 if x_good is None:
                     raise
-                message = (f"diverged: the orbit of iteration {it} is too far off to be ranged ({exc}); returning "
-                           f"the estimate of iteration {it - 1}")
+                # the last step took the orbit where it cannot be propagated, or too far off for the
+                # light time to converge: a diverging iteration
+                what = "propagated" if isinstance(exc, PropagationError) else "ranged"
+                message = (f"diverged: the orbit of iteration {it} could not be {what} ({exc}); returning the "
+                           f"estimate of iteration {it - 1}, the last whose orbit could")
                 return self._solution(x_good, edited, prefit, log, False, message, w_all, N_last)
             x_good = x.copy()
             # editing, only once the solution has settled (these residuals are then post-fit):

@@ -32,7 +32,7 @@ from models.frames import rtn_matrix
 from ..study import Task
 from ..study.schema import JobError
 from .fitting import fit
-from .validation import predict, residual_statistics
+from .validation import predict, residual_scale, residual_statistics
 
 __all__ = ["DEFAULT_CALIBRATION", "burn_groups", "calibration_tasks", "calibrate"]
 
@@ -103,13 +103,6 @@ def _state_at(problem, sol, t, scale):
     return x, cov, J, traj
 
 
-def _residual_scale(sol):
-    keep = ~np.asarray(sol.edited, bool)
-    z = np.asarray(sol.postfit)[keep] / np.asarray(sol.row_sigma)[keep]
-    dof = max(int(keep.sum()) - len(sol.names), 1)
-    return float(np.sqrt(np.sum(z ** 2) / dof)) if z.size else float("nan")
-
-
 def calibration_arc(job, role, group, tracking, progress=None) -> dict:
     """One arc of a burn group (a task): its fit and what the calibration needs of it."""
     cal = job.calibration
@@ -123,7 +116,7 @@ def calibration_arc(job, role, group, tracking, progress=None) -> dict:
     edited = np.asarray(sol.edited, bool)
     res = np.asarray(sol.postfit)
     stats = residual_statistics(res, np.asarray(m.other), np.asarray(m.arc), edited)
-    scale = _residual_scale(sol)
+    scale = residual_scale(sol)
     epoch = ctx["epoch"]
     out = {"role": role, "from": lo.iso("UTC", 0), "until": hi.iso("UTC", 0), "ranges": int(len(m)),
            "passes": int(np.unique(m.arc).size), "rms_m": stats["rms_m"], "edited": stats["edited"],

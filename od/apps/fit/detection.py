@@ -58,12 +58,6 @@ def _rms(sol):
     return float(np.sqrt(np.mean(np.asarray(sol.postfit)[keep] ** 2))) if keep.any() else math.inf
 
 
-def _scale(sol):
-    keep = ~np.asarray(sol.edited, bool)
-    z = np.asarray(sol.postfit)[keep] / np.asarray(sol.row_sigma)[keep]
-    return float(np.sqrt(np.sum(z ** 2) / max(int(keep.sum()) - len(sol.names), 1)))
-
-
 def _sma(x):
     r, v = np.linalg.norm(x[:3]), np.linalg.norm(x[3:])
     return 1.0 / (2.0 / r - v * v / GM_EARTH)

@@ -18,7 +18,7 @@ from .figures import fit_figures
 from .fitting import fit
 from .readers import read_tracking
 from .report import fit_report
-from .validation import ABLATION, ablation_row, cpf_comparison, predict, residual_statistics
+from .validation import ABLATION, ablation_row, cpf_comparison, predict, residual_scale, residual_statistics
 
 __all__ = ["fit_stage"]
 
@@ -26,11 +26,7 @@ __all__ = ["fit_stage"]
 def _outline(job, problem, sol, ctx, stats) -> dict:
     m = problem.measurements
     sig = np.sqrt(np.clip(np.diag(np.asarray(sol.covariance)), 0, None))
-    # the formal sigmas scaled by the residuals: sqrt(chi^2 / (n - p)) of the rows fitted
-    keep = ~np.asarray(sol.edited, bool)
-    z = np.asarray(sol.postfit)[keep] / np.asarray(sol.row_sigma)[keep]
-    dof = max(int(keep.sum()) - len(sol.names), 1)
-    scale = float(np.sqrt(np.sum(z ** 2) / dof)) if z.size else float("nan")
+    scale = residual_scale(sol)                 # the formal sigmas scaled by the residuals
     return {"job": str(job.path), "estimator": sol.estimator, "converged": bool(sol.converged), "message": sol.message,
             "epoch": ctx["epoch"].iso("UTC", 3), "fit_seconds": ctx["seconds"], "iterations": len(sol.iterations),
             "ranges_fitted": int(len(m)), "ranges_in_files": int(ctx["tracking"].tof.size),

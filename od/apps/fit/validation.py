@@ -15,7 +15,7 @@ from .fitting import fit
 from .model import modifiers
 from .readers import measurements_of, station_objects
 
-__all__ = ["residual_statistics", "predict", "cpf_comparison", "ablation_row", "ABLATION"]
+__all__ = ["residual_statistics", "residual_scale", "predict", "cpf_comparison", "ablation_row", "ABLATION"]
 
 #: the corrections the ablation switches off one at a time
 ABLATION = (("troposphere", ("measurement", "troposphere", "none")),
@@ -24,6 +24,15 @@ ABLATION = (("troposphere", ("measurement", "troposphere", "none")),
             ("centre of mass", ("measurement", "centre_of_mass", False)),
             ("SRP", ("force_model", "srp", False)),
             ("solid Earth tides on the orbit", ("force_model", "solid_tides", False)))
+
+
+def residual_scale(sol) -> float:
+    """The factor that scales a fit's formal sigmas by its residuals: sqrt(chi^2 / (n - p)) of the
+    rows it kept."""
+    keep = ~np.asarray(sol.edited, bool)
+    z = np.asarray(sol.postfit)[keep] / np.asarray(sol.row_sigma)[keep]
+    dof = max(int(keep.sum()) - len(sol.names), 1)
+    return float(np.sqrt(np.sum(z ** 2) / dof)) if z.size else float("nan")
 
 
 def residual_statistics(res, station, passes, edited):
