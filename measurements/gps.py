@@ -65,6 +65,10 @@ class ShiftedConstellation(GPSConstellation):
 
 
 
+#: the light-time change [s] below which an iteration that has not met its tolerance is accepted (3 mm)
+STALL_S = 1e-11
+
+
 class LightTimeError(RuntimeError):
     """The light-time iteration did not converge: the orbit is too far from the ranges' geometry."""
 
@@ -371,7 +375,10 @@ def light_time(r_rx, t_rx, transmitter, tol=1e-13, max_iter=10, before=None):
         if np.all(delta < tol):
             break
     resid = np.abs(rho - C_LIGHT * tau)
-    if np.any(delta >= tol):
+    # a change that stalls below STALL_S is a limit cycle, not a divergence: the dense output of two
+    # neighbouring integration steps can differ by a fraction of a millimetre at their common end,
+    # and a transmit time on that end flips between them
+    if np.any(delta >= max(tol, STALL_S)):
         k = int(np.argmax(delta))
         raise LightTimeError(f"light-time iteration did not converge for link {k} at t = {t_rx[k]:.3f} s "
                            f"(last change {delta[k]:.3e} s after {max_iter} iterations)")

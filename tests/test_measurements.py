@@ -292,3 +292,27 @@ def test_navigation_fixes_simulation(leo):
     assert abs(np.std(res) / 2.0 - 1) < 4 / np.sqrt(2 * res.size)
     vres = m.select(kind="nav_vz").value - truth[:, 5]
     assert abs(np.std(vres) / 0.1 - 1) < 4 / np.sqrt(2 * vres.size)
+
+
+def test_light_time_accepts_a_sub_millimetre_limit_cycle_and_refuses_a_divergence():
+    """A transmit time on the boundary of two integration steps whose dense outputs differ by 0.4 mm
+    flips between them: accepted (the range within that 0.4 mm).  An iteration that runs away still
+    raises, naming the link."""
+    import pytest
+
+    from measurements.gps import LightTimeError, light_time
+    from models.constants import C_LIGHT
+    d, t_rx = 7.0e6, np.array([335031.0])
+    t0 = t_rx[0] - (d + 2e-4) / C_LIGHT
+
+    def stepped(t):
+        x = np.where(t < t0, d, d + 4e-4)
+        return np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=-1)
+    rho, tau, *_ = light_time(np.zeros((1, 3)), t_rx, stepped)
+    assert abs(rho[0] - d) < 5e-4
+
+    def runaway(t):
+        x = d + 2e9 * (t_rx[0] - t) ** 0.5 * 1e3
+        return np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=-1)
+    with pytest.raises(LightTimeError, match="link 0"):
+        light_time(np.zeros((1, 3)), t_rx, runaway)
