@@ -29,6 +29,8 @@ import numpy as np
 
 from models.frames import rtn_matrix
 
+from od.estimation.normal import solve_normal
+
 from ..study import Task
 from ..study.schema import JobError
 from .fitting import fit
@@ -81,7 +83,7 @@ def _element_set_distance(job, epoch, traj, info) -> dict:
     from models.tle import SGP4, read_tle_file
     r, v = SGP4(read_tle_file(job.apriori["tle"])[-1]).gcrf(epoch)
     x = traj.state(np.array([0.0]))[0]
-    R = np.asarray(rtn_matrix(x[:3], x[3:])).reshape(3, 3)
+    R = rtn_matrix(x[:3], x[3:])
     out["element_set_minus_fit_rtn_m"] = (R @ (np.asarray(r).ravel() - x[:3])).tolist()
     return out
 
@@ -177,8 +179,8 @@ def _across(job, group, problem, sol, ctx, tracking, J, traj, scale, t_star, hi,
                             "correlation": corr[s, s].tolist()}
     pairs = _pairs(group, np.asarray(sol.covariance)[np.ix_(idx, idx)], [b["dv_sigma_m_s"] for b in group])
     x = np.asarray(sol.values)
-    R = rtn_matrix(traj.state(np.array([t_star - ctx["epoch"]]))[0, :3], traj.state(np.array([t_star - ctx["epoch"]]))[0, 3:])
-    R = np.asarray(R).reshape(3, 3)
+    x_star = traj.state(np.array([t_star - ctx["epoch"]]))[0]
+    R = rtn_matrix(x_star[:3], x_star[3:])
     dv_net = R @ (J[3:, idx] @ x[idx])
     C_net = R @ J[3:, idx] @ C @ J[3:, idx].T @ R.T
     # the along-track change of the orbit the burns make: the partials times the dv, over the arc
@@ -214,8 +216,7 @@ def separability(job, group, tracking) -> list:
     w = 1.0 / problem.measurements.sigma ** 2
     prior = np.where(np.isfinite(problem.sigma0), 1.0 / problem.sigma0 ** 2, 0.0)
     N = A.T @ (A * w[:, None]) + np.diag(prior)
-    d = 1.0 / np.sqrt(np.where(np.diag(N) > 0, np.diag(N), 1.0))       # equilibrated: the columns span decades
-    C = d[:, None] * np.linalg.pinv(d[:, None] * N * d[None, :], hermitian=True) * d[None, :]
+    _, C, _ = solve_normal(N, np.zeros(N.shape[0]), problem.names, covariance=True)
     idx = [problem.names.index(f"{b['name']}.dv{i}") for b in group for i in range(3)]
     return _pairs(group, C[np.ix_(idx, idx)], [b["dv_sigma_m_s"] for b in group])
 
@@ -279,7 +280,7 @@ def _check_group(job, group, arcs) -> dict:
     across, pre, post = arcs["across"], arcs["pre"], arcs["post"]
     _refuse_inseparable(job, across["pairs"])
     xa, xb = np.array(pre["state_at_t_star"]["x"]), np.array(post["state_at_t_star"]["x"])
-    R = np.asarray(rtn_matrix(xa[:3], xa[3:])).reshape(3, 3)
+    R = rtn_matrix(xa[:3], xa[3:])
     dv_pp = R @ (xb[3:] - xa[3:])
     dr_pp = R @ (xb[:3] - xa[:3])
     C_pp = R @ (np.array(pre["state_at_t_star"]["cov"])[3:, 3:] + np.array(post["state_at_t_star"]["cov"])[3:, 3:]) @ R.T
