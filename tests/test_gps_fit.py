@@ -22,7 +22,7 @@ def _job_text(**changes):
 
 def test_one_hour_against_the_reference(tmp_path, capsys):
     """One hour of 30 s code and phase, 60x60 gravity: the reduced-dynamic orbit within 15 cm 3D of
-    CODE's (a day reaches about 5 cm: see the README), phase residuals at the level the 15-minute
+    CODE's (a day reaches about 5 cm: see docs/guide.md), phase residuals at the level the 15-minute
     GPS clocks allow, every output written; the ablation refits with each correction off, and
     leaving out the GPS clocks' periodic relativistic term (metres) wrecks the phase."""
     from od.apps.fit import STUDY
