@@ -20,6 +20,7 @@ its metadata; CCSDS TDM (KVN) is written for the range-like kinds.
 """
 from __future__ import annotations
 
+import datetime as _dt
 import json
 from pathlib import Path
 
@@ -264,16 +265,17 @@ class Measurements:
 
     def to_tdm(self, path, originator="odkit"):
         """One TDM segment per (kind, sat, other); range in km, range-rate in km/s, TAI time tags."""
-        out = ["CCSDS_TDM_VERS = 2.0", f"ORIGINATOR = {originator}", ""]
+        now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+        out = ["CCSDS_TDM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", ""]
         m = self.subset(np.isin(self.kind, list(self._TDM_KEYWORD)))
         if not len(m):
             raise MeasurementError("no measurement kind that a TDM can hold (ranges and range-rates)")
         keys = dict.fromkeys(zip(m.kind, m.sat, m.other))
         for kind, sat, other in keys:
             sel = (m.kind == kind) & (m.sat == sat) & (m.other == other)
-            out += ["META_START", "TIME_SYSTEM = TAI", f"PARTICIPANT_1 = {other}", f"PARTICIPANT_2 = {sat}",
-                    "MODE = SEQUENTIAL", "PATH = 1,2,1" if kind == "slr_range" else "PATH = 1,2",
-                    "RANGE_UNITS = km", f"COMMENT odkit kind {kind}", "META_STOP", "DATA_START"]
+            out += ["META_START", f"COMMENT odkit kind {kind}", "TIME_SYSTEM = TAI", f"PARTICIPANT_1 = {other}",
+                    f"PARTICIPANT_2 = {sat}", "MODE = SEQUENTIAL", "PATH = 1,2,1" if kind == "slr_range" else "PATH = 1,2",
+                    "RANGE_UNITS = km", "META_STOP", "DATA_START"]
             times = (m.epoch + m.t[sel]).iso("TAI", 9)
             for ti, v in zip(np.atleast_1d(times), m.value[sel]):
                 out.append(f"{self._TDM_KEYWORD[kind]} = {ti} {float(v) / 1e3:.12f}")     # km, km/s to 1e-12

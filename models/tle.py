@@ -268,7 +268,8 @@ class TLE:
     # ---------------------------------------------------------------- SGP4
     def satrec(self):
         from sgp4.api import Satrec
-        l1, l2 = self.lines()
+        # the catalogue number plays no part in SGP4: one past Alpha-5 (an OMM's) is propagated as 0
+        l1, l2 = (self if self.satnum <= 339999 else replace(self, satnum=0)).lines()
         s = Satrec.twoline2rv(l1, l2)
         if s.error:
             raise TLEError(f"SGP4 initialisation failed (error {s.error}) for {self.satnum}")

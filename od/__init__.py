@@ -9,4 +9,16 @@ commands (``od simulate``, ``od calibrate``, ``od formation``, ``od tle fit``);
 >>> "Problem" in od.estimation.__all__
 True
 """
-__all__ = ["estimation", "apps", "cli"]
+__all__ = ["estimation", "apps", "cli", "__version__"]
+
+
+def _version() -> str:
+    """The installed distribution's version (setup.cfg's ``version``); a source tree not installed says so."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("odkit")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+__version__ = _version()

@@ -30,6 +30,8 @@ def build_parser(table=None):
     from od.apps.study.study import add_study_arguments
     p = argparse.ArgumentParser(prog="od", description="Orbit determination toolkit (odkit)")
     p.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
+    from od import __version__
+    p.add_argument("--version", action="version", version=f"odkit {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for study in (table or studies()).values():
         sp = sub.add_parser(study.name, help=study.help, description=study.description or study.help)

@@ -12,6 +12,7 @@ from models.files import DATA_DIR
 from od.apps.fit import DEFAULT_FIT, STUDY as FIT, load_fit_job
 from od.apps.study import JobError, Runner, run_study
 from od.cli import main
+from strict_ccsds import ndm_parse, orekit_parse
 
 CRD = DATA_DIR / "slr" / "lageos2-2016" / "lageos2_20160214.npt"
 
@@ -46,6 +47,9 @@ def test_fit_of_all_95_ranges(full):
     assert out["cpf"]["rms_3d_m"] < 1.0 and out["cpf"]["at_cpf_middle_m"] < 1.0
     for name in ("solution.json", "residuals.csv", "orbit.oem", "residuals.png", "cpf_rtn.png", "report.md"):
         assert (folder / name).stat().st_size > 500, name
+    ndm_parse(folder / "orbit.oem")
+    oem = orekit_parse(folder / "orbit.oem", "oem")           # the strict reader: Orekit
+    assert oem.getSegments().get(0).getData().getCovarianceMatrices().size() == 1
     rows = (folder / "residuals.csv").read_text().splitlines()
     assert len(rows) == 96 and rows[0].startswith("time_utc,station,pass")
     assert json.loads((folder / "solution.json").read_text())["residuals"]["rms_m"] == pytest.approx(r["rms_m"])

@@ -6,6 +6,7 @@ import pytest
 from conftest import refused_by_fit
 from models.files import DATA_DIR
 from od.apps.fit.gps.job import load_gps_fit_job
+from strict_ccsds import ndm_parse, orekit_parse
 
 JOB = DATA_DIR / "jobs" / "grace_b_gps_fit.toml"
 GRACE = DATA_DIR / "gps" / "grace-b-2010"
@@ -43,6 +44,8 @@ def test_one_hour_against_the_reference(tmp_path, capsys):
                  "empirical.png"):
         assert (folder.path / name).stat().st_size > 0, name
     assert "Against the reference orbit" in (folder.path / "report.md").read_text()
+    ndm_parse(folder.path / "orbit.oem")
+    orekit_parse(folder.path / "orbit.oem", "oem")
     rows = {row["without"]: row for row in out["ablation"]}
     assert len(rows) == 6
     assert rows["relativistic clock term"]["phase_rms_m"] > 3 * r["gps_phase"]["rms_m"]

@@ -9,6 +9,7 @@ import pytest
 from od.apps.grm.job import DEFAULT_GRM, load_grm_job
 from od.apps.study.ephemeris_files import read_ephemeris_parquet, read_oem
 from od.cli import main
+from strict_ccsds import ndm_parse, orekit_parse
 
 SHORT = {"duration_days = 32.0": "duration_days = 0.5", "degree = 360": "degree = 90", "synthetic = true": "synthetic = false",
          'name = "grm-study"': 'name = "grm-short"', "arc_days = [4.0, 16.0]": "arc_days = [0.25]",
@@ -62,6 +63,7 @@ def test_truth_stage_files_and_table_3_3_initial_latitudes(study):
         assert "GGM05S" in meta["field"]
         _, xo, _ = read_oem(folder / "truth" / f"{name}.oem")
         assert np.abs(xo[-1] - x[-1])[:3].max() < 1e-5
+        orekit_parse(folder / "truth" / f"{name}.oem", "oem")
     assert (folder / "truth" / "truth_orbits.png").stat().st_size > 10_000
 
 

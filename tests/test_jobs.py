@@ -10,6 +10,7 @@ from od.apps.simulate import DEFAULT_SIMULATE, STUDY as SIMULATE, load_simulate_
 from od.apps.study import JobError, StudyFolder, run_study
 from od.apps.study.ephemeris_files import read_ephemeris_csv, read_oem, write_ephemeris_csv, write_oem
 from models.time import Epoch
+from strict_ccsds import ndm_parse, orekit_parse
 
 SHORT = DEFAULT_SIMULATE.read_text().replace("duration_h = 24.0", "duration_h = 1.0").replace(
     "degree = 120", "degree = 20").replace("order = 120", "order = 20")
@@ -99,6 +100,9 @@ def test_simulate_short_job_end_to_end(tmp_path, capsys):
     assert len(t) == 361 and x.shape == (361, 6)
     ep, x2, meta = read_oem(folder / "GRACE-A.oem")
     assert meta["REF_FRAME"] == "GCRF" and np.allclose(x2, x, atol=1e-3)
+    for name in ("GRACE-A.oem", "GRACE-B.oem"):
+        ndm_parse(folder / name)
+        orekit_parse(folder / name, "oem")
     summary = json.loads((folder / "summary.json").read_text())
     assert 219.0 < summary["separation_km"]["first"] < 221.0
     # the state written is the propagated state: compare with an independent propagation

@@ -160,3 +160,30 @@ def test_od_tle_fit_from_a_job(tmp_path, capsys):
     assert tle.satnum == 28377 and tle.bstar == 0.0 and abs(tle.inclination_deg - 89.0) < 0.1
     assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-C"]) == 2
     assert "no satellite 'GRACE-C'" in capsys.readouterr().err
+
+
+def test_od_tle_fit_of_a_foreign_csv_writes_omm_for_a_large_catalogue_number(pair, tmp_path, capsys):
+    """A foreign CSV (UTC strings, km; no end line) is fitted with one warning; the elements go to OMM
+    (KVN and XML) that Orekit reads, with a catalogue number no TLE can hold (no tle.txt then)."""
+    from od.cli import main
+    from models.omm import read_omm
+    from strict_ccsds import orekit_parse
+    t = np.arange(0.0, 40000.0, 60.0)
+    x = pair[0].state(t)
+    utc = (EPOCH + t).iso("UTC", 3)
+    rows = ["utc,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s"]
+    rows += [f"{u}," + ",".join(f"{v / 1e3:.9f}" for v in s) for u, s in zip(utc, x)]
+    (tmp_path / "foreign.csv").write_text("\n".join(rows) + "\n")
+    rc = main(["tle", "fit", "--ephemeris", str(tmp_path / "foreign.csv"), "--satnum", "412345",
+               "-o", str(tmp_path / "runs")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert out.count("warning:") == 1 and "truncated" in out
+    folder = tmp_path / "runs" / "foreign-tle"
+    assert not (folder / "tle.txt").exists()
+    live = fit_trajectory(pair[0], EPOCH).tle
+    for name in ("elements.omm", "elements.xml"):
+        omm = orekit_parse(folder / name, "omm")
+        assert omm.getSegments().get(0).getData().getTLEBlock().getNoradID() == 412345
+        el = read_omm(folder / name)[0]
+        assert el.satnum == 412345 and abs(el.mean_motion - live.mean_motion) < 1e-7

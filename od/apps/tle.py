@@ -1,7 +1,9 @@
 """``od tle fit``: SGP4 mean elements fitted to an ephemeris file or to a simulate job's propagation.
 
 The options are the job (``fit.ephemeris`` or ``fit.job``, the span, the sampling, B*); the study
-folder ``runs/<object>-tle/`` holds ``tle.txt`` (the two-line elements with the object's name) and
+folder ``runs/<object>-tle/`` holds ``tle.txt`` (the two-line elements with the object's name), the same
+elements as CCSDS OMM in KVN (``elements.omm``) and XML (``elements.xml``) -- the only form for a
+catalogue number above 339,999, which no TLE can hold -- and
 ``fit.json`` (the elements, the fit's RTN RMS, the mean semi-major axis, the iterations).
 """
 from __future__ import annotations
@@ -13,10 +15,11 @@ import numpy as np
 
 from models.files import atomic_write_text, write_json
 from models.propagation import Propagator, SampledTrajectory
-from models.time import Epoch
+from models.omm import write_omm_kvn, write_omm_xml
+from models.tle import TLEError
 
 from .study import NUMBER, JobBase, JobError, Key, Option, StageSpec, Study, Table, checked_name
-from .study.ephemeris_files import read_ephemeris_csv, read_oem
+from .study.ephemeris_files import read_ephemeris_table, read_oem
 from .study.schema import check_tables
 
 __all__ = ["STUDY", "TleJob", "load_tle_job"]
@@ -25,7 +28,7 @@ SCHEMA = {"fit": Table({"ephemeris": Key(str), "job": Key(str), "satellite": Key
                         "start": Key(NUMBER, minimum=0.0, unit="s"), "orbits": Key(NUMBER, above=0.0, maximum=1000.0),
                         "step": Key(NUMBER, above=0.0, maximum=86400.0, unit="s"),
                         "bstar": Key(NUMBER, minimum=-1.0, maximum=1.0, unit="1/earth radii"),
-                        "satnum": Key(int, minimum=0, maximum=99999), "output_dir": Key(str)}, required=True)}
+                        "satnum": Key(int, minimum=0, maximum=999_999_999), "output_dir": Key(str)}, required=True)}
 
 
 @dataclass
@@ -55,8 +58,9 @@ def load_tle_job(path=None, overrides=None) -> TleJob:
                   float(ft.get("step", 600.0)), ft.get("bstar"), int(ft.get("satnum", 99999)))
 
 
-def _trajectory(job: TleJob):
-    """(trajectory, epoch, object name) of the job's source."""
+def _trajectory(job: TleJob, notes: list):
+    """(trajectory, epoch, object name) of the job's source; what could not be checked in the file is
+    appended to ``notes``."""
     p = job.source
     if not job.from_job:
         if p.suffix.lower() == ".oem":
@@ -65,13 +69,9 @@ def _trajectory(job: TleJob):
             t = epochs - epoch
             name = meta.get("OBJECT_NAME", p.stem)
         else:
-            t, states = read_ephemeris_csv(p)
-            with open(p) as fh:
-                first = fh.readline()
-            if "seconds past" not in first:
-                raise JobError(f"{p}:1: the first line must name the epoch ('t_s = seconds past ... UTC')")
-            epoch = Epoch(first.split("seconds past ")[1].split(" UTC")[0], "UTC")
-            name = first.split("ephemeris of ")[1].split(",")[0] if first.startswith("# ephemeris of ") else p.stem
+            table = read_ephemeris_table(p)
+            epoch, t, states, name = table["epoch"], table["t"], table["states"], table["name"]
+            notes.extend(table["notes"])
         return SampledTrajectory(np.asarray(t, float), states), epoch, name
     from .simulate import load_simulate_job
     sim = load_simulate_job(p)
@@ -84,11 +84,21 @@ def _trajectory(job: TleJob):
 
 def _fit_stage(job: TleJob, ctx) -> dict:
     from od.estimation.tlefit import fit_trajectory
-    traj, epoch, name = _trajectory(job)
+    notes = []
+    traj, epoch, name = _trajectory(job, notes)
     fit = fit_trajectory(traj, epoch, start=job.start, orbits=job.orbits, step=job.step,
                          fit_bstar=job.bstar is None, bstar=job.bstar or 0.0, satnum=job.satnum, name=name)
-    atomic_write_text(ctx.path / "tle.txt", f"{name}\n" + "\n".join(fit.tle.lines()) + "\n")
-    out = {"object": name, "tle": fit.tle.lines(), "converged": fit.converged, "message": fit.message,
+    note = f"od tle fit: SGP4 elements fitted to {job.source.name}"
+    write_omm_kvn(ctx.path / "elements.omm", fit.tle, comments=[note])
+    write_omm_xml(ctx.path / "elements.xml", fit.tle, comments=[note])
+    try:
+        lines = list(fit.tle.lines())
+    except TLEError as exc:              # a catalogue number past Alpha-5 (339999): the OMM holds it
+        lines = []
+        ctx.progress.say(f"od tle fit: no tle.txt ({exc}); the elements are in elements.omm and elements.xml")
+    if lines:
+        atomic_write_text(ctx.path / "tle.txt", f"{name}\n" + "\n".join(lines) + "\n")
+    out = {"object": name, "tle": lines, "omm": ["elements.omm", "elements.xml"], "warnings": notes, "converged": fit.converged, "message": fit.message,
            "rms_rtn_m": fit.rms_rtn_m.tolist(), "rms_position_m": fit.rms_position_m, "mean_sma_m": fit.mean_sma_m,
            "mean_sma_sigma_m": fit.mean_sma_sigma_m, "iterations": fit.iterations, "wall_s": fit.wall_s,
            "summary": fit.summary()}
@@ -98,6 +108,8 @@ def _fit_stage(job: TleJob, ctx) -> dict:
 
 def _summary(job, folder) -> int:
     r = folder.results("fit")
+    for n in r.get("warnings", []):
+        print(f"od tle fit: warning: {n}")
     print(r["summary"])
     print(f"wrote {folder.path}/")
     return 0 if r["converged"] else 1
@@ -106,7 +118,8 @@ def _summary(job, folder) -> int:
 STUDY = Study("tle", "two-line elements: SGP4 mean elements fitted to an ephemeris", load_tle_job,
               (StageSpec("fit", _fit_stage),), summary=_summary, tasks=False, subcommand="fit", positional_job=False,
               inputs=lambda job: [job.source],
-              options=(Option(("--ephemeris",), "fit.ephemeris", "ephemeris file: odkit CSV (GCRF, SI) or CCSDS OEM "
+              options=(Option(("--ephemeris",), "fit.ephemeris", "ephemeris file: CSV (the toolkit's, or a foreign one with "
+                                                                  "utc and x_m.. or x_km.. columns) or CCSDS OEM "
                                                                   "(GCRF/EME2000, UTC)"),
                        Option(("--job",), "fit.job", "simulate job (TOML): propagate its satellite and fit"),
                        Option(("--satellite",), "fit.satellite", "satellite name in the job (default: the first)"),
@@ -115,4 +128,4 @@ STUDY = Study("tle", "two-line elements: SGP4 mean elements fitted to an ephemer
                               float),
                        Option(("--step",), "fit.step", "sampling [s] (default 600)", float),
                        Option(("--bstar",), "fit.bstar", "fix B* at this value instead of fitting it", float),
-                       Option(("--satnum",), "fit.satnum", "catalogue number (default 99999)", int)))
+                       Option(("--satnum",), "fit.satnum", "catalogue number (default 99999; above 339999 only the OMM holds it)", int)))

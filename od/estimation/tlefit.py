@@ -22,7 +22,7 @@ from sgp4.api import WGS72, Satrec
 from models.elements import cartesian_to_kepler
 from models.frames import gcrf_to_teme, rtn_matrix
 from models.time import Epoch
-from models.tle import TLE
+from models.tle import TLE, TLEError
 
 from .solution import Solution
 
@@ -68,7 +68,11 @@ class TLEFit(Solution):
 
     def summary(self):
         r = self.rms_rtn_m
-        return (f"{self.tle}\nfit RMS: position {self.rms_position_m:.1f} m 3D (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m; "
+        try:
+            txt = str(self.tle)
+        except TLEError as exc:          # a catalogue number past Alpha-5: only an OMM can hold it
+            txt = f"{self.tle.name or ''} (no two-line form: {exc})"
+        return (f"{txt}\nfit RMS: position {self.rms_position_m:.1f} m 3D (R {r[0]:.1f}, T {r[1]:.1f}, N {r[2]:.1f} m; "
                 f"per coordinate {self.rms_component_m:.1f} m); "
                 f"mean semi-major axis {self.mean_sma_m / 1e3:.4f} km +- {self.mean_sma_sigma_m:.3f} m; "
                 f"{len(self.iterations)} iterations, {self.wall_s * 1e3:.1f} ms"
@@ -287,7 +291,8 @@ def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit
     tle = TLE(satnum, su.tle_epoch, math.degrees(el[2]), math.degrees(el[3]) % 360, float(el[1]),
               math.degrees(el[4]) % 360, math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0,
               "U", intl_designator, 0, 999, 0, name)
-    tle.lines()            # refuses overflowing fields
+    # refuses overflowing fields (a catalogue number past Alpha-5 fits only an OMM: checked without it)
+    (tle if satnum <= 339999 else tle.with_(satnum=0)).lines()
     return TLEFit(**_residual_fields(su, el0, el, cov, log, converged, msg, tle_epoch), tle=tle, rms_rtn_m=rms_rtn,
                   rms_position_m=float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), mean_sma_m=a_mean,
                   mean_sma_sigma_m=a_sig, wall_s=time.perf_counter() - t0_wall)

@@ -95,8 +95,9 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
         w = np.array([0.0, 0.0, OMEGA_ERA])
         x = np.concatenate([M.T @ r_itrf, M.T @ (v_itrf + np.cross(w, r_itrf))])
     elif "tle" in job.apriori:
-        from models.tle import SGP4, read_tle_file
-        tles = read_tle_file(job.apriori["tle"])
+        from models.omm import read_element_sets
+        from models.tle import SGP4
+        tles = read_element_sets(job.apriori["tle"])
         if not tles:
             raise JobError(f"{job.apriori['tle']}: no TLE in the file")
         shift = 0.0

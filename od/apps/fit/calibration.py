@@ -80,8 +80,9 @@ def _element_set_distance(job, epoch, traj, info) -> dict:
     out = {k: v for k, v in info.get("phase_search", {}).items()}
     if "tle" not in job.apriori:
         return out
-    from models.tle import SGP4, read_tle_file
-    r, v = SGP4(read_tle_file(job.apriori["tle"])[-1]).gcrf(epoch)
+    from models.omm import read_element_sets
+    from models.tle import SGP4
+    r, v = SGP4(read_element_sets(job.apriori["tle"])[-1]).gcrf(epoch)
     x = traj.state(np.array([0.0]))[0]
     R = rtn_matrix(x[:3], x[3:])
     out["element_set_minus_fit_rtn_m"] = (R @ (np.asarray(r).ravel() - x[:3])).tolist()

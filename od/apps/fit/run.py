@@ -13,7 +13,7 @@ from models.files import atomic_write_text, write_json
 from models.propagation import Propagator
 
 from ..study import Task
-from ..study.ephemeris_files import write_oem
+from ..study.ephemeris_files import epoch_covariance, write_oem
 from .figures import fit_figures
 from .fitting import fit
 from .readers import read_tracking
@@ -99,7 +99,9 @@ def fit_stage(job, ctx) -> dict:
     _write_residuals(folder / "residuals.csv", m, res, edited, fctx["epoch"])
     tt = np.arange(0.0, t_last, job.oem_step)
     write_oem(folder / "orbit.oem", fctx["epoch"], tt, traj.state(tt), job.sat["name"],
-              comments=[f"od fit {job.name}: {len(m)} laser ranges, RMS {stats['rms_m'] * 100:.2f} cm"])
+              comments=[f"od fit {job.name}: {len(m)} laser ranges, RMS {stats['rms_m'] * 100:.2f} cm",
+                        "covariance: the fit's formal state covariance at its epoch"],
+              covariance=epoch_covariance(sol, tt))
     if job.validate is not None:
         out["validation"] = _validation(job, problem, sol, fctx, traj)
     if job.ablation:

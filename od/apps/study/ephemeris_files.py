@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import datetime as _dt
 
+from pathlib import Path
+
 import numpy as np
 
 from models.files import atomic_write, atomic_write_text, decimals, end_line, end_row_count
 from models.time import Epoch
 
-__all__ = ["write_ephemeris_csv", "read_ephemeris_csv", "write_oem", "read_oem", "iso_many", "write_ephemeris_parquet",
+__all__ = ["write_ephemeris_csv", "read_ephemeris_csv", "read_ephemeris_table", "write_oem", "read_oem", "epoch_covariance", "iso_many", "write_ephemeris_parquet",
            "read_ephemeris_parquet", "write_parquet_columns", "EPHEMERIS_COLUMNS"]
 
 
@@ -43,16 +45,44 @@ def _check_rows(path, lines, t, decimals):
                              "(cut short?)")
 
 
-def read_ephemeris_csv(path):
-    """(t_s, states) from a file written by :func:`write_ephemeris_csv`; errors name the line."""
-    t, x, at, dec = [], [], [], []
-    end_rows = None
+TIME_COLUMNS = ("utc", "time_utc", "epoch", "epoch_utc", "date", "time")
+_STATE_COLUMNS = {"m": ("x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"),
+                  "km": ("x_km", "y_km", "z_km", "vx_km_s", "vy_km_s", "vz_km_s")}
+
+
+def _utc_text(text: str) -> str:
+    """An ISO UTC time, or GMAT's 'UTCGregorian' form ('01 Jan 2000 11:59:28.000'), as ISO."""
+    t = text.strip().strip('"').rstrip("Z")
+    if t[:1].isdigit() and len(t) > 2 and t[2] == " ":
+        try:
+            return _dt.datetime.strptime(t, "%d %b %Y %H:%M:%S.%f").isoformat()
+        except ValueError:
+            pass
+    return t
+
+
+def read_ephemeris_table(path) -> dict:
+    """An ephemeris CSV, the toolkit's own or a foreign one (exported from Orekit, GMAT or a spreadsheet).
+
+    Columns, by name (case-insensitive): the state in metres (``x_m`` ... ``vz_m_s``) or kilometres
+    (``x_km`` ... ``vz_km_s``), GCRF/EME2000; the time as ``t_s`` with the header line's epoch
+    ('t_s = seconds past ... UTC'), or as ISO UTC strings in a ``utc`` (``time_utc``, ``epoch``, ``date``,
+    ``time``) column.  Returns ``{"epoch", "t", "states" [m, m/s], "name", "notes"}``; ``notes`` says
+    what could not be checked (a file with no '# end: N rows' line may have lost rows at its end).
+    Errors name the file and the line."""
     with open(path, errors="strict") as fh:
-        header = None
         try:
             lines = list(enumerate(fh, 1))
         except UnicodeDecodeError as exc:
             raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason})") from None
+    first = lines[0][1] if lines else ""
+    ours = first.startswith("# ephemeris of")
+    name = first[len("# ephemeris of "):].split(",")[0].strip() if ours else Path(path).stem
+    epoch_text = first.split("seconds past ")[1].split(" UTC")[0] if "seconds past " in first else None
+    header = idx = tcol = None
+    scale = 1.0
+    t, x, at, dec, times = [], [], [], [], []
+    end_rows = None
     for lineno, line in lines:
         count = end_row_count(line, f"{path}:{lineno}")
         if count is not None:
@@ -60,32 +90,72 @@ def read_ephemeris_csv(path):
             continue
         if line.startswith("#") or not line.strip():
             continue
+        parts = [p.strip().strip('"') for p in line.strip().split(",")]
         if header is None:
-            header = line.strip().split(",")
-            need = ["t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"]
-            missing = [c for c in need if c not in header]
-            if missing:
-                raise ValueError(f"{path}:{lineno}: missing columns {missing}")
-            idx = [header.index(c) for c in need]
+            header = [p.lower() for p in parts]
+            for unit, cols in _STATE_COLUMNS.items():
+                if all(c in header for c in cols):
+                    idx, scale = [header.index(c) for c in cols], 1.0 if unit == "m" else 1e3
+                    break
+            else:
+                raise ValueError(f"{path}:{lineno}: no state columns: give x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s "
+                                 f"(or the same in km and km/s); the header has {parts}")
+            if "t_s" in header and epoch_text is not None:
+                tcol = header.index("t_s")
+            else:
+                names = [c for c in TIME_COLUMNS if c in header]
+                if not names:
+                    raise ValueError(f"{path}:{lineno}: no time column: give t_s with a header line "
+                                     "'t_s = seconds past <ISO time> UTC', or UTC times in a 'utc' column")
+                tcol, epoch_text = header.index(names[0]), None
             continue
-        parts = line.strip().split(",")
         try:
-            vals = [float(parts[i]) for i in idx]
+            vals = [float(parts[i]) * scale for i in idx]
         except (ValueError, IndexError):
             raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
         if not np.all(np.isfinite(vals)):
             raise ValueError(f"{path}:{lineno}: non-finite value in {line.strip()!r}")
-        t.append(vals[0])
-        x.append(vals[1:])
+        if tcol >= len(parts):
+            raise ValueError(f"{path}:{lineno}: no time field in {line.strip()!r}")
+        if epoch_text is not None:
+            try:
+                t.append(float(parts[tcol]))
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: time {parts[tcol]!r} is not a number") from None
+        else:
+            times.append(_utc_text(parts[tcol]))
+        x.append(vals)
         at.append(lineno)
         dec.append(tuple(decimals(parts[i]) for i in idx))
-    ours = bool(lines) and lines[0][1].startswith("# ephemeris of")
-    if ours and end_rows is None:
-        raise ValueError(f"{path}: no '# end: N rows' line at the end (truncated file?)")
-    if end_rows is not None and end_rows != len(t):
-        raise ValueError(f"{path}: {len(t)} rows, but its end line says {end_rows} (lines lost?)")
+    if header is None or not x:
+        raise ValueError(f"{path}: no ephemeris rows")
+    if epoch_text is not None:
+        try:
+            epoch = Epoch(epoch_text, "UTC")
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{path}:1: the header's epoch {epoch_text!r} is not a UTC time: {exc}") from None
+        t = np.array(t, float)
+    else:
+        try:
+            epochs = Epoch(times, "UTC")
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{path}: a time is not an ISO UTC time ({exc}); the first is {times[0]!r}") from None
+        epoch = epochs[0]
+        t = np.asarray(epochs - epoch, float)
+    notes = []
+    if end_rows is None:
+        notes.append(f"{path}: no '# end: N rows' line, so a truncated file cannot be told from a short one")
+    elif end_rows != len(x):
+        raise ValueError(f"{path}: {len(x)} rows, but its end line says {end_rows} (lines lost?)")
     _check_rows(path, at, t, dec)
-    return np.array(t), np.array(x)
+    return {"epoch": epoch, "t": t, "states": np.array(x), "name": name, "notes": notes}
+
+
+def read_ephemeris_csv(path):
+    """(t_s, states) from a file written by :func:`write_ephemeris_csv` (or any file
+    :func:`read_ephemeris_table` reads, t from its first row's time); errors name the line."""
+    table = read_ephemeris_table(path)
+    return table["t"], table["states"]
 
 
 def iso_many(epoch0: Epoch, t, digits: int = 3):
@@ -115,29 +185,72 @@ def iso_many(epoch0: Epoch, t, digits: int = 3):
 
 
 def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None = None, originator: str = "odkit",
-              comments=()):
-    """CCSDS OEM 2.0 (KVN), GCRF, UTC, km and km/s; ``comments``: COMMENT lines of the metadata."""
+              comments=(), covariance=()):
+    """CCSDS OEM 2.0 (KVN), GCRF, UTC, km and km/s.
+
+    ``comments``: COMMENT lines, at the start of the metadata section (the only place after the header
+    where the standard allows them).  ``covariance``: ``(t, P)`` pairs, P the (6, 6) GCRF state
+    covariance [m, m/s] at time t, written as the covariance section (its lower triangle, km and km/s)."""
     utc = iso_many(epoch0, t, 3)
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
-    out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", "",
-           "META_START", f"OBJECT_NAME = {name}", f"OBJECT_ID = {object_id or name}", "CENTER_NAME = EARTH",
-           "REF_FRAME = GCRF", "TIME_SYSTEM = UTC", f"START_TIME = {utc[0]}", f"STOP_TIME = {utc[-1]}",
-           "META_STOP", ""]
-    out[6:6] = [f"COMMENT {c}" for c in comments]
+    out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", "", "META_START"]
+    out += [f"COMMENT {c}" for c in comments]
+    out += [f"OBJECT_NAME = {name}", f"OBJECT_ID = {object_id or name}", "CENTER_NAME = EARTH",
+            "REF_FRAME = GCRF", "TIME_SYSTEM = UTC", f"START_TIME = {utc[0]}", f"STOP_TIME = {utc[-1]}",
+            "META_STOP", ""]
     for u, s in zip(utc, states):
         out.append(f"{u} " + " ".join(f"{x / 1e3:.9f}" for x in s[:3]) + " " + " ".join(f"{x / 1e3:.12f}" for x in s[3:6]))
+    if len(covariance):
+        out += ["", "COVARIANCE_START"]
+        for tc, P in covariance:
+            P = np.asarray(P, float) / 1e6                       # m^2, m^2/s, m^2/s^2 -> km^2, km^2/s, km^2/s^2
+            if P.shape != (6, 6) or not np.all(np.isfinite(P)):
+                raise ValueError(f"{path}: an OEM covariance must be a finite (6, 6) matrix (got shape {P.shape})")
+            out += [f"EPOCH = {iso_many(epoch0, [tc], 3)[0]}", "COV_REF_FRAME = GCRF"]
+            out += [" ".join(f"{P[i, j]:.7e}" for j in range(i + 1)) for i in range(6)]
+        out.append("COVARIANCE_STOP")
     atomic_write_text(path, "\n".join(out) + "\n")
 
 
+def epoch_covariance(sol, t) -> list:
+    """``[(epoch, P)]`` for :func:`write_oem`: a solution's Cartesian state covariance at its epoch, when
+    that epoch lies on the written grid ``t`` and the covariance is finite; else ``[]`` (no section)."""
+    P = getattr(sol, "cartesian_covariance", None)
+    t = np.asarray(t, float)
+    if P is None or not len(t) or not np.all(np.isfinite(P)) or np.shape(P) != (6, 6):
+        return []
+    t0 = float(sol.epoch)
+    return [(t0, np.asarray(P, float))] if t[0] - 1e-6 <= t0 <= t[-1] + 1e-6 else []
+
+
 def read_oem(path):
-    """(epochs (Epoch array, UTC), states [m, m/s]) from a KVN OEM with UTC time system and GCRF frame."""
+    """(epochs (Epoch array, UTC), states [m, m/s], metadata) from a KVN OEM with UTC time system and
+    GCRF frame; a covariance section is read into ``metadata["covariance"]`` as (epoch text, (6, 6)
+    covariance [m, m/s]) pairs."""
     times, states, at, dec = [], [], [], []
     meta = {}
-    in_meta = False
+    in_meta = in_cov = False
+    cov = []
     with open(path) as fh:
         for lineno, line in enumerate(fh, 1):
             s = line.strip()
             if not s or s.startswith("COMMENT"):
+                continue
+            if s in ("COVARIANCE_START", "COVARIANCE_STOP"):
+                in_cov = s == "COVARIANCE_START"
+                continue
+            if in_cov:                                  # EPOCH, COV_REF_FRAME, then 6 rows of the lower triangle
+                if s.startswith("EPOCH"):
+                    cov.append([s.split("=", 1)[1].strip(), []])
+                elif "=" not in s:
+                    try:
+                        row = [float(v) * 1e6 for v in s.split()]
+                    except ValueError:
+                        raise ValueError(f"{path}:{lineno}: non-numeric covariance row {s!r}") from None
+                    if not cov or len(row) != len(cov[-1][1]) + 1:
+                        raise ValueError(f"{path}:{lineno}: covariance row {len(cov[-1][1]) + 1 if cov else 1} "
+                                         f"must have {len(cov[-1][1]) + 1 if cov else 1} numbers: {s!r}")
+                    cov[-1][1].append(row)
                 continue
             if s == "META_START":
                 in_meta = True
@@ -172,6 +285,15 @@ def read_oem(path):
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{path}: an epoch is not a valid UTC time: {exc}") from None
     _check_rows(path, at, np.asarray(epochs - epochs[0], float), dec)
+    if cov:
+        meta["covariance"] = []
+        for when, low in cov:
+            if len(low) != 6:
+                raise ValueError(f"{path}: the covariance at {when} has {len(low)} rows, not 6")
+            P = np.zeros((6, 6))
+            for i, row in enumerate(low):
+                P[i, :i + 1] = row
+            meta["covariance"].append((when, P + np.tril(P, -1).T))
     return epochs, np.array(states), meta
 
 

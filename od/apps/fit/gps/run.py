@@ -9,7 +9,7 @@ import numpy as np
 from models.files import atomic_write_text, write_json
 
 from ...study import Task
-from ...study.ephemeris_files import write_oem
+from ...study.ephemeris_files import epoch_covariance, write_oem
 from .figures import gps_figures
 from .fitting import fit_gps, prepare
 from .report import gps_report
@@ -78,7 +78,9 @@ def gps_fit_stage(job, ctx) -> dict:
     tt = np.arange(np.ceil(lo / job.oem_step) * job.oem_step, min(hi, float(fit.problem.t_end) - 1.0) + 1e-6,
                    job.oem_step)
     write_oem(folder / "orbit.oem", fit.inputs.obs.epoch, tt, traj.state(tt), job.sat["name"],
-              comments=[f"od fit {job.name}: reduced-dynamic orbit from GPS code and phase"])
+              comments=[f"od fit {job.name}: reduced-dynamic orbit from GPS code and phase",
+                        "covariance: the fit's formal state covariance at its epoch"],
+              covariance=epoch_covariance(fit.solution, tt))
     if job.ablation and fit.inputs.reference is not None:
         ctx.progress.say(f"od fit {job.name}: the ablation, {len(ABLATION)} refits")
         out["ablation"] = ctx.runner.run([Task(label, ablation_row, (job, label, off, settings, prepared))
