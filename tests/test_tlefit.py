@@ -187,3 +187,18 @@ def test_od_tle_fit_of_a_foreign_csv_writes_omm_for_a_large_catalogue_number(pai
         assert omm.getSegments().get(0).getData().getTLEBlock().getNoradID() == 412345
         el = read_omm(folder / name)[0]
         assert el.satnum == 412345 and abs(el.mean_motion - live.mean_motion) < 1e-7
+
+
+def test_an_absurd_bstar_is_warned_about(pair, tmp_path, capsys):
+    """B* = 0.07 (what a free fit gives for LAGEOS-2) is a Cd A/m of 0.9 m^2/kg: warned; 1e-4 is not."""
+    from od.apps.tle import bstar_warning
+    from od.cli import main
+    from od.apps.study.ephemeris_files import write_ephemeris_csv
+    assert bstar_warning(1e-4) is None and bstar_warning(-2e-3) is None
+    assert "0.89 m^2/kg" in bstar_warning(0.07)
+    t = np.arange(0.0, 40000.0, 60.0)
+    write_ephemeris_csv(tmp_path / "a.csv", EPOCH, t, pair[0].state(t), "A")
+    assert main(["tle", "fit", "--ephemeris", str(tmp_path / "a.csv"), "--bstar", "0.07",
+                 "-o", str(tmp_path / "runs")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("warning:") == 1 and "Cd A/m = 0.89 m^2/kg" in out

@@ -82,12 +82,30 @@ def _trajectory(job: TleJob, notes: list):
     return Propagator(sim.force_model(sat)).propagate(sat.x0, sim.duration), sim.epoch, sat.name
 
 
+BSTAR_TO_BALLISTIC = 12.741621        # Cd A / m [m^2/kg] per unit of B* [1/earth radii] (2 / rho0, rho0 = 0.15696615)
+MAX_BALLISTIC = 0.13                   # m^2/kg: above what a satellite's Cd A / m reaches (B* 0.01)
+
+
+def bstar_warning(bstar: float) -> str | None:
+    """A warning when B* implies a ballistic coefficient no satellite has (B* then absorbs other forces,
+    or the orbit is too high for drag to determine it); None when it is plausible."""
+    b = abs(bstar) * BSTAR_TO_BALLISTIC
+    if b <= MAX_BALLISTIC:
+        return None
+    return (f"B* = {bstar:.4g} 1/earth radii means Cd A/m = {b:.2f} m^2/kg, above any satellite's "
+            f"({MAX_BALLISTIC} m^2/kg): B* is absorbing other forces, or drag is too weak to determine it; "
+            "fix it with --bstar (e.g. 0 for a high orbit)")
+
+
 def _fit_stage(job: TleJob, ctx) -> dict:
     from od.estimation.tlefit import fit_trajectory
     notes = []
     traj, epoch, name = _trajectory(job, notes)
     fit = fit_trajectory(traj, epoch, start=job.start, orbits=job.orbits, step=job.step,
                          fit_bstar=job.bstar is None, bstar=job.bstar or 0.0, satnum=job.satnum, name=name)
+    warn = bstar_warning(fit.tle.bstar)
+    if warn:
+        notes.append(warn)
     note = f"od tle fit: SGP4 elements fitted to {job.source.name}"
     write_omm_kvn(ctx.path / "elements.omm", fit.tle, comments=[note])
     write_omm_xml(ctx.path / "elements.xml", fit.tle, comments=[note])

@@ -1,0 +1,38 @@
+"""The documentation's code runs as written: the API tour of docs/guide.md, from a folder that is not
+the repository's, prints what the guide says it prints."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _tour():
+    text = (ROOT / "docs" / "guide.md").read_text()
+    section = text.split("## A short tour of the API", 1)[1].split("\n## ", 1)[0]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)
+    printed = re.findall(r"It prints:\n\n```\n(.*?)```", section, re.S)
+    return code, printed[0].splitlines()
+
+
+def test_the_api_tour_runs_from_any_folder_and_prints_what_the_guide_shows(tmp_path):
+    code, want = _tour()
+    assert len(code) == 2
+    run = subprocess.run([sys.executable, "-c", "\n".join(code)], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    got = run.stdout.splitlines()
+    assert got == want, "\n".join(got)
+    assert not any(tmp_path.iterdir())                  # nothing written in the working folder
+
+
+def test_links_resolve_and_nothing_points_outside_a_clone():
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for page in pages:
+        text = page.read_text()
+        assert "../shared" not in text, page.name          # a fresh clone has no ../shared
+        for target in re.findall(r"\]\(([^)#\s]+)\)", text):
+            if "://" in target:
+                continue
+            assert (page.parent / target).exists(), f"{page.name}: broken link {target}"
