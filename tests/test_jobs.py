@@ -291,3 +291,25 @@ def test_sigterm_during_a_run_leaves_no_partial_folder(tmp_path):
             os.kill(os.getpid(), signal.SIGTERM)
     assert list(tmp_path.iterdir()) == []
     assert signal.getsignal(signal.SIGTERM) == before              # the handler is restored
+
+
+def test_quick_variants_lay_their_presets_and_stay_runnable():
+    """`od grm --quick` and `od campaign --quick`: the presets a newcomer's first minute runs (the full
+    runs are the benchmarks'); an explicit option still overrides the preset."""
+    from od.apps.calibration import CAMPAIGN
+    from od.apps.calibration.campaign import load_campaign
+    from od.apps.grm import QUICK, STUDY as GRM
+    from od.apps.grm.job import load_grm_job
+    from od.apps.study.study import overrides_of
+    from od.cli import build_parser
+    from models.files import DATA_DIR
+    args = build_parser().parse_args(["grm", "--quick"])
+    assert overrides_of(GRM, args) == QUICK
+    job = load_grm_job(overrides=QUICK)
+    assert job.name == "grm-quick" and job.n_steps == 5400
+    args = build_parser().parse_args(["campaign", "--quick", str(DATA_DIR / "jobs" / "campaign_table1.toml")])
+    camp = load_campaign(args.job, overrides_of(CAMPAIGN, args))
+    assert camp.name == "grace-table1-quick" and len(camp.order) == 1 and camp.seeds == [1]
+    case = camp.jobs[camp.order[0]].case
+    burn = case.burns[0]
+    assert case.duration == 6 * 3600.0 and 2 * 3600.0 < burn.start < 4 * 3600.0

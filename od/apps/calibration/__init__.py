@@ -68,4 +68,7 @@ CALIBRATE = Study(
 CAMPAIGN = Study(
     "campaign", "a maneuver-calibration campaign (cases x methods x seeds) as resumable tasks",
     _load_campaign, (StageSpec("tasks", _campaign_stage, in_place=True),), report=_campaign_report,
-    summary=_campaign_summary, job_required=True)
+    summary=_campaign_summary, job_required=True,
+    options=(Option(("--quick",), "", "a quick look: one case (the first with one burn) on a 6 h arc around its burn, "
+                                      "one seed, every method (runs/<name>-quick/)", action="store_true",
+                    preset={"campaign.quick": True}),))

@@ -33,7 +33,8 @@ __all__ = ["CampaignJob", "load_campaign", "campaign_stage", "campaign_task", "t
 CAMPAIGN_KEYS = {"name": Key(str, required=True), "base": Key(str, required=True),
                  "methods": Key(list, items=str, choices=METHODS, min_length=1, unique=True),
                  "seeds": Key(list, items=int, minimum=0, min_length=1, unique=True), "output_dir": Key(str),
-                 "budget": Key(bool), "cases_from": Key(str)}
+                 "budget": Key(bool), "cases_from": Key(str), "quick": Key(bool)}
+QUICK_HOURS = 6.0                  # a quick campaign: each case's arc, centred on its first burn
 PAPER_KEYS = {"slr_points": Key(int, minimum=0), "slr_no_calibration_cm": Key((int, float), minimum=0.0),
               "slr_calibrated_cm": Key((int, float), minimum=0.0), "note": Key(str)}
 SCHEMA = {"campaign": Table(CAMPAIGN_KEYS, required=True), "cases": Table(None, array=True)}
@@ -99,7 +100,11 @@ def load_campaign(path, overrides=None) -> CampaignJob:
     methods = camp.get("methods", ["telemetry", "operational", "precise", "no-calibration"])
     base = read_toml(_base_job(p, camp["base"]))
     jobs, papers, names = {}, {}, []
-    for k, c in enumerate(_cases(p, camp, raw)):
+    cases = _cases(p, camp, raw)
+    if camp.get("quick", False):
+        name = checked_name(f"{name}-quick", "campaign.name", p)
+        cases, camp["seeds"] = [_quick_case(p, cases)], list(camp.get("seeds", [1]))[:1]
+    for k, c in enumerate(cases):
         where = f"cases[{k}]"
         if not isinstance(c, dict) or "name" not in c:
             raise JobError(f"{p}: '{where}' needs a name")
@@ -124,6 +129,23 @@ def load_campaign(path, overrides=None) -> CampaignJob:
         jobs, names, papers = _budget_variants(jobs, names, papers, p, variants)
     return CampaignJob(p, {**raw, "base_job": base}, name, Path(camp.get("output_dir", "runs")), list(methods),
                        list(camp.get("seeds", [1])), jobs, papers, names, variants)
+
+
+def _quick_case(p, cases) -> dict:
+    """The quick look at a campaign: its first case with one burn, on a 6 h arc centred on that burn."""
+    from models.time import Epoch
+    case = next((c for c in cases if isinstance(c, dict) and len(c.get("burns", [])) == 1), None)
+    if case is None:
+        raise JobError(f"{p}: 'campaign.quick' needs a case with one burn")
+    case = copy.deepcopy(case)
+    try:
+        start = Epoch(case["burns"][0]["start"], "UTC")
+    except (KeyError, ValueError, TypeError) as exc:
+        raise JobError(f"{p}: case {case.get('name')!r}: its burn has no valid 'start' ({exc})") from None
+    mjd = float(start.mjd("UTC"))
+    epoch = Epoch.from_mjd((int((mjd - QUICK_HOURS / 48.0) * 24.0)) / 24.0)       # on the hour before
+    case.setdefault("scenario", {}).update(epoch=epoch.iso("UTC", 0), duration_h=QUICK_HOURS)
+    return case
 
 
 def _budget_variants(jobs, names, papers, p, variants):

@@ -18,22 +18,32 @@ from .readers import measurements_of, read_stations, read_tracking, station_obje
 __all__ = ["fit", "solve"]
 
 
-def solve(problem, job, when_diverged: str):
+def iteration_line(say, label: str):
+    """A batch's per-iteration progress as one line for ``say`` (None: silent)."""
+    if say is None:
+        return None
+    return lambda row: say(f"  {label}: iteration {row['iteration']}: weighted RMS {row['weighted_rms']:.3f}, "
+                           f"edited {row['edited']}, {row['wall_s']:.1f} s")
+
+
+def solve(problem, job, when_diverged: str, say=None):
     """The job's estimator on ``problem``: batch least squares, or the iterated EKF+RTS, whose
-    divergence becomes a RuntimeError ending in ``when_diverged`` (what may fit the data instead)."""
+    divergence becomes a RuntimeError ending in ``when_diverged`` (what may fit the data instead).
+    ``say``: a progress line per batch iteration."""
     if job.estimator == "batch":
-        return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations).solve()
+        return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations,
+                                 progress=iteration_line(say, job.name)).solve()
     try:
         return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
     except FilterDiverged as exc:
         raise RuntimeError(f"{exc}; {when_diverged}") from None
 
 
-def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclude=None):
+def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclude=None, say=None):
     """The fit of the job's tracking (optionally with other forces or corrections, for the ablation):
     (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None.
     ``solve_it=False``: the problem at the a-priori state, unsolved (solution None); ``exclude``: ranges
-    (a mask over the tracking) left out, to be predicted instead."""
+    (a mask over the tracking) left out, to be predicted instead; ``say``: progress lines."""
     tr = tracking or read_tracking(job.files, read_stations(job))
     stations = tr.stations
     use = tr.between(job.fit_from, job.fit_until)
@@ -76,6 +86,6 @@ def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclud
         return problem_of(meas, x0), None, ctx
     problem = problem_of(meas, x0)
     sol = solve(problem, job, "a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
-                              "(fit.estimator = \"batch\", the default) may fit these data")
+                              "(fit.estimator = \"batch\", the default) may fit these data", say)
     ctx["seconds"] = time.perf_counter() - t0
     return problem, sol, ctx

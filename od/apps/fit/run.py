@@ -75,7 +75,7 @@ def fit_stage(job, ctx) -> dict:
     """Fit the job's tracking and write every output into the stage folder; returns ``solution.json``."""
     folder = ctx.path
     ctx.progress.say(f"od fit {job.name}: reading the tracking and fitting ({job.estimator})")
-    problem, sol, fctx = fit(job)
+    problem, sol, fctx = fit(job, say=ctx.progress.say)
     m = problem.measurements
     edited = np.asarray(sol.edited, bool) if sol.edited is not None else np.zeros(len(m), bool)
     res = np.asarray(sol.postfit)

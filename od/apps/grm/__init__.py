@@ -7,7 +7,7 @@
 """
 from __future__ import annotations
 
-from ..study import StageSpec, Study
+from ..study import Option, StageSpec, Study
 from .job import DEFAULT_GRM, GrmJob, load_grm_job
 
 __all__ = ["STUDY", "DEFAULT_GRM", "GrmJob", "load_grm_job"]
@@ -38,6 +38,11 @@ def _report(job, folder, root):
     write_report(job, folder, root)
 
 
+QUICK = {"study.duration_days": 0.25, "study.name": "grm-quick", "truth.degree": 90, "truth.synthetic": False,
+         "nominal.arc_days": [0.1], "nominal.max_iterations": 5, "nominal.observation_step": 48.0,
+         "recovery.degree": 6}
+
+
 def _summary(job, folder) -> int:
     print(f"report: {folder.path / 'report.md'}")
     return 0
@@ -49,4 +54,7 @@ STUDY = Study(
      StageSpec("nominal", _nominal, tables=("nominal",), needs=("truth",)),
      StageSpec("sst", _sst, tables=("sst",), needs=("truth",), uses=("nominal",)),
      StageSpec("recovery", _recovery, tables=("recovery",), needs=("truth", "nominal", "sst"))),
-    default_job=DEFAULT_GRM, report=_report, summary=_summary)
+    default_job=DEFAULT_GRM, report=_report, summary=_summary,
+    options=(Option(("--quick",), "", "a quick look: a quarter of a day, the truth to degree 90, a 0.1-day nominal "
+                                      "fit and a recovery to degree 6, in about a minute (runs/grm-quick/)",
+                    action="store_true", preset=QUICK),))

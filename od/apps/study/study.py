@@ -34,7 +34,8 @@ __all__ = ["Study", "StageSpec", "StageContext", "Option", "run_study", "add_stu
 @dataclass(frozen=True)
 class Option:
     """A command-line option of a study, laid over the job key ``key`` ("table.key"); ``convert``
-    turns the option's value into the key's value (a path into a string)."""
+    turns the option's value into the key's value (a path into a string).  ``preset``: a flag that
+    lays several keys at once ({"table.key": value}; ``key`` unused), under any option given beside it."""
     flags: tuple
     key: str
     help: str
@@ -43,6 +44,7 @@ class Option:
     choices: tuple | None = None
     metavar: str | None = None
     convert: Callable | None = None
+    preset: dict | None = None
 
     @property
     def dest(self) -> str:
@@ -236,9 +238,12 @@ def add_study_arguments(p: argparse.ArgumentParser, study: Study):
 
 def overrides_of(study: Study, args) -> dict:
     out = {}
+    for opt in study.options:                      # presets first: an explicit option overrides them
+        if opt.preset and getattr(args, opt.dest, False):
+            out.update(opt.preset)
     for opt in study.options:
         v = getattr(args, opt.dest, None)
-        if v is None or v is False:
+        if v is None or v is False or opt.preset:
             continue
         if isinstance(v, float) and not math.isfinite(v):
             raise JobError(f"{opt.flags[-1]} must be a finite number, got {v}")

@@ -169,7 +169,7 @@ def reduced_measurements(job, inputs, arcs, tx, cols, fit_idx, traj, corr=None):
     return measurements_of(job, obs, arcs, red, e, s, job.sat["name"]), (e, s, red)
 
 
-def fit_gps(job, corr=None, prepared=None) -> GpsFit:
+def fit_gps(job, corr=None, prepared=None, say=None) -> GpsFit:
     """The whole fit of the job (``corr``: the corrections to apply instead of the job's, for the
     ablation; ``prepared``: the reading and a-priori to reuse)."""
     corr = corr or job.corrections
@@ -188,6 +188,6 @@ def fit_gps(job, corr=None, prepared=None) -> GpsFit:
     t0 = time.perf_counter()
     problem = Problem(model, x_ap, meas, gps=inputs.orbits, sigma_x0=sig, ambiguity_sigma=100.0, t_end=t_end,
                       antenna_rtn=antenna_rtn(job, corr), antenna_sigma=0.05 if job.sat["estimate_antenna"] else None)
-    sol = solve(problem, job, "the batch estimator (fit.estimator = \"batch\", the default) may fit these data")
+    sol = solve(problem, job, "the batch estimator (fit.estimator = \"batch\", the default) may fit these data", say)
     sec["fit"] = time.perf_counter() - t0
     return GpsFit(job, inputs, arcs, kin_code, kin_lev, x_ap, problem, sol, sec, links)

@@ -51,7 +51,7 @@ def gps_fit_stage(job, ctx) -> dict:
     ctx.progress.say(f"od fit {job.name}: reading, preprocessing and the kinematic solution")
     prepared = prepare(job)
     ctx.progress.say(f"od fit {job.name}: the reduced-dynamic fit ({job.estimator})")
-    fit = fit_gps(job, prepared=prepared)
+    fit = fit_gps(job, prepared=prepared, say=ctx.progress.say)
     sol = fit.solution
     traj = fitted_trajectory(fit)
     out = {"job": str(job.path), "estimator": sol.estimator, "converged": bool(sol.converged), "message": sol.message,
