@@ -144,3 +144,29 @@ def test_campaign_runs_unchanged_on_a_running_scheduler(campaign_file, tmp_path)
         out = run(camp, tmp_path / "runs", Runner(scheduler=cluster.scheduler_address))
         assert out["ran"] == 1 and not out["failed"] and out["workers"] == 1
         assert len(cluster.scheduler_info["workers"]) == 1               # the cluster outlives the campaign
+
+
+def test_the_telemetry_scale_factor_comes_from_earlier_burns_in_time():
+    """Seed 001 eq. (1): a burn's f is the mean efficiency of the burns before it in time, whatever
+    order the job lists the cases in (a 2005 burn must not calibrate a 2002 one)."""
+    from types import SimpleNamespace as NS
+    from models.time import Epoch
+    from od.apps.calibration.campaign_report import campaign_rows
+
+    def job(date):
+        return NS(case=NS(epoch=Epoch(date, "UTC"), burns=[NS(name="burn1", duration=60.0, start=3600.0)],
+                          telemetry_scale=1.0))
+    camp = NS(seeds=[1], order=["2005", "2002", "2003"], methods=["telemetry", "precise"], variants={},
+              jobs={"2005": job("2005-06-07T00:00:00"), "2002": job("2002-03-28T00:00:00"),
+                    "2003": job("2003-01-30T00:00:00")})
+    eff = {"2002": 0.96, "2003": 0.98, "2005": 0.90}           # precise dv / Tsiolkovsky dv
+
+    def task(case, method):
+        dv = 1.0 * (eff[case] if method == "precise" else 1.0)
+        return {"case": case, "method": method, "seed": 1,
+                "result": {"converged": True, "burns": [{"name": "burn1", "dv_cm_s": dv, "sigma_cm_s": 0.01,
+                                                         "true_dv_cm_s": eff[case], "error_percent": 0.0}]}}
+    rows = campaign_rows(camp, [task(c, m) for c in camp.order for m in camp.methods])
+    f = {r["case"]: r["scale_factor"] for r in rows if r["method"] == "telemetry"}
+    assert f == {"2002": 1.0, "2003": pytest.approx(0.96), "2005": pytest.approx(0.97)}
+    assert [r["case"] for r in rows if r["method"] == "telemetry"] == ["2002", "2003", "2005"]

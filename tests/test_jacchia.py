@@ -113,3 +113,42 @@ def test_gridded_msis_follows_direct_nrlmsise00_and_scales():
     assert math.isclose(doubled.density(3600.0, r), 2.0 * grid.density(3600.0, r), rel_tol=1e-12)
     with pytest.raises(ValueError, match="scale"):
         GriddedMSIS(ep, 1.0, scale=0.0)
+
+
+def _gmat_exospheric(tc, lat, dec, sat_xy, sun_xy, kp, height_km):
+    """GMAT's exotherm(): the hour angle from the two vectors (acos with the sign of their cross
+    product, on (-pi, pi]), tau wrapped once into [-pi, pi]; written here from its source."""
+    sx, sy = sun_xy
+    x, y = sat_xy
+    cross = sx * y - sy * x
+    ha = math.copysign(1.0, cross) * math.acos((sx * x + sy * y) / (math.hypot(sx, sy) * math.hypot(x, y)))
+    tau = ha - 0.64577182325 + 0.10471975512 * math.sin(ha + 0.75049157836)
+    if tau < -math.pi:
+        tau += 2 * math.pi
+    elif tau > math.pi:
+        tau -= 2 * math.pi
+    theta, eta = 0.5 * abs(lat + dec), 0.5 * abs(lat - dec)
+    th22 = math.sin(theta) ** 2.2
+    t1 = tc * (1.0 + 0.3 * (th22 + math.cos(0.5 * tau) ** 3 * (math.cos(eta) ** 2.2 - th22)))
+    return t1 + (14.0 * kp + 0.02 * math.exp(kp) if height_km < 200.0 else 28.0 * kp + 0.03 * math.exp(kp))
+
+
+def test_exospheric_temperature_at_every_local_time_and_on_every_branch():
+    """The same local time gives the same temperature whatever branch its hour angle comes on (the
+    difference of two atan2 lies in (-2 pi, 2 pi)), and it is GMAT's at every local time."""
+    from models.atmosphere.jacchia import exospheric_temperature
+    f107 = f107a = 150.0
+    tc = 379.0 + 3.24 * f107a
+    dec, lat, kp = math.radians(10.0), math.radians(30.0), 2.0
+    a = exospheric_temperature(f107, f107a, kp, lat, dec, -4.0, 160.0)
+    b = exospheric_temperature(f107, f107a, kp, lat, dec, -4.0 + 2 * math.pi, 160.0)
+    assert a == pytest.approx(b, rel=1e-12)
+    sun_lon = 0.7
+    for lt in np.linspace(-math.pi, math.pi, 145)[1:]:
+        sat_lon = sun_lon + lt
+        ha = math.atan2(math.sin(sat_lon), math.cos(sat_lon)) - sun_lon          # as the toolkit forms it
+        ref = _gmat_exospheric(tc, lat, dec, (math.cos(sat_lon), math.sin(sat_lon)),
+                               (math.cos(sun_lon), math.sin(sun_lon)), kp, 160.0)
+        for branch in (ha, ha + 2 * math.pi, ha - 2 * math.pi):
+            got = exospheric_temperature(f107, f107a, kp, lat, dec, branch, 160.0)
+            assert got == pytest.approx(ref, rel=1e-9), (lt, branch)

@@ -67,11 +67,22 @@ def _poly(x, c):
 
 
 @kernel_jit
+def wrap_pi(angle):
+    """The angle on (-pi, pi]."""
+    two_pi = 2.0 * math.pi
+    a = angle - two_pi * math.floor((angle + math.pi) / two_pi)        # [-pi, pi)
+    return a + two_pi if a <= -math.pi else a
+
+
+@kernel_jit
 def exospheric_temperature(f107, f107a, kp, lat, dec_sun, hour_angle, height_km):
     tc = 379.0 + 3.24 * f107a + 1.3 * (f107 - f107a)
     eta = abs(lat - dec_sun) / 2.0
     theta = abs(lat + dec_sun) / 2.0
-    tau = hour_angle + math.radians(-37.0 + 6.0 * math.sin(hour_angle + math.radians(43.0)))
+    # the hour angle and tau on one branch, (-pi, pi]: cos^3(tau / 2) is odd in tau + 2 pi, so an
+    # unwrapped angle (a difference of two atan2, in (-2 pi, 2 pi)) would give another temperature
+    h = wrap_pi(hour_angle)
+    tau = wrap_pi(h + math.radians(-37.0 + 6.0 * math.sin(h + math.radians(43.0))))
     c = math.cos(eta) ** 2.2
     s = math.sin(theta) ** 2.2
     tl = tc * (1.0 + 0.3 * (s + (c - s) * math.cos(tau / 2.0) ** 3))

@@ -5,8 +5,8 @@ the truth and relative to the telemetry (Fig. 2); residual RMS without and with 
 along-track empirical accelerations (Fig. 4); RTN orbit error around the burns (Figs. 5-6).
 
 The telemetry method's scale factor f is applied here, as operations do: for each burn, the running
-mean of the efficiencies the precise method found on the earlier burns of the campaign (1 for the
-first).  A task that failed, did not converge or is flagged degraded is listed, never averaged in.
+mean of the efficiencies the precise method found on the burns before it in time (1 for the first),
+whatever order the job lists its cases in.  A task that failed, did not converge or is flagged degraded is listed, never averaged in.
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from models.files import atomic_write_text, save_figure
+from models.time import Epoch
 
 from ..study import Records
 from ..study.figures import pyplot
@@ -35,13 +36,24 @@ def _load(camp, folder: Path):
     return tasks, failed
 
 
+def chronological(camp) -> list:
+    """The campaign's cases in the time order of their first burns (the order f accumulates in)."""
+    origin = Epoch("2000-01-01T12:00:00", "UTC")
+
+    def first_burn(case):
+        c = camp.jobs[case].case
+        return min(float((c.epoch + b.start) - origin) for b in c.burns) if c.burns else math.inf
+    return sorted(camp.order, key=first_burn)
+
+
 def campaign_rows(camp, tasks):
-    """One row per case, burn, method and seed; the telemetry rows with the running-mean f applied."""
+    """One row per case, burn, method and seed, in time order; the telemetry rows with the running-mean
+    f of the earlier burns applied."""
     by = {(t["case"], t["method"], t["seed"]): t for t in tasks}
     rows = []
     for seed in camp.seeds:
         history = []                                     # precise efficiencies of earlier burns (this seed)
-        for case in camp.order:
+        for case in chronological(camp):
             job = camp.jobs[case]
             durations = {b.name: b.duration for b in job.case.burns}
             tel = by.get((case, "telemetry", seed))
