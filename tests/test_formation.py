@@ -111,6 +111,11 @@ def test_od_formation_writes_the_report(tmp_path):
     assert [r["db_model"] for r in rows] == ["constant", "pitch2"]
     assert all(r["days_simulated"] == 5.0 for r in rows)
     assert rows[0]["mean_density"] > 2.0 * rows[1]["mean_density"]     # x2.49 against plain MSIS
+    assert [r["fill_box"] for r in rows] == [True, False]             # constrained, then free
+    assert rep["correction_burn"]["isp_s"] == 70.0
+    assert 58.0 < rep["correction_burn"]["paper_fuel_implies_isp_s"] < 62.0
+    assert abs(rep["correction_burn"]["fuel_g"] - 6.6 * rep["correction_burn"]["paper_fuel_implies_isp_s"] / 70.0) < 0.1
+    assert "constrained" in (folder / "report.md").read_text()
 
 
 def test_od_formation_job_with_its_own_cycles(tmp_path):

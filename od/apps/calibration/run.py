@@ -184,6 +184,12 @@ def report_markdown(rep: dict, folder) -> Report:
                          f"{b['error_percent']:+.3f}", "yes" if m["converged"] else "no",
                          b.get("degraded_reason") or ("" if m["converged"] else m["message"])])
     r.table(["method", "burn", "dv [cm/s]", "sigma [cm/s]", "error [%]", "converged", "degraded because"], rows)
+    base = rep["methods"].get("no-calibration") or {}
+    if "empirical_sigma" in base:
+        r.para(f"The no-calibration baseline is the precise batch with no burn modelled, its empirical "
+               f"accelerations held to an a-priori of {base['empirical_sigma'] * 1e9:g} nm/s^2: the tightest that still "
+               "fits a day without a burn (what a POD analyst runs on a normal day), so the unmodelled burn shows "
+               "in its residuals and orbit instead of being absorbed.")
     orbits = [[name, *(f"{x * 100:.2f}" for x in m["orbit"]["rms_rtn_m"]), f"{m['orbit']['rms_3d_m'] * 100:.2f}",
                f"{m['slr']['rms_all_m'] * 100:.2f}" if (m.get("slr") or {}).get("n") else "-"]
               for name, m in rep["methods"].items() if (m.get("orbit") or {}).get("rms_rtn_m")]

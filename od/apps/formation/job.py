@@ -24,9 +24,13 @@ DEFAULT_FORMATION = DATA_DIR / "jobs" / "grace_formation.toml"
 DB_MODELS = ("constant", "pitch2")
 CYCLE_KEYS = {"label": Key(str), "density_scale": Key(NUMBER, above=0.0, maximum=100.0),
               "db_model": Key(str, choices=DB_MODELS),
-              "days": Key(NUMBER, above=0.0, maximum=2000.0, unit="days")}    # this case's length
+              "days": Key(NUMBER, above=0.0, maximum=2000.0, unit="days"),    # this case's length
+              # true: the initial Da is iterated until the cycle fills the 90 km box (DL imposed);
+              # false: the initial Da of eq. (5), and DL and t_cyc are outputs
+              "fill_box": Key(bool)}
 SCHEMA = {"formation": Table({"cycle_days": Key(NUMBER, minimum=0.0, maximum=2000.0, unit="days"),
                               "output_dir": Key(str), "cycle": Key(list, each=CYCLE_KEYS),
+                              "isp": Key(NUMBER, above=0.0, maximum=500.0, unit="s"),
                               # the one-cycle shorthand (and the command line's --density-scale, --db-model)
                               "density_scale": CYCLE_KEYS["density_scale"], "db_model": CYCLE_KEYS["db_model"]},
                              required=True)}
@@ -36,6 +40,7 @@ SCHEMA = {"formation": Table({"cycle_days": Key(NUMBER, minimum=0.0, maximum=200
 class FormationJob(JobBase):
     cycle_days: float = 240.0
     cycles: list = field(default_factory=list)
+    isp: float = 70.0
 
 
 def _cycle(c, first, days):
@@ -73,4 +78,5 @@ def load_formation_job(path=None, overrides=None) -> FormationJob:
     days = float(merged["cycle_days"])
     cycles = [_cycle(c, first, days if days > 0 else None) for c in merged["cycle"]]
     raw = {"formation": {**merged, "cycle": cycles}}
-    return FormationJob(p, raw, "grace-formation", Path(merged.get("output_dir", "runs")), days, cycles)
+    return FormationJob(p, raw, "grace-formation", Path(merged.get("output_dir", "runs")), days, cycles,
+                        float(merged.get("isp", 70.0)))

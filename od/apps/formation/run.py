@@ -42,10 +42,11 @@ def _run_cycle(case, progress=None):
     """One drift cycle (a task): the full-force-model cycle of the case's density and DB model."""
     return fm.drift_cycle_simulation(CYCLE_EPOCH, days=float(case["days"]), density_scale=float(case["density_scale"]),
                                      pitch_following=case["db_model"] == "pitch2",
+                                     passes=3 if case.get("fill_box", True) else 1,
                                      progress=(lambda text: None) if progress is not None else None)
 
 
-def _tables(report, say):
+def _tables(report, say, isp):
     report["table1_pitch_deg"] = {"computed": fm.table1(), "paper": {300: [0.43, 0.73, 1.16, 2.15],
                                                                      500: [0.42, 0.71, 1.12, 2.08]}}
     lo, hi = fm.db_range_percent()
@@ -54,9 +55,11 @@ def _tables(report, say):
     dmax, tcyc = fm.table2_prediction()
     report["table2_prediction"] = {"da_max_m": dmax, "t_cyc_days": tcyc, "width_km": 100,
                                    "paper": {"da_max_m": 15.3, "t_cyc_days": 185}}
-    dv, fuel, dur = fm.correction_burn(15.5, 6878e3, 450.0, 0.08, isp=60.0)
-    report["correction_burn"] = {"dv_cm_s": dv * 100, "fuel_g": fuel * 1e3, "duration_s": dur,
-                                 "paper": {"dv_cm_s": 0.86, "fuel_g": 6.6, "duration_s": 50}}
+    dv, fuel, dur = fm.correction_burn(15.5, 6878e3, 450.0, 0.08, isp=isp)
+    implied = dv / (fm.G0 * math.log(450.0 / (450.0 - 6.6e-3)))          # the Isp behind the paper's 6.6 g
+    report["correction_burn"] = {"dv_cm_s": dv * 100, "fuel_g": fuel * 1e3, "duration_s": dur, "isp_s": isp,
+                                 "paper": {"dv_cm_s": 0.86, "fuel_g": 6.6, "duration_s": 50},
+                                 "paper_fuel_implies_isp_s": implied}
     say(f"Table 1 and 2 reproduced: da_max {dmax:.1f} m, t_cyc {tcyc:.0f} d; correction burn {dv * 100:.2f} cm/s")
 
 
@@ -136,6 +139,8 @@ def _cycles(job, ctx, report):
             "t_Lmin_days": cycle["t_Lmin_days"], "days_simulated": float(case["days"]),
             "density_scale": float(case["density_scale"]), "db_model": case["db_model"],
             "mean_density": cycle["rho_mean"], "da_daily_scatter_m": cycle["da_scatter_m"],
+            "fill_box": bool(case.get("fill_box", True)),
+            "outputs": "t_cyc (DL imposed by the initial Da)" if case.get("fill_box", True) else "DL, Da_max and t_cyc",
             "paper": {"dL_max_km": 90, "da_max_m": 15.5, "t_cyc_days": 174}})
         tc = f"t_cyc {cycle['t_cyc_days']:.0f} d" if closed else \
             f"cycle not closed in {case['days']:.0f} d (closest approach at day {cycle['t_Lmin_days']:.0f})"
@@ -149,7 +154,7 @@ def formation_stage(job, ctx) -> dict:
     t_start = time.perf_counter()
     say = ctx.progress.say
     report = {"paper": PAPER}
-    _tables(report, say)
+    _tables(report, say, job.isp)
     sep = _separation(report, say)
     point = _pointing(report, say)
     _station_keeping(report, say)
@@ -177,7 +182,8 @@ def report_markdown(rep: dict) -> Report:
     rows = [["Da_max [m] (prediction)", f"{p2['da_max_m']:.1f}", p2["paper"]["da_max_m"]],
             ["t_cyc [d] (prediction)", f"{p2['t_cyc_days']:.0f}", p2["paper"]["t_cyc_days"]],
             ["correction dv [cm/s]", f"{cb['dv_cm_s']:.2f}", cb["paper"]["dv_cm_s"]],
-            ["correction fuel [g]", f"{cb['fuel_g']:.1f}", cb["paper"]["fuel_g"]],
+            [f"correction fuel [g] (Isp {cb['isp_s']:g} s; the paper's 6.6 g implies {cb['paper_fuel_implies_isp_s']:.0f} s)",
+             f"{cb['fuel_g']:.1f}", cb["paper"]["fuel_g"]],
             ["correction duration [s]", f"{cb['duration_s']:.0f}", cb["paper"]["duration_s"]]]
     for c in rep.get("table2_simulation", []):
         tc = f"{c['t_cyc_days']:.0f}" if c["cycle_closed"] else f"not closed in {c['days_simulated']:.0f} d"
@@ -185,6 +191,10 @@ def report_markdown(rep: dict) -> Report:
                  [f"Da_max [m] ({c['label']})", f"{c['da_max_m']:.1f}", c["paper"]["da_max_m"]],
                  [f"t_cyc [d] ({c['label']})", tc, c["paper"]["t_cyc_days"]]]
     r.table(["figure", "computed", "paper"], rows)
+    if rep.get("table2_simulation"):
+        r.para("A case that fills the box is constrained: its initial Da is iterated until DL reaches the paper's "
+               "90 km, so only t_cyc is an output (and with the paper's density and DB, it reproduces the row by "
+               "construction); a free case starts from eq. (5)'s Da, and DL, Da_max and t_cyc are all outputs.")
     s, pt = rep["separation"], rep["relative_pointing"]
     r.heading("Separation, drift stop, mean elements and pointing")
     r.bullets([f"drift after the separation: {s['drift_per_orbit_m'] / 1e3:.2f} km per orbit; 220 km after "

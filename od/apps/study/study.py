@@ -24,6 +24,7 @@ from typing import Callable
 
 from .folder import StageWriter, StudyFolder, settings_digest
 from .progress import Progress
+from .provenance import stamp_report
 from .runner import Runner, interrupts_as_keyboard
 from .schema import JobError
 
@@ -188,9 +189,11 @@ def run_study(study: Study, job, base=None, stage: str | None = None, redo: bool
             w.results = spec.run(job, ctx) or {}
             if folder.single and study.report is not None:
                 study.report(job, folder, w.path)
+            stamp_report(w.path / "report.md", job, label)
         log(f"{tag}: {time.perf_counter() - t0:.1f} s -> {where}")
         if not folder.single and study.report is not None:
             study.report(job, folder, folder.path)
+            stamp_report(folder.path / "report.md", job, label)
     return folder
 
 
@@ -264,6 +267,7 @@ def run_command(study: Study, args) -> int:
         if opt is None:
             raise
         raise JobError(f"{exc} (the option {opt.flags[-1]})") from None
+    job.overrides = overrides               # what the command line laid over the file (the report's provenance)
     progress = Progress(quiet=args.quiet)
     runner = Runner(getattr(args, "workers", None), getattr(args, "scheduler", None),
                     getattr(args, "serial", False)) if study.tasks else Runner(serial=True)
