@@ -102,6 +102,24 @@ class Stations:
         return r
 
 
+_NAMES = {}
+
+
+def station_name(code: str, described: str = "") -> str:
+    """The station's name: from ``data/slr/station_names.csv`` (full ILRS names), else the SINEX
+    description as the file gives it."""
+    if not _NAMES:
+        from models.files import DATA_DIR
+        table = DATA_DIR / "slr" / "station_names.csv"
+        if table.exists():
+            for ln in table.read_text().splitlines():
+                if ln and not ln.startswith(("#", "code,")):
+                    c, name = ln.split(",", 1)
+                    _NAMES[c.strip()] = name.strip()
+        _NAMES.setdefault("", "")
+    return _NAMES.get(code, described)
+
+
 def _site_id(st, line, path, lineno):
     if len(line) < 75:
         raise IlrsFormatError(f"{path}:{lineno}: SITE/ID line too short ({len(line)} characters)")
@@ -115,7 +133,7 @@ def _site_id(st, line, path, lineno):
         h = float(line[68:75])
     except ValueError:
         raise IlrsFormatError(f"{path}:{lineno}: SITE/ID coordinates are not numbers") from None
-    st.sites.setdefault(code, {"name": line[21:43].strip(), "domes": line[9:18].strip(), "lon_deg": lon,
+    st.sites.setdefault(code, {"name": station_name(code, line[21:43].strip()), "domes": line[9:18].strip(), "lon_deg": lon,
                                "lat_deg": lat, "h_m": h, "line": lineno})
 
 

@@ -23,6 +23,13 @@ def _states(n=20):
     return t, x
 
 
+def _refused(path, text, reader, error, match):
+    """``text`` written to ``path`` is refused by ``reader`` with ``error`` matching ``match``."""
+    path.write_text(text)
+    with pytest.raises(error, match=match):
+        reader(path)
+
+
 def _covariance():
     a = np.random.default_rng(3).normal(size=(6, 6)) * np.array([10, 10, 10, 0.01, 0.01, 0.01])
     return a @ a.T
@@ -35,17 +42,11 @@ def test_oem_with_comments_and_covariance_passes_orekit_and_ccsds_ndm(tmp_path):
     write_oem(path, EPOCH, t, x, "S3A", comments=["od fit: a test", "second comment"], covariance=[(0.0, P)])
     ndm_parse(path)
     oem = orekit_parse(path, "oem")
-    seg = oem.getSegments().get(0)
-    assert seg.getMetadata().getObjectName() == "S3A" and seg.getMetadata().getComments().size() == 2
-    coords = seg.getCoordinates()
-    assert coords.size() == len(t)
-    p = coords.get(3).getPosition()
-    assert np.allclose([p.getX(), p.getY(), p.getZ()], x[3, :3], atol=1e-3)        # km with 9 decimals: mm
-    cov = seg.getData().getCovarianceMatrices()
-    assert cov.size() == 1
-    m = cov.get(0).getCovarianceMatrix()
-    back = np.array([[m.getEntry(i, j) for j in range(6)] for i in range(6)])     # Orekit: SI units
-    assert np.allclose(back, P, rtol=1e-6, atol=0)
+    assert oem["object_name"] == "S3A" and oem["comments"] == 2
+    assert len(oem["states"]) == len(t)
+    assert np.allclose(oem["states"][3][:3], x[3, :3], atol=1e-3)        # km with 9 decimals: mm
+    assert len(oem["covariances"]) == 1
+    assert np.allclose(oem["covariances"][0], P, rtol=1e-6, atol=0)      # Orekit: SI units
 
 
 def test_oem_comment_out_of_place_is_refused_by_orekit(tmp_path):
@@ -70,9 +71,8 @@ def test_tdm_passes_orekit_and_reads_back(tmp_path):
     m.to_tdm(path)
     assert "CREATION_DATE = " in path.read_text()
     ndm_parse(path)
-    tdm = orekit_parse(path, "tdm")
-    obs = tdm.getSegments().get(0).getData().getObservations()
-    assert obs.size() == n and obs.get(2).getMeasurement() == pytest.approx(7.0e6 + 2, abs=1e-6)
+    obs = orekit_parse(path, "tdm")["observations"]
+    assert len(obs) == n and obs[2] == pytest.approx(7.0e6 + 2, abs=1e-6)
     back = Measurements.from_tdm(path, EPOCH, sigma=0.01)
     assert np.allclose(back.value, m.value, atol=1e-9) and list(back.kind) == ["slr_range"] * n
 
@@ -87,10 +87,8 @@ def test_omm_round_trip_through_orekit_ccsds_ndm_and_sgp4(tmp_path, satnum, fmt)
     (write_omm_kvn if fmt == "kvn" else write_omm_xml)(path, tle, comments=["fitted"])
     ndm_parse(path)
     omm = orekit_parse(path, "omm")
-    seg = omm.getSegments().get(0)
-    assert seg.getData().getTLEBlock().getNoradID() == satnum
-    assert seg.getData().getKeplerianElementsBlock().getMeanMotion() == pytest.approx(
-        tle.mean_motion * 2 * np.pi / 86400.0, rel=1e-9)
+    assert omm["norad_id"] == satnum
+    assert omm["mean_motion_rad_s"] == pytest.approx(tle.mean_motion * 2 * np.pi / 86400.0, rel=1e-9)
     back = read_omm(path)[0]
     assert back == tle
     assert read_element_sets(path) == [tle]
@@ -114,16 +112,10 @@ def test_malformed_omm_names_line_and_keyword(tmp_path):
     k = next(i for i, ln in enumerate(lines) if ln.startswith("ECCENTRICITY"))
     bad = lines.copy()
     bad[k] = "ECCENTRICITY = 1.5"
-    (tmp_path / "b.omm").write_text("\n".join(bad) + "\n")
-    with pytest.raises(OMMError, match=rf"b.omm:{k + 1}: ECCENTRICITY"):
-        read_omm(tmp_path / "b.omm")
+    _refused(tmp_path / "b.omm", "\n".join(bad) + "\n", read_omm, OMMError, rf"b.omm:{k + 1}: ECCENTRICITY")
     bad = [ln for ln in lines if not ln.startswith("MEAN_MOTION =")]
-    (tmp_path / "c.omm").write_text("\n".join(bad) + "\n")
-    with pytest.raises(OMMError, match="c.omm: keyword MEAN_MOTION is missing"):
-        read_omm(tmp_path / "c.omm")
-    (tmp_path / "d.xml").write_text("<omm><body><segment><data>")
-    with pytest.raises(OMMError, match=r"d.xml:1: not well-formed"):
-        read_omm(tmp_path / "d.xml")
+    _refused(tmp_path / "c.omm", "\n".join(bad) + "\n", read_omm, OMMError, "c.omm: keyword MEAN_MOTION is missing")
+    _refused(tmp_path / "d.xml", "<omm><body><segment><data>", read_omm, OMMError, r"d.xml:1: not well-formed")
 
 
 def test_foreign_csv_ephemerides(tmp_path):
@@ -152,12 +144,8 @@ def test_foreign_csv_ephemerides(tmp_path):
     g = read_ephemeris_table(tmp_path / "gmat.csv")
     assert np.allclose(g["t"], t, atol=1e-6)
     del text[4]                                            # a row lost, the end line kept
-    (tmp_path / "c.csv").write_text("\n".join(text) + "\n")
-    with pytest.raises(ValueError, match="end line says 20"):
-        read_ephemeris_table(tmp_path / "c.csv")
-    (tmp_path / "d.csv").write_text("a,b,c\n1,2,3\n")
-    with pytest.raises(ValueError, match=r"d.csv:1: no state columns"):
-        read_ephemeris_table(tmp_path / "d.csv")
+    _refused(tmp_path / "c.csv", "\n".join(text) + "\n", read_ephemeris_table, ValueError, "end line says 20")
+    _refused(tmp_path / "d.csv", "a,b,c\n1,2,3\n", read_ephemeris_table, ValueError, r"d.csv:1: no state columns")
 
 
 def test_oem_covariance_reads_back(tmp_path):

@@ -49,7 +49,7 @@ def test_fit_of_all_95_ranges(full):
         assert (folder / name).stat().st_size > 500, name
     ndm_parse(folder / "orbit.oem")
     oem = orekit_parse(folder / "orbit.oem", "oem")           # the strict reader: Orekit
-    assert oem.getSegments().get(0).getData().getCovarianceMatrices().size() == 1
+    assert len(oem["covariances"]) == 1
     rows = (folder / "residuals.csv").read_text().splitlines()
     assert len(rows) == 96 and rows[0].startswith("time_utc,station,pass")
     assert json.loads((folder / "solution.json").read_text())["residuals"]["rms_m"] == pytest.approx(r["rms_m"])
@@ -212,3 +212,18 @@ def test_range_partials_with_all_modifiers_match_finite_differences():
             d[k] = h
             fd = (rng(i, x + d) - rng(i, x - d)) / (2 * h)
             assert abs(H[0, k] - fd) < 1e-6 * (1.0 if k < 3 else 1e3 * 0.05), (i, k, H[0, k], fd)
+
+
+def test_a_fit_far_above_its_sigmas_is_not_called_converged(tmp_path, capsys):
+    """An a-priori sigma far too small pins the orbit: the iteration settles with residuals a thousand
+    times their sigmas.  That is not a converged fit: it says why and exits 1, as a diverging fit does."""
+    text = DEFAULT_FIT.read_text().replace("data/slr/", str(DATA_DIR / "slr") + "/")
+    text = "\n".join("sigma_position_m = 0.001" if ln.startswith("sigma_position_m") else
+                     "sigma_velocity_m_s = 1e-6" if ln.startswith("sigma_velocity_m_s") else ln
+                     for ln in text.splitlines())
+    p = tmp_path / "tight.toml"
+    p.write_text(text)
+    assert main(["fit", str(p), "-q", "-o", str(tmp_path / "runs")]) == 1
+    out = json.loads((tmp_path / "runs" / "lageos2-2016" / "solution.json").read_text())
+    assert not out["converged"] and "times their sigmas" in out["message"]
+    assert out["residuals"]["rms_m"] > 1.0                  # what it has is still returned and written

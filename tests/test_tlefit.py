@@ -183,8 +183,7 @@ def test_od_tle_fit_of_a_foreign_csv_writes_omm_for_a_large_catalogue_number(pai
     assert not (folder / "tle.txt").exists()
     live = fit_trajectory(pair[0], EPOCH).tle
     for name in ("elements.omm", "elements.xml"):
-        omm = orekit_parse(folder / name, "omm")
-        assert omm.getSegments().get(0).getData().getTLEBlock().getNoradID() == 412345
+        assert orekit_parse(folder / name, "omm")["norad_id"] == 412345
         el = read_omm(folder / name)[0]
         assert el.satnum == 412345 and abs(el.mean_motion - live.mean_motion) < 1e-7
 

@@ -62,6 +62,9 @@ EDIT_SETTLED = 1e-3
 RMS_SETTLED = 0.01
 #: editing passes (iterations that recompute the edited set) before the set is frozen
 EDIT_PASSES = 2
+#: a settled fit whose kept residuals are more than this many times their sigmas (RMS) has not
+#: converged to an answer: the model, the a-priori or the data weights do not fit the data
+MAX_WEIGHTED_RMS = 10.0
 
 
 class BatchLeastSquares:
@@ -70,11 +73,15 @@ class BatchLeastSquares:
     ``tolerance``: the epoch position correction [m] below which the iteration has converged, once the
     weighted residual RMS has settled (``RMS_SETTLED``) and so have the edited rows (fewer than
     ``EDIT_SETTLED`` of the rows changing between iterations);
-    ``chunk``: rows per block of the normal equations; ``progress(row)``: called per iteration.
+    ``chunk``: rows per block of the normal equations; ``progress(row)``: called per iteration;
+    ``max_weighted_rms``: a settled fit whose residuals are more than this many times their sigmas
+    is returned as not converged, with the reason (``MAX_WEIGHTED_RMS``; None: no such judgement,
+    for a fit meant to show what an incomplete model leaves, such as a no-burn baseline).
     """
 
     def __init__(self, problem: Problem, edit_sigma=5.0, max_iterations=10, tolerance=1e-3, chunk=6000,
-                 progress=None):
+                 progress=None, max_weighted_rms=MAX_WEIGHTED_RMS):
+        self.max_weighted_rms = max_weighted_rms
         self.problem = problem
         self.edit_sigma = edit_sigma
         self.max_iter = max_iterations
@@ -195,6 +202,11 @@ class BatchLeastSquares:
         message = "" if converged else (
             f"not converged after {self.max_iter} iterations (last position correction "
             f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")
+        if converged and self.max_weighted_rms is not None and log[-1]["weighted_rms"] > self.max_weighted_rms:
+            converged = False
+            message = (f"the iteration settled, but the residuals are {log[-1]['weighted_rms']:.3g} "
+                       f"times their sigmas (more than {self.max_weighted_rms:g}): the model, the a-priori sigmas or "
+                       "the data weights do not fit these data")
         return self._solution(x, edited, prefit, log, converged, message, w_all, N_last)
 
     def _local_groups(self, a, e):

@@ -361,7 +361,8 @@ def _winners(rows, camp):
 def _fig2(path, rows, camp):
     plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
-    for m, mk in zip(camp.methods, "osd^v"):
+    for j, (m, mk) in enumerate(zip(camp.methods, "osd^v")):
+        colour = f"C{j}"                                 # one colour per method in both panels
         sel = [r for r in rows if r["method"] == m and r["error_percent"] is not None
                and math.isfinite(r["error_percent"])]
         if not sel:
@@ -372,7 +373,7 @@ def _fig2(path, rows, camp):
                 good = [(d, e) for d, e, g in pts if not g]
                 bad = [(d, e) for d, e, g in pts if g]
                 if good:
-                    a.plot(*zip(*good), mk, label=m, ms=6)
+                    a.plot(*zip(*good), mk, label=m, ms=6, color=colour)
                 if bad:
                     a.plot(*zip(*bad), mk, mfc="none", ms=9, color="grey", label=f"{m} (degraded)")
     ax[0].set_title("dv error against the truth")

@@ -18,6 +18,7 @@ from models.forces import Drag, EmpiricalAcceleration
 from models.frames import to_rtn
 
 from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, FilterDiverged, Problem, Unobservable
+from od.estimation.batch import MAX_WEIGHTED_RMS
 
 from .fitting import GPS_KINDS, bootstrap_state, estimation_burns, estimation_model, intervals_around, weighted
 from .results import MethodResult, burn_entry, data_gap_reason, orbit_error, slr_residuals
@@ -64,7 +65,9 @@ def reduced_dynamic(scen, x0, with_burns=True, label="precise", progress=lambda 
     model = estimation_model(scen, x0, extra=[emp] + burns)
     problem = Problem(model, x0, weighted(scen), gps=scen.gps, kinds=GPS_KINDS,
                       sigma_x0=est.get("sigma_x0", [100, 100, 100, 0.1, 0.1, 0.1]), t_end=case.duration)
+    # the no-calibration baseline shows what the missing burn leaves: its residuals are not judged
     bls = BatchLeastSquares(problem, edit_sigma=edit, max_iterations=int(est.get("max_iterations", 10)),
+                            max_weighted_rms=MAX_WEIGHTED_RMS if with_burns else None,
                             progress=lambda row: progress(f"  {label}: iteration {row['iteration']}: weighted RMS "
                                                           f"{row['weighted_rms']:.3f}, edited {row['edited']}, "
                                                           f"{row['wall_s']:.1f} s"))
@@ -112,7 +115,8 @@ def _gap_allowance(sol, problem, emp, sigma, bls, progress, label):
     pb.apriori = np.array([first.get(p, a) for p, a in zip(pb.parameters, pb.apriori)])
     progress(f"  {label}: {len(empty)} empirical intervals without data: a-priori "
              f"{', '.join(f'{x * 1e9:.0f}' for x in rms)} nm/s^2 (R, T, N) there, solved again")
-    again = BatchLeastSquares(pb, edit_sigma=bls.edit_sigma, max_iterations=bls.max_iter, progress=bls.progress)
+    again = BatchLeastSquares(pb, edit_sigma=bls.edit_sigma, max_iterations=bls.max_iter, progress=bls.progress,
+                              max_weighted_rms=bls.max_weighted_rms)
     return again.solve()
 
 

@@ -174,7 +174,7 @@ def _attitude_figure(plt, job, cases, folder):
 
 
 def _density_figure(plt, job, band, folder):
-    fig, axes = plt.subplots(1, len(band), figsize=(6 * len(band), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(band), figsize=(6 * len(band), 5.0), squeeze=False)
     for ax, (name, b) in zip(axes[0], band.items()):
         lat = np.array(b["latitudes_deg"])
         for k, (h, c) in enumerate(b["curves"].items()):
@@ -185,7 +185,7 @@ def _density_figure(plt, job, band, folder):
         ax.set_ylabel("density [1e-10 kg/m^3]")
         ax.set_title(f"{name}: F10.7 {b['f107']:.0f}, 81-day {b['f107a']:.0f}, Kp {b['kp']:.1f} (Figs. 4.8/4.9)",
                      fontsize=9)
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)   # below: no curve hidden
     fig.tight_layout()
     save_figure(fig, folder / "density_latitude.png")
     plt.close(fig)

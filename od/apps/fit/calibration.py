@@ -114,7 +114,8 @@ def calibration_arc(job, role, group, tracking, progress=None) -> dict:
     arc_job = dataclasses.replace(job, epoch=lo, fit_from=lo, fit_until=hi, burns=group if role == "across" else [],
                                   validate=None, ablation=False, calibration=None, detection=None)
     held = held_out(tracking, t_star, hi, job.calibration["holdout_every"]) if role == "across" else None
-    problem, sol, ctx = fit(arc_job, tracking, exclude=held)
+    # the baseline shows what a fit with no burn leaves: its residuals are the figure, not a failure
+    problem, sol, ctx = fit(arc_job, tracking, exclude=held, judge=role != "baseline")
     m = problem.measurements
     edited = np.asarray(sol.edited, bool)
     res = np.asarray(sol.postfit)

@@ -67,7 +67,7 @@ def window_fit(job, lo_iso, hi_iso, tracking, progress=None) -> dict:
     """One detection window (a task): its RMS and its orbit's semi-major axis at both ends."""
     lo, hi = Epoch(lo_iso), Epoch(hi_iso)
     try:
-        problem, sol, ctx = fit(_lean(job, lo, hi), tracking)
+        problem, sol, ctx = fit(_lean(job, lo, hi), tracking, judge=False)
     except Exception as exc:                                       # noqa: BLE001 - a window without data
         return {"from": lo_iso, "until": hi_iso, "ranges": 0, "error": str(exc).splitlines()[0]}
     problem.set_values(sol.values)
@@ -128,7 +128,7 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
     lo, hi = Epoch(lo_iso), Epoch(hi_iso)
     burns, events, history = [], [], []
     if clean_until_iso is not None:
-        pre_problem, pre_sol, _ = fit(_lean(job, lo, Epoch(clean_until_iso)), tracking)
+        pre_problem, pre_sol, _ = fit(_lean(job, lo, Epoch(clean_until_iso)), tracking, judge=False)
         problem, _, ctx = fit(_lean(job, lo, hi), tracking, solve_it=False)
         pre_problem.set_values(pre_sol.values)          # the model's parameters: the clean arc's estimates
         x0 = pre_problem.cartesian(np.asarray(pre_sol.values))[0]
@@ -139,7 +139,7 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
         sol = _Linearised(problem, res)
         history.append(float(np.sqrt(np.mean(res ** 2))))
     else:
-        problem, sol, ctx = fit(_lean(job, lo, hi), tracking)
+        problem, sol, ctx = fit(_lean(job, lo, hi), tracking, judge=False)
         history.append(_rms(sol))
     for _ in range(det["max_burns"]):
         if history[-1] <= det["rms_threshold_m"]:
@@ -168,7 +168,7 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
         burns.append({"name": f"event{len(burns) + 1}", "time": lo + tau, "duration_s": _BURN_S,
                       "dv_sigma_m_s": [det["radial_sigma_m_s"], 1.0, 1.0],
                       "dv_start_m_s": tuple(float(v) for v in dv_f[k])})
-        problem, sol, ctx = fit(_lean(job, lo, hi, burns), tracking)
+        problem, sol, ctx = fit(_lean(job, lo, hi, burns), tracking, judge=False)
         history.append(_rms(sol))
         events.append({"time": (lo + tau).iso("UTC", 0), "window": [(lo + float(inside.min())).iso("UTC", 0),
                                                                     (lo + float(inside.max())).iso("UTC", 0)],

@@ -19,7 +19,7 @@ def fit_figures(folder, meas, res, edited, cmp_, ctx):
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel(f"hours from {t0.iso('UTC', 0)} UTC")
     ax.set_ylabel("post-fit residual [cm]")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="station")   # beside the data
     ax.set_title("Laser-range residuals per station (x: edited)")
     fig.tight_layout()
     save_figure(fig, folder / "residuals.png")

@@ -9,6 +9,7 @@ import time
 
 from models.time import Epoch
 from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
+from od.estimation.batch import MAX_WEIGHTED_RMS
 
 from ..study.schema import JobError
 from .apriori import apriori_state
@@ -26,24 +27,27 @@ def iteration_line(say, label: str):
                            f"edited {row['edited']}, {row['wall_s']:.1f} s")
 
 
-def solve(problem, job, when_diverged: str, say=None):
+def solve(problem, job, when_diverged: str, say=None, judge=True):
     """The job's estimator on ``problem``: batch least squares, or the iterated EKF+RTS, whose
     divergence becomes a RuntimeError ending in ``when_diverged`` (what may fit the data instead).
-    ``say``: a progress line per batch iteration."""
+    ``say``: a progress line per batch iteration; ``judge=False``: a settled batch is converged whatever
+    its residuals (a screening fit, or a baseline meant to show what its model leaves)."""
     if job.estimator == "batch":
         return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations,
-                                 progress=iteration_line(say, job.name)).solve()
+                                 progress=iteration_line(say, job.name),
+                                 max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()
     try:
         return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
     except FilterDiverged as exc:
         raise RuntimeError(f"{exc}; {when_diverged}") from None
 
 
-def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclude=None, say=None):
+def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclude=None, say=None, judge=True):
     """The fit of the job's tracking (optionally with other forces or corrections, for the ablation):
     (problem, solution, context).  ``tracking`` (read with its stations) is read from the job when None.
     ``solve_it=False``: the problem at the a-priori state, unsolved (solution None); ``exclude``: ranges
-    (a mask over the tracking) left out, to be predicted instead; ``say``: progress lines."""
+    (a mask over the tracking) left out, to be predicted instead; ``say``: progress lines; ``judge``:
+    see :func:`solve`."""
     tr = tracking or read_tracking(job.files, read_stations(job))
     stations = tr.stations
     use = tr.between(job.fit_from, job.fit_until)
@@ -86,6 +90,6 @@ def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclud
         return problem_of(meas, x0), None, ctx
     problem = problem_of(meas, x0)
     sol = solve(problem, job, "a tighter a-priori (apriori.sigma_position_m) or the batch estimator "
-                              "(fit.estimator = \"batch\", the default) may fit these data", say)
+                              "(fit.estimator = \"batch\", the default) may fit these data", say, judge)
     ctx["seconds"] = time.perf_counter() - t0
     return problem, sol, ctx

@@ -22,12 +22,19 @@ def five_per_orbit(job, t):
     return k[k < t.size]
 
 
+FULL_RATE = "every integration step (full rate)"
+
+
 def series(ax, job, t, y, label=None, color="C0"):
-    """Full rate (grey, thinned to at most 200,000 points) and five per orbit (colour)."""
+    """Full rate (grey, thinned to at most 200,000 points) and five per orbit (colour), both labelled
+    (the grey once per axis) so that a legend tells the two apart."""
     thin = max(1, t.size // 200_000)
-    ax.plot(t[::thin] / DAY, y[::thin], color="0.8", lw=0.3)
+    grey = None if any(ln.get_label() == FULL_RATE for ln in ax.get_lines()) else FULL_RATE
+    ax.plot(t[::thin] / DAY, y[::thin], color="0.8", lw=0.3, label=grey)
     k = five_per_orbit(job, t)
-    ax.plot(t[k] / DAY, y[k], color=color, lw=0.8, label=label)
+    ax.plot(t[k] / DAY, y[k], color=color, lw=0.8,
+            label=f"{label}, five samples per orbit (the study's sampling)" if label else
+            "five samples per orbit (the study's sampling)")
 
 
 def truth_figures(job, trajs, deviations, folder):
@@ -106,7 +113,8 @@ def sst_plots(job, s, folder):
         ax.set_title(lab, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("time [days]")
-    fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     save_figure(fig, folder / "fig3_4_to_3_8.png")
     plt.close(fig)
     n = 5 if "nominal_rate_A" in s else 3
@@ -121,7 +129,8 @@ def sst_plots(job, s, folder):
         series(ax, job, t, y)
         ax.set_title(lab, fontsize=9)
     np.atleast_1d(axes)[-1].set_xlabel("time [days]")
-    fig.tight_layout()
+    fig.legend(*np.atleast_1d(axes)[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     save_figure(fig, folder / "fig3_9_to_3_11.png")
     plt.close(fig)
 
@@ -129,13 +138,18 @@ def sst_plots(job, s, folder):
 def degree_plot(job, rec, nom, path, label=""):
     plt = pyplot()
     n = np.array(sorted(int(k) for k in rec))
+    keys = {int(k): k for k in rec}
+    # lines only within runs of consecutive estimated degrees: none is drawn across degrees not estimated
+    runs = np.split(n, np.nonzero(np.diff(n) > 1)[0] + 1)
     fig, ax = plt.subplots(figsize=(8, 5))
-    ax.semilogy(n, [rec[k]["signal"] for k in n], "k-", label="truth signal")
-    ax.semilogy(n, [nom[k]["error"] for k in n], "C3o-", ms=3, label="nominal field error")
-    ax.semilogy(n, [rec[k]["error"] for k in n], "C0o-", ms=3, label="recovered field error")
-    if "formal" in rec[n[0]]:
-        ax.semilogy(n, [rec[k]["formal"] for k in n], "C0--", label="formal sigma")
-    ax.set_xlabel("degree n")
+    curves = [("signal", rec, "k-", "truth signal"), ("error", nom, "C3o-", "nominal field error"),
+              ("error", rec, "C0o-", "recovered field error")]
+    if "formal" in rec[keys[n[0]]]:
+        curves.append(("formal", rec, "C0--", "formal sigma"))
+    for field, table, style, lab in curves:
+        for j, run in enumerate(runs):
+            ax.semilogy(run, [table[keys[k]][field] for k in run], style, ms=3, label=lab if j == 0 else None)
+    ax.set_xlabel("degree n (estimated degrees only)")
     ax.set_ylabel("sqrt(sum_m dC^2 + dS^2)")
     ax.set_title(f"Gravity recovery from SST range-rates: degree errors ({label} truth)")
     ax.legend()

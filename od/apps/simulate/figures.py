@@ -35,27 +35,36 @@ def plot_pair(path, t, a, b, names):
 
 
 def plot_tracking(path, meas, duration):
-    """GPS satellites tracked per epoch and SLR passes per station, per satellite."""
+    """GPS satellites tracked per epoch (one offset row of dots per satellite of the pair, so that
+    neither hides the other) and SLR passes per station, coloured by satellite."""
     plt = pyplot()
     sats = list(dict.fromkeys(meas.sat))
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for name in sats:
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    offsets = np.linspace(-0.2, 0.2, len(sats)) if len(sats) > 1 else [0.0]
+    stations = sorted(set(meas.select(kind="slr_range").other))
+    for j, name in enumerate(sats):
+        c = colours[j % len(colours)]
         code = meas.select(kind="gps_code", sat=name)
         if len(code):
             tt, cnt = np.unique(code.t, return_counts=True)
-            ax[0].plot(tt / 3600.0, cnt, ".", ms=2, label=name)
+            ax[0].plot(tt / 3600.0, cnt + offsets[j], ".", ms=2, color=c, label=f"{name} (row offset {offsets[j]:+.1f})"
+                       if len(sats) > 1 else name)
         slr = meas.select(kind="slr_range", sat=name)
-        stations = sorted(set(slr.other))
         for k, st in enumerate(stations):
             ts = slr.select(other=st).t
-            ax[1].plot(ts / 3600.0, np.full(ts.size, k), "|", ms=8)
-        ax[1].set_yticks(range(len(stations)), stations)
+            ax[1].plot(ts / 3600.0, np.full(ts.size, k + offsets[j]), "|", ms=6, color=c,
+                       label=name if k == 0 else None)
+    ax[1].set_yticks(range(len(stations)), stations)
     ax[0].set_ylabel("GPS satellites tracked")
-    ax[0].legend(loc="lower right")
+    ax[0].set_title("Tracking: GPS satellites in view and laser-ranging passes")
+    ax[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, markerscale=4)
     ax[0].grid(alpha=0.3)
     ax[1].set_ylabel("SLR station")
     ax[1].set_xlabel("time since epoch [h]")
     ax[1].set_xlim(0, duration / 3600.0)
+    if len(sats) > 1 and ax[1].get_legend_handles_labels()[0]:
+        ax[1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
     save_figure(fig, path)
