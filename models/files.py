@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DATA_DIR", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
+__all__ = ["DATA_DIR", "toolkit_version", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
            "UnsafeName", "WriteError", "atomic_write", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
@@ -145,3 +145,13 @@ def save_figure(fig, path, dpi=110):
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     finally:
         plt.close(fig)
+
+
+def toolkit_version() -> str:
+    """The installed distribution's version (setup.cfg's ``version``); '0+unknown' for a source tree
+    that is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("odkit")
+    except PackageNotFoundError:
+        return "0+unknown"

@@ -12,13 +12,6 @@ True
 __all__ = ["estimation", "apps", "cli", "__version__"]
 
 
-def _version() -> str:
-    """The installed distribution's version (setup.cfg's ``version``); a source tree not installed says so."""
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("odkit")
-    except PackageNotFoundError:
-        return "0+unknown"
+from models.files import toolkit_version  # noqa: E402 (the version, below the docstring)
 
-
-__version__ = _version()
+__version__ = toolkit_version()

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from models.files import atomic_write, atomic_write_text, decimals, end_line, end_row_count
+from measurements.ilrs_base import number
 from models.time import Epoch
 
 __all__ = ["write_ephemeris_csv", "read_ephemeris_csv", "read_ephemeris_table", "write_oem", "read_oem", "epoch_covariance", "iso_many", "write_ephemeris_parquet",
@@ -61,6 +62,54 @@ def _utc_text(text: str) -> str:
     return t
 
 
+def _table_columns(path, lineno, parts, epoch_text):
+    """(state column indices, scale to SI, time column, whether the times are ISO strings) of a header."""
+    header = [p.lower() for p in parts]
+    for unit, cols in _STATE_COLUMNS.items():
+        if all(c in header for c in cols):
+            idx, scale = [header.index(c) for c in cols], 1.0 if unit == "m" else 1e3
+            break
+    else:
+        raise ValueError(f"{path}:{lineno}: no state columns: give x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s "
+                         f"(or the same in km and km/s); the header has {parts}")
+    if "t_s" in header and epoch_text is not None:
+        return idx, scale, header.index("t_s"), False
+    names = [c for c in TIME_COLUMNS if c in header]
+    if not names:
+        raise ValueError(f"{path}:{lineno}: no time column: give t_s with a header line "
+                         "'t_s = seconds past <ISO time> UTC', or UTC times in a 'utc' column")
+    return idx, scale, header.index(names[0]), True
+
+
+def _table_row(path, lineno, line, parts, idx, scale, tcol, iso):
+    """(time: seconds or ISO text, state [m, m/s]) of one data row; errors name the line."""
+    try:
+        vals = [float(parts[i]) * scale for i in idx]
+    except (ValueError, IndexError):
+        raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
+    if not np.all(np.isfinite(vals)):
+        raise ValueError(f"{path}:{lineno}: non-finite value in {line.strip()!r}")
+    if tcol >= len(parts):
+        raise ValueError(f"{path}:{lineno}: no time field in {line.strip()!r}")
+    if iso:
+        return _utc_text(parts[tcol]), vals
+    return number(parts[tcol], path, lineno, "the time"), vals
+
+
+def _table_times(path, times, epoch_text):
+    """(epoch, seconds past it) of the rows' times: seconds past the header's epoch, or ISO strings."""
+    if epoch_text is not None:
+        try:
+            return Epoch(epoch_text, "UTC"), np.array(times, float)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{path}:1: the header's epoch {epoch_text!r} is not a UTC time: {exc}") from None
+    try:
+        epochs = Epoch(times, "UTC")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: a time is not an ISO UTC time ({exc}); the first is {times[0]!r}") from None
+    return epochs[0], np.asarray(epochs - epochs[0], float)
+
+
 def read_ephemeris_table(path) -> dict:
     """An ephemeris CSV, the toolkit's own or a foreign one (exported from Orekit, GMAT or a spreadsheet).
 
@@ -79,9 +128,8 @@ def read_ephemeris_table(path) -> dict:
     ours = first.startswith("# ephemeris of")
     name = first[len("# ephemeris of "):].split(",")[0].strip() if ours else Path(path).stem
     epoch_text = first.split("seconds past ")[1].split(" UTC")[0] if "seconds past " in first else None
-    header = idx = tcol = None
-    scale = 1.0
-    t, x, at, dec, times = [], [], [], [], []
+    columns = None
+    times, x, at, dec = [], [], [], []
     end_rows = None
     for lineno, line in lines:
         count = end_row_count(line, f"{path}:{lineno}")
@@ -91,57 +139,19 @@ def read_ephemeris_table(path) -> dict:
         if line.startswith("#") or not line.strip():
             continue
         parts = [p.strip().strip('"') for p in line.strip().split(",")]
-        if header is None:
-            header = [p.lower() for p in parts]
-            for unit, cols in _STATE_COLUMNS.items():
-                if all(c in header for c in cols):
-                    idx, scale = [header.index(c) for c in cols], 1.0 if unit == "m" else 1e3
-                    break
-            else:
-                raise ValueError(f"{path}:{lineno}: no state columns: give x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s "
-                                 f"(or the same in km and km/s); the header has {parts}")
-            if "t_s" in header and epoch_text is not None:
-                tcol = header.index("t_s")
-            else:
-                names = [c for c in TIME_COLUMNS if c in header]
-                if not names:
-                    raise ValueError(f"{path}:{lineno}: no time column: give t_s with a header line "
-                                     "'t_s = seconds past <ISO time> UTC', or UTC times in a 'utc' column")
-                tcol, epoch_text = header.index(names[0]), None
+        if columns is None:
+            columns = _table_columns(path, lineno, parts, epoch_text)
+            if columns[3]:
+                epoch_text = None                  # the times are the rows' own
             continue
-        try:
-            vals = [float(parts[i]) * scale for i in idx]
-        except (ValueError, IndexError):
-            raise ValueError(f"{path}:{lineno}: non-numeric or missing field in {line.strip()!r}") from None
-        if not np.all(np.isfinite(vals)):
-            raise ValueError(f"{path}:{lineno}: non-finite value in {line.strip()!r}")
-        if tcol >= len(parts):
-            raise ValueError(f"{path}:{lineno}: no time field in {line.strip()!r}")
-        if epoch_text is not None:
-            try:
-                t.append(float(parts[tcol]))
-            except ValueError:
-                raise ValueError(f"{path}:{lineno}: time {parts[tcol]!r} is not a number") from None
-        else:
-            times.append(_utc_text(parts[tcol]))
+        t, vals = _table_row(path, lineno, line, parts, *columns)
+        times.append(t)
         x.append(vals)
         at.append(lineno)
-        dec.append(tuple(decimals(parts[i]) for i in idx))
-    if header is None or not x:
+        dec.append(tuple(decimals(parts[i]) for i in columns[0]))
+    if columns is None or not x:
         raise ValueError(f"{path}: no ephemeris rows")
-    if epoch_text is not None:
-        try:
-            epoch = Epoch(epoch_text, "UTC")
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"{path}:1: the header's epoch {epoch_text!r} is not a UTC time: {exc}") from None
-        t = np.array(t, float)
-    else:
-        try:
-            epochs = Epoch(times, "UTC")
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"{path}: a time is not an ISO UTC time ({exc}); the first is {times[0]!r}") from None
-        epoch = epochs[0]
-        t = np.asarray(epochs - epoch, float)
+    epoch, t = _table_times(path, times, epoch_text)
     notes = []
     if end_rows is None:
         notes.append(f"{path}: no '# end: N rows' line, so a truncated file cannot be told from a short one")

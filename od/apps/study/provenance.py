@@ -9,6 +9,8 @@ import subprocess
 from functools import lru_cache
 from pathlib import Path
 
+from models.files import toolkit_version
+
 from .folder import settings_digest
 
 __all__ = ["job_digest", "commit", "footer", "stamp_report", "read_footer", "FOOTER_PREFIX"]
@@ -48,10 +50,9 @@ def _shown(path) -> str:
 
 def footer(job, command: str) -> str:
     """``Produced by odkit V at commit C: od COMMAND JOB [OVERRIDES] (job digest D).``"""
-    from od import __version__
     over = getattr(job, "overrides", None) or {}
     extra = f" {json.dumps(over, sort_keys=True, default=str)}" if over else ""
-    return (f"{FOOTER_PREFIX} {__version__} at commit {commit()}: od {command} {_shown(job.path)}{extra} "
+    return (f"{FOOTER_PREFIX} {toolkit_version()} at commit {commit()}: od {command} {_shown(job.path)}{extra} "
             f"(job digest {job_digest(job)}).")
 
 
