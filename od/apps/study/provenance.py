@@ -26,13 +26,16 @@ def job_digest(job) -> str:
 
 @lru_cache(maxsize=1)
 def commit() -> str:
-    """The source tree's commit (with '+changes' when files differ from it), or 'unknown' outside git."""
+    """The source tree's commit (with '+changes' when code, job or data files differ from it), or
+    'unknown' outside git."""
     try:
         head = subprocess.run(["git", "-C", str(SOURCE), "rev-parse", "--short=12", "HEAD"], capture_output=True,
                               text=True, timeout=10)
         if head.returncode != 0:
             return "unknown"
-        dirty = subprocess.run(["git", "-C", str(SOURCE), "status", "--porcelain", "--untracked-files=no"],
+        # prose and notebooks do not change a result: only code, jobs and data make the tree differ
+        dirty = subprocess.run(["git", "-C", str(SOURCE), "status", "--porcelain", "--untracked-files=no", "--",
+                                ".", ":(exclude)*.md", ":(exclude)*.ipynb", ":(exclude)*.cff"],
                                capture_output=True, text=True, timeout=10)
         return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
