@@ -20,13 +20,12 @@ its metadata; CCSDS TDM (KVN) is written for the range-like kinds.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write, atomic_write_text, decimals, end_line, end_row_count
+from models.files import atomic_write, atomic_write_text, creation_date, decimals, end_line, end_row_count
 from models.time import Epoch
 
 KINDS = ("gps_code", "gps_phase", "nav_x", "nav_y", "nav_z", "nav_vx", "nav_vy", "nav_vz", "slr_range",
@@ -265,8 +264,7 @@ class Measurements:
 
     def to_tdm(self, path, originator="odkit"):
         """One TDM segment per (kind, sat, other); range in km, range-rate in km/s, TAI time tags."""
-        now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
-        out = ["CCSDS_TDM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", ""]
+        out = ["CCSDS_TDM_VERS = 2.0", f"CREATION_DATE = {creation_date()}", f"ORIGINATOR = {originator}", ""]
         m = self.subset(np.isin(self.kind, list(self._TDM_KEYWORD)))
         if not len(m):
             raise MeasurementError("no measurement kind that a TDM can hold (ranges and range-rates)")

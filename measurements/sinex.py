@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -102,22 +103,21 @@ class Stations:
         return r
 
 
-_NAMES = {}
+@lru_cache(maxsize=1)
+def _station_names() -> dict:
+    """code -> full ILRS name, from ``data/slr/station_names.csv`` (read once)."""
+    from models.files import DATA_DIR
+    table = DATA_DIR / "slr" / "station_names.csv"
+    if not table.exists():
+        return {}
+    rows = (ln.split(",", 1) for ln in table.read_text().splitlines() if ln and not ln.startswith(("#", "code,")))
+    return {c.strip(): name.strip() for c, name in rows}
 
 
 def station_name(code: str, described: str = "") -> str:
     """The station's name: from ``data/slr/station_names.csv`` (full ILRS names), else the SINEX
     description as the file gives it."""
-    if not _NAMES:
-        from models.files import DATA_DIR
-        table = DATA_DIR / "slr" / "station_names.csv"
-        if table.exists():
-            for ln in table.read_text().splitlines():
-                if ln and not ln.startswith(("#", "code,")):
-                    c, name = ln.split(",", 1)
-                    _NAMES[c.strip()] = name.strip()
-        _NAMES.setdefault("", "")
-    return _NAMES.get(code, described)
+    return _station_names().get(code, described)
 
 
 def _site_id(st, line, path, lineno):

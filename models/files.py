@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DATA_DIR", "toolkit_version", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
+__all__ = ["DATA_DIR", "toolkit_version", "creation_date", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
            "UnsafeName", "WriteError", "atomic_write", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
@@ -155,3 +155,9 @@ def toolkit_version() -> str:
         return version("odkit")
     except PackageNotFoundError:
         return "0+unknown"
+
+
+def creation_date() -> str:
+    """The current UTC time to the second, ISO: the CREATION_DATE of the CCSDS files written."""
+    import datetime
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")

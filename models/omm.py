@@ -13,11 +13,10 @@ MEAN_MOTION_DOT and MEAN_MOTION_DDOT the TLE's ndot/2 [rev/day^2] and nddot/6 [r
 """
 from __future__ import annotations
 
-import datetime as _dt
 import math
 import xml.etree.ElementTree as ET
 
-from .files import atomic_write_text
+from .files import atomic_write_text, creation_date
 from .time import Epoch
 from .tle import TLE, TLEError
 
@@ -60,14 +59,10 @@ _UNITS = {"MEAN_MOTION": "rev/day", "INCLINATION": "deg", "RA_OF_ASC_NODE": "deg
           "MEAN_ANOMALY": "deg", "BSTAR": "1/ER", "MEAN_MOTION_DOT": "rev/day**2", "MEAN_MOTION_DDOT": "rev/day**3"}
 
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
-
-
 def write_omm_kvn(path, tle: TLE, originator: str = "odkit", comments=()):
     """One element set as a KVN OMM 2.0; ``comments`` go at the start of the metadata."""
     meta, mean, params = omm_fields(tle)
-    out = ["CCSDS_OMM_VERS = 2.0", f"CREATION_DATE = {_now()}", f"ORIGINATOR = {originator}", ""]
+    out = ["CCSDS_OMM_VERS = 2.0", f"CREATION_DATE = {creation_date()}", f"ORIGINATOR = {originator}", ""]
     out += [f"COMMENT {c}" for c in comments]           # an OMM's metadata has no META_START/META_STOP
     out += [f"{k} = {v}" for k, v in meta] + [""]
     out += [f"{k} = {v}" + (f" [{_UNITS[k]}]" if k in _UNITS else "") for k, v in mean] + [""]
@@ -83,7 +78,7 @@ def write_omm_xml(path, tle: TLE, originator: str = "odkit", comments=()):
                                   "https://sanaregistry.org/r/ndmxml_unqualified/ndmxml-2.0.0-master-2.0.xsd",
                               "id": "CCSDS_OMM_VERS", "version": "2.0"})
     header = ET.SubElement(root, "header")
-    ET.SubElement(header, "CREATION_DATE").text = _now()
+    ET.SubElement(header, "CREATION_DATE").text = creation_date()
     ET.SubElement(header, "ORIGINATOR").text = originator
     segment = ET.SubElement(ET.SubElement(root, "body"), "segment")
     md = ET.SubElement(segment, "metadata")

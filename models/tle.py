@@ -71,9 +71,13 @@ def _parse_satnum(text: str, where: str) -> int:
     return int(t)
 
 
+#: the largest catalogue number a TLE's five columns hold (Alpha-5 "Z9999")
+MAX_ALPHA5 = 339999
+
+
 def _format_satnum(n: int) -> str:
-    if n < 0 or n > 339999:
-        raise TLEError(f"catalogue number {n} does not fit columns 3-7 (0..339999 with Alpha-5)")
+    if n < 0 or n > MAX_ALPHA5:
+        raise TLEError(f"catalogue number {n} does not fit columns 3-7 (0..{MAX_ALPHA5} with Alpha-5)")
     if n < 100000:
         return f"{n:05d}"
     return _ALPHA[n // 10000 - 10] + f"{n % 10000:04d}"
@@ -265,11 +269,15 @@ class TLE:
     def with_(self, **kw) -> "TLE":
         return replace(self, **kw)
 
+    def for_sgp4(self) -> "TLE":
+        """The element set as SGP4 takes it: the catalogue number plays no part in the propagation, so
+        one past Alpha-5 (an OMM's) becomes 0 and the set still has two-line form."""
+        return self if self.satnum <= MAX_ALPHA5 else replace(self, satnum=0)
+
     # ---------------------------------------------------------------- SGP4
     def satrec(self):
         from sgp4.api import Satrec
-        # the catalogue number plays no part in SGP4: one past Alpha-5 (an OMM's) is propagated as 0
-        l1, l2 = (self if self.satnum <= 339999 else replace(self, satnum=0)).lines()
+        l1, l2 = self.for_sgp4().lines()
         s = Satrec.twoline2rv(l1, l2)
         if s.error:
             raise TLEError(f"SGP4 initialisation failed (error {s.error}) for {self.satnum}")

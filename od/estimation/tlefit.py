@@ -291,8 +291,7 @@ def fit_tle(t, states_gcrf, epoch: Epoch, *, tle_epoch: float | None = None, fit
     tle = TLE(satnum, su.tle_epoch, math.degrees(el[2]), math.degrees(el[3]) % 360, float(el[1]),
               math.degrees(el[4]) % 360, math.degrees(el[5]) % 360, el[0] * 1440.0 / TWO_PI, float(el[6]), 0.0, 0.0,
               "U", intl_designator, 0, 999, 0, name)
-    # refuses overflowing fields (a catalogue number past Alpha-5 fits only an OMM: checked without it)
-    (tle if satnum <= 339999 else tle.with_(satnum=0)).lines()
+    tle.for_sgp4().lines()      # refuses overflowing fields (a catalogue number past Alpha-5 fits only an OMM)
     return TLEFit(**_residual_fields(su, el0, el, cov, log, converged, msg, tle_epoch), tle=tle, rms_rtn_m=rms_rtn,
                   rms_position_m=float(np.sqrt(np.mean(np.sum(dr ** 2, 1)))), mean_sma_m=a_mean,
                   mean_sma_sigma_m=a_sig, wall_s=time.perf_counter() - t0_wall)

@@ -20,6 +20,7 @@ from models.frames import to_rtn
 from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, FilterDiverged, Problem, Unobservable
 from od.estimation.batch import MAX_WEIGHTED_RMS
 
+from ..study.progress import iteration_line
 from .fitting import GPS_KINDS, bootstrap_state, estimation_burns, estimation_model, intervals_around, weighted
 from .results import MethodResult, burn_entry, data_gap_reason, orbit_error, slr_residuals
 from .telemetry import telemetry_values
@@ -68,9 +69,7 @@ def reduced_dynamic(scen, x0, with_burns=True, label="precise", progress=lambda 
     # the no-calibration baseline shows what the missing burn leaves: its residuals are not judged
     bls = BatchLeastSquares(problem, edit_sigma=edit, max_iterations=int(est.get("max_iterations", 10)),
                             max_weighted_rms=MAX_WEIGHTED_RMS if with_burns else None,
-                            progress=lambda row: progress(f"  {label}: iteration {row['iteration']}: weighted RMS "
-                                                          f"{row['weighted_rms']:.3f}, edited {row['edited']}, "
-                                                          f"{row['wall_s']:.1f} s"))
+                            progress=iteration_line(progress, label))
     try:
         sol = bls.solve()
         if with_burns:

@@ -11,20 +11,13 @@ from models.time import Epoch
 from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
 from od.estimation.batch import MAX_WEIGHTED_RMS
 
+from ..study.progress import iteration_line
 from ..study.schema import JobError
 from .apriori import apriori_state
 from .model import force_model, modifiers
 from .readers import measurements_of, read_stations, read_tracking, station_objects
 
 __all__ = ["fit", "solve"]
-
-
-def iteration_line(say, label: str):
-    """A batch's per-iteration progress as one line for ``say`` (None: silent)."""
-    if say is None:
-        return None
-    return lambda row: say(f"  {label}: iteration {row['iteration']}: weighted RMS {row['weighted_rms']:.3f}, "
-                           f"edited {row['edited']}, {row['wall_s']:.1f} s")
 
 
 def solve(problem, job, when_diverged: str, say=None, judge=True):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.files import atomic_write, atomic_write_text, decimals, end_line, end_row_count
+from models.files import atomic_write, atomic_write_text, creation_date, decimals, end_line, end_row_count
 from measurements.ilrs_base import number
 from models.time import Epoch
 
@@ -202,8 +202,7 @@ def write_oem(path, epoch0: Epoch, t, states, name: str, object_id: str | None =
     where the standard allows them).  ``covariance``: ``(t, P)`` pairs, P the (6, 6) GCRF state
     covariance [m, m/s] at time t, written as the covariance section (its lower triangle, km and km/s)."""
     utc = iso_many(epoch0, t, 3)
-    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
-    out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {now}", f"ORIGINATOR = {originator}", "", "META_START"]
+    out = ["CCSDS_OEM_VERS = 2.0", f"CREATION_DATE = {creation_date()}", f"ORIGINATOR = {originator}", "", "META_START"]
     out += [f"COMMENT {c}" for c in comments]
     out += [f"OBJECT_NAME = {name}", f"OBJECT_ID = {object_id or name}", "CENTER_NAME = EARTH",
             "REF_FRAME = GCRF", "TIME_SYSTEM = UTC", f"START_TIME = {utc[0]}", f"STOP_TIME = {utc[-1]}",
@@ -257,9 +256,9 @@ def read_oem(path):
                         row = [float(v) * 1e6 for v in s.split()]
                     except ValueError:
                         raise ValueError(f"{path}:{lineno}: non-numeric covariance row {s!r}") from None
-                    if not cov or len(row) != len(cov[-1][1]) + 1:
-                        raise ValueError(f"{path}:{lineno}: covariance row {len(cov[-1][1]) + 1 if cov else 1} "
-                                         f"must have {len(cov[-1][1]) + 1 if cov else 1} numbers: {s!r}")
+                    k = len(cov[-1][1]) + 1 if cov else 1            # row k of the lower triangle has k numbers
+                    if not cov or len(row) != k:
+                        raise ValueError(f"{path}:{lineno}: covariance row {k} must have {k} numbers: {s!r}")
                     cov[-1][1].append(row)
                 continue
             if s == "META_START":

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["Progress", "Bar"]
+__all__ = ["Progress", "Bar", "iteration_line"]
 
 
 class Bar:
@@ -60,3 +60,12 @@ class Progress:
         b = Bar(total, unit, desc, self.quiet, self.stream)
         self._open = [x for x in self._open if x._bar is not None] + [b]
         return b
+
+
+def iteration_line(say, label: str):
+    """A batch's per-iteration progress row (``BatchLeastSquares(progress=...)``) as one line for
+    ``say``; None when ``say`` is None (silent)."""
+    if say is None:
+        return None
+    return lambda row: say(f"  {label}: iteration {row['iteration']}: weighted RMS {row['weighted_rms']:.3f}, "
+                           f"edited {row['edited']}, {row['wall_s']:.1f} s")
