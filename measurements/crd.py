@@ -9,9 +9,11 @@ next day), in UTC.  Every record the reader cannot accept is refused naming the 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from models.files import InputWarning
 from models.time import Epoch
 
 from .ilrs_base import IlrsFormatError, calendar_date, number, read_lines
@@ -118,6 +120,9 @@ class _CrdReader:
         self.day0 = None                                     # the session's start day (MJD, integer)
         self.last_sod = None
         self.day_shift = 0
+        self.last_range = None                               # (epoch, line) of the session's last range
+        self.closed = True                                   # the last session ended with its h8 record
+        self.ended = False                                   # an h9 record was read
 
     def num(self, tok, lineno, what, **kw):
         return number(tok, self.path, lineno, what, **kw)
@@ -127,6 +132,9 @@ class _CrdReader:
         if rid in _IGNORED or rid.startswith("9"):
             if rid == "h8":
                 self.cur, self.hdr = None, {k: v for k, v in self.hdr.items() if k == "h1"}
+                self.closed = True
+            elif rid == "h9":
+                self.ended = True
             return
         if rid == "h1":
             if len(f) < 2 or f[0].upper() != "CRD":
@@ -196,6 +204,8 @@ class _CrdReader:
             raise IlrsFormatError(f"{path}:{h2_line}: time scale {cur.time_scale} is not UTC (3, 4 or 7)")
         self.sessions.append(cur)
         self.cur = cur
+        self.closed = False
+        self.last_range = None
         self.day0 = int(math.floor(float(start.mjd("UTC"))))
         self.start_sod = float(start.seconds_of_day("UTC"))
         self.last_sod = None
@@ -240,6 +250,15 @@ class _CrdReader:
                 r = CrdRange(ep, tof, f[2], ev, "full rate", line=lineno)
             if cur.configs and r.config not in cur.configs and len(cur.configs) > 1:
                 raise IlrsFormatError(f"{path}:{lineno}: system configuration {r.config!r} has no c0 record")
+            if self.last_range is not None:
+                dt, prev = ep - self.last_range[0], self.last_range[1]
+                if abs(dt) < 1e-7:
+                    raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 6)} repeats the range of line "
+                                          f"{prev}")
+                if dt < 0:
+                    raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 6)} is before the range of line "
+                                          f"{prev} ({-dt:.3f} s): the records are out of time order")
+            self.last_range = (ep, lineno)
             cur.ranges.append(r)
         elif rid == "20":
             m = CrdMeteo(ep, self.num(f[1], lineno, "the pressure"), self.num(f[2], lineno, "the temperature"),
@@ -269,4 +288,21 @@ def read_crd(path, stations=None) -> list[CrdSession]:
             reader.record(lineno, line.split())
     if reader.version is None:
         raise IlrsFormatError(f"{path}: no CRD h1 header")
+    _no_repeated_ranges(path, reader.sessions)
+    if not (reader.closed and reader.ended):
+        missing = " and ".join(x for x, ok in (("h8", reader.closed), ("h9", reader.ended)) if not ok)
+        warnings.warn(f"{path}: ends without its {missing} record{'s' if ' and ' in missing else ''} (cut short?); the records read are used",
+                      InputWarning, stacklevel=2)
     return reader.sessions
+
+
+def _no_repeated_ranges(path, sessions):
+    """A range of a station at the same epoch as one of another session (a pass written twice) is refused."""
+    seen = {}
+    for s in sessions:
+        for r in s.ranges:
+            key = (s.station_id, int(math.floor(float(r.epoch.mjd("UTC")))), round(float(r.epoch.seconds_of_day("UTC")), 6))
+            if key in seen:
+                raise IlrsFormatError(f"{path}:{r.line}: range of station {s.station_id} at {r.epoch.iso('UTC', 6)} "
+                                      f"repeats the range of line {seen[key]}")
+            seen[key] = r.line

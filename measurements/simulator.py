@@ -10,12 +10,12 @@ and satellite in a fixed order.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from models.constants import C_LIGHT
+from models.schema import NUMBER, JobError, Key, check_table
 
 from .container import FLAG_OUTLIER, FLAG_SLIP, Measurements, MeasurementError
 from .gps import GPSConstellation, almanac_constellation, read_sp3
@@ -40,60 +40,66 @@ DEFAULTS = {
 }
 
 
-def _merge(base, user, where="tracking"):
+def _merge(base, user):
+    """``base`` with ``user``'s values laid over it, table by table (the keys checked before)."""
     out = copy.deepcopy(base)
     for k, v in (user or {}).items():
-        if k not in base:
-            raise MeasurementError(f"unknown key '{where}.{k}'; allowed: {', '.join(base)}")
-        if isinstance(base[k], dict):
-            if not isinstance(v, dict):
-                raise MeasurementError(f"'{where}.{k}' must be a table")
-            out[k] = _merge(base[k], v, f"{where}.{k}")
-        else:
-            out[k] = v
+        out[k] = _merge(base[k], v) if isinstance(base[k], dict) else v
     return out
 
 
-_POSITIVE = {"gps_nav": ("rate", "sigma_position", "sigma_velocity", "correlation_s"),
-             "gps": ("rate", "sigma_code", "sigma_phase", "channels", "error_correlation_s"),
-             "slr": ("sigma", "normal_point"), "isl": ("rate", "sigma_range", "sigma_range_rate", "sigma_owd",
-                                                      "count_interval")}
-_NON_NEGATIVE = {"gps": ("clock_initial", "clock_random_walk", "ambiguity_range", "outlier_min", "outlier_max",
-                         "phase_outlier_min", "phase_outlier_max", "orbit_error_m", "clock_error_ns"),
-                 "gps_nav": ("correlated_sigma",), "slr": ("bias_sigma",)}
-_FRACTIONS = {"gps": ("slip_probability", "outlier_fraction_code", "outlier_fraction_phase"),
-              "slr": ("pass_fraction",)}
+def _n(**kw):
+    return Key(NUMBER, **kw)
 
 
-def _number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+_RATE = dict(above=0.0, maximum=86400.0, unit="s")
+#: the [tracking] table: every key's type and physical range (sigmas in metres or m/s, rates and
+#: correlation times in seconds, fractions within [0, 1], masks in degrees)
+TRACKING_KEYS = {
+    "seed": Key(int, minimum=0, doc="the noise seed (a study's job key; the simulator takes it as an argument)"),
+    "span": Key(list, items=NUMBER, length=2, minimum=0.0, unit="s"),
+    "gaps": Key(list),
+    "gps_nav": Key(dict, table={
+        "enabled": Key(bool), "rate": _n(**_RATE), "sigma_position": _n(above=0.0, maximum=1e4, unit="m"),
+        "velocity": Key(bool), "sigma_velocity": _n(above=0.0, maximum=100.0, unit="m/s"),
+        "correlated_sigma": _n(minimum=0.0, maximum=1e4, unit="m"), "correlation_s": _n(above=0.0, maximum=1e7, unit="s")}),
+    "gps": Key(dict, table={
+        "enabled": Key(bool), "rate": _n(**_RATE), "sigma_code": _n(above=0.0, maximum=100.0, unit="m"),
+        "sigma_phase": _n(above=0.0, maximum=1.0, unit="m"), "elevation_mask_deg": _n(minimum=-90.0, maximum=90.0),
+        "channels": Key(int, minimum=1, maximum=100), "clock_initial": _n(minimum=0.0, maximum=1e6, unit="m"),
+        "clock_random_walk": _n(minimum=0.0, maximum=1e4, unit="m/sqrt(s)"),
+        "slip_probability": _n(minimum=0.0, maximum=1.0), "ambiguity_range": _n(minimum=0.0, maximum=1e7, unit="m"),
+        "antenna_rtn": Key(list, items=NUMBER, length=3, minimum=-10.0, maximum=10.0, unit="m"), "sp3": Key(str),
+        "outlier_fraction_code": _n(minimum=0.0, maximum=1.0), "outlier_fraction_phase": _n(minimum=0.0, maximum=1.0),
+        "outlier_min": _n(minimum=0.0, maximum=1e6, unit="m"), "outlier_max": _n(minimum=0.0, maximum=1e6, unit="m"),
+        "phase_outlier_min": _n(minimum=0.0, maximum=1e3, unit="m"),
+        "phase_outlier_max": _n(minimum=0.0, maximum=1e3, unit="m"),
+        "orbit_error_m": _n(minimum=0.0, maximum=1e4, unit="m"), "clock_error_ns": _n(minimum=0.0, maximum=1e6, unit="ns"),
+        "error_correlation_s": _n(above=0.0, maximum=1e7, unit="s")}),
+    "slr": Key(dict, table={
+        "enabled": Key(bool), "stations": Key((str, list)), "sigma": _n(above=0.0, maximum=100.0, unit="m"),
+        "elevation_mask_deg": _n(minimum=-90.0, maximum=90.0), "normal_point": _n(above=0.0, maximum=3600.0, unit="s"),
+        "bias_sigma": _n(minimum=0.0, maximum=100.0, unit="m"), "pass_fraction": _n(minimum=0.0, maximum=1.0),
+        "troposphere": Key(bool)}),
+    "isl": Key(dict, table={
+        "enabled": Key(bool), "pairs": Key(list), "kinds": Key(list, items=str, unique=True,
+                                                           choices=("kband_range", "isl_range_rate", "isl_range",
+                                                                    "owd_range_rate")),
+        "rate": _n(**_RATE), "sigma_range": _n(above=0.0, maximum=100.0, unit="m"),
+        "sigma_range_rate": _n(above=0.0, maximum=10.0, unit="m/s"), "sigma_owd": _n(above=0.0, maximum=10.0, unit="m/s"),
+        "count_interval": _n(above=0.0, maximum=3600.0, unit="s")}),
+}
 
 
 def tracking_config(user: dict | None) -> dict:
-    """Defaults overlaid with the user's table; unknown keys, and numbers that cannot be right (a rate or
-    sigma that is not positive, a fraction outside [0, 1], an elevation mask outside [-90, 90] deg),
-    are errors naming the key."""
-    cfg = _merge(DEFAULTS, user)
-    for table, keys in _POSITIVE.items():
-        for k in keys:
-            v = cfg[table][k]
-            if not (_number(v) and v > 0):
-                raise MeasurementError(f"'tracking.{table}.{k}' must be a positive number, got {v!r}")
-    for table, keys in _NON_NEGATIVE.items():
-        for k in keys:
-            v = cfg[table][k]
-            if not (_number(v) and v >= 0):
-                raise MeasurementError(f"'tracking.{table}.{k}' must be a number >= 0, got {v!r}")
-    for table, keys in _FRACTIONS.items():
-        for k in keys:
-            v = cfg[table][k]
-            if not (_number(v) and 0 <= v <= 1):
-                raise MeasurementError(f"'tracking.{table}.{k}' must be within [0, 1], got {v!r}")
-    for table in ("gps", "slr"):
-        v = cfg[table]["elevation_mask_deg"]
-        if not (_number(v) and -90 <= v <= 90):
-            raise MeasurementError(f"'tracking.{table}.elevation_mask_deg' must be within [-90, 90], got {v!r}")
-    return cfg
+    """Defaults overlaid with the user's table, checked against :data:`TRACKING_KEYS`: unknown keys,
+    and numbers that cannot be right (a rate or sigma that is not positive, a fraction outside [0, 1],
+    an elevation mask outside [-90, 90] deg), are errors naming the key."""
+    try:
+        check_table(dict(user or {}), TRACKING_KEYS, "tracking", "tracking")
+    except JobError as exc:
+        raise MeasurementError(str(exc).removeprefix("tracking: ")) from None
+    return _merge(DEFAULTS, {k: v for k, v in (user or {}).items() if k != "seed"})
 
 
 @dataclass

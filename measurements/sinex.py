@@ -18,7 +18,10 @@ from models.time import Epoch
 
 from .ilrs_base import IlrsFormatError, number, read_lines
 
-__all__ = ["Stations", "SinexSolution", "read_sinex"]
+__all__ = ["Stations", "SinexSolution", "read_sinex", "MAX_STATION_SPEED"]
+
+#: the fastest a station moves (plate motion and post-seismic drift are centimetres to decimetres a year)
+MAX_STATION_SPEED = 1.0
 
 
 def _sinex_epoch(tok, path, lineno):
@@ -65,6 +68,7 @@ class Stations:
     solutions: dict = field(default_factory=dict)          # code -> [SinexSolution]
     eccentricities: dict = field(default_factory=dict)     # code -> [(start, end, (up, north, east))]
     files: list = field(default_factory=list)
+    eccentricity_files: list = field(default_factory=list)    # the files with a SITE/ECCENTRICITY block
 
     def solution_at(self, code, epoch: Epoch) -> SinexSolution:
         code = str(code)
@@ -79,11 +83,16 @@ class Stations:
         return valid[-1]
 
     def eccentricity_at(self, code, epoch: Epoch):
-        """(up, north, east) [m] valid at the epoch, or zeros when the files give none."""
+        """(up, north, east) [m] valid at the epoch; zeros when no eccentricity file was read (the
+        coordinates are then the optical reference point's).  A station the eccentricity files do
+        not cover at the epoch is refused: an eccentricity is metres, never zero by default."""
         for start, end, une in self.eccentricities.get(str(code), []):
             if (start is None or not epoch < start) and (end is None or not end < epoch):
                 return np.array(une)
-        return np.zeros(3)
+        if not self.eccentricity_files:
+            return np.zeros(3)
+        when = "" if str(code) not in self.eccentricities else f" valid at {epoch.iso('UTC', 0)}"
+        raise IlrsFormatError(f"station {code}: no eccentricity{when} in {', '.join(self.eccentricity_files)}")
 
     def position_at(self, code, epoch: Epoch, eccentricity: bool = True) -> np.ndarray:
         """ITRF position [m] of the station's reference point moved by its velocity to the epoch, plus its
@@ -149,7 +158,10 @@ def _estimate(estimates, tok, path, lineno):
     if (kind.startswith("STA") and unit != "m") or (kind.startswith("VEL") and unit != "m/y"):
         raise IlrsFormatError(f"{path}:{lineno}: {kind} in unit {unit!r} (expected m or m/y)")
     e = estimates.setdefault((code, pt, soln), {"ref": _sinex_epoch(tok[5], path, lineno)})
-    e[kind] = (value, sigma)
+    if kind in e:
+        raise IlrsFormatError(f"{path}:{lineno}: {kind} of station {code} solution {soln} repeats the estimate of "
+                              f"line {e[kind][2]}")
+    e[kind] = (value, sigma, lineno)
 
 
 def _eccentricity(st, line, path, lineno):
@@ -183,6 +195,10 @@ def _solutions(st, estimates, path):
         if all(k in e for k in ("VELX", "VELY", "VELZ")):
             sol.v = np.array([e[k][0] for k in ("VELX", "VELY", "VELZ")])
             sol.sigma_v = np.array([e[k][1] for k in ("VELX", "VELY", "VELZ")])
+            if np.linalg.norm(sol.v) > MAX_STATION_SPEED:
+                raise IlrsFormatError(f"{path}:{e['VELX'][2]}: station {code} solution {soln}: velocity "
+                                      f"|v| = {np.linalg.norm(sol.v):.3g} m/y is not a station's motion (at most "
+                                      f"{MAX_STATION_SPEED:g} m/y; SINEX velocities are in m/y)")
         sol.ref_epoch = e["ref"]
 
 
@@ -225,6 +241,8 @@ def read_sinex(path, into: Stations | None = None) -> Stations:
             _estimate(estimates, tok, path, lineno)
         elif block == "SITE/ECCENTRICITY":
             _eccentricity(st, line, path, lineno)
+            if path.name not in st.eccentricity_files:
+                st.eccentricity_files.append(path.name)
     if block is not None:
         raise IlrsFormatError(f"{path}:{block_line}: block {block} is never closed")
     _solutions(st, estimates, path)

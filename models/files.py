@@ -20,12 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DATA_DIR", "toolkit_version", "creation_date", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
+__all__ = ["DATA_DIR", "InputWarning", "toolkit_version", "creation_date", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
            "UnsafeName", "WriteError", "atomic_write", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 _SERIAL = itertools.count(1)
+
+
+class InputWarning(UserWarning):
+    """An input that is accepted but not as it should be (a file without its end record): the command
+    line prints it as one line, ``od COMMAND: warning: ...``."""
 
 
 class UnsafeName(ValueError):

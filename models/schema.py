@@ -52,7 +52,8 @@ class Key:
     ``maximum`` are inclusive bounds, ``above`` / ``below`` exclusive ones; ``choices``: the allowed
     values; a list's ``items`` type (each item checked against the same bounds) and ``length``;
     ``table``: the schema of a sub-table; ``each``: the schema of every table of a list of tables;
-    ``unit``: named in the messages; ``hint``: added to a range refusal (the likely mistake)."""
+    ``norm``: (least, largest) Euclidean length of a list of numbers (a position, a velocity), in
+    ``unit``; ``unit``: named in the messages; ``hint``: added to a range refusal (the likely mistake)."""
     type: object
     required: bool = False
     minimum: float | None = None
@@ -65,6 +66,7 @@ class Key:
     min_length: int | None = None
     infinite: bool = False
     unique: bool = False
+    norm: tuple | None = None
     table: dict | None = None
     each: dict | None = None
     unit: str = ""
@@ -124,6 +126,13 @@ class Key:
                            hint=self.hint)
             for k, item in enumerate(v):
                 item_key.check(item, f"{where}[{k}]", path)
+        if self.norm is not None and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            length = math.sqrt(sum(float(x) ** 2 for x in v))
+            lo, hi = self.norm
+            if not lo <= length <= hi:
+                u = f" {self.unit}" if self.unit else ""
+                raise JobError(f"{path}: '{where}' must have a length from {_fmt(float(lo))} to {_fmt(float(hi))}{u}, "
+                               f"got {length:.6g}{u}" + (f" ({self.hint})" if self.hint else ""))
         if self.unique and len(set(map(repr, v))) != len(v):
             raise JobError(f"{path}: '{where}' lists a value twice: {v!r}")
 

@@ -9,6 +9,8 @@ an interrupt says what was kept, exit 130.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import warnings
 import sys
 
 import numpy as np
@@ -49,6 +51,23 @@ def _one_line(exc) -> str:
     return text
 
 
+@contextlib.contextmanager
+def _input_warnings(command):
+    """Input warnings (an input accepted, but not as it should be) as one line each on stderr, each once."""
+    from models.files import InputWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", InputWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, InputWarning):
+                print(f"od {command}: warning: {message}", file=sys.stderr)
+            else:
+                shown(message, category, filename, lineno, file, line)
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     table = studies()
     args = build_parser(table).parse_args(argv)
@@ -58,7 +77,8 @@ def main(argv=None) -> int:
     from od.apps.study import JobError, TaskError
     from od.apps.study.study import run_command
     try:
-        return run_command(table[args.command], args)
+        with _input_warnings(args.command):
+            return run_command(table[args.command], args)
     except KeyboardInterrupt:
         if args.debug:
             raise

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg
 
 from .normal import solve_normal
-from .solution import Solution
+from .solution import MAX_WEIGHTED_RMS, Solution, residual_verdict
 
 __all__ = ["ArcNormals", "solve_arcwise", "DampedArcwiseLeastSquares", "STEP_FRACTIONS"]
 
@@ -185,14 +185,17 @@ class DampedArcwiseLeastSquares:
             if current <= 1.05 * pb.noise or settled:
                 break
         convergence = "noise" if current <= 2.0 * pb.noise else "floor" if settled else ""
-        return self._solution(g, g0, loc, cov, res, first, log, convergence, stalled, time.perf_counter() - t_start)
+        verdict = residual_verdict(current / pb.sigma, MAX_WEIGHTED_RMS, "the RMS settled") if convergence else ""
+        if verdict:                  # a floor far above the weights' sigma: the model does not fit these data
+            convergence = ""
+        return self._solution(verdict, g, g0, loc, cov, res, first, log, convergence, stalled, time.perf_counter() - t_start)
 
-    def _solution(self, g, g0, loc, cov, res, first, log, convergence, stalled, seconds):
+    def _solution(self, verdict, g, g0, loc, cov, res, first, log, convergence, stalled, seconds):
         pb = self.problem
         rows = np.concatenate(res.rows) if res.rows else np.arange(res.nobs)
         post = np.concatenate(res.residuals)
         pre = np.concatenate(first.residuals)
-        message = "" if convergence else (
+        message = "" if convergence else verdict or (
             "stalled: no fraction of the last update lowers the cost, so the model cannot fit the data further "
             "from there" if stalled else "not converged within the iterations (the residual RMS is above twice "
                                           "the noise)")

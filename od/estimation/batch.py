@@ -26,7 +26,7 @@ from models.propagation import PropagationError
 
 from .normal import Unobservable, solve_normal
 from .problem import Problem
-from .solution import Solution
+from .solution import MAX_WEIGHTED_RMS, Solution, residual_verdict
 
 __all__ = ["BatchLeastSquares", "SequentialLeastSquares", "Unobservable"]
 
@@ -62,9 +62,6 @@ EDIT_SETTLED = 1e-3
 RMS_SETTLED = 0.01
 #: editing passes (iterations that recompute the edited set) before the set is frozen
 EDIT_PASSES = 2
-#: a settled fit whose kept residuals are more than this many times their sigmas (RMS) has not
-#: converged to an answer: the model, the a-priori or the data weights do not fit the data
-MAX_WEIGHTED_RMS = 10.0
 
 
 class BatchLeastSquares:
@@ -202,11 +199,9 @@ class BatchLeastSquares:
         message = "" if converged else (
             f"not converged after {self.max_iter} iterations (last position correction "
             f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")
-        if converged and self.max_weighted_rms is not None and log[-1]["weighted_rms"] > self.max_weighted_rms:
-            converged = False
-            message = (f"the iteration settled, but the residuals are {log[-1]['weighted_rms']:.3g} "
-                       f"times their sigmas (more than {self.max_weighted_rms:g}): the model, the a-priori sigmas or "
-                       "the data weights do not fit these data")
+        verdict = residual_verdict(log[-1]["weighted_rms"], self.max_weighted_rms) if converged else ""
+        if verdict:
+            converged, message = False, verdict
         return self._solution(x, edited, prefit, log, converged, message, w_all, N_last)
 
     def _local_groups(self, a, e):

@@ -36,7 +36,7 @@ from models.propagation import Propagator
 
 from .ekf import ExtendedKalmanFilter, FilterDiverged
 from .problem import Problem
-from .solution import Solution
+from .solution import MAX_WEIGHTED_RMS, Solution, residual_verdict
 
 __all__ = ["IteratedFilterSmoother", "RESTART_FLOOR"]
 
@@ -45,9 +45,13 @@ RESTART_FLOOR = np.array([0.05, 0.05, 0.05, 5e-5, 5e-5, 5e-5])
 
 
 class IteratedFilterSmoother:
-    """See the module docstring; ``q_acc``: the filter's white-noise acceleration [m/s^2/sqrt(s)]."""
+    """See the module docstring; ``q_acc``: the filter's white-noise acceleration [m/s^2/sqrt(s)];
+    ``max_weighted_rms``: settled passes whose smoothed residuals are more than this many times their
+    sigmas (RMS) are not converged (None: not judged)."""
 
-    def __init__(self, problem: Problem, max_passes: int = 15, tolerance: float = 0.01, q_acc: float = 3e-10):
+    def __init__(self, problem: Problem, max_passes: int = 15, tolerance: float = 0.01, q_acc: float = 3e-10,
+                 max_weighted_rms: float | None = MAX_WEIGHTED_RMS):
+        self.max_weighted_rms = max_weighted_rms
         if max_passes < 1:
             raise ValueError(f"max_passes must be at least 1, got {max_passes}")
         self.problem = problem
@@ -106,8 +110,13 @@ class IteratedFilterSmoother:
                                        iterations=list(passes))
             x = x_new
             if not hold and moved < self.tol:
-                # converged passes; ``converged`` stays the filter's health
-                return dataclasses.replace(last, termination=f"the epoch position moved {moved:.3g} m in the last pass")
+                # converged passes; ``converged`` stays the filter's health, and the smoothed residuals
+                # must be near their sigmas
+                done = dataclasses.replace(last, termination=f"the epoch position moved {moved:.3g} m in the last pass")
+                z = np.asarray(sol.postfit)[keep] / np.asarray(sol.row_sigma)[keep]
+                verdict = residual_verdict(float(np.sqrt(np.mean(z ** 2))) if z.size else np.nan, self.max_weighted_rms,
+                                           "the passes settled") if done.converged else ""
+                return dataclasses.replace(done, converged=False, message=verdict) if verdict else done
             if hold and sol.converged:
                 smoothed = np.sqrt(np.clip(np.diag(last.covariance)[:6], 0.0, None))
                 sigma = np.minimum(np.maximum(10.0 * smoothed, RESTART_FLOOR), sigma0)

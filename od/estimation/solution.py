@@ -44,12 +44,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Solution", "NIS_BAND", "MAX_EDITED_FRACTION"]
+__all__ = ["Solution", "NIS_BAND", "MAX_EDITED_FRACTION", "MAX_WEIGHTED_RMS", "residual_verdict"]
 
 #: band of the median NIS per row inside which a filter counts as consistent
 NIS_BAND = (0.2, 5.0)
 #: a filter that edits more than this fraction of the rows has not converged
 MAX_EDITED_FRACTION = 0.2
+#: a settled fit whose kept residuals are more than this many times their sigmas (RMS) has not
+#: converged to an answer: the model, the a-priori or the data weights do not fit the data
+MAX_WEIGHTED_RMS = 10.0
+
+
+def residual_verdict(weighted_rms: float, limit: float | None = MAX_WEIGHTED_RMS, what: str = "the iteration settled") -> str:
+    """Why a settled fit is not converged, or "": its kept residuals' RMS in units of their sigmas is
+    above ``limit`` (None: not judged), or not a number.
+
+    >>> residual_verdict(1.1)
+    ''
+    >>> residual_verdict(171.0)[:40]
+    'the iteration settled, but the residuals'
+    """
+    if limit is None:
+        return ""
+    if not np.isfinite(weighted_rms):
+        return f"{what}, but the residuals are not finite ({weighted_rms})"
+    if weighted_rms > limit:
+        return (f"{what}, but the residuals are {weighted_rms:.3g} times their sigmas (more than {limit:g}): the "
+                "model, the a-priori sigmas or the data weights do not fit these data")
+    return ""
 
 
 @dataclass(kw_only=True, frozen=True)

@@ -25,6 +25,8 @@ from models.parameters import ParameterSpec
 from models.time import Epoch
 
 from ..study.folder import settings_digest
+from measurements.simulator import TRACKING_KEYS
+
 from ..study.forces import FORCE_KEYS, PARAMETER_KEYS, SATELLITE_KEYS, SatelliteSpec, parameter_spec, satellite_spec
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_tables, checked_name, read_toml
 
@@ -112,7 +114,7 @@ SCHEMA = {
                         "min_significance": Key(NUMBER, above=0.0), "min_chi2_drop": Key(NUMBER, above=0.0),
                         "degree": Key(int, minimum=2, maximum=360), "radial_sigma": Key(NUMBER, above=0.0, unit="m/s")}),
     "satellite": Table({k: v for k, v in SATELLITE_KEYS.items() if k != "burns"}, required=True),
-    "tracking": Table(None),
+    "tracking": Table(TRACKING_KEYS),
 }
 
 

@@ -18,7 +18,7 @@ from models.forces import Drag, EmpiricalAcceleration
 from models.frames import to_rtn
 
 from od.estimation import BatchLeastSquares, ExtendedKalmanFilter, FilterDiverged, Problem, Unobservable
-from od.estimation.batch import MAX_WEIGHTED_RMS
+from od.estimation.solution import MAX_WEIGHTED_RMS
 
 from ..study.progress import iteration_line
 from .fitting import GPS_KINDS, bootstrap_state, estimation_burns, estimation_model, intervals_around, weighted

@@ -15,6 +15,7 @@ import numpy as np
 from models.files import DATA_DIR
 from models.time import Epoch
 
+from ..study.forces import POSITION, VELOCITY, check_area_to_mass
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_table, checked_name, load_tables
 from .simulation import Physical
 
@@ -25,8 +26,7 @@ SCHEMA = {
     "study": Table({"name": Key(str), "orbits": Key(NUMBER, above=0.0, maximum=1e4),
                     "figure_orbits": Key(NUMBER, above=0.0, maximum=1e4),
                     "revolutions_six_months": Key(NUMBER, above=0.0, maximum=1e5), "output_dir": Key(str)}),
-    "orbit": Table({"r": Key(list, required=True, items=NUMBER, length=3, unit="m"),
-                    "v": Key(list, required=True, items=NUMBER, length=3, minimum=-2e4, maximum=2e4, unit="m/s"),
+    "orbit": Table({"r": replace(POSITION, required=True), "v": replace(VELOCITY, required=True),
                     "gravity": Key(str), "degree": Key(int, minimum=0, maximum=30),
                     "gm": Key(NUMBER, above=3.9e14, below=4.1e14, unit="m^3/s^2"),
                     "radius": Key(NUMBER, above=6.3e6, below=6.4e6, unit="m"),
@@ -242,6 +242,7 @@ def load_dragfree_job(path=None, overrides: dict | None = None) -> DragFreeJob:
     if len(set(masses)) != len(masses):
         raise JobError(f"{p}: 'fuel.mass' lists a mass twice: {masses!r}")
     for m in masses:
+        check_area_to_mass(phys.area, m, "'satellite.area' / 'fuel.mass'", p)
         if m < phys.mass:
             raise JobError(f"{p}: 'fuel.mass' {m:g} kg is below the dry mass satellite.dry_mass = {phys.mass:g} kg")
     activities = _activities(raw, p, levels, phys)

@@ -78,6 +78,20 @@ def numerical_state(model, sgp, epoch, shift, x, iterations=10, tol_m=1.0):
     return x
 
 
+#: how far the a-priori's own epoch may lie from the fit epoch [days]: a CPF or a state is propagated
+#: numerically across it; a TLE is run by SGP4 (its along-track error then searched, with
+#: ``apriori.phase_search_s``), good for an a-priori over months
+APRIORI_MAX_DAYS = {"cpf": 10.0, "state": 10.0, "tle": 366.0}
+
+
+def _near_epoch(job, kind, what, when, epoch):
+    days, limit = abs(when - epoch) / 86400.0, APRIORI_MAX_DAYS[kind]
+    if days > limit:
+        raise JobError(f"{job.path}: the a-priori ({what}, {when.iso('UTC', 0)}) is {days:.1f} days from the fit "
+                       f"epoch {epoch.iso('UTC', 0)}; at most {limit:g} days for a {kind} (is it the satellite's "
+                       "prediction for these data?)")
+
+
 def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
     """The a-priori GCRF state at the fit epoch: from the CPF (its middle, velocity from its
     interpolant, turned into the GCRF and propagated to the epoch), from the TLE (SGP4 at the fit
@@ -107,12 +121,17 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
                 info["phase_search"] = {"shift_s": shift, "median_residual_m": at_best,
                                         "median_residual_unshifted_m": at_zero}
         sgp = SGP4(tles[-1])
+        _near_epoch(job, "tle", "the TLE's epoch", tles[-1].epoch, epoch)
         r, v = sgp.gcrf(epoch + shift)
         x = np.concatenate([r[0, 0], v[0, 0]])
         return numerical_state(model, sgp, epoch, shift, x)
     else:
         x = job.apriori["state"]
         t_s = job.apriori["state_epoch"] - epoch
+    if "cpf" in job.apriori:
+        _near_epoch(job, "cpf", "the CPF's middle", epoch + t_s, epoch)
+    else:
+        _near_epoch(job, "state", "'apriori.state_epoch'", epoch + t_s, epoch)
     if abs(t_s) < 1e-6:
         return x
     traj = Propagator(model, method="dop853").propagate(x, 0.0, t_start=t_s)

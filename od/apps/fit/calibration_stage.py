@@ -177,7 +177,7 @@ def calibration_stage(job, ctx) -> dict:
     folder = ctx.path
     ctx.progress.say(f"od fit {job.name}: calibrating {len(job.burns)} burns")
     t0 = time.perf_counter()
-    tracking = read_tracking(job.files, read_stations(job))
+    tracking = read_tracking(job.files, read_stations(job), job.sat["name"])
     out = calibrate(job, tracking, ctx.runner, ctx.progress)
     if job.detection is not None:
         ctx.progress.say(f"od fit {job.name}: maneuver detection over the whole span, without the plan")

@@ -9,7 +9,7 @@ import time
 
 from models.time import Epoch
 from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
-from od.estimation.batch import MAX_WEIGHTED_RMS
+from od.estimation.solution import MAX_WEIGHTED_RMS
 
 from ..study.progress import iteration_line
 from ..study.schema import JobError
@@ -18,6 +18,10 @@ from .model import force_model, modifiers
 from .readers import measurements_of, read_stations, read_tracking, station_objects
 
 __all__ = ["fit", "solve"]
+
+
+#: how long before the first fitted range the fit epoch may be (an orbit without data before it)
+MAX_LEAD_DAYS = 2.0
 
 
 def solve(problem, job, when_diverged: str, say=None, judge=True):
@@ -30,7 +34,8 @@ def solve(problem, job, when_diverged: str, say=None, judge=True):
                                  progress=iteration_line(say, job.name),
                                  max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()
     try:
-        return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise).solve()
+        return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise,
+                                      max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()
     except FilterDiverged as exc:
         raise RuntimeError(f"{exc}; {when_diverged}") from None
 
@@ -41,7 +46,7 @@ def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclud
     ``solve_it=False``: the problem at the a-priori state, unsolved (solution None); ``exclude``: ranges
     (a mask over the tracking) left out, to be predicted instead; ``say``: progress lines; ``judge``:
     see :func:`solve`."""
-    tr = tracking or read_tracking(job.files, read_stations(job))
+    tr = tracking or read_tracking(job.files, read_stations(job), job.sat["name"])
     stations = tr.stations
     use = tr.between(job.fit_from, job.fit_until)
     if exclude is not None:
@@ -56,6 +61,9 @@ def fit(job, tracking=None, forces=None, corrections=None, solve_it=True, exclud
     if first < epoch:
         raise JobError(f"{job.path}: 'fit.epoch' {epoch.iso('UTC', 0)} is after the first range "
                        f"({first.iso('UTC', 0)})")
+    if (first - epoch) / 86400.0 > MAX_LEAD_DAYS:
+        raise JobError(f"{job.path}: 'fit.epoch' {epoch.iso('UTC', 0)} is {(first - epoch) / 86400.0:.1f} days before "
+                       f"the first range ({first.iso('UTC', 0)}); at most {MAX_LEAD_DAYS:g} days")
     meas = measurements_of(tr, epoch, job.sigma_m, job.sat["name"], use)
     last = tr.epoch_at(tr.seconds[use].max())
     for b in job.burns:

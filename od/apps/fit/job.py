@@ -17,7 +17,7 @@ import numpy as np
 from models.files import DATA_DIR
 from models.time import Epoch
 
-from ..study.forces import FORCE_KEYS
+from ..study.forces import FORCE_KEYS, check_orbit, check_area_to_mass
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
 
 __all__ = ["DEFAULT_FIT", "SCHEMA", "FitJob", "load_fit_job", "FORCE_DEFAULTS"]
@@ -180,6 +180,7 @@ def _apriori(p, ap) -> dict:
         if "state_epoch" not in ap:
             raise JobError(f"{p}: 'apriori.state' needs 'apriori.state_epoch'")
         apr["state"] = np.array(ap["state"], float)
+        check_orbit(apr["state"][:3], apr["state"][3:], "apriori.state", p)
         apr["state_epoch"] = _epoch(p, "apriori.state_epoch", ap["state_epoch"])
     return apr
 
@@ -227,6 +228,7 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
     p = Path(path) if path is not None else DEFAULT_FIT
     raw = load_tables(p, SCHEMA, overrides)
     ft, tr, stn, sat = raw["fit"], raw["tracking"], raw["stations"], raw["satellite"]
+    check_area_to_mass(float(sat["area"]), float(sat["mass"]), "'satellite.area' / 'satellite.mass'", p)
     ms = raw.get("measurement", {})
     validate = None
     if "validate" in ft:

@@ -48,10 +48,33 @@ class Tracking:
         return self.reference + float(seconds)
 
 
-def read_tracking(files, stations) -> Tracking:
+#: the CRD h4 range type of two-way ranges, the only kind the fit models
+TWO_WAY = 2
+RANGE_TYPES = {0: "no ranges (transmit times only)", 1: "one-way ranges", 2: "two-way ranges",
+               3: "receive times only", 4: "mixed one- and two-way ranges"}
+
+
+def _target_key(name: str) -> str:
+    return "".join(ch for ch in str(name).lower() if ch.isalnum())
+
+
+def _check_session(f, s, target):
+    """A CRD session the fit can use: two-way ranges (h4 range type 2) of the job's satellite (h3)."""
+    if s.range_type != TWO_WAY:
+        raise IlrsFormatError(f"{f}:{s.line}: h4 range type {s.range_type} "
+                              f"({RANGE_TYPES.get(s.range_type, 'not a CRD range type')}): only two-way ranges (2) "
+                              "are fitted")
+    if target is not None and _target_key(s.target_name) != _target_key(target):
+        raise IlrsFormatError(f"{f}:{s.line}: the session's target (h3) is {s.target_name!r}, ILRS id {s.ilrs_id}, "
+                              f"but the job's satellite is {target!r} ('satellite.name')")
+
+
+def read_tracking(files, stations, target=None) -> Tracking:
     """Two-way laser ranges from ILRS CRD files and from the toolkit's own CSV, Parquet or CCSDS TDM
     measurement files (kind ``slr_range``: half the round trip, tagged at reception; their passes
-    carry no meteorological records, so the troposphere falls back to the standard atmosphere)."""
+    carry no meteorological records, so the troposphere falls back to the standard atmosphere).
+    ``target``: the job's satellite; a CRD session of another target (h3) is refused, as is one whose
+    h4 range type is not two-way."""
     sessions, epochs, tof, sta, passes = [], [], [], [], []
     own = []
     for f in files:
@@ -60,6 +83,7 @@ def read_tracking(files, stations) -> Tracking:
             own.append(f)
             continue
         for s in read_crd(f, stations=stations.solutions.keys()):
+            _check_session(f, s, target)
             k = len(sessions)
             sessions.append(s)
             for r in s.ranges:

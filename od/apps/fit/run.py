@@ -61,7 +61,7 @@ def _validation(job, problem, sol, ctx, traj) -> dict:
     """The ranges of ``fit.validate`` predicted from the fitted orbit (the held-out part of the arc when
     it is one of the fitted files and ``fit.fit_until`` is set)."""
     validate = job.validate
-    vt = read_tracking([validate], ctx["tracking"].stations)
+    vt = read_tracking([validate], ctx["tracking"].stations, job.sat["name"])
     sel = None
     if job.fit_until is not None and Path(validate).resolve() in [Path(f).resolve() for f in job.files]:
         sel = vt.between(job.fit_until, None)
@@ -69,6 +69,19 @@ def _validation(job, problem, sol, ctx, traj) -> dict:
     return {"file": str(validate), "count": int(vres.size), "rms_m": float(np.sqrt(np.mean(vres ** 2))),
             "stations": residual_statistics(vres, np.asarray(vm.other), np.asarray(vm.arc),
                                             np.zeros(vres.size, bool))["stations"]}
+
+
+def _station_apart(m, res) -> str:
+    """The station with the largest residuals (all its ranges, edited ones too) against the others':
+    the words added to a fit's not-converged message, to point at coordinates or eccentricities."""
+    codes, r = np.asarray(m.other).astype(str), np.asarray(res, float)
+    rms = {c: float(np.sqrt(np.nanmean(r[codes == c] ** 2))) for c in np.unique(codes) if np.isfinite(r[codes == c]).any()}
+    if len(rms) < 2:
+        return ""
+    worst = max(rms, key=rms.get)
+    rest = [v for c, v in rms.items() if c != worst]
+    return (f"; the largest residuals are station {worst}'s, {rms[worst]:.3g} m RMS (the other stations "
+            f"{min(rest):.3g} to {max(rest):.3g} m)")
 
 
 def fit_stage(job, ctx) -> dict:
@@ -85,6 +98,8 @@ def fit_stage(job, ctx) -> dict:
     t_last = float(np.max(m.t)) + 600.0
     traj = Propagator(problem.model, method="dop853").propagate(x, t_last)
     out = _outline(job, problem, sol, fctx, stats)
+    if not sol.converged:
+        out["message"] += _station_apart(m, res)
     if "phase_search" in fctx["apriori"]:
         out["apriori_phase_search"] = dict(fctx["apriori"]["phase_search"])
     if job.estimator == "ekf":

@@ -9,6 +9,7 @@ with the key named; a field degree above the field file's maximum needs ``synthe
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ from models.propagation.multistep import check_corrector
 from models.propagation import Propagator
 from models.time import Epoch
 
+from ..study.forces import POSITION, VELOCITY, check_orbit
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables, number_list
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
@@ -60,8 +62,8 @@ SCHEMA = {
                        "omission_um_s": Key(NUMBER, minimum=0.0, maximum=1e7, unit="um/s"),
                        "kaula_factor": Key(NUMBER, minimum=0.0, maximum=1e3)}),
     "satellites": Table({"name": Key(str, required=True),
-                         "r": Key(list, required=True, items=NUMBER, length=3, unit="m"),
-                         "v": Key(list, required=True, items=NUMBER, length=3, minimum=-2e4, maximum=2e4, unit="m/s"),
+                         "r": dataclasses.replace(POSITION, required=True),
+                         "v": dataclasses.replace(VELOCITY, required=True),
                          "reference": Key(dict, required=True, table={
                              "a": Key(NUMBER, required=True, above=6.2e6, below=5e7, unit="m"),
                              "e": Key(NUMBER, minimum=0.0, below=0.5), "i_deg": Key(NUMBER, required=True, minimum=0.0,
@@ -247,8 +249,7 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
                        math.radians(rf.get("argp_deg", 0.0)), float(rf["mean_anomaly"]), float(rf.get("raan_rate", 0.0)),
                        float(rf.get("argp_rate", 0.0)), float(rf["mean_motion"]), 0.0])
         x0 = np.concatenate([number_list(s["r"], 3, f"{where}.r", p), number_list(s["v"], 3, f"{where}.v", p)])
-        if not 6.2e6 < np.linalg.norm(x0[:3]) < 5e7:
-            raise JobError(f"{p}: '{where}.r' must be a GCRF position in metres")
+        check_orbit(x0[:3], x0[3:], where, p)
         sat_list.append(GrmSatellite(checked_name(s["name"], f"{where}.name", p), x0, el))
     nm = raw["nominal"]
     orders = nm.get("resonant_orders", [16, 17, 33, 49, 82])

@@ -14,6 +14,8 @@ from models.files import DATA_DIR
 from models.propagation import Propagator
 from models.time import Epoch
 
+from measurements.simulator import TRACKING_KEYS
+
 from ..study.forces import FORCE_KEYS, FRAMES_KEYS, SATELLITE_KEYS, SatelliteSpec, build_force_model, satellite_spec
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
 
@@ -35,7 +37,7 @@ SCHEMA = {
     "frames": Table(FRAMES_KEYS),
     "force_model": Table(FORCE_KEYS),
     "integrator": Table(INTEGRATOR_KEYS),
-    "tracking": Table(None),                 # checked by measurements.simulator.tracking_config
+    "tracking": Table(TRACKING_KEYS),
     "satellites": Table(SATELLITE_KEYS, required=True, array=True, min_items=1),
 }
 #: at most this many ephemeris rows per satellite (a day at 10 s is 8,641)
@@ -80,13 +82,6 @@ def load_simulate_job(path=None, overrides=None) -> SimulateJob:
     if duration / step > MAX_ROWS:
         raise JobError(f"{p}: 'scenario.output_step' {step:g} s over {duration:g} s gives more than {MAX_ROWS:,} "
                        "ephemeris rows per satellite")
-    if "tracking" in raw:
-        from measurements.container import MeasurementError
-        from measurements.simulator import tracking_config
-        try:
-            tracking_config({k: v for k, v in raw["tracking"].items() if k != "seed"})
-        except MeasurementError as exc:
-            raise JobError(f"{p}: {exc}") from None
     sats = [satellite_spec(s, f"satellites[{k}]", p, duration) for k, s in enumerate(raw["satellites"])]
     names = [s.name for s in sats]
     if len(set(names)) != len(names):

@@ -11,6 +11,7 @@ handles ``model.component(Drag).cd``), never their names.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -28,7 +29,7 @@ from models.parameters import ParameterSpec
 
 from .schema import NUMBER, JobError, Key, check_table, checked_name
 
-__all__ = ["FORCE_KEYS", "FRAMES_KEYS", "SATELLITE_KEYS", "BURN_KEYS", "SatelliteSpec", "build_force_model",
+__all__ = ["POSITION", "VELOCITY", "check_orbit", "check_area_to_mass", "AREA_TO_MASS", "FORCE_KEYS", "FRAMES_KEYS", "SATELLITE_KEYS", "BURN_KEYS", "SatelliteSpec", "build_force_model",
            "satellite_spec", "parameter_spec", "initial_state", "job_burns"]
 
 ATMOSPHERES = ("none", "exponential", "harris-priester", "hp", "jacchia-roberts", "nrlmsise-00", "msis2.1",
@@ -72,9 +73,15 @@ KEPLER_KEYS = {"a": Key(NUMBER, minimum=6.4e6, maximum=2e9, unit="m", hint="a is
                "raan_deg": Key(NUMBER, minimum=-360.0, maximum=360.0),
                "argp_deg": Key(NUMBER, minimum=-360.0, maximum=360.0),
                "mean_anomaly_deg": Key(NUMBER, minimum=-360.0, maximum=360.0)}
-CARTESIAN_KEYS = {"r": Key(list, items=NUMBER, length=3, unit="m"), "v": Key(list, items=NUMBER, length=3, unit="m/s"),
-                  "r_km": Key(list, items=NUMBER, length=3, unit="km"),
-                  "v_km_s": Key(list, items=NUMBER, length=3, unit="km/s"), "frame": Key(str, choices=("GCRF", "gcrf"))}
+#: a GCRF position and velocity of an Earth orbit: their lengths bound (from the surface out to five
+#: times the Moon's distance; from a distant orbit's apogee speed to an Earth-escaping one)
+POSITION = Key(list, items=NUMBER, length=3, norm=(6.3e6, 2e9), unit="m", hint="a position in metres")
+VELOCITY = Key(list, items=NUMBER, length=3, norm=(100.0, 2e4), unit="m/s", hint="a velocity in m/s")
+CARTESIAN_KEYS = {"r": dataclasses.replace(POSITION, hint="r is in metres; r_km for km"),
+                  "v": dataclasses.replace(VELOCITY, hint="v is in m/s; v_km_s for km/s"),
+                  "r_km": Key(list, items=NUMBER, length=3, norm=(6.3e3, 2e6), unit="km", hint="r_km is in km"),
+                  "v_km_s": Key(list, items=NUMBER, length=3, norm=(0.1, 20.0), unit="km/s", hint="v_km_s is in km/s"),
+                  "frame": Key(str, choices=("GCRF", "gcrf"))}
 BURN_KEYS = {"start": Key(NUMBER, minimum=0.0, unit="s"), "end": Key(NUMBER, minimum=0.0, unit="s"),
              "duration": Key(NUMBER, above=0.0, unit="s"), "mode": Key(str, choices=("dv", "dv_along", "thrust")),
              "dv": Key(list, items=NUMBER, length=3, minimum=-1e4, maximum=1e4, unit="m/s"),
@@ -239,15 +246,43 @@ def initial_state(s: dict, where: str, path, gm: float = GM_EARTH) -> np.ndarray
         raise JobError(f"{path}: {where}.cartesian needs r (m) or r_km, and v (m/s) or v_km_s")
     r = np.array(c["r"] if "r" in c else np.array(c["r_km"]) * 1e3, float)
     v = np.array(c["v"] if "v" in c else np.array(c["v_km_s"]) * 1e3, float)
-    rn, vn = float(np.linalg.norm(r)), float(np.linalg.norm(v))
-    if rn < 6.3e6:
-        raise JobError(f"{path}: {where}.cartesian.r has |r| = {rn:.1f} m: inside the Earth (r is in metres; use "
-                       "r_km for km)")
-    if vn < 100:
-        raise JobError(f"{path}: {where}.cartesian.v has |v| = {vn:.3f} m/s: v is in m/s (use v_km_s)")
-    if not (rn <= 2e9 and vn <= 2e4):
-        raise JobError(f"{path}: {where}.cartesian: |r| = {rn:g} m or |v| = {vn:g} m/s is beyond an Earth orbit")
+    check_orbit(r, v, f"{where}.cartesian", path, gm)
     return np.concatenate([r, v])
+
+
+#: the area-to-mass ratios of satellites [m^2/kg]: from below the densest flown (LARES, 1.8e-4) to
+#: above a solar sail's
+AREA_TO_MASS = (1e-4, 50.0)
+
+
+def check_area_to_mass(area: float, mass: float, where: str, path):
+    """An area and a mass [m^2, kg] whose ratio a satellite can have; otherwise a JobError naming the
+    keys (``where``: "satellite.area / satellite.mass") and the likely unit mistake."""
+    if area <= 0.0:
+        return
+    ratio = area / mass
+    lo, hi = AREA_TO_MASS
+    if ratio < lo:
+        raise JobError(f"{path}: {where}: the area-to-mass ratio {ratio:.3g} m^2/kg is below any satellite's "
+                       f"(at least {lo:g}; LARES, the densest flown, has 1.8e-4): is the mass in grams, or the area "
+                       "in km^2?")
+    if ratio > hi:
+        raise JobError(f"{path}: {where}: the area-to-mass ratio {ratio:.3g} m^2/kg is above any satellite's (at most "
+                       f"{hi:g}): is the area in cm^2, or the mass in tonnes?")
+
+
+def check_orbit(r, v, where: str, path, gm: float = GM_EARTH):
+    """A GCRF state (m, m/s) that is an Earth orbit: bound, its perigee above the Earth's surface."""
+    rn, vn = float(np.linalg.norm(r)), float(np.linalg.norm(v))
+    energy = 0.5 * vn * vn - gm / rn
+    if energy >= 0.0:
+        raise JobError(f"{path}: '{where}': |v| = {vn:.6g} m/s at |r| = {rn:.6g} m escapes the Earth (not an orbit)")
+    a = -gm / (2.0 * energy)
+    h = np.linalg.norm(np.cross(r, v))
+    e = math.sqrt(max(0.0, 1.0 - h * h / (gm * a)))
+    if a * (1.0 - e) < 6.3e6:
+        raise JobError(f"{path}: '{where}': the orbit's perigee ({a * (1 - e) / 1e3:.1f} km from the centre) is inside "
+                       "the Earth (a velocity in m/s, a position in metres?)")
 
 
 def job_burns(s: dict, where: str, path, spacecraft: Spacecraft, duration: float | None = None) -> list:
@@ -278,6 +313,9 @@ def satellite_spec(s: dict, where: str, path, duration: float | None = None,
     check_table(s, SATELLITE_KEYS, where, path)
     name = checked_name(s["name"], f"{where}.name", path)
     x0 = initial_state(s, where, path)
+    for key in ("drag_area", "srp_area"):
+        if key in s:
+            check_area_to_mass(float(s[key]), float(s["mass"]), f"'{where}.{key}' / '{where}.mass'", path)
     spacecraft = Spacecraft(float(s["mass"]), s.get("drag_area", 1.0), s.get("srp_area"), name)
     cd = parameter_spec(s.get("cd"), f"{where}.cd", path, defaults[0], 0.0, 20.0)
     cr = parameter_spec(s.get("cr"), f"{where}.cr", path, defaults[1], 0.0, 10.0)

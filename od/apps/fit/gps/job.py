@@ -16,7 +16,7 @@ import numpy as np
 
 from models.files import DATA_DIR
 
-from ...study.forces import FORCE_KEYS
+from ...study.forces import FORCE_KEYS, check_area_to_mass
 from ...study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
 from ..job import existing_files
 
@@ -96,6 +96,7 @@ def load_gps_fit_job(path, overrides: dict | None = None) -> GpsFitJob:
     p = Path(path)
     raw = load_tables(p, SCHEMA, overrides)
     ft, gn, sat = raw["fit"], raw["gnss"], raw["satellite"]
+    check_area_to_mass(float(sat["area"]), float(sat["mass"]), "'satellite.area' / 'satellite.mass'", p)
     ref = raw.get("reference", {})
     antex = existing_files(p, "gnss.antex", [gn["antex"]])[0] if "antex" in gn else None
     corr = {k: bool(raw.get("corrections", {}).get(k, True)) for k in CORRECTIONS}
