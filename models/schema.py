@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["JobError", "NUMBER", "Key", "Table", "check_table", "check_tables"]
+__all__ = ["JobError", "NUMBER", "Key", "Table", "check_table", "check_tables", "optional"]
 
 NUMBER = (int, float)
 
@@ -141,15 +141,22 @@ class Key:
 class Table:
     """The schema of one table of a job: its keys, and whether the job must have it.  ``keys`` None:
     the study checks the table itself (a table of named sub-tables); ``array``: a list of tables
-    (``[[satellites]]``) each checked against ``keys``."""
+    (``[[satellites]]``) each checked against ``keys``; ``named``: a table of named sub-tables
+    (``[activity.high]``, ``[activity.low]``), each checked against ``keys``."""
     keys: dict | None = None
     required: bool = False
     array: bool = False
     min_items: int = 0
+    named: bool = False
 
 
 #: a job schema: table name -> Table
 Tables = dict
+
+
+def optional(keys: dict) -> dict:
+    """The same keys, none of them required (a table that overrides parts of another)."""
+    return {k: Key(**{**{f: getattr(v, f) for f in v.__dataclass_fields__}, "required": False}) for k, v in keys.items()}
 
 
 def check_table(table: dict, schema: dict, where: str, path):
@@ -179,7 +186,12 @@ def check_tables(raw: dict, schema: Tables, path) -> dict:
         else:
             if not isinstance(value, dict):
                 raise JobError(f"{path}: '{name}' must be a table ([{name}])")
-            if spec.keys is not None:
+            if spec.keys is not None and spec.named:
+                for sub, t in value.items():
+                    if not isinstance(t, dict):
+                        raise JobError(f"{path}: '{name}.{sub}' must be a table ([{name}.{sub}])")
+                    check_table(t, spec.keys, f"{name}.{sub}", path)
+            elif spec.keys is not None:
                 check_table(value, spec.keys, name, path)
     for name, spec in schema.items():
         if spec.required and name not in raw:

@@ -170,3 +170,31 @@ def test_the_telemetry_scale_factor_comes_from_earlier_burns_in_time():
     f = {r["case"]: r["scale_factor"] for r in rows if r["method"] == "telemetry"}
     assert f == {"2002": 1.0, "2003": pytest.approx(0.96), "2005": pytest.approx(0.97)}
     assert [r["case"] for r in rows if r["method"] == "telemetry"] == ["2002", "2003", "2005"]
+
+
+@pytest.mark.parametrize("server", ["silent", "closed"])
+def test_a_scheduler_address_that_does_not_answer_is_refused_within_the_timeout(server):
+    """One timeout for the network: a port that accepts the connection and says nothing, and one that
+    refuses it, end in a JobError naming the address within the timeout (and a few seconds)."""
+    import socket
+    import time as _time
+    from od.apps.study import JobError
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    if server == "silent":
+        sock.listen(4)                       # the kernel accepts; nothing ever answers
+    else:
+        sock.close()
+    t0 = _time.perf_counter()
+    with pytest.raises(JobError, match=f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answered"):
+        Runner(scheduler=f"tcp://127.0.0.1:{port}", timeout=2.0).check_scheduler()
+    assert _time.perf_counter() - t0 < 2.0 + 6.0
+    sock.close()
+
+
+@pytest.mark.parametrize("address", ["http://127.0.0.1:8786", "127.0.0.1", "tcp://:8786", "tcp://host:port"])
+def test_what_cannot_be_a_scheduler_address_is_refused_before_connecting(address):
+    from od.apps.study import JobError
+    with pytest.raises(JobError, match="not a Dask scheduler address"):
+        Runner(scheduler=address)

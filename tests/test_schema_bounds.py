@@ -97,9 +97,12 @@ def bad_values(key: Key, current=None) -> list:
             out.append(("too few items", current[:key.min_length - 1]))
         if key.unique:
             out.append(("an item twice", current + current[:1]))
-        if key.norm is not None and all(isinstance(x, (int, float)) for x in current):
-            out.append(("a vector far too short", [x * 1e-4 for x in current]))
-            out.append(("a vector far too long", [x * 1e4 for x in current]))
+        length = math.sqrt(sum(float(x) ** 2 for x in current)) if all(isinstance(x, (int, float)) for x in current) \
+            else 0.0
+        if key.norm is not None and length > 0:
+            lo, hi = key.norm
+            out.append(("a vector far too short", [x * (lo * 1e-3 / length) for x in current]))
+            out.append(("a vector far too long", [x * (hi * 1e3 / length) for x in current]))
     return out
 
 
@@ -121,9 +124,11 @@ def key_cases(command):
     raw = tomllib.loads(job.read_text())
     out = []
     for table, spec in schema.items():
-        if spec.keys is None:
-            continue                      # a table of named sub-tables: its keys are checked by the study
-        if spec.array:
+        assert spec.keys is not None, f"{command}: table [{table}] states no keys"
+        if spec.named:
+            for sub, t in (raw.get(table) or {}).items():
+                _walk(spec.keys, t, [table, sub], f"{table}.{sub}", out)
+        elif spec.array:
             items = raw.get(table) or [{}]
             _walk(spec.keys, items[0], [table, 0], f"{table}[0]", out)
         else:
@@ -278,3 +283,18 @@ def test_any_number_beyond_a_bound_is_refused(tmp_path, data, case):
         return
     got = _refusal(command, raw, path, where, value, tmp_path)
     assert got is None, f"{command} {where} = {value!r}: {got}"
+
+
+def test_every_number_states_its_range():
+    """A number (or a list of numbers) with no bound, no choices and no length bound in its schema
+    would take any value: every one states where it stops."""
+    loose = []
+    for command in COMMANDS:
+        for _, where, key, _ in key_cases(command)[1]:
+            t = _types(key)
+            items = key.items if isinstance(key.items, tuple) else (key.items,)
+            numeric = _is_number_key(key) or (list in t and bool(set(items) & {int, float}))
+            if numeric and key.choices is None and key.norm is None and \
+                    all(b is None for b in (key.minimum, key.maximum, key.above, key.below)):
+                loose.append(f"{command} {where}")
+    assert not loose, loose

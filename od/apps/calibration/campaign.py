@@ -25,7 +25,8 @@ from pathlib import Path
 from models.files import DATA_DIR
 
 from ..study import Records, Task, settings_digest
-from ..study.schema import JobBase, JobError, Key, Table, check_table, check_tables, checked_name, read_toml
+from ..study.schema import JobBase, JobError, Key, Table, check_table, check_tables, checked_name, optional, read_toml
+from .job import SCHEMA as CALIBRATION_SCHEMA
 from .job import BOOTSTRAP_METHODS, ERROR_SOURCES, METHODS, CalibrationJob, calibration_job
 
 __all__ = ["CampaignJob", "load_campaign", "campaign_stage", "campaign_task", "task_name"]
@@ -37,9 +38,14 @@ CAMPAIGN_KEYS = {"name": Key(str, required=True), "base": Key(str, required=True
 QUICK_HOURS = 6.0                  # a quick campaign: each case's arc, centred on its first burn
 PAPER_KEYS = {"slr_points": Key(int, minimum=0), "slr_no_calibration_cm": Key((int, float), minimum=0.0),
               "slr_calibrated_cm": Key((int, float), minimum=0.0), "note": Key(str)}
-SCHEMA = {"campaign": Table(CAMPAIGN_KEYS, required=True), "cases": Table(None, array=True)}
-CASE_KEYS = {"name", "paper", "scenario", "satellite", "burns", "thrusters", "telemetry", "errors", "truth",
-             "estimation", "baseline", "operational", "tracking"}
+#: a case: its name, the paper's figures, and tables laid over the base calibration job (each key of
+#: the calibration job's schema, none required; its burns replace the base job's)
+CASE_KEYS = {"name": Key(str, required=True), "paper": Key(dict, table=PAPER_KEYS),
+             "burns": Key(list, each=CALIBRATION_SCHEMA["burns"].keys),
+             **{t: Key(dict, table=optional(CALIBRATION_SCHEMA[t].keys))
+                for t in ("scenario", "satellite", "thrusters", "telemetry", "errors", "truth", "estimation", "baseline",
+                          "operational", "tracking")}}
+SCHEMA = {"campaign": Table(CAMPAIGN_KEYS, required=True), "cases": Table(CASE_KEYS, array=True)}
 #: [errors] keys that set how a source behaves rather than its size: kept with the source they shape
 SHAPE_KEYS = {"gps_products": ("gps_error_correlation_s",), "atmosphere": ("density_correlation_h",)}
 
@@ -108,16 +114,12 @@ def load_campaign(path, overrides=None) -> CampaignJob:
         where = f"cases[{k}]"
         if not isinstance(c, dict) or "name" not in c:
             raise JobError(f"{p}: '{where}' needs a name")
-        bad = set(c) - CASE_KEYS
-        if bad:
-            raise JobError(f"{p}: unknown key(s) {sorted(bad)} in '{where}' ({c['name']}); allowed: "
-                           f"{', '.join(sorted(CASE_KEYS))}")
+        check_table(c, CASE_KEYS, where, p)
         case = checked_name(c["name"], f"{where}.name", p)
         if case in names:
             raise JobError(f"{p}: '{where}.name' {case!r} repeats an earlier case")
         names.append(case)
         papers[case] = dict(c.get("paper", {}))
-        check_table(papers[case], PAPER_KEYS, f"{where}.paper", p)
         job = _merge(base, {kk: vv for kk, vv in c.items() if kk not in ("name", "paper")})
         if "burns" in c:
             job["burns"] = copy.deepcopy(c["burns"])

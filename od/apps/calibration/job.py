@@ -88,7 +88,7 @@ SCHEMA = {
     "burns": Table({"start": Key(str), "start_s": Key(NUMBER, above=0.0, unit="s"),
                     "duration": Key(NUMBER, required=True, above=0.0, maximum=86400.0, unit="s"),
                     "thrust": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="N"),
-                    "direction_rtn": Key(list, items=NUMBER, length=3),
+                    "direction_rtn": Key(list, items=NUMBER, length=3, norm=(1e-6, 1e6), hint="a direction, not the zero vector"),
                     "efficiency": Key(NUMBER, above=0.0, maximum=2.0), "name": Key(str)}, array=True),
     "thrusters": Table({"isp": Key(NUMBER, required=True, above=0.0, maximum=1e4, unit="s"),
                         "offset_deg": Key(NUMBER, minimum=0.0, below=90.0, unit="deg")}, required=True),

@@ -16,12 +16,19 @@ from models.files import DATA_DIR
 from models.time import Epoch
 
 from ..study.forces import POSITION, VELOCITY, check_area_to_mass
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_table, checked_name, load_tables
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
 from .simulation import Physical
 
 DEFAULT_DRAGFREE = DATA_DIR / "jobs" / "dragfree.toml"
 
 MM = {"unit": "mm"}
+ACTIVITY_KEYS = {"epoch": Key(str, required=True),
+                 "space_weather": Key((str, dict), choices=("celestrak",), table={
+                     "f107": Key(NUMBER, required=True, minimum=0.0, maximum=500.0),
+                     "f107a": Key(NUMBER, required=True, minimum=0.0, maximum=500.0),
+                     "ap": Key(NUMBER, required=True, minimum=0.0, maximum=400.0)}),
+                 "xdot_off_mm_s": Key(list, required=True, items=NUMBER, minimum=-100.0, below=0.0, unit="mm/s"),
+                 "label": Key(str)}
 SCHEMA = {
     "study": Table({"name": Key(str), "orbits": Key(NUMBER, above=0.0, maximum=1e4),
                     "figure_orbits": Key(NUMBER, above=0.0, maximum=1e4),
@@ -48,7 +55,7 @@ SCHEMA = {
                       "sample_every": Key(int, minimum=1, maximum=20),
                       "initial_drag_um_s2": Key(NUMBER, above=0.0, maximum=1e5, unit="um/s^2"),
                       "x0_along_mm": Key(NUMBER, minimum=-100.0, maximum=100.0, **MM)}),
-    "activity": Table(None, required=True),
+    "activity": Table(ACTIVITY_KEYS, required=True, named=True),
     "fuel": Table({"levels": Key(list, required=True, items=str, min_length=1, unique=True),
                    "mass": Key(list, required=True, items=NUMBER, above=0.0, maximum=1e6, unit="kg")}, required=True),
     "adaptive": Table({"enabled": Key(bool)}),
@@ -59,13 +66,6 @@ SCHEMA = {
                       "start_mass": Key(NUMBER, above=0.0, maximum=1e6, unit="kg"),
                       "segment_days": Key(NUMBER, above=0.0, maximum=1e3, unit="days")}),
 }
-ACTIVITY_KEYS = {"epoch": Key(str, required=True),
-                 "space_weather": Key((str, dict), choices=("celestrak",), table={
-                     "f107": Key(NUMBER, required=True, minimum=0.0, maximum=500.0),
-                     "f107a": Key(NUMBER, required=True, minimum=0.0, maximum=500.0),
-                     "ap": Key(NUMBER, required=True, minimum=0.0, maximum=400.0)}),
-                 "xdot_off_mm_s": Key(list, required=True, items=NUMBER, minimum=-100.0, below=0.0, unit="mm/s"),
-                 "label": Key(str)}
 
 
 @dataclass
@@ -173,9 +173,6 @@ def _activities(raw, p, levels, phys) -> list:
     out = []
     for name, a in acts.items():
         where = f"activity.{name}"
-        if not isinstance(a, dict):
-            raise JobError(f"{p}: '{where}' must be a table")
-        check_table(a, ACTIVITY_KEYS, where, p)
         try:
             ep = Epoch(a["epoch"])
         except Exception as exc:                                    # noqa: BLE001 - named below

@@ -53,7 +53,8 @@ SCHEMA = {
                         "estimate_reflector_offset": Key(bool),
                         "reflector_sigma_m": Key(NUMBER, above=0.0, maximum=100.0, unit="m"),
                         "com_offset_m": Key(NUMBER, minimum=0.0, maximum=10.0, unit="m")}, required=True),
-    "apriori": Table({"cpf": Key(str), "tle": Key(str), "state": Key(list, items=NUMBER, length=6),
+    "apriori": Table({"cpf": Key(str), "tle": Key(str), "state": Key(list, items=NUMBER, length=6, minimum=-2e9, maximum=2e9, unit="m, m/s",
+                                   doc="GCRF r [m] and v [m/s] at state_epoch"),
                       "state_epoch": Key(str),
                       "phase_search_s": Key(NUMBER, minimum=0.0, maximum=3000.0, unit="s",
                                             doc="TLE only: search the along-track time shift of its orbit within "

@@ -70,7 +70,7 @@ SCHEMA = {
                                                                                    maximum=180.0),
                              "raan_deg": Key(NUMBER, required=True, minimum=-360.0, maximum=360.0),
                              "argp_deg": Key(NUMBER, minimum=-360.0, maximum=360.0),
-                             "mean_anomaly": Key(NUMBER, required=True, unit="rad"),
+                             "mean_anomaly": Key(NUMBER, required=True, minimum=-2 * math.pi, maximum=2 * math.pi, unit="rad"),
                              "mean_motion": Key(NUMBER, required=True, above=0.0, maximum=0.01, unit="rad/s"),
                              "raan_rate": Key(NUMBER, minimum=-1e-3, maximum=1e-3, unit="rad/s"),
                              "argp_rate": Key(NUMBER, minimum=-1e-3, maximum=1e-3, unit="rad/s")})},

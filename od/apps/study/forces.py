@@ -63,10 +63,14 @@ FORCE_KEYS = {
 FRAMES_KEYS = {"earth_rotation": Key(str, choices=ROTATIONS), "gha0_deg": Key(NUMBER, minimum=-360.0, maximum=360.0),
                "omega": Key(NUMBER, above=0.0, maximum=1e-3, unit="rad/s")}
 
-PARAMETER_KEYS = {"value": Key(NUMBER), "estimate": Key(bool),
+#: a force-model coefficient (Cd, Cr): its value and bounds within the widest of their physical
+#: ranges (each coefficient's own is checked by :func:`parameter_spec`)
+PARAMETER_KEYS = {"value": Key(NUMBER, minimum=0.0, maximum=20.0), "estimate": Key(bool),
                   "sigma": Key(NUMBER, above=0.0, infinite=True, doc="a-priori sigma (inf: none)"),
-                  "minimum": Key(NUMBER, doc="the estimate's lower bound (within the component's own)"),
-                  "maximum": Key(NUMBER, doc="the estimate's upper bound (within the component's own)")}
+                  "minimum": Key(NUMBER, minimum=0.0, maximum=20.0,
+                                 doc="the estimate's lower bound (within the component's own)"),
+                  "maximum": Key(NUMBER, minimum=0.0, maximum=20.0,
+                                 doc="the estimate's upper bound (within the component's own)")}
 KEPLER_KEYS = {"a": Key(NUMBER, minimum=6.4e6, maximum=2e9, unit="m", hint="a is in metres; use a_km for km"),
                "a_km": Key(NUMBER, minimum=6400.0, maximum=2e6, unit="km", hint="a_km is in kilometres"),
                "e": Key(NUMBER, minimum=0.0, below=1.0), "i_deg": Key(NUMBER, minimum=0.0, maximum=180.0),
@@ -86,7 +90,8 @@ BURN_KEYS = {"start": Key(NUMBER, minimum=0.0, unit="s"), "end": Key(NUMBER, min
              "duration": Key(NUMBER, above=0.0, unit="s"), "mode": Key(str, choices=("dv", "dv_along", "thrust")),
              "dv": Key(list, items=NUMBER, length=3, minimum=-1e4, maximum=1e4, unit="m/s"),
              "thrust": Key(NUMBER, minimum=0.0, maximum=1e7, unit="N"),
-             "direction": Key(list, items=NUMBER, length=3), "frame": Key(str, choices=("RTN", "GCRF")),
+             "direction": Key(list, items=NUMBER, length=3, norm=(1e-6, 1e6), hint="a direction, not the zero vector"),
+             "frame": Key(str, choices=("RTN", "GCRF")),
              "isp": Key(NUMBER, above=0.0, maximum=1e5, unit="s"), "name": Key(str), "estimate": Key(bool),
              "sigma": Key(NUMBER, above=0.0, infinite=True, unit="m/s")}
 SATELLITE_KEYS = {"name": Key(str, required=True),

@@ -251,14 +251,37 @@ class Runner:
             cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, silence_logs=40, **kw)
             return Client(cluster, timeout=self.timeout), cluster
-        try:
-            client = Client(self.scheduler, timeout=self.timeout)
-            client.scheduler_info()
-        except (OSError, TimeoutError, MemoryError, ValueError) as exc:
-            raise JobError(f"--scheduler {self.scheduler}: no Dask scheduler answered there within "
-                           f"{self.timeout:g} s ({type(exc).__name__}); give the address a Dask scheduler prints "
-                           "(tcp://host:8786), or 'local'") from None
-        return client, None
+        return self._remote(), None
+
+    def check_scheduler(self):
+        """Connect to the ``--scheduler`` (not 'local') and close again: a JobError within the timeout
+        when nothing that speaks Dask answers there.  Nothing to do for the other backends."""
+        if self.backend == "dask" and self.scheduler != "local":
+            client = self._remote()
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
+
+    def _remote(self):
+        """A client of the remote scheduler, within ``timeout`` seconds whatever the other end does (refuses,
+        answers in another protocol, or accepts and says nothing): past it, a JobError."""
+        from dask.distributed import Client
+        box = {}
+
+        def connect():
+            try:
+                client = Client(self.scheduler, timeout=self.timeout)
+                client.scheduler_info()
+                box["client"] = client
+            except BaseException as exc:          # noqa: BLE001 - reported below, in the caller's thread
+                box["error"] = exc
+        thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+        thread.start()
+        thread.join(self.timeout + 5.0)
+        if "client" in box:
+            return box["client"]
+        why = type(box["error"]).__name__ if "error" in box else "no answer"
+        raise JobError(f"--scheduler {self.scheduler}: no Dask scheduler answered there within {self.timeout:g} s "
+                       f"({why}); give the address a Dask scheduler prints (tcp://host:8786), or 'local'")
 
 
 def _check_address(address: str):

@@ -22,9 +22,9 @@ else:                                   # pragma: no cover
     import tomli as tomllib
 
 from models.files import UnsafeName, safe_filename
-from models.schema import NUMBER, JobError, Key, Table, Tables, check_table, check_tables
+from models.schema import NUMBER, JobError, Key, Table, Tables, check_table, check_tables, optional
 
-__all__ = ["JobError", "NUMBER", "Key", "Table", "check_table", "check_tables", "load_tables", "read_toml",
+__all__ = ["JobError", "NUMBER", "Key", "Table", "check_table", "check_tables", "optional", "load_tables", "read_toml",
            "checked_name", "number_list", "apply_overrides", "JobBase"]
 
 def read_toml(p: Path) -> dict:

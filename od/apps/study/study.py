@@ -271,6 +271,7 @@ def run_command(study: Study, args) -> int:
     progress = Progress(quiet=args.quiet)
     runner = Runner(getattr(args, "workers", None), getattr(args, "scheduler", None),
                     getattr(args, "serial", False)) if study.tasks else Runner(serial=True)
+    runner.check_scheduler()                # before any folder is made: a wrong address leaves nothing behind
     with interrupts_as_keyboard():          # SIGTERM ends the run as Ctrl-C does: partial folders go
         folder = run_study(study, job, args.output, getattr(args, "stage", None), args.redo, progress, runner)
     if study.summary is not None:
