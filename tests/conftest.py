@@ -20,6 +20,15 @@ from models.time import Epoch
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 GM = 3.986004415e14
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def _nothing_written_into_the_checkout():
+    """A test writes its runs into its own folder: never a runs/ folder in the checkout."""
+    before = (ROOT / "runs").exists()
+    yield
+    assert before or not (ROOT / "runs").exists(), "a test wrote runs/ into the checkout (give it -o tmp_path)"
 
 
 def grace_like_model(degree=60, burns=True, empirical=True, estimate=True, atmosphere=None):

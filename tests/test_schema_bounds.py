@@ -298,3 +298,24 @@ def test_every_number_states_its_range():
                     all(b is None for b in (key.minimum, key.maximum, key.above, key.below)):
                 loose.append(f"{command} {where}")
     assert not loose, loose
+
+
+def test_every_tle_fit_option_outside_its_schema_is_refused_naming_it():
+    """od tle fit takes its settings from the command line: each one, with each value its schema
+    refuses, is refused naming the key (the command line adds the option's flag)."""
+    from od.apps import tle
+    base = {"fit.ephemeris": str(JOBS / "default_simulate.toml")}
+    failures, tried = [], 0
+    for name, key in tle.SCHEMA["fit"].keys.items():
+        for why, value in bad_values(key, None):
+            tried += 1
+            try:
+                tle.load_tle_job(None, {**base, f"fit.{name}": value})
+            except JobError as exc:
+                if f"fit.{name}" not in str(exc):
+                    failures.append(f"{name} = {value!r} ({why}): {exc}")
+            except Exception as exc:                               # noqa: BLE001 - the finding
+                failures.append(f"{name} = {value!r} ({why}): {type(exc).__name__}: {exc}")
+            else:
+                failures.append(f"{name} = {value!r} ({why}): accepted")
+    assert tried > 20 and not failures, failures

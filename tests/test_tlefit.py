@@ -127,7 +127,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
     write_ephemeris_csv(tmp_path / "a.csv", EPOCH, t, x, "A")
     tles = []
     for name in ("a.oem", "a.csv"):
-        assert main(["tle", "fit", "--ephemeris", str(tmp_path / name)]) == 0
+        assert main(["tle", "fit", "--ephemeris", str(tmp_path / name), "-o", str(tmp_path / "runs")]) == 0
         out = capsys.readouterr().out.splitlines()
         l1, l2 = (ln for ln in out if ln[:2] in ("1 ", "2 "))
         tles.append(TLE.from_lines(l1, l2))
@@ -141,7 +141,7 @@ def test_od_tle_fit_from_oem_and_csv_ephemerides(pair, tmp_path, capsys):
     k = next(i for i, ln in enumerate(bad) if ln[:4].isdigit())
     bad[k + 5] = bad[k + 5].rsplit(" ", 1)[0] + " 7.6x"
     (tmp_path / "bad.oem").write_text("\n".join(bad) + "\n")
-    assert main(["tle", "fit", "--ephemeris", str(tmp_path / "bad.oem")]) == 2
+    assert main(["tle", "fit", "--ephemeris", str(tmp_path / "bad.oem"), "-o", str(tmp_path / "runs")]) == 2
     assert f"bad.oem:{k + 6}: non-numeric state" in capsys.readouterr().err
 
 
@@ -153,12 +153,13 @@ def test_od_tle_fit_from_a_job(tmp_path, capsys):
         "degree = 120", "degree = 20").replace("order = 120", "order = 20")
     job = tmp_path / "job.toml"
     job.write_text(text)
-    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-B", "--bstar", "0", "--satnum", "28377"]) == 0
+    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-B", "--bstar", "0", "--satnum", "28377",
+                 "-o", str(tmp_path / "runs")]) == 0
     out = capsys.readouterr().out.splitlines()
     l1, l2 = (ln for ln in out if ln[:2] in ("1 ", "2 "))
     tle = TLE.from_lines(l1, l2)
     assert tle.satnum == 28377 and tle.bstar == 0.0 and abs(tle.inclination_deg - 89.0) < 0.1
-    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-C"]) == 2
+    assert main(["tle", "fit", "--job", str(job), "--satellite", "GRACE-C", "-o", str(tmp_path / "runs")]) == 2
     assert "no satellite 'GRACE-C'" in capsys.readouterr().err
 
 
