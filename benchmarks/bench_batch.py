@@ -27,6 +27,7 @@ from od.estimation import BatchLeastSquares, Problem
 from od.apps.calibration import CALIBRATE, load_calibration_job
 from od.apps.calibration.run import run_method, scenario_for
 from od.apps.study import Runner, run_study
+from results import figure, record
 
 
 def nav_case():
@@ -56,10 +57,14 @@ def nav_case():
     print(f"6 h of 30 s position fixes ({len(meas)} scalars), state + Cd + burn dv, 70x70: {wall:.2f} s, "
           f"{len(sol.iterations)} iterations ({', '.join('%.2f' % r['wall_s'] for r in sol.iterations)} s); "
           f"dv {dv * 100:.3f} cm/s (truth 1.140), Cd {sol.value('drag.Cd'):.3f} (truth 2.3)")
+    return {"nav_batch_s": figure(wall, "s", "6 h of 30 s position fixes, 70x70, state + Cd + burn dv: the batch",
+                                  "<= 2.8 s (Orekit 11-22 s)"),
+            "nav_batch_iterations": figure(len(sol.iterations), "", "its iterations", "", better=""),
+            "nav_batch_dv_cm_s": figure(dv * 100, "cm/s", "its estimated dv (truth 1.140 cm/s)", "", better="")}
 
 
 def main():
-    nav_case()
+    figs = nav_case()
     job = load_calibration_job(None)
     out = Path(tempfile.mkdtemp(prefix="odbench-"))
     t0 = time.perf_counter()
@@ -86,6 +91,12 @@ def main():
           f"measurements/s, 3D orbit RMS {ekf.orbit['rms_3d_m'] * 100:.2f} cm, dv error "
           f"{ekf.burns[0]['error_percent']:+.3f} % (batch {methods['precise']['burns'][0]['error_percent']:+.3f} %)")
     shutil.rmtree(out, ignore_errors=True)
+    figs.update(calibrate_s=figure(total, "s", "`od calibrate`, the main job, end to end (every method)", "<= 60 s"),
+                precise_s=figure(precise, "s", "one precise calibration of the day (bootstrap + batch)", "<= 30 s"),
+                precise_dv_error_percent=figure(abs(methods["precise"]["burns"][0]["error_percent"]), "%",
+                                                "the precise method's dv error against the truth (absolute)", ""),
+                peak_memory_mb=figure(peak, "MB", "peak memory of the process", "<= 2048 MB"))
+    print(f"wrote {record('bench_batch', figs)}")
 
 
 if __name__ == "__main__":

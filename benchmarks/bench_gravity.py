@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from models.gravity import field_acceleration_and_gradient, field_acceleration, acceleration_reference, load_field
+from results import figure, record
 
 
 def per_call(fn, n):
@@ -27,6 +28,8 @@ def main():
     u = rng.normal(size=3)
     r = 6878137.0 * u / np.linalg.norm(u)
     print(f"{'field':>10} {'accel [us]':>11} {'acc+grad [us]':>14} {'ratio':>6} {'reference [ms]':>15} {'speed-up':>9}")
+    figs = {}
+    targets = {180: "<= 50 us", 360: "<= 250 us"}
     for N in (70, 120, 180, 360):
         f = load_field("GGM05S", N, synthetic=N > 180)
         off, rec, ca, cg = f.tables
@@ -36,6 +39,10 @@ def main():
         tg = per_call(lambda: field_acceleration_and_gradient(r[0], r[1], r[2], f.gm, f.radius, N, N, off, rec, ca, cg, out, hs), 2000)
         tr = per_call(lambda: acceleration_reference(r, f.gm, f.radius, f.C, f.S, N, N), 1) if N <= 180 else np.nan
         print(f"{N:>6}x{N:<3} {ta * 1e6:11.1f} {tg * 1e6:14.1f} {tg / ta:6.2f} {tr * 1e3:15.1f} {tr / ta:9.0f}")
+        figs[f"accel_{N}_us"] = figure(ta * 1e6, "us", f"gravity acceleration, {N}x{N}, one call", targets.get(N, ""))
+        figs[f"gradient_ratio_{N}"] = figure(tg / ta, "x", f"acceleration + gradient over acceleration, {N}x{N}",
+                                             "<= 2.5" if N in targets else "")
+    print(f"wrote {record('bench_gravity', figs)}")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from models.frames import IAU2006Rotation
 from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
+from results import figure, record
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 FIELD = load_field("GGM05S", 120)
@@ -52,12 +53,21 @@ def main():
             ("abm order 10, 10 s", Propagator(model(), method="abm", step=10.0), {}),
             ("encke + dop853", Propagator(model(), encke=True), {})]
     base = None
+    walls = {}
     for name, prop, kw in rows:
         traj, wall = timed(prop, x0, **kw)
         err = np.linalg.norm(traj.state(ts)[:, :3] - x_ref[:, :3], axis=1).max() * 1e3
         base = base or wall
         steps = len(traj.steps) if hasattr(traj, "steps") else traj.t.size - 1     # a fixed-step run: its nodes
         print(f"{name:<34} {wall:8.2f} {traj.evaluations:7d} {steps:6d} {err:13.3f}   x{wall / base:.2f}")
+        walls[name] = (wall, err)
+    plain, var = walls["dop853 default"], walls["dop853 + variational (STM, Cd, Cr)"]
+    figs = {"day_s": figure(plain[0], "s", "one day, 120x120, drag, SRP, Sun, Moon: DOP853", "<= 1.5 s (Orekit 3-4 s)"),
+            "day_error_mm": figure(plain[1], "mm", "its error against the tight reference run", "<= 1 mm"),
+            "variational_ratio": figure(var[0] / plain[0], "x", "the same with the STM and the Cd, Cr sensitivities, "
+                                        "over the plain run", "<= 1.2"),
+            "abm_s": figure(walls["abm order 10, 10 s"][0], "s", "the same day, fixed-step Adams order 10 at 10 s", "")}
+    print(f"wrote {record('bench_propagation', figs)}")
 
 
 if __name__ == "__main__":

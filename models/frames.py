@@ -406,14 +406,9 @@ def rtn_rows(r, v, out):
     out[1, 2] = out[2, 0] * out[0, 1] - out[2, 1] * out[0, 0]
 
 
-@kernel_jit
-def _rtn_many(r, v, out):
-    for k in range(r.shape[0]):
-        rtn_rows(r[k], v[k], out[k])
-
-
 def rtn_matrix(r, v):
-    """Rows are the radial, along-track (transverse) and cross-track unit vectors.
+    """Rows are the radial, along-track (transverse) and cross-track unit vectors (numpy, for any
+    number of states; :func:`rtn_rows` is the same frame for one state inside compiled kernels).
 
     ``dx_rtn = rtn_matrix(r, v) @ dx_gcrf``; works on (3,) or (N,3) inputs.
 
@@ -421,12 +416,11 @@ def rtn_matrix(r, v):
     array([0., 1., 0.])
     """
     r = np.asarray(r, float)
-    v = np.asarray(v, float)
-    r2 = np.ascontiguousarray(r.reshape(-1, 3))
-    v2 = np.ascontiguousarray(np.broadcast_to(v, r.shape).reshape(-1, 3))
-    out = np.empty((r2.shape[0], 3, 3))
-    _rtn_many(r2, v2, out)
-    return out.reshape(r.shape[:-1] + (3, 3))
+    v = np.broadcast_to(np.asarray(v, float), r.shape)
+    e_r = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    h = np.cross(r, v)
+    e_n = h / np.linalg.norm(h, axis=-1, keepdims=True)
+    return np.stack([e_r, np.cross(e_n, e_r), e_n], axis=-2)
 
 
 def to_rtn(r_ref, v_ref, dx):

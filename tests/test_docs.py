@@ -36,3 +36,28 @@ def test_links_resolve_and_nothing_points_outside_a_clone():
             if "://" in target:
                 continue
             assert (page.parent / target).exists(), f"{page.name}: broken link {target}"
+
+
+def test_the_docs_measured_tables_are_rendered_from_the_benchmarks_results():
+    """Every measured-figure table of the docs is the rendering of a benchmark's results file (edit
+    by running the benchmark, then tools/render_figures.py), and every results file names a commit
+    of this repository."""
+    import importlib.util
+    import json
+    import subprocess
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("render_figures", root / "tools" / "render_figures.py")
+    rf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rf)
+    results = rf.load()
+    blocks = 0
+    for p in rf.DOCS:
+        text = p.read_text()
+        blocks += len(rf.BLOCK.findall(text))
+        assert rf.rendered(text, results) == text, f"{p.name}: a figures block differs from the results files " \
+                                                   "(python tools/render_figures.py)"
+    assert blocks >= 4
+    for path in sorted((root / "benchmarks" / "results").glob("*.json")):
+        commit = json.loads(path.read_text())["commit"].removesuffix("+changes")
+        known = subprocess.run(["git", "-C", str(root), "cat-file", "-e", f"{commit}^{{commit}}"], capture_output=True)
+        assert known.returncode == 0, f"{path.name}: commit {commit} is not in this repository"

@@ -123,3 +123,19 @@ def test_element_round_trips(kep):
 def test_hyperbolic_state_is_refused():
     with pytest.raises(ValueError, match="elliptic"):
         cartesian_to_kepler(np.array([7e6, 0, 0, 0, 12e3, 0]), GM)
+
+
+def test_the_compiled_rtn_rows_are_the_rtn_matrix():
+    """rtn_rows (one state, inside compiled kernels) and rtn_matrix (numpy, any number of states)
+    are the same frame."""
+    from models.frames import rtn_matrix, rtn_rows
+    rng = np.random.default_rng(5)
+    r = rng.normal(size=(50, 3)) * 7e6
+    v = rng.normal(size=(50, 3)) * 7e3
+    M = rtn_matrix(r, v)
+    for k in range(50):
+        out = np.empty((3, 3))
+        rtn_rows(r[k], v[k], out)
+        assert np.allclose(out, M[k], atol=1e-15)
+    assert np.allclose(M @ np.swapaxes(M, -1, -2), np.eye(3), atol=1e-14)
+    assert np.allclose(rtn_matrix(r[0], v[0]), M[0])
