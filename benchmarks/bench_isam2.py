@@ -23,6 +23,7 @@ from models.gravity import load_field
 from models.propagation import Propagator
 from models.time import Epoch
 from od.estimation import Problem, RobustSmoother
+from results import figure, record
 
 EPOCH = Epoch("2004-09-29T00:00:00")
 OUTLIERS = {"outlier_fraction_code": 0.01, "outlier_min": 5.0, "outlier_max": 50.0,
@@ -42,6 +43,7 @@ def model(estimate):
 def main():
     x0 = kepler_to_cartesian([6878137.0, 0.001, np.radians(89.0), 0.3, 0.2, 0.1], 3.986004415e14)
     err = np.array([20.0, -15.0, 10.0, 0.01, -0.01, 0.005])
+    figs = {}
     for hours in (2.0, 4.0):
         T = hours * 3600.0
         truth_model, est = model(False), model(True)
@@ -71,6 +73,14 @@ def main():
         print(f"  LM re-solve/block : {t_re:6.1f} s ({t_re / blocks:.2f} s per block), {props} propagations, "
               f"orbit RMS {rms(sol.trajectory) * 1e3:.2f} mm")
         print(f"  ratio (re-solve / iSAM2): {t_re / t_inc:.1f}x")
+        h = f"{hours:.0f}h"
+        figs[f"isam2_{h}_s"] = figure(t_inc, "s", f"iSAM2, {hours:.0f} h of GPS code + phase with outliers, "
+                                      f"{blocks} ten-minute blocks: all block estimates", "")
+        figs[f"resolve_over_isam2_{h}"] = figure(t_re / t_inc, "x", f"re-solving after every block over iSAM2 "
+                                                 f"({hours:.0f} h)", "iSAM2 where it helps: > 1", better="higher")
+        figs[f"isam2_{h}_orbit_rms_mm"] = figure(rms(inc.trajectory) * 1e3, "mm", f"iSAM2's orbit RMS against the truth "
+                                                 f"({hours:.0f} h)", "")
+    print(f"wrote {record('bench_isam2', figs)}")
 
 
 if __name__ == "__main__":

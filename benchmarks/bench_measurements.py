@@ -13,6 +13,7 @@ from measurements.simulator import simulate
 from models.files import DATA_DIR
 from models.propagation import Propagator, SampledTrajectory
 from od.apps.simulate import load_simulate_job as load_job
+from results import figure, record
 
 
 def main():
@@ -30,6 +31,9 @@ def main():
         print(f"{label:>24}: {len(meas)} measurements (code {rep.counts[f'gps {sat.name}: code']}, "
               f"SLR {rep.counts[f'slr {sat.name}: normal points']} in {rep.counts[f'slr {sat.name}: passes']} passes) "
               f"in {wall:.2f} s")
+    figs = {"day_simulation_s": figure(wall, "s", "one day of 30 s GPS code + phase + SLR for one LEO, from a stored "
+                                       "10 s ephemeris", "<= 5 s"),
+            "day_measurements": figure(len(meas), "", "its measurements", "", better="")}
     # GRM study: integrated one-way Doppler, one day at h = 4 s
     grm = load_job(DATA_DIR / "jobs" / "grm_true_orbits.toml")
     t0 = time.perf_counter()
@@ -45,6 +49,12 @@ def main():
           f"in {to:.2f} s, {od['iterations']} light-time iterations, worst residual {od['residual_m']:.1e} m")
     print(f"  one-way Doppler - instantaneous: +{d.max() * 1e3:.2f} / {d.min() * 1e3:.2f} mm/s (study +2.5 / -3.5)")
     print(f"  satellite 1 - satellite 2: +-{np.abs(ab).max() * 1e6:.0f} um/s (study +-100)")
+    figs.update(grm_doppler_s=figure(to, "s", "GRM one-way Doppler, one day at 4 s (21,600 points)", ""),
+                grm_doppler_minus_instantaneous_max_mm_s=figure(d.max() * 1e3, "mm/s", "GRM one-way Doppler minus "
+                                                                "instantaneous range-rate, largest", "study +2.5", better=""),
+                grm_doppler_minus_instantaneous_min_mm_s=figure(d.min() * 1e3, "mm/s", "... smallest", "study -3.5",
+                                                                better=""))
+    print(f"wrote {record('bench_measurements', figs)}")
 
 
 if __name__ == "__main__":
