@@ -1,7 +1,10 @@
 """Gravity kernel speed: acceleration and acceleration+gradient per evaluation, one core.
 
 Targets: 180x180 <= 50 us, 360x360 <= 250 us, accel+gradient <= 2.5 x accel.
-The readable numpy reference is timed too (same process) as the ratio baseline.
+The readable numpy reference is timed too (same process) as the ratio baseline.  Beside it, the
+single-point call through the public API (``GravityField.acceleration``) at 180x180 against
+brahe's (``GravityModel.compute_spherical_harmonics``, the same GGM05S file and point, in this
+process): target >= 3x brahe's speed (brahe is a benchmark dependency: ``pip install -e .[bench]``).
 Run: python benchmarks/bench_gravity.py
 """
 import time
@@ -42,7 +45,30 @@ def main():
         figs[f"accel_{N}_us"] = figure(ta * 1e6, "us", f"gravity acceleration, {N}x{N}, one call", targets.get(N, ""))
         figs[f"gradient_ratio_{N}"] = figure(tg / ta, "x", f"acceleration + gradient over acceleration, {N}x{N}",
                                              "<= 2.5" if N in targets else "")
+    figs.update(_against_brahe(r))
     print(f"wrote {record('bench_gravity', figs)}")
+
+
+def _against_brahe(r) -> dict:
+    """The public single-point call at 180x180 against brahe's on the same field and point."""
+    try:
+        import brahe
+    except ImportError:
+        print("brahe is not installed (pip install -e .[bench]): no comparison")
+        return {}
+    from models.files import DATA_DIR
+    f = load_field("GGM05S", 180)
+    bm = brahe.GravityModel.from_file(str(DATA_DIR / "gravity" / "GGM05S.gfc"))
+    ours, theirs = f.acceleration(r), np.asarray(bm.compute_spherical_harmonics(r, 180, 180))
+    agree = float(np.linalg.norm(ours - theirs) / np.linalg.norm(ours))
+    t_ours = per_call(lambda: f.acceleration(r), 2000)
+    t_brahe = per_call(lambda: bm.compute_spherical_harmonics(r, 180, 180), 2000)
+    print(f"public API, one point, 180x180: {t_ours * 1e6:.1f} us; brahe {brahe.__version__} {t_brahe * 1e6:.1f} us "
+          f"({t_brahe / t_ours:.1f}x); the two agree to {agree:.1e}")
+    return {"api_180_us": figure(t_ours * 1e6, "us", "`GravityField.acceleration(r)`, one point, 180x180", ""),
+            "brahe_180_us": figure(t_brahe * 1e6, "us", f"brahe {brahe.__version__}, the same field and point", ""),
+            "speed_over_brahe": figure(t_brahe / t_ours, "x", "brahe's time over the toolkit's", ">= 3", better="higher"),
+            "agreement_with_brahe": figure(agree, "", "relative difference of the two accelerations", "< 1e-12")}
 
 
 if __name__ == "__main__":
