@@ -4,8 +4,9 @@ Harris-Priester drag, SRP with conical shadow, Sun and Moon (DE421).
 Target: millimetre accuracy -- checked against a run with 15 s maximum
 steps and 1e-14 tolerance, not just set as a tolerance -- in at most 1.5 s.
 Also reported: force evaluations, the run with variational equations (6x6 STM
-plus Cd and Cr sensitivities), the Python-reference force path, and the
-multistep integrator.  Orekit 13 on this machine: 3-4 s, 43,908 evaluations.
+plus Cd and Cr sensitivities; also with the field's gradient truncated to degree 30 and 20,
+``EarthGravity(gradient_degree=...)``, as the GPS fit does), the Python-reference force path, and
+the multistep integrator.  Orekit 13 on this machine: 3-4 s, 43,908 evaluations.
 Run: python benchmarks/bench_propagation.py
 """
 import time
@@ -26,9 +27,9 @@ EPOCH = Epoch("2004-09-29T00:00:00")
 FIELD = load_field("GGM05S", 120)
 
 
-def model(estimate=False):
+def model(estimate=False, gradient_degree=None):
     sc = Spacecraft(450.0, 1.0, 1.0)
-    comps = [EarthGravity(FIELD), ThirdBody("sun"), ThirdBody("moon"),
+    comps = [EarthGravity(FIELD, gradient_degree=gradient_degree), ThirdBody("sun"), ThirdBody("moon"),
              Drag(HarrisPriester(), sc, 2.3, estimate_cd=estimate), SolarRadiationPressure(sc, 1.3, estimate_cr=estimate)]
     return ForceModel(comps, IAU2006Rotation(EPOCH), make_ephemeris("de421", EPOCH), sc)
 
@@ -49,6 +50,8 @@ def main():
     print(f"{'case':<34} {'wall [s]':>8} {'evals':>7} {'steps':>6} {'max err [mm]':>13}")
     rows = [("dop853 default", Propagator(model()), {}),
             ("dop853 + variational (STM, Cd, Cr)", Propagator(model(True)), {"variational": True}),
+            ("  the same, gradient to degree 30", Propagator(model(True, 30)), {"variational": True}),
+            ("  the same, gradient to degree 20", Propagator(model(True, 20)), {"variational": True}),
             ("dop853 python force path", Propagator(model(), fast=False), {}),
             ("abm order 10, 10 s", Propagator(model(), method="abm", step=10.0), {}),
             ("encke + dop853", Propagator(model(), encke=True), {})]
@@ -66,6 +69,11 @@ def main():
             "day_error_mm": figure(plain[1], "mm", "its error against the tight reference run", "<= 1 mm"),
             "variational_ratio": figure(var[0] / plain[0], "x", "the same with the STM and the Cd, Cr sensitivities, "
                                         "over the plain run", "<= 1.2"),
+            "variational_ratio_gradient_30": figure(walls["  the same, gradient to degree 30"][0] / plain[0], "x",
+                                                    "the same, the gradient of the field to degree 30 (the GPS fit's "
+                                                    "default)", "<= 1.2"),
+            "variational_ratio_gradient_20": figure(walls["  the same, gradient to degree 20"][0] / plain[0], "x",
+                                                    "the same, the gradient to degree 20", "<= 1.2"),
             "abm_s": figure(walls["abm order 10, 10 s"][0], "s", "the same day, fixed-step Adams order 10 at 10 s", "")}
     print(f"wrote {record('bench_propagation', figs)}")
 
