@@ -63,8 +63,45 @@ def nav_case():
             "nav_batch_dv_cm_s": figure(dv * 100, "cm/s", "its estimated dv (truth 1.140 cm/s)", "", better="")}
 
 
+def orekit_case():
+    """The case run with Orekit's BatchLSEstimator on this machine (11.2-22 s): 6 h of 30 s position
+    fixes, 120x120, Harris-Priester drag, SRP, a 60 s along-track burn of 0.1 N; the state, Cd and
+    the thrust estimated from a start 100 m and 5 cm/s off."""
+    epoch = Epoch("2004-09-29T00:00:00")
+    rot = IAU2006Rotation(epoch)
+    eph = make_ephemeris("de421", epoch)
+    field = load_field("GGM05S", 120)
+
+    def model(est):
+        sc = Spacecraft(450.0, 1.0, 1.2)
+        burn = FiniteBurn(10800.0, 10860.0, spacecraft=sc, mode="thrust", thrust=0.1 if not est else 0.09,
+                          direction=(0.0, 1.0, 0.0), name="burn", estimated=est)
+        drag = Drag(HarrisPriester(), sc, 2.3 if not est else 2.0, estimate_cd=est)
+        drag.cd.sigma = 1.0
+        return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"), drag,
+                           SolarRadiationPressure(sc, 1.3), burn], rot, eph, sc)
+    x0 = kepler_to_cartesian([6848137.0, 0.0015, np.radians(89.0), 2.1, 1.57, 0.0], field.gm)
+    truth = Propagator(model(False)).propagate(x0, 6 * 3600.0)
+    meas, _ = simulate({"S": truth}, rot, {"gps": {"enabled": False}, "slr": {"enabled": False},
+                                           "gps_nav": {"enabled": True, "rate": 30.0, "sigma_position": 1.0}}, seed=3)
+    off = np.array([100.0, 0.0, 0.0, 0.0, 0.05, 0.0])
+    t0 = time.perf_counter()
+    sol = BatchLeastSquares(Problem(model(True), x0 + off, meas, sigma_x0=(1e3, 1e3, 1e3, 1.0, 1.0, 1.0))).solve()
+    wall = time.perf_counter() - t0
+    thrust = sol.value("burn.F")
+    print(f"the Orekit case (6 h of position fixes, 120x120, HP drag, SRP, 60 s burn; state + Cd + thrust, from "
+          f"100 m and 5 cm/s off): {wall:.2f} s, {len(sol.iterations)} iterations; thrust error "
+          f"{(thrust / 0.1 - 1) * 100:+.2f} %, Cd {sol.value('drag.Cd'):.3f} (truth 2.3); converged {sol.converged}")
+    return {"orekit_case_s": figure(wall, "s", "the Orekit case: 6 h of position fixes, 120x120, HP drag, SRP, a 60 s "
+                                    "burn; state + Cd + thrust from 100 m and 5 cm/s off", "<= 2.8 s (Orekit 11.2-22 s)"),
+            "orekit_case_iterations": figure(len(sol.iterations), "", "its iterations", "", better=""),
+            "orekit_case_thrust_error_percent": figure((thrust / 0.1 - 1) * 100, "%", "its thrust error", "",
+                                                       better="")}
+
+
 def main():
     figs = nav_case()
+    figs.update(orekit_case())
     job = load_calibration_job(None)
     out = Path(tempfile.mkdtemp(prefix="odbench-"))
     t0 = time.perf_counter()

@@ -12,11 +12,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from measurements.rinex import read_rinex_obs
 from models.files import DATA_DIR
 from od.apps.fit import STUDY
 from od.apps.fit.gps.job import load_gps_fit_job
 from od.apps.study import run_study
+from results import figure, record
 
 JOB = DATA_DIR / "jobs" / "grace_b_gps_fit.toml"
 
@@ -55,6 +58,20 @@ def main():
           f"(target 1.5 cm; {r['gps_phase']['edited']} of {r['gps_phase']['count'] + r['gps_phase']['edited']} edited); "
           f"phase within {near['window_s']:.0f} s of a clock record {near['rms_m'] * 100:.2f} cm")
     print(f"  outputs: {folder.path}")
+    its = [w for w in out.get("iteration_wall_s", []) if w == w]
+    if its:
+        print(f"  batch iterations: {', '.join(f'{w:.2f}' for w in its)} s (target 1 s each)")
+    figs = {"rinex_read_s": figure(t_read, "s", "the RINEX day read (Compact RINEX)", "<= 5 s"),
+            "fit_s": figure(sec["fit"], "s", f"the reduced-dynamic fit of {args.hours:g} h", "<= 60 s"),
+            "command_s": figure(wall, "s", "the whole od fit run (a-priori, reductions, fit, outputs)", ""),
+            "rd_3d_cm": figure(rd["rms_3d_m"] * 100, "cm", "reduced-dynamic orbit against CODE's, 3D RMS", "<= 5 cm"),
+            "rd_radial_cm": figure(rd["rms_m"][0] * 100, "cm", "... radial RMS", "<= 2 cm"),
+            "kinematic_3d_m": figure(kc["rms_3d_m"], "m", "kinematic code solution against CODE's, 3D RMS", "<= 1 m"),
+            "phase_rms_cm": figure(r["gps_phase"]["rms_m"] * 100, "cm", "ionosphere-free phase residual RMS",
+                                   "<= 1.5 cm")}
+    if its:
+        figs["iteration_s"] = figure(float(np.median(its)), "s", "one batch iteration (median)", "<= 1 s")
+    print(f"wrote {record('bench_gps', figs)}")
 
 
 if __name__ == "__main__":

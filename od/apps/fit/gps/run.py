@@ -56,6 +56,7 @@ def gps_fit_stage(job, ctx) -> dict:
     traj = fitted_trajectory(fit)
     out = {"job": str(job.path), "estimator": sol.estimator, "converged": bool(sol.converged), "message": sol.message,
            "epoch_gps": fit.inputs.obs.epoch.iso("GPS", 3), "seconds": fit.seconds, "iterations": len(sol.iterations),
+           "iteration_wall_s": [float(it.get("wall_s", float("nan"))) for it in sol.iterations],
            "observations": {"file": str(job.observations), "epochs": int(fit.inputs.obs.t.size),
                             "satellites": len(fit.inputs.obs.sats), **fit.arcs.counts,
                             "arcs": len(fit.arcs.table), "short_arcs_dropped": fit.arcs.dropped_short,
