@@ -33,6 +33,8 @@ _FIELDS = {
     2: {"h1": (6, 6), "h2": (6, 6), "h3": (6, 8), "h4": (21, 21), "c0": (3, 12), "c1": (8, 9), "c2": (11, 15),
         "c3": (6, 7), "10": (8, 9), "11": (12, 13), "20": (5, 5), "40": (15, 17), "50": (6, 6), "60": (3, 3)},
 }
+#: how far outside its session's h4 span a range may lie (stations round the span's ends)
+SESSION_MARGIN_S = 3600.0
 _IGNORED = {"h5", "h8", "h9", "c4", "c5", "c6", "c7", "12", "21", "30", "41", "42", "00"}
 
 
@@ -250,6 +252,10 @@ class _CrdReader:
                 r = CrdRange(ep, tof, f[2], ev, "full rate", line=lineno)
             if cur.configs and r.config not in cur.configs and len(cur.configs) > 1:
                 raise IlrsFormatError(f"{path}:{lineno}: system configuration {r.config!r} has no c0 record")
+            if (cur.start - ep) > SESSION_MARGIN_S or (ep - cur.end) > SESSION_MARGIN_S:
+                raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 0)} is outside its session "
+                                      f"({cur.start.iso('UTC', 0)} to {cur.end.iso('UTC', 0)}, the h4 record of line "
+                                      f"{cur.line})")
             if self.last_range is not None:
                 dt, prev = ep - self.last_range[0], self.last_range[1]
                 if abs(dt) < 1e-7:

@@ -178,6 +178,27 @@ def _eccentricity(st, line, path, lineno):
         (_sinex_epoch(line[16:28], path, lineno), _sinex_epoch(line[29:41], path, lineno), une))
 
 
+#: how far a station's estimated position may lie from the location its SITE/ID line gives: those
+#: are rounded, and some are sloppy (one of SLRF2014's is 198 km off), but coordinates swapped or
+#: given in the wrong order move a station across a continent
+MAX_SITE_DISTANCE = 300e3
+
+
+def _near_site(site, sol, line, path):
+    """Refuse a solution whose position is far from its site's SITE/ID location (same file)."""
+    if site is None:
+        return
+    from models.frames import geodetic_from_itrf
+    lat, lon, _ = geodetic_from_itrf(sol.r)
+    lat_s, lon_s = math.radians(site["lat_deg"]), math.radians(site["lon_deg"])
+    cos_d = math.sin(lat) * math.sin(lat_s) + math.cos(lat) * math.cos(lat_s) * math.cos(lon - lon_s)
+    d = 6371e3 * math.acos(max(-1.0, min(1.0, cos_d)))
+    if d > MAX_SITE_DISTANCE:
+        raise IlrsFormatError(f"{path}:{line}: station {sol.code} solution {sol.soln}: the position lies {d / 1e3:.0f} km "
+                              f"from the location of its SITE/ID line {site['line']} (longitude {site['lon_deg']:.2f}, "
+                              f"latitude {site['lat_deg']:.2f} deg): X, Y, Z swapped or wrong?")
+
+
 def _solutions(st, estimates, path):
     """The positions and velocities of the estimates into their stations' solutions."""
     for (code, pt, soln), e in estimates.items():
@@ -192,6 +213,7 @@ def _solutions(st, estimates, path):
             if not 6.3e6 < np.linalg.norm(sol.r) < 6.4e6:
                 raise IlrsFormatError(f"{path}: station {code} solution {soln}: |r| = {np.linalg.norm(sol.r):.0f} m "
                                       "is not on the Earth's surface")
+            _near_site(st.sites.get(code), sol, e["STAX"][2], path)
         if all(k in e for k in ("VELX", "VELY", "VELZ")):
             sol.v = np.array([e[k][0] for k in ("VELX", "VELY", "VELZ")])
             sol.sigma_v = np.array([e[k][1] for k in ("VELX", "VELY", "VELZ")])

@@ -58,10 +58,16 @@ def _input_warnings(command):
     with warnings.catch_warnings():
         warnings.simplefilter("default", InputWarning)
         shown = warnings.showwarning
+        said = set()
 
         def show(message, category, filename, lineno, file=None, line=None):
             if issubclass(category, InputWarning):
                 print(f"od {command}: warning: {message}", file=sys.stderr)
+            elif category.__name__ == "ErfaWarning" and "dubious year" in str(message):
+                if "dubious year" not in said:
+                    said.add("dubious year")
+                    print(f"od {command}: warning: a date beyond the leap-second table (erfa: 'dubious year'): "
+                          "UTC-TAI is taken as its last value", file=sys.stderr)
             else:
                 shown(message, category, filename, lineno, file, line)
         warnings.showwarning = show

@@ -28,7 +28,7 @@ from ..study.folder import settings_digest
 from measurements.simulator import TRACKING_KEYS
 
 from ..study.forces import FORCE_KEYS, PARAMETER_KEYS, SATELLITE_KEYS, SatelliteSpec, parameter_spec, satellite_spec
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_tables, checked_name, read_toml
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_tables, checked_name, job_epoch, read_toml
 
 __all__ = ["DEFAULT_CALIBRATE", "METHODS", "BURN_METHODS", "BOOTSTRAP_METHODS", "ERROR_SOURCES", "SCHEMA", "PlannedBurn",
            "CalibrationCase", "CalibrationJob", "load_calibration_job", "calibration_job"]
@@ -220,10 +220,7 @@ def _burns(raw, epoch, duration, path):
         where = f"burns[{k}]"
         if ("start" in b) == ("start_s" in b):
             raise JobError(f"{path}: give '{where}.start' (UTC) or '{where}.start_s' (s past the epoch), one of them")
-        try:
-            t0 = (Epoch(b["start"], "UTC") - epoch) if "start" in b else float(b["start_s"])
-        except ValueError as exc:
-            raise JobError(f"{path}: '{where}.start': {exc}") from None
+        t0 = (job_epoch(b["start"], f"{where}.start", path) - epoch) if "start" in b else float(b["start_s"])
         dur = float(b["duration"])
         if not 0 < t0 < duration - dur:
             raise JobError(f"{path}: '{where}.start' must put the burn inside the arc (0..{duration:.0f} s), "
@@ -246,10 +243,7 @@ def _burns(raw, epoch, duration, path):
 
 def make_case(raw, path) -> CalibrationCase:
     scen = raw["scenario"]
-    try:
-        epoch = Epoch(scen["epoch"], "UTC")
-    except ValueError as exc:
-        raise JobError(f"{path}: 'scenario.epoch': {exc}") from None
+    epoch = job_epoch(scen["epoch"], "scenario.epoch", path)
     if "duration" in scen and "duration_h" in scen:
         raise JobError(f"{path}: give scenario.duration (s) or scenario.duration_h, not both")
     duration = float(scen.get("duration", scen.get("duration_h", 24.0) * 3600.0))

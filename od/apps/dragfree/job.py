@@ -16,7 +16,7 @@ from models.files import DATA_DIR
 from models.time import Epoch
 
 from ..study.forces import POSITION, VELOCITY, check_area_to_mass
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, job_epoch, load_tables
 from .simulation import Physical
 
 DEFAULT_DRAGFREE = DATA_DIR / "jobs" / "dragfree.toml"
@@ -173,10 +173,7 @@ def _activities(raw, p, levels, phys) -> list:
     out = []
     for name, a in acts.items():
         where = f"activity.{name}"
-        try:
-            ep = Epoch(a["epoch"])
-        except Exception as exc:                                    # noqa: BLE001 - named below
-            raise JobError(f"{p}: '{where}.epoch' is not an ISO date ({exc})") from None
+        ep = job_epoch(a["epoch"], f"{where}.epoch", p)
         xo = a["xdot_off_mm_s"]
         if len(xo) != len(levels):
             raise JobError(f"{p}: '{where}.xdot_off_mm_s' must give one turn-off velocity per fuel level, got {xo!r}")

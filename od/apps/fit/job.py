@@ -18,7 +18,7 @@ from models.files import DATA_DIR
 from models.time import Epoch
 
 from ..study.forces import FORCE_KEYS, check_orbit, check_area_to_mass
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, job_epoch, load_tables
 
 __all__ = ["DEFAULT_FIT", "SCHEMA", "FitJob", "load_fit_job", "FORCE_DEFAULTS"]
 
@@ -158,10 +158,7 @@ def existing_files(p, key, lst) -> list:
 
 
 def _epoch(p, key, v) -> Epoch:
-    try:
-        return Epoch(v)
-    except Exception as exc:                                   # noqa: BLE001 - named below
-        raise JobError(f"{p}: '{key}' is not an ISO date ({exc})") from None
+    return job_epoch(v, key, p)
 
 
 def _apriori(p, ap) -> dict:

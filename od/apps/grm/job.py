@@ -26,7 +26,7 @@ from models.propagation import Propagator
 from models.time import Epoch
 
 from ..study.forces import POSITION, VELOCITY, check_orbit
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables, number_list
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, job_epoch, load_tables, number_list
 
 DEFAULT_GRM = DATA_DIR / "jobs" / "grm_study.toml"
 SIDEREAL_DAY = 2757250.896 / 32       #: s, from the study: 32 sidereal days are 2,757,250.896 s
@@ -221,10 +221,7 @@ def load_grm_job(path=None, overrides: dict | None = None) -> GrmJob:
     p = Path(path) if path is not None else DEFAULT_GRM
     raw = load_tables(p, SCHEMA, overrides)
     st = raw["study"]
-    try:
-        epoch = Epoch(st["epoch"])
-    except Exception as exc:                                        # noqa: BLE001 - named below
-        raise JobError(f"{p}: 'study.epoch' is not an ISO date ({exc})") from None
+    epoch = job_epoch(st["epoch"], "study.epoch", p)
     step = float(st.get("step", 4.0))
     days = float(st["duration_days"])
     duration = round(days * 86400.0 / step) * step

@@ -17,7 +17,7 @@ from models.time import Epoch
 from measurements.simulator import TRACKING_KEYS
 
 from ..study.forces import FORCE_KEYS, FRAMES_KEYS, SATELLITE_KEYS, SatelliteSpec, build_force_model, satellite_spec
-from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, load_tables
+from ..study.schema import NUMBER, JobBase, JobError, Key, Table, checked_name, job_epoch, load_tables
 
 __all__ = ["DEFAULT_SIMULATE", "SCHEMA", "SimulateJob", "load_simulate_job"]
 
@@ -61,10 +61,7 @@ class SimulateJob(JobBase):
 
 
 def _epoch(text, key, path):
-    try:
-        return Epoch(text, "UTC")
-    except ValueError as exc:
-        raise JobError(f"{path}: '{key}': {exc}") from None
+    return job_epoch(text, key, path)
 
 
 def load_simulate_job(path=None, overrides=None) -> SimulateJob:

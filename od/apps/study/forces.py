@@ -134,9 +134,11 @@ def parameter_spec(v, where, path, default, lo, hi) -> ParameterSpec:
     return spec
 
 
-def _rotation(fm, frames, epoch, path):
+def _rotation(fm, frames, epoch, path, days=None):
     frames = frames or {}
     kind = frames.get("earth_rotation", fm.get("earth_rotation", "iau2006"))
+    if kind == "iau2006":
+        _within_eop(epoch, days or 0.0, path)
     kw = {}
     if kind == "constant":
         gha0 = frames.get("gha0_deg")
@@ -151,6 +153,20 @@ def _rotation(fm, frames, epoch, path):
         return make_rotation(kind, epoch, **kw)
     except ValueError as exc:
         raise JobError(f"{path}: earth_rotation: {exc}") from None
+
+
+def _within_eop(epoch, days: float, path):
+    """The arc [epoch, epoch + days] inside the IERS Earth-orientation table that 'iau2006' needs."""
+    from models.frames import default_eop
+    eop = default_eop()
+    lo, hi = float(eop.mjd_utc[0]), float(eop.mjd_utc[-1])
+    m0 = float(epoch.mjd("UTC"))
+    if m0 < lo or m0 + days > hi:
+        from models.time import Epoch
+        first, last = (Epoch.from_mjd(m).iso("UTC", 0)[:10] for m in (lo, hi))
+        raise JobError(f"{path}: the arc from {epoch.iso('UTC', 0)} ({days:.3g} days) is outside the IERS "
+                       f"Earth-orientation table ({first} to {last}) that earth_rotation = 'iau2006' needs: choose a "
+                       "date inside it, or earth_rotation = 'iau2006-noeop' (no polar motion or UT1-UTC)")
 
 
 def _field(fm, path, where):
@@ -199,7 +215,7 @@ def build_force_model(fm: dict, *, epoch, satellite: SatelliteSpec, frames: dict
     and estimation then use the same frame tables); ``atmosphere``: a density model to use (a shared
     grid) instead of the table's; ``area_scale``: the drag area's (times, factors) table; ``days``:
     the span a gridded atmosphere covers."""
-    rot = rotation if rotation is not None else _rotation(fm, frames, epoch, path)
+    rot = rotation if rotation is not None else _rotation(fm, frames, epoch, path, days)
     field_ = _field(fm, path, where)
     sc = satellite.spacecraft
     comps = [EarthGravity(field_, gradient_degree=fm.get("gradient_degree"))]

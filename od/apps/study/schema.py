@@ -25,7 +25,7 @@ from models.files import UnsafeName, safe_filename
 from models.schema import NUMBER, JobError, Key, Table, Tables, check_table, check_tables, optional
 
 __all__ = ["JobError", "NUMBER", "Key", "Table", "check_table", "check_tables", "optional", "load_tables", "read_toml",
-           "checked_name", "number_list", "apply_overrides", "JobBase"]
+           "checked_name", "number_list", "apply_overrides", "JobBase", "job_epoch", "EPOCH_YEARS"]
 
 def read_toml(p: Path) -> dict:
     """A job file's tables; a missing file, a folder, a non-UTF-8 file or a TOML syntax error is a JobError
@@ -63,6 +63,26 @@ def load_tables(path, schema: Tables, overrides: dict | None = None) -> dict:
     p = Path(path)
     raw = apply_overrides(read_toml(p), overrides, schema)
     return check_tables(raw, schema, p)
+
+
+#: the years a job's date may name: UTC (and its leap-second table) begins in 1960; past 2100 the
+#: toolkit's time scales have no basis
+EPOCH_YEARS = (1960, 2100)
+
+
+def job_epoch(value, key, path, scale: str = "UTC"):
+    """A job's date (ISO text) as an Epoch in ``scale``; not a date, or a year outside
+    :data:`EPOCH_YEARS`, is a JobError naming the key."""
+    from models.time import Epoch
+    text = str(value).strip()
+    year = text[:4]
+    if not (year.isdigit() and EPOCH_YEARS[0] <= int(year) <= EPOCH_YEARS[1]):
+        raise JobError(f"{path}: '{key}' must be a date (ISO, e.g. 2004-09-29T00:00:00) of the years "
+                       f"{EPOCH_YEARS[0]} to {EPOCH_YEARS[1]}, got {value!r}")
+    try:
+        return Epoch(text, scale)
+    except Exception as exc:                                   # noqa: BLE001 - named below
+        raise JobError(f"{path}: '{key}' is not an ISO date ({exc})") from None
 
 
 def checked_name(value, key, path) -> str:
