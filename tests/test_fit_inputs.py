@@ -181,3 +181,40 @@ def test_the_ekf_judges_its_residuals_too(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 1, err
     assert "not converged" in err or "times their sigmas" in err, err
+
+
+def test_a_fit_arc_the_cpf_does_not_cover_is_fitted_without_the_comparison(tmp_path, capsys):
+    """The first pass alone (11 February; the CPF is of the 13th): no CPF comparison, no crash (an
+    empty time array once failed in the trajectory's dense output)."""
+    import json
+    p = _job(tmp_path, {'# fit_until = "2016-02-14T03:00:00"': 'fit_until = "2016-02-11T16:00:00"'})
+    assert main(["fit", str(p), "-q", "-o", str(tmp_path / "runs")]) == 0, capsys.readouterr().err
+    out = json.loads((tmp_path / "runs" / "lageos2-2016" / "solution.json").read_text())
+    assert "cpf" not in out and out["ranges_fitted"] == 6
+
+
+def test_a_trajectory_sampled_at_no_time_is_empty():
+    import numpy as np
+    from models.propagation import Propagator
+    from conftest import grace_like_model
+    model = grace_like_model(degree=4, burns=False, empirical=False, estimate=False)
+    x0 = np.array([6.878e6, 0.0, 0.0, 0.0, 7.6e3, 0.0])
+    traj = Propagator(model).propagate(x0, 600.0)
+    assert traj.state(np.array([])).shape == (0, 6)
+
+
+def test_an_unobservable_parameter_is_refused_naming_the_keys_to_change(tmp_path, capsys, monkeypatch):
+    """Where only the data can tell (the normal matrix singular in Cr and a burn), the one line says
+    which job keys to change."""
+    from od.estimation import BatchLeastSquares
+    from od.estimation.normal import Unobservable
+
+    def singular(self):
+        raise Unobservable(["srp.Cr", "burn1.dv1"], "zero diagonal")
+    monkeypatch.setattr(BatchLeastSquares, "solve", singular)
+    p = _job(tmp_path)
+    assert main(["fit", str(p), "-q", "-o", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "srp.Cr" in err[0] and "satellite.estimate_cr = false" in err[0] and "dv_sigma_m_s for [[burns]] burn1" \
+        in err[0], err

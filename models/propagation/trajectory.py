@@ -126,7 +126,7 @@ class Trajectory:
         out = np.empty((t.size, n))
         uk, inv = np.unique(k, return_inverse=True)
         dense = [self._dense(self.steps[kk]) for kk in uk]
-        is_dop = np.array([not isinstance(F, str) for F in dense])
+        is_dop = np.array([not isinstance(F, str) for F in dense], dtype=bool)
         if np.any(is_dop):
             sel = np.nonzero(is_dop[inv])[0]
             pos = np.cumsum(is_dop) - 1                           # index among dense steps

@@ -9,6 +9,7 @@ import time
 
 from models.time import Epoch
 from od.estimation import BatchLeastSquares, FilterDiverged, IteratedFilterSmoother, Problem
+from od.estimation.normal import Unobservable
 from od.estimation.solution import MAX_WEIGHTED_RMS
 
 from ..study.progress import iteration_line
@@ -24,15 +25,38 @@ __all__ = ["fit", "solve"]
 MAX_LEAD_DAYS = 2.0
 
 
+#: the job keys that decide whether a fit estimates a parameter (by its name's prefix), and its a-priori
+ESTIMATE_KEYS = {"srp.Cr": "satellite.estimate_cr = false, or an a-priori satellite.cr_sigma",
+                 "drag.Cd": "satellite.estimate_cd = false, or an a-priori satellite.cd_sigma",
+                 "bias": "measurement.bias = \"none\", or a tighter measurement.bias_sigma_m",
+                 "empirical": "force_model.empirical = \"none\", or a tighter force_model.empirical_sigma",
+                 "reflector": "satellite.estimate_reflector_offset = false, or a tighter satellite.reflector_sigma_m"}
+
+
+def unobservable_advice(names) -> str:
+    """Which job keys to change for parameters the data cannot determine."""
+    keys = sorted({v for n in names for k, v in ESTIMATE_KEYS.items() if n.startswith(k)})
+    burns = sorted({n.split(".")[0] for n in names if ".dv" in n})
+    if burns:
+        keys.append(f"an a-priori dv_sigma_m_s for [[burns]] {', '.join(burns)} (or fit ranges on both sides of it)")
+    if any(n in ("x", "y", "z", "vx", "vy", "vz") or n.startswith("state") for n in names):
+        keys.append("more ranges (the fit's span: fit.fit_from / fit.fit_until), or a tighter apriori.sigma_*")
+    return ("these data do not determine them: change " + "; or ".join(keys)) if keys else \
+        "these data do not determine them: fix them in the job or give them an a-priori sigma"
+
+
 def solve(problem, job, when_diverged: str, say=None, judge=True):
     """The job's estimator on ``problem``: batch least squares, or the iterated EKF+RTS, whose
     divergence becomes a RuntimeError ending in ``when_diverged`` (what may fit the data instead).
     ``say``: a progress line per batch iteration; ``judge=False``: a settled batch is converged whatever
     its residuals (a screening fit, or a baseline meant to show what its model leaves)."""
     if job.estimator == "batch":
-        return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations,
-                                 progress=iteration_line(say, job.name),
-                                 max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()
+        try:
+            return BatchLeastSquares(problem, edit_sigma=job.edit_sigma, max_iterations=job.max_iterations,
+                                     progress=iteration_line(say, job.name),
+                                     max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()
+        except Unobservable as exc:
+            raise JobError(f"{job.path}: {exc}; {unobservable_advice(exc.names)}") from None
     try:
         return IteratedFilterSmoother(problem, job.max_iterations, q_acc=job.process_noise,
                                       max_weighted_rms=MAX_WEIGHTED_RMS if judge else None).solve()

@@ -94,6 +94,8 @@ def cpf_comparison(job, sol, ctx, traj):
     lo, hi = sorted(traj.span)
     keep = (t >= lo) & (t <= hi)
     t = t[keep]
+    if t.size == 0:                                   # the prediction and the fitted arc do not overlap
+        return None
     xs = traj.state(t)
     rot = ctx["rotation"]
     d = np.empty((t.size, 3))

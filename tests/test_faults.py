@@ -1,0 +1,103 @@
+"""Faults a user's machine brings: two identical runs at once, SIGTERM to a command with workers, a
+full disk.  Each command keeps what finished, loses nothing it reported, leaves no process behind,
+and names what failed in one line."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from models.files import DATA_DIR
+
+OD = [str(Path(sys.executable).with_name("od"))] if Path(sys.executable).with_name("od").exists() else \
+    [sys.executable, "-m", "od"]
+SHORT = (DATA_DIR / "jobs" / "default_simulate.toml").read_text().replace("duration_h = 24.0", "duration_h = 1.0") \
+    .replace("degree = 120", "degree = 20").replace("order = 120", "order = 20")
+
+
+def _descendants(pid: int) -> list:
+    """The pids of the processes below ``pid`` (from /proc)."""
+    children = {}
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                ppid = int((p / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(p.name))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_two_identical_runs_started_together_both_finish_with_their_results(tmp_path):
+    job = tmp_path / "job.toml"
+    job.write_text(SHORT)
+    out = tmp_path / "runs"
+    procs = [subprocess.Popen([*OD, "simulate", str(job), "-o", str(out), "-q"], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], results
+    folder = out / "grace-like-pair"
+    assert (folder / "summary.json").exists() and (folder / "GRACE-A.oem").exists()
+    assert not [p for p in out.rglob("*") if p.name.startswith(".partial") or p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("command", ["grm", "campaign"])
+def test_sigterm_to_a_command_with_workers_leaves_no_process(tmp_path, command):
+    """SIGTERM once the workers run: the command exits, and none of its processes is left."""
+    args = {"grm": ["grm", "--quick", "--workers", "2"],
+            "campaign": ["campaign", str(DATA_DIR / "jobs" / "campaign_table1.toml"), "--quick", "--workers", "2"]}
+    proc = subprocess.Popen([*OD, *args[command], "-o", str(tmp_path / "runs"), "-q"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline, workers = time.monotonic() + 120, []
+    while time.monotonic() < deadline and not workers and proc.poll() is None:
+        time.sleep(0.1)
+        workers = _descendants(proc.pid)              # the workers at work
+    assert workers, "the command started no worker"
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    time.sleep(1.0)
+    left = [p for p in workers if _alive(p)]
+    if left:                                          # clean up before failing
+        os.killpg(proc.pid, signal.SIGKILL)
+    assert not left, f"{command}: processes left after SIGTERM: {left}"
+    assert proc.returncode != 0 and "interrupted" in err and "Traceback" not in err, err
+    assert not [p for p in (tmp_path / "runs").rglob(".partial*")]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 KiB file system (tmpfs; needs the right to mount, else the test is skipped)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mnt)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip("cannot mount a small file system here")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_ends_in_one_line_with_the_path_and_no_temporaries(tmp_path, small_disk):
+    job = tmp_path / "job.toml"
+    job.write_text(SHORT)
+    r = subprocess.run([*OD, "simulate", str(job), "-o", str(small_disk), "-q"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0] and str(small_disk) in lines[0], r.stderr
+    assert list(small_disk.iterdir()) == []                     # no partial folder, no temporary file
