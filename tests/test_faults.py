@@ -101,3 +101,54 @@ def test_a_full_disk_ends_in_one_line_with_the_path_and_no_temporaries(tmp_path,
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and str(small_disk) in lines[0], r.stderr
     assert list(small_disk.iterdir()) == []                     # no partial folder, no temporary file
+
+
+def test_sigint_on_a_serial_campaign_keeps_the_finished_tasks_and_says_so(tmp_path):
+    proc = subprocess.Popen([*OD, "campaign", str(DATA_DIR / "jobs" / "campaign_table1.toml"), "--quick", "--serial",
+                             "-o", str(tmp_path / "runs"), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    tasks = tmp_path / "runs" / "grace-table1-quick" / "tasks"
+    deadline, done = time.monotonic() + 180, []
+    while time.monotonic() < deadline and not done and proc.poll() is None:
+        time.sleep(0.2)
+        done = [p for p in tasks.glob("*.json") if p.name != "stage.json"] if tasks.exists() else []
+    assert done, "no task finished"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "task records that had finished are kept" in err and "no results" not in err, err
+    assert all(p.exists() for p in done)                        # what finished is kept
+
+
+def test_concurrent_atomic_writes_of_one_file_all_succeed(tmp_path):
+    """Two writers of the same file, 60 writes each at once: every write succeeds, and the file is
+    always one writer's whole text (unique temporary names in the same folder)."""
+    from concurrent.futures import ThreadPoolExecutor
+    from models.files import atomic_write_text
+    target = tmp_path / "results.json"
+    texts = {w: (f"writer {w}\n" * 2000) for w in (0, 1)}
+
+    def write(w):
+        for _ in range(60):
+            atomic_write_text(target, texts[w])
+            assert target.read_text() in texts.values()
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(write, (0, 1)))
+    assert target.read_text() in texts.values()
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
+
+
+def _where_the_worker_runs():
+    from distributed import get_worker
+    w = get_worker()
+    return w.local_directory, w.scheduler.address
+
+
+def test_the_local_dask_cluster_listens_on_localhost_and_keeps_its_scratch_in_the_run_folder(tmp_path):
+    from od.apps.study import Runner
+    from od.apps.study.runner import Task
+    scratch = tmp_path / "run" / ".dask-scratch"
+    runner = Runner(workers=1, scheduler="local", scratch=scratch)
+    (local, address), = runner.run([Task("where", _where_the_worker_runs)])
+    assert address.startswith("tcp://127.0.0.1:"), address
+    assert Path(local).resolve().is_relative_to(scratch.resolve()), local
