@@ -54,6 +54,21 @@ class EphemerisProblem:
         return self.model.estimated_parameters()
 
 
+#: the least perigee radius [m] of a fitted orbit (below: inside the Earth, not a physical state)
+MIN_PERIGEE = 6.3e6
+
+
+def _perigee(x, gm=3.986004418e14) -> float:
+    """Perigee radius of a GCRF state (m, m/s); 0 for a state that escapes."""
+    r, v = np.asarray(x[:3], float), np.asarray(x[3:6], float)
+    energy = 0.5 * v @ v - gm / np.linalg.norm(r)
+    if energy >= 0.0:
+        return 0.0
+    a = -gm / (2.0 * energy)
+    h = np.linalg.norm(np.cross(r, v))
+    return a * (1.0 - np.sqrt(max(0.0, 1.0 - h * h / (gm * a))))
+
+
 class EphemerisFit:
     """See the module docstring; ``arcs``: the lengths [s] of the shorter first arcs."""
 
@@ -88,6 +103,7 @@ class EphemerisFit:
         scale = np.concatenate([np.full(3, 1.0), np.full(3, 1e-3), np.full(len(params), 1e-9)])
         schedule = self._schedule()
         log, converged, last_rms, termination = [], False, None, ""
+        growing, last_corr, reason = 0, None, ""
         for it, arc in enumerate(schedule):
             run, dr = self._pass(x0, arc, sum(schedule[:it]))
             H = run.X[:, :3, :].reshape(-1, 6 + len(params)) * scale
@@ -101,6 +117,13 @@ class EphemerisFit:
                     and np.linalg.norm(dx[:3]) < POSITION_TOL:
                 converged, termination = True, "the epoch-position correction and the residual RMS settled"
                 break
+            corr = float(np.linalg.norm(dx[:3]))
+            growing = growing + 1 if whole and last_corr is not None and corr > 1.5 * last_corr > POSITION_TOL else 0
+            if growing >= 2:
+                reason = (f"diverging: the epoch-position correction grew over two iterations on the whole arc "
+                          f"(to {corr:.3g} m)")
+                break
+            last_corr = corr if whole else None
             x0 = x0 + dx[:6]
             for p, d in zip(params, dx[6:]):
                 p.value = p.value + d
@@ -109,8 +132,12 @@ class EphemerisFit:
         n_obs = 3 * len(run.t)
         _, cov_s, _ = solve_normal(H.T @ H, np.zeros(H.shape[1]), names, covariance=True)
         cov = cov_s * (rms ** 2) * n_obs / max(n_obs - H.shape[1], 1) * np.outer(scale, scale)
-        message = "" if converged else (f"not settled in {len(log)} iterations (the last epoch-position correction "
-                                        f"{log[-1]['position_correction_m']:.3g} m)")
+        perigee = _perigee(x0)
+        if converged and perigee < MIN_PERIGEE:
+            converged, reason = False, (f"the fitted epoch state is not an orbit about the Earth (perigee "
+                                        f"{perigee / 1e3:.0f} km from the centre)")
+        message = "" if converged else reason or (f"not settled in {len(log)} iterations (the last epoch-position "
+                                                  f"correction {log[-1]['position_correction_m']:.3g} m)")
         state = [Parameter(n, v, estimated=True) for n, v in zip(_STATE, x0)]
         return Solution(estimator="ephemeris fit", epoch=0.0, names=names, parameters=state + list(params),
                         values=np.concatenate([x0, [p.value for p in params]]), apriori=np.concatenate([x_ap, p_ap]),
