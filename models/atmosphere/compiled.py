@@ -8,6 +8,8 @@ code and one branch here.
 from __future__ import annotations
 
 
+import numpy as np
+
 from models.compiled import kernel_jit
 
 from . import exponential, harris_priester, msis
@@ -31,16 +33,24 @@ def density(kind, par, tab, t, r_itrf, r_gcrf, sun):
 @kernel_jit
 def density_and_gradient(kind, par, tab, t, M, r_gcrf, sun, step, grad):
     """Density at the GCRF position ``r_gcrf`` (``M``: GCRF -> ITRF) and, into ``grad``, its GCRF
-    gradient by central differences of ``step`` metres (``step`` = 0: no gradient)."""
-    ri = M @ r_gcrf
+    gradient by central differences of ``step`` metres (``step`` = 0: no gradient).  The rotation
+    is linear: a GCRF step of ``step`` along axis j moves the ITRF position by ``step`` M[:, j]."""
+    ri = np.empty(3)
+    for a in range(3):
+        ri[a] = M[a, 0] * r_gcrf[0] + M[a, 1] * r_gcrf[1] + M[a, 2] * r_gcrf[2]
     rho = density(kind, par, tab, t, ri, r_gcrf, sun)
     if step > 0.0:
         rp = r_gcrf.copy()
+        rip = np.empty(3)
         for j in range(3):
             rp[j] = r_gcrf[j] + step
-            up = density(kind, par, tab, t, M @ rp, rp, sun)
+            for a in range(3):
+                rip[a] = ri[a] + step * M[a, j]
+            up = density(kind, par, tab, t, rip, rp, sun)
             rp[j] = r_gcrf[j] - step
-            dn = density(kind, par, tab, t, M @ rp, rp, sun)
+            for a in range(3):
+                rip[a] = ri[a] - step * M[a, j]
+            dn = density(kind, par, tab, t, rip, rp, sun)
             rp[j] = r_gcrf[j]
             grad[j] = (up - dn) / (2.0 * step)
     return rho
