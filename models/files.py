@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DATA_DIR", "InputWarning", "toolkit_version", "creation_date", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "safe_filename",
+__all__ = ["DATA_DIR", "InputWarning", "toolkit_version", "creation_date", "atomic_write_text", "atomic_write_bytes", "write_json", "save_figure", "figure_problems", "safe_filename",
            "UnsafeName", "WriteError", "atomic_write", "end_line", "end_row_count", "decimals"]
 
 #: Folder with the shipped data (gravity fields, GPS almanac, SLR stations, example jobs).
@@ -143,9 +143,50 @@ def write_json(path, obj):
     atomic_write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
 
 
+def figure_problems(fig) -> list:
+    """What a reader would miss in a figure: no title (a figure title or a panel's), a panel with data
+    whose axes carry no label (a panel sharing its x axis with a labelled one is labelled), several
+    labelled curves without a legend (another panel's legend of the same series serves), or several
+    curves none of which is labelled.  ``save_figure``
+    checks every figure with it when ``ODKIT_FIGURE_AUDIT`` is set (the test suite sets it)."""
+    def titled(ax):
+        return any(ax.get_title(loc).strip() for loc in ("center", "left", "right"))
+
+    out = []
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>" and ax.axison]
+    has_title = (fig._suptitle is not None and bool(fig._suptitle.get_text().strip())) or any(map(titled, panels))
+    if panels and not has_title:
+        out.append("no title")
+    fig_legend = bool(fig.legends)
+    # a legend serves the stacked panels that show the same series
+    legends = [{t.get_text() for t in ax.get_legend().get_texts()} for ax in panels if ax.get_legend() is not None]
+    for k, ax in enumerate(panels):
+        curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
+        if not (curves or ax.collections or ax.images or ax.patches):
+            continue
+        where = f"panel {k + 1}" + (f" ({ax.get_title()!r})" if ax.get_title() else "")
+        shared = ax.get_shared_x_axes().get_siblings(ax)
+        if not any(a.get_xlabel().strip() for a in shared):
+            out.append(f"{where}: no x-axis label")
+        if not ax.get_ylabel().strip():
+            out.append(f"{where}: no y-axis label")
+        labelled = [a for a in curves + list(ax.collections) if not str(a.get_label()).startswith("_")]
+        served = any({str(a.get_label()) for a in labelled} <= names for names in legends)
+        if len(labelled) > 1 and ax.get_legend() is None and not fig_legend and not served:
+            out.append(f"{where}: {len(labelled)} labelled curves but no legend")
+        if len(curves) > 1 and not labelled and ax.get_legend() is None and not fig_legend:
+            out.append(f"{where}: {len(curves)} curves, none labelled")
+    return out
+
+
 def save_figure(fig, path, dpi=110):
     """Write a matplotlib figure as PNG atomically and close it."""
     import matplotlib.pyplot as plt
+    if os.environ.get("ODKIT_FIGURE_AUDIT"):
+        problems = figure_problems(fig)
+        if problems:
+            plt.close(fig)
+            raise ValueError(f"figure {Path(path).name}: " + "; ".join(problems))
     try:
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     finally:

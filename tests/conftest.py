@@ -9,6 +9,9 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, database=None)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+# every figure a test makes is audited as it is saved (a title, labelled axes, a legend where curves
+# are labelled): models.files.figure_problems
+os.environ["ODKIT_FIGURE_AUDIT"] = "1"
 
 from models.atmosphere import HarrisPriester
 from models.ephemeris import make_ephemeris

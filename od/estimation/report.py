@@ -32,7 +32,9 @@ def write_residual_report(sol, folder, tag, title=None, mark=None):
             a.plot(t[sel & sol.edited] / 3600.0, np.clip(sol.postfit[sel & sol.edited] * scale, -50, 50), "r.", ms=2,
                    label="edited (clipped)")
         if mark is not None:
-            a.axvline(mark / 3600.0, color="r", lw=0.8)
+            a.axvline(mark / 3600.0, color="r", lw=0.8, label="burn")
+        if mark is not None or np.any(sel & sol.edited):
+            a.legend(loc="upper right", fontsize=8, markerscale=4)
         s = stats["by_kind"][k]
         a.set_ylabel(f"{k} [{unit}]")
         a.set_title(f"{k}: RMS {s['rms'] * scale:.2f} {unit}, {s['n']} used, {s['edited']} edited", fontsize=9)

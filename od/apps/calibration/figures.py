@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..study.figures import pyplot, save_figure
 from .results import MethodResult
 
@@ -16,10 +18,15 @@ def plot_empirical(path, fits, marks):
     plt = pyplot()
     fig, ax = plt.subplots(len(fits), 1, figsize=(9, 3 * len(fits)), sharex=True, squeeze=False)
     for a, (label, r) in zip(ax[:, 0], fits.items()):
+        # the piecewise-constant accelerations as one line, broken between intervals
+        xs, ys = [], []
         for (t0, t1), v in zip(r.extra["intervals"], r.extra["emp_T"]):
-            a.plot([t0 / 3600.0, t1 / 3600.0], [v * 1e9, v * 1e9], "b-")
-        for m in marks:
-            a.axvline(m / 3600.0, color="r", lw=0.8)
+            xs += [t0 / 3600.0, t1 / 3600.0, np.nan]
+            ys += [v * 1e9, v * 1e9, np.nan]
+        a.plot(xs, ys, "b-", label="estimated empirical acceleration, per interval")
+        for k, m in enumerate(marks):
+            a.axvline(m / 3600.0, color="r", lw=0.8, label="burn" if k == 0 else None)
+        a.legend(loc="upper right", fontsize=8)
         a.set_ylabel("along-track [nm/s^2]")
         a.set_title(label)
         a.grid(alpha=0.3)
@@ -60,6 +67,7 @@ def plot_slr(path, fits, marks):
     ax.set_ylabel("SLR residual [cm]")
     ax.set_xlabel("time since epoch [h]")
     ax.legend(loc="best")
+    ax.set_title("SLR residuals of the calibrated and uncalibrated orbits (burns in red)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     save_figure(fig, path)
@@ -80,7 +88,9 @@ def plot_dv_errors(path, results: dict):
                         color=f"C{j}", capsize=3, label=b["name"] if k == 0 else None)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xticks(range(len(names)), names)
+    ax.set_xlabel("calibration method")
     ax.set_ylabel("dv error against the truth [%]")
+    ax.set_title("Calibrated dv minus the true dv, with 1-sigma")
     ax.grid(alpha=0.3)
     if names:
         ax.legend(loc="best")

@@ -7,6 +7,8 @@ five-per-orbit samples.
 """
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from ..study.figures import pyplot, save_figure
@@ -50,9 +52,11 @@ def truth_figures(job, trajs, deviations, folder):
         series(axes[1], job, t, d[:, 1], job.satellites[k].name, f"C{k}")
     axes[0].set_ylabel("radial from reference [km]")
     axes[1].set_ylabel("along-track from reference [km]")
-    axes[1].legend(loc="upper left")
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[1].legend(loc="upper left", fontsize=8)
     d = np.linalg.norm(trajs[0].x[:, :3] - trajs[1].x[:, :3], axis=1) / 1e3
     series(axes[2], job, t, d)
+    axes[2].legend(loc="upper left", fontsize=8)
     axes[2].set_ylabel("separation [km]")
     axes[2].set_xlabel("time [days]")
     fig.suptitle(f"GRM truth orbits, {job.truth.gravity} {job.truth.degree}x{job.truth.degree}"
@@ -98,6 +102,12 @@ def rtn_plots(job, folder):
         plt.close(fig)
 
 
+def _unit(label: str) -> str:
+    """The unit of a panel titled "quantity [unit] (figure)", as its axis label."""
+    m = re.search(r"\[([^\]]+)\]", label)
+    return f"[{m.group(1)}]" if m else label
+
+
 def sst_plots(job, s, folder):
     """Figs. 3.4-3.8 (range-rate, one-way rates, time of flight, average, difference) and 3.9-3.11
     (one-way minus instantaneous, instantaneous minus average, nominal minus true)."""
@@ -111,6 +121,7 @@ def sst_plots(job, s, folder):
     for ax, (y, lab) in zip(axes.ravel(), panels):
         series(ax, job, t, y)
         ax.set_title(lab, fontsize=9)
+        ax.set_ylabel(_unit(lab))
     for ax in axes[-1]:
         ax.set_xlabel("time [days]")
     fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
@@ -128,6 +139,7 @@ def sst_plots(job, s, folder):
     for ax, (y, lab) in zip(np.atleast_1d(axes), panels):
         series(ax, job, t, y)
         ax.set_title(lab, fontsize=9)
+        ax.set_ylabel(_unit(lab))
     np.atleast_1d(axes)[-1].set_xlabel("time [days]")
     fig.legend(*np.atleast_1d(axes)[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
