@@ -17,6 +17,7 @@ from od.apps.dragfree import dynamics as D
 from od.apps.dragfree.job import load_dragfree_job
 from od.apps.dragfree.run import simulate_case, simulation
 from od.apps.dragfree.simulation import orbit_period
+from results import figure, record
 
 CRAY_S_PER_ORBIT = 86.0
 
@@ -61,6 +62,11 @@ def main():
         print(f"  {c.key:22s} {f['seconds']:.2f} s, {f['firings']} firings, {r['steps'].shape[0]} steps "
               f"(Cray X-MP: {CRAY_S_PER_ORBIT:.0f} s, x{CRAY_S_PER_ORBIT / f['seconds']:.0f})")
     print(f"the six cases, one revolution each, one process: {total:.2f} s (target <= 10 s)")
+    figs = {"controller_speedup": figure(t_py / t_c, "x", "the compiled controller loop over the interpreted one "
+                                         "(30 s of high 95 %)", "", better="higher"),
+            "six_cases_s": figure(total, "s", "the six cases of Tables 4.6-4.7, one revolution each, one process",
+                                  "<= 10 s"),
+            "per_revolution_s": figure(total / 6, "s", "one revolution of one case (the Cray X-MP/24: 86 s)", "")}
     if args.mission_orbits > 0:
         sim = simulation(job, case, args.mission_orbits * P)
         t = time.perf_counter()
@@ -68,6 +74,9 @@ def main():
         el = time.perf_counter() - t
         print(f"\nmission integration without records: {el / args.mission_orbits:.3f} s per revolution; "
               f"2953 revolutions: {el / args.mission_orbits * 2953 / 60:.1f} min (target <= 30 min)")
+        figs["mission_min"] = figure(el / args.mission_orbits * 2953 / 60, "min", "the six-month mission (2953 "
+                                     "revolutions) at this rate, one level", "<= 30 min")
+    print(f"wrote {record('bench_dragfree', figs)}")
 
 
 if __name__ == "__main__":
