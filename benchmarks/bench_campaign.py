@@ -18,6 +18,7 @@ from pathlib import Path
 from od.apps.calibration import CAMPAIGN
 from od.apps.calibration.campaign import load_campaign
 from od.apps.study import Runner, run_study
+from results import figure, record
 
 CASES = "".join(f"""
 [[cases]]
@@ -57,6 +58,13 @@ def main():
     print(f"speed-up over serial: 2 processes {times['serial'] / times['2 processes']:.2f}x, 1 Dask worker "
           f"{times['serial'] / times['1 worker']:.2f}x, 2 workers {times['serial'] / times['2 workers']:.2f}x; "
           f"2 workers over 1: {times['1 worker'] / times['2 workers']:.2f}x")
+    figs = {"serial_s": figure(times["serial"], "s", "12 calibration tasks (4 cases x 3 methods, 6 h arcs), serial", "")}
+    for label in ("2 processes", "1 worker", "2 workers"):
+        key = label.replace(" ", "_")
+        what = "two local worker processes" if label == "2 processes" else f"a local Dask cluster of {label}"
+        figs[f"{key}_speedup"] = figure(times["serial"] / times[label], "x", f"the same on {what}, over serial", "",
+                                        better="higher")
+    print(f"wrote {record('bench_campaign', figs)}")
 
 
 if __name__ == "__main__":
