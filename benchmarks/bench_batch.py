@@ -30,24 +30,31 @@ from od.apps.study import Runner, run_study
 from results import figure, record
 
 
-def nav_case():
+def _position_fix_case(degree, burn):
+    """6 h of 30 s position fixes (1 m) of a GRACE-like orbit: (model(estimated), x0, fixes).  The model:
+    ``degree`` x ``degree`` gravity, Sun, Moon, Harris-Priester drag (Cd 2.3, 2.0 to start the estimate,
+    an a-priori sigma of 1), SRP, and ``burn(spacecraft, estimated)``."""
     epoch = Epoch("2004-09-29T00:00:00")
     rot = IAU2006Rotation(epoch)
     eph = make_ephemeris("de421", epoch)
-    field = load_field("GGM05S", 70)
+    field = load_field("GGM05S", degree)
 
     def model(est):
         sc = Spacecraft(450.0, 1.0, 1.2)
-        burn = FiniteBurn(10800.0, 10864.3, mode="dv", dv=(0.0, 0.0114 if not est else 0.011, 0.0), name="burn",
-                          estimated=est)
         drag = Drag(HarrisPriester(), sc, 2.3 if not est else 2.0, estimate_cd=est)
         drag.cd.sigma = 1.0
         return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"), drag,
-                           SolarRadiationPressure(sc, 1.3), burn], rot, eph, sc)
+                           SolarRadiationPressure(sc, 1.3), burn(sc, est)], rot, eph, sc)
     x0 = kepler_to_cartesian([6848137.0, 0.0015, np.radians(89.0), 2.1, 1.57, 0.0], field.gm)
     truth = Propagator(model(False)).propagate(x0, 6 * 3600.0)
     meas, _ = simulate({"S": truth}, rot, {"gps": {"enabled": False}, "slr": {"enabled": False},
                                            "gps_nav": {"enabled": True, "rate": 30.0, "sigma_position": 1.0}}, seed=3)
+    return model, x0, meas
+
+
+def nav_case():
+    model, x0, meas = _position_fix_case(70, lambda sc, est: FiniteBurn(
+        10800.0, 10864.3, mode="dv", dv=(0.0, 0.0114 if not est else 0.011, 0.0), name="burn", estimated=est))
     est = model(True)
     t0 = time.perf_counter()
     sol = BatchLeastSquares(Problem(est, x0 + np.array([30.0, -20.0, 10.0, 0.02, 0.01, -0.01]), meas,
@@ -67,23 +74,9 @@ def orekit_case():
     """The case run with Orekit's BatchLSEstimator on this machine (11.2-22 s): 6 h of 30 s position
     fixes, 120x120, Harris-Priester drag, SRP, a 60 s along-track burn of 0.1 N; the state, Cd and
     the thrust estimated from a start 100 m and 5 cm/s off."""
-    epoch = Epoch("2004-09-29T00:00:00")
-    rot = IAU2006Rotation(epoch)
-    eph = make_ephemeris("de421", epoch)
-    field = load_field("GGM05S", 120)
-
-    def model(est):
-        sc = Spacecraft(450.0, 1.0, 1.2)
-        burn = FiniteBurn(10800.0, 10860.0, spacecraft=sc, mode="thrust", thrust=0.1 if not est else 0.09,
-                          direction=(0.0, 1.0, 0.0), name="burn", estimated=est)
-        drag = Drag(HarrisPriester(), sc, 2.3 if not est else 2.0, estimate_cd=est)
-        drag.cd.sigma = 1.0
-        return ForceModel([EarthGravity(field), ThirdBody("sun"), ThirdBody("moon"), drag,
-                           SolarRadiationPressure(sc, 1.3), burn], rot, eph, sc)
-    x0 = kepler_to_cartesian([6848137.0, 0.0015, np.radians(89.0), 2.1, 1.57, 0.0], field.gm)
-    truth = Propagator(model(False)).propagate(x0, 6 * 3600.0)
-    meas, _ = simulate({"S": truth}, rot, {"gps": {"enabled": False}, "slr": {"enabled": False},
-                                           "gps_nav": {"enabled": True, "rate": 30.0, "sigma_position": 1.0}}, seed=3)
+    model, x0, meas = _position_fix_case(120, lambda sc, est: FiniteBurn(
+        10800.0, 10860.0, spacecraft=sc, mode="thrust", thrust=0.1 if not est else 0.09, direction=(0.0, 1.0, 0.0),
+        name="burn", estimated=est))
     off = np.array([100.0, 0.0, 0.0, 0.0, 0.05, 0.0])
     t0 = time.perf_counter()
     sol = BatchLeastSquares(Problem(model(True), x0 + off, meas, sigma_x0=(1e3, 1e3, 1e3, 1.0, 1.0, 1.0))).solve()
