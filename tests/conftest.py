@@ -26,6 +26,15 @@ GM = 3.986004415e14
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
+def edited_job(path, text: str, edits: dict | None = None):
+    """Write a job's ``text`` to ``path`` with each ``edits`` {old: new} applied (each must be there)."""
+    for a, b in (edits or {}).items():
+        assert a in text, a
+        text = text.replace(a, b)
+    path.write_text(text)
+    return path
+
+
 @pytest.fixture(autouse=True)
 def _nothing_written_into_the_checkout():
     """A test writes its runs into its own folder: never a runs/ folder in the checkout."""

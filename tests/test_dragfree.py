@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from conftest import edited_job
+
 from od.apps.dragfree import dynamics as D
 from od.apps.dragfree.job import DEFAULT_DRAGFREE, load_dragfree_job
 from od.apps.dragfree.run import simulate_case as run_case, simulation
@@ -166,12 +168,7 @@ def small_job(tmp_path, **edits):
     text = text.replace("figure_orbits = 2.0", "figure_orbits = 0.04")
     text = text.replace("[adaptive]\nenabled = true", "[adaptive]\nenabled = false")
     text = text.replace("[law_off]\nenabled = true", "[law_off]\nenabled = false")
-    for a, b in edits.items():
-        assert a in text, a
-        text = text.replace(a, b)
-    p = tmp_path / "df.toml"
-    p.write_text(text)
-    return p
+    return edited_job(tmp_path / "df.toml", text, edits)
 
 
 def test_od_dragfree_writes_its_report(tmp_path):

@@ -3,6 +3,7 @@ file and line (or the key), exit status 2, nothing written; the ones a user may 
 file cut before its trailer) are fitted with a warning."""
 import pytest
 
+from conftest import edited_job
 from models.files import DATA_DIR
 from od.apps.fit import DEFAULT_FIT
 from od.cli import main
@@ -19,13 +20,7 @@ def _job(tmp_path, edit_job=None, **files):
         p = tmp_path / FILES[name].name
         p.write_text(content)
         text = text.replace(str(FILES[name]), str(p))
-    if edit_job:
-        for a, b in edit_job.items():
-            assert a in text, a
-            text = text.replace(a, b)
-    p = tmp_path / "job.toml"
-    p.write_text(text)
-    return p
+    return edited_job(tmp_path / "job.toml", text, edit_job)
 
 
 def _lines(name):
