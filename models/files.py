@@ -143,9 +143,17 @@ def write_json(path, obj):
     atomic_write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
 
 
+def _categorical(axis) -> bool:
+    """An axis whose ticks are not plain numbers (named: methods, stations; or none at all): it needs
+    no unit.  Numbered axes are the ones with matplotlib's scalar or logarithmic tick formatters."""
+    from matplotlib.ticker import LogFormatter, ScalarFormatter
+    return not isinstance(axis.get_major_formatter(), (ScalarFormatter, LogFormatter))
+
+
 def figure_problems(fig) -> list:
     """What a reader would miss in a figure: no title (a figure title or a panel's), a panel with data
-    whose axes carry no label (a panel sharing its x axis with a labelled one is labelled), several
+    whose axes carry no label, or a label without its unit in brackets (``[m]``, ``[-]``; an axis of
+    named ticks needs none; a panel sharing its x axis with a labelled one is labelled), several
     labelled curves without a legend (another panel's legend of the same series serves), or several
     curves none of which is labelled.  ``save_figure``
     checks every figure with it when ``ODKIT_FIGURE_AUDIT`` is set (the test suite sets it)."""
@@ -170,6 +178,10 @@ def figure_problems(fig) -> list:
             out.append(f"{where}: no x-axis label")
         if not ax.get_ylabel().strip():
             out.append(f"{where}: no y-axis label")
+        for axis, label in (("x", next((a.get_xlabel() for a in shared if a.get_xlabel().strip()), "")),
+                            ("y", ax.get_ylabel())):
+            if label.strip() and "[" not in label and not _categorical(getattr(ax, f"{axis}axis")):
+                out.append(f"{where}: the {axis}-axis label {label!r} gives no unit ([unit], or [-] for none)")
         labelled = [a for a in curves + list(ax.collections) if not str(a.get_label()).startswith("_")]
         served = any({str(a.get_label()) for a in labelled} <= names for names in legends)
         if len(labelled) > 1 and ax.get_legend() is None and not fig_legend and not served:

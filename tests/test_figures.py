@@ -44,3 +44,16 @@ def test_save_figure_refuses_an_audited_figure_and_writes_nothing(tmp_path, monk
     with pytest.raises(ValueError, match="bare.png: no title"):
         save_figure(fig, tmp_path / "bare.png")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_axis_label_needs_its_unit_unless_the_ticks_are_named():
+    fig, ax = plt.subplots()
+    ax.plot([0, 1, 2], [1, 2, 3])
+    ax.set_title("t")
+    ax.set_xlabel("time")
+    ax.set_ylabel("height [m]")
+    assert figure_problems(fig) == ["panel 1 ('t'): the x-axis label 'time' gives no unit ([unit], or [-] for none)"]
+    ax.set_xticks([0, 1, 2], ["7090", "7825", "7941"])         # station codes: named ticks
+    ax.set_xlabel("station")
+    assert figure_problems(fig) == []
+    plt.close(fig)

@@ -437,7 +437,7 @@ def _fig4(path, camp, tasks):
             ax[i, j].set_title(f"{c}: {m}", fontsize=9)
             ax[i, j].set_ylabel("T [nm/s^2]", fontsize=8)
     for a in ax[-1]:
-        a.set_xlabel("hours")
+        a.set_xlabel("time [h]")
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -462,6 +462,6 @@ def _fig56(path, camp, tasks):
         ax[i, 0].set_title(f"{c}: precise orbit - truth", fontsize=9)
         ax[i, 0].set_ylabel("[cm]")
     ax[0, 0].legend(loc="upper right", fontsize=8)
-    ax[-1, 0].set_xlabel("hours since the case epoch")
+    ax[-1, 0].set_xlabel("time since the case epoch [h]")
     fig.tight_layout()
     save_figure(fig, path)

@@ -264,7 +264,7 @@ def _mission_figure(plt, job, summary, folder):
     axes[0].set_ylabel("fuel used [kg]")
     axes[1].set_ylabel("fuel per orbit [kg]")
     axes[2].set_ylabel("mass [kg]")
-    axes[2].set_xlabel("days from the mission start")
+    axes[2].set_xlabel("time from the mission start [days]")
     for ax in axes:
         ax.legend(fontsize=7)
     fig.suptitle("Six months integrated directly, with the real solar-activity history")

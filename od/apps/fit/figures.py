@@ -17,7 +17,7 @@ def fit_figures(folder, meas, res, edited, cmp_, ctx):
         if je.any():
             ax.plot(meas.t[je] / 3600.0, res[je] * 100, "kx", ms=5)
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel(f"hours from {t0.iso('UTC', 0)} UTC")
+    ax.set_xlabel(f"time from {t0.iso('UTC', 0)} UTC [h]")
     ax.set_ylabel("post-fit residual [cm]")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="station")   # beside the data
     ax.set_title("Laser-range residuals per station (x: edited)")
@@ -29,7 +29,7 @@ def fit_figures(folder, meas, res, edited, cmp_, ctx):
         fig, ax = plt.subplots(figsize=(10, 4))
         for i, lab in enumerate(("radial", "along-track", "cross-track")):
             ax.plot(t / 3600.0, rtn[:, i], lw=1, label=lab)
-        ax.set_xlabel(f"hours from {t0.iso('UTC', 0)} UTC")
+        ax.set_xlabel(f"time from {t0.iso('UTC', 0)} UTC [h]")
         ax.set_ylabel("fit minus CPF [m]")
         ax.legend(fontsize=8)
         ax.set_title("Fitted orbit minus the ILRS prediction (CPF)")

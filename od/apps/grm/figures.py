@@ -161,8 +161,8 @@ def degree_plot(job, rec, nom, path, label=""):
     for field, table, style, lab in curves:
         for j, run in enumerate(runs):
             ax.semilogy(run, [table[keys[k]][field] for k in run], style, ms=3, label=lab if j == 0 else None)
-    ax.set_xlabel("degree n (estimated degrees only)")
-    ax.set_ylabel("sqrt(sum_m dC^2 + dS^2)")
+    ax.set_xlabel("degree n (estimated degrees only) [-]")
+    ax.set_ylabel("sqrt(sum_m dC^2 + dS^2) of the normalised coefficients [-]")
     ax.set_title(f"Gravity recovery from SST range-rates: degree errors ({label} truth)")
     ax.legend()
     save_figure(fig, path)

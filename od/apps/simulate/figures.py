@@ -56,7 +56,7 @@ def plot_tracking(path, meas, duration):
             ax[1].plot(ts / 3600.0, np.full(ts.size, k + offsets[j]), "|", ms=6, color=c,
                        label=name if k == 0 else None)
     ax[1].set_yticks(range(len(stations)), stations)
-    ax[0].set_ylabel("GPS satellites tracked")
+    ax[0].set_ylabel("GPS satellites tracked [number]")
     ax[0].set_title("Tracking: GPS satellites in view and laser-ranging passes")
     ax[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, markerscale=4)
     ax[0].grid(alpha=0.3)

@@ -25,7 +25,7 @@ def _residuals(plt, folder, fit):
         ax.set_ylabel(f"residual [{unit}]")
         ax.legend(fontsize=8, loc="upper right")
     axes[0].set_title("Ionosphere-free code and phase post-fit residuals (all satellites)")
-    axes[1].set_xlabel(f"hours from {m.epoch.iso('GPS', 0)} GPS")
+    axes[1].set_xlabel(f"time from {m.epoch.iso('GPS', 0)} GPS [h]")
     lim = np.nanpercentile(np.abs(res[(m.kind == 'gps_phase') & ~ed]), 99.5) * 100 * 1.5 if np.any(~ed) else 10
     axes[1].set_ylim(-lim, lim)
     fig.tight_layout()
@@ -47,7 +47,7 @@ def _reference(plt, folder, cmp_, epoch):
         ax.set_ylim(-lim, lim)
     axes[0].legend(fontsize=8, loc="upper right")
     axes[0].set_title("Orbit minus the CODE reference orbit")
-    axes[2].set_xlabel(f"hours from {epoch.iso('GPS', 0)} GPS")
+    axes[2].set_xlabel(f"time from {epoch.iso('GPS', 0)} GPS [h]")
     fig.tight_layout()
     save_figure(fig, folder / "reference_rtn.png")
     plt.close(fig)
@@ -63,7 +63,7 @@ def _empirical(plt, folder, fit):
             v = np.array([vals[f"emp[{k}].{axis}"] for k in range(len(emp.intervals))]) * 1e9
             ax.step(t, np.append(v, v[-1]), where="post", label=axis)
         ax.set_xlim(0, float(fit.problem.t_end) / 3600.0)
-    ax.set_xlabel(f"hours from {fit.inputs.obs.epoch.iso('GPS', 0)} GPS")
+    ax.set_xlabel(f"time from {fit.inputs.obs.epoch.iso('GPS', 0)} GPS [h]")
     ax.set_ylabel("acceleration [nm/s^2]")
     ax.set_title("Estimated piecewise-constant empirical accelerations (RTN)")
     ax.legend(fontsize=8)
