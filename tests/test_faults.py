@@ -152,3 +152,19 @@ def test_the_local_dask_cluster_listens_on_localhost_and_keeps_its_scratch_in_th
     (local, address), = runner.run([Task("where", _where_the_worker_runs)])
     assert address.startswith("tcp://127.0.0.1:"), address
     assert Path(local).resolve().is_relative_to(scratch.resolve()), local
+
+
+def test_a_worker_signalled_before_it_set_its_handlers_ends_quietly(capfd):
+    """A forked process inherits the command's SIGTERM handler until its first line resets it; a
+    SIGTERM in that window ends it as the default action would (exit 128 + 15), with no traceback."""
+    import multiprocessing as mp
+    from od.apps.study.runner import interrupts_as_keyboard
+    ctx = mp.get_context("fork")
+    with interrupts_as_keyboard():
+        child = ctx.Process(target=time.sleep, args=(30,))          # keeps the inherited handlers
+        child.start()
+        time.sleep(0.5)
+        os.kill(child.pid, signal.SIGTERM)
+        child.join(10)
+    assert child.exitcode == 128 + signal.SIGTERM, child.exitcode
+    assert "Traceback" not in capfd.readouterr().err

@@ -70,27 +70,39 @@ class TaskError(RuntimeError):
     """A task failed and the run asked for failures to be raised."""
 
 
+_OWNER = {"pid": None}          #: the process whose SIGTERM and SIGINT are KeyboardInterrupts
+
+
 def _terminate(signum, frame):
-    raise KeyboardInterrupt("terminated (SIGTERM)")
+    if os.getpid() != _OWNER["pid"]:
+        # a forked worker that has not yet reset its handlers (the signal came between the fork and its
+        # first line): end as the default action would, without a traceback
+        os._exit(128 + signum)
+    raise KeyboardInterrupt("terminated (SIGTERM)" if signum == signal.SIGTERM else "interrupted")
 
 
 @contextlib.contextmanager
 def interrupts_as_keyboard():
-    """SIGTERM raises KeyboardInterrupt in the main thread for the duration (elsewhere: unchanged)."""
+    """SIGTERM (and SIGINT) raise KeyboardInterrupt in the main thread of this process for the
+    duration (elsewhere: unchanged); a worker forked meanwhile that receives one ends quietly."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGTERM, _terminate)
+    owner, _OWNER["pid"] = _OWNER["pid"], os.getpid()
+    old = {sig: signal.signal(sig, _terminate) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        _OWNER["pid"] = owner
 
 
 def _child(task: Task, counter, results, k):
     """In a forked worker: run the task, hand back its result (or its error) through the queue.  The
     result is pickled here, so that a result that cannot travel is reported as the task's failure."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)             # Ctrl-C is the parent's: it stops the workers
     try:
         def progress(done):
             counter.value = float(done)
