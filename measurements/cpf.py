@@ -91,13 +91,12 @@ def read_cpf(path) -> Cpf:
     if bad.size:
         raise IlrsFormatError(f"{path}:{rows[bad[0] + 1][3]}: CPF times do not increase")
     steps = np.diff(t)
+    step = float(np.median(steps)) if steps.size else 0.0
     if steps.size:
-        step = float(np.median(steps))
         gap = np.nonzero(steps > 1.5 * step)[0]
         if gap.size:
             k = int(gap[0])
             raise IlrsFormatError(f"{path}:{rows[k + 1][3]}: a gap of {steps[k]:.0f} s after the record of line "
                                   f"{rows[k][3]} (the prediction's step is {step:.0f} s): its positions cannot be "
                                   "interpolated across it")
-    return Cpf(target, provider, ilrs or "", epoch, t, np.array([r for _, _, r, _ in rows]),
-               float(np.median(steps)) if steps.size else 0.0)
+    return Cpf(target, provider, ilrs or "", epoch, t, np.array([r for _, _, r, _ in rows]), step)

@@ -256,14 +256,10 @@ class _CrdReader:
                 raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 0)} is outside its session "
                                       f"({cur.start.iso('UTC', 0)} to {cur.end.iso('UTC', 0)}, the h4 record of line "
                                       f"{cur.line})")
-            if self.last_range is not None:
-                dt, prev = ep - self.last_range[0], self.last_range[1]
-                if abs(dt) < 1e-7:
-                    raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 6)} repeats the range of line "
-                                          f"{prev}")
-                if dt < 0:
-                    raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 6)} is before the range of line "
-                                          f"{prev} ({-dt:.3f} s): the records are out of time order")
+            if self.last_range is not None and ep < self.last_range[0]:     # a repeat: see _no_repeated_ranges
+                raise IlrsFormatError(f"{path}:{lineno}: range at {ep.iso('UTC', 6)} is before the range of line "
+                                      f"{self.last_range[1]} ({self.last_range[0] - ep:.3f} s): the records are out of "
+                                      "time order")
             self.last_range = (ep, lineno)
             cur.ranges.append(r)
         elif rid == "20":
@@ -295,20 +291,21 @@ def read_crd(path, stations=None) -> list[CrdSession]:
     if reader.version is None:
         raise IlrsFormatError(f"{path}: no CRD h1 header")
     _no_repeated_ranges(path, reader.sessions)
-    if not (reader.closed and reader.ended):
-        missing = " and ".join(x for x, ok in (("h8", reader.closed), ("h9", reader.ended)) if not ok)
-        warnings.warn(f"{path}: ends without its {missing} record{'s' if ' and ' in missing else ''} (cut short?); the records read are used",
-                      InputWarning, stacklevel=2)
+    missing = [rid for rid, ok in (("h8", reader.closed), ("h9", reader.ended)) if not ok]
+    if missing:
+        warnings.warn(f"{path}: ends without its {' and '.join(missing)} record{'s' if len(missing) > 1 else ''} "
+                      "(cut short?); the records read are used", InputWarning, stacklevel=2)
     return reader.sessions
 
 
 def _no_repeated_ranges(path, sessions):
-    """A range of a station at the same epoch as one of another session (a pass written twice) is refused."""
+    """A range of a station at the epoch of an earlier one, in its own session or another (a pass
+    written twice), is refused naming both lines."""
     seen = {}
     for s in sessions:
         for r in s.ranges:
             key = (s.station_id, int(math.floor(float(r.epoch.mjd("UTC")))), round(float(r.epoch.seconds_of_day("UTC")), 6))
             if key in seen:
-                raise IlrsFormatError(f"{path}:{r.line}: range of station {s.station_id} at {r.epoch.iso('UTC', 6)} "
+                raise IlrsFormatError(f"{path}:{r.line}: range at {r.epoch.iso('UTC', 6)} of station {s.station_id} "
                                       f"repeats the range of line {seen[key]}")
             seen[key] = r.line

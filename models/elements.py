@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.constants import GM_EARTH
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -95,6 +97,25 @@ def cartesian_to_kepler(x, gm):
     nu = u - argp
     M = np.where(circular, nu, mean_from_true(nu, e))
     return np.stack([a, e, i, np.mod(raan, TWO_PI), np.mod(argp, TWO_PI), np.mod(M, TWO_PI)], -1)
+
+
+#: the least perigee radius [m] of a physical Earth orbit (below: inside the Earth)
+MIN_PERIGEE = 6.3e6
+
+
+def perigee_radius(x, gm: float = GM_EARTH) -> float:
+    """Perigee radius [m] of one state (m, m/s); 0 for a state that is not on an elliptic orbit.
+
+    >>> round(perigee_radius([7e6, 0.0, 0.0, 0.0, 7546.05, 0.0], 3.986004415e14) / 1e3)
+    7000
+    """
+    r, v = np.asarray(x[:3], float), np.asarray(x[3:6], float)
+    energy = 0.5 * float(v @ v) - gm / float(np.linalg.norm(r))
+    if not energy < 0.0:
+        return 0.0
+    a = -gm / (2.0 * energy)
+    h = float(np.linalg.norm(np.cross(r, v)))
+    return a * (1.0 - float(np.sqrt(max(0.0, 1.0 - h * h / (gm * a)))))
 
 
 def kepler_to_equinoctial(kep):

@@ -3,8 +3,9 @@ and judges its own result: converged only when settled, on a state that is an or
 import numpy as np
 
 from conftest import grace_like_model
+from models.elements import perigee_radius
 from models.propagation import Propagator
-from od.estimation.ephemeris_fit import MIN_PERIGEE, EphemerisFit, EphemerisProblem, _perigee
+from od.estimation.ephemeris_fit import MIN_PERIGEE, EphemerisFit, EphemerisProblem
 
 
 def test_the_fit_recovers_the_state_of_its_own_ephemeris():
@@ -23,7 +24,7 @@ def test_perigee_of_a_state():
     gm = 3.986004418e14
     r = 7.0e6
     circular = np.array([r, 0, 0, 0, np.sqrt(gm / r), 0])
-    assert abs(_perigee(circular) - r) < 1.0
-    assert _perigee(np.array([r, 0, 0, 0, 20e3, 0])) == 0.0                    # escapes
+    assert abs(perigee_radius(circular) - r) < 1.0
+    assert perigee_radius(np.array([r, 0, 0, 0, 20e3, 0])) == 0.0                    # escapes
     falling = np.array([r, 0, 0, 0, 1e3, 0])
-    assert _perigee(falling) < MIN_PERIGEE
+    assert perigee_radius(falling) < MIN_PERIGEE

@@ -11,7 +11,6 @@ import copy
 import math
 import tomllib
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -184,9 +183,6 @@ def _absolute_paths(raw, job):
             return {k: fix(x) for k, x in v.items()}
         return v
     return fix(raw)
-
-
-ALL = [(c, i) for c in COMMANDS for i in range(len(key_cases(c)[1]))]
 
 
 def test_every_command_has_keys_to_check():

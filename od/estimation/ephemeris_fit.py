@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.elements import MIN_PERIGEE, perigee_radius
 from models.parameters import Parameter
 from models.propagation.fixed_abm import run_abm
 from models.propagation.kernel import CompiledForces
@@ -52,21 +53,6 @@ class EphemerisProblem:
     @property
     def parameters(self) -> list:
         return self.model.estimated_parameters()
-
-
-#: the least perigee radius [m] of a fitted orbit (below: inside the Earth, not a physical state)
-MIN_PERIGEE = 6.3e6
-
-
-def _perigee(x, gm=3.986004418e14) -> float:
-    """Perigee radius of a GCRF state (m, m/s); 0 for a state that escapes."""
-    r, v = np.asarray(x[:3], float), np.asarray(x[3:6], float)
-    energy = 0.5 * v @ v - gm / np.linalg.norm(r)
-    if energy >= 0.0:
-        return 0.0
-    a = -gm / (2.0 * energy)
-    h = np.linalg.norm(np.cross(r, v))
-    return a * (1.0 - np.sqrt(max(0.0, 1.0 - h * h / (gm * a))))
 
 
 class EphemerisFit:
@@ -132,7 +118,7 @@ class EphemerisFit:
         n_obs = 3 * len(run.t)
         _, cov_s, _ = solve_normal(H.T @ H, np.zeros(H.shape[1]), names, covariance=True)
         cov = cov_s * (rms ** 2) * n_obs / max(n_obs - H.shape[1], 1) * np.outer(scale, scale)
-        perigee = _perigee(x0)
+        perigee = perigee_radius(x0)
         if converged and perigee < MIN_PERIGEE:
             converged, reason = False, (f"the fitted epoch state is not an orbit about the Earth (perigee "
                                         f"{perigee / 1e3:.0f} km from the centre)")

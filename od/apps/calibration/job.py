@@ -23,10 +23,9 @@ from models.files import DATA_DIR
 from models.forces import Spacecraft
 from models.parameters import ParameterSpec
 from models.time import Epoch
-
-from ..study.folder import settings_digest
 from measurements.simulator import TRACKING_KEYS
 
+from ..study.folder import settings_digest
 from ..study.forces import FORCE_KEYS, PARAMETER_KEYS, SATELLITE_KEYS, SatelliteSpec, parameter_spec, satellite_spec
 from ..study.schema import NUMBER, JobBase, JobError, Key, Table, check_tables, checked_name, job_epoch, read_toml
 

@@ -105,6 +105,7 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
         p = cpf.position_at([tc - 1.0, tc, tc + 1.0])
         r_itrf, v_itrf = p[1], (p[2] - p[0]) / 2.0
         t_s = (cpf.epoch - epoch) + tc
+        _near_epoch(job, "cpf", "the CPF's middle", epoch + t_s, epoch)
         M = rot.matrix(t_s)
         w = np.array([0.0, 0.0, OMEGA_ERA])
         x = np.concatenate([M.T @ r_itrf, M.T @ (v_itrf + np.cross(w, r_itrf))])
@@ -114,6 +115,7 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
         tles = read_element_sets(job.apriori["tle"])
         if not tles:
             raise JobError(f"{job.apriori['tle']}: no TLE in the file")
+        _near_epoch(job, "tle", "the TLE's epoch", tles[-1].epoch, epoch)
         shift = 0.0
         if job.apriori.get("phase_search_s", 0.0) > 0.0 and meas is not None:
             shift, at_best, at_zero = along_track_shift(tles[-1], meas, stations, epoch, job.apriori["phase_search_s"])
@@ -121,17 +123,13 @@ def apriori_state(job, model, rot, epoch, meas=None, stations=None, info=None):
                 info["phase_search"] = {"shift_s": shift, "median_residual_m": at_best,
                                         "median_residual_unshifted_m": at_zero}
         sgp = SGP4(tles[-1])
-        _near_epoch(job, "tle", "the TLE's epoch", tles[-1].epoch, epoch)
         r, v = sgp.gcrf(epoch + shift)
         x = np.concatenate([r[0, 0], v[0, 0]])
         return numerical_state(model, sgp, epoch, shift, x)
     else:
         x = job.apriori["state"]
         t_s = job.apriori["state_epoch"] - epoch
-    if "cpf" in job.apriori:
-        _near_epoch(job, "cpf", "the CPF's middle", epoch + t_s, epoch)
-    else:
-        _near_epoch(job, "state", "'apriori.state_epoch'", epoch + t_s, epoch)
+        _near_epoch(job, "state", "'apriori.state_epoch'", job.apriori["state_epoch"], epoch)
     if abs(t_s) < 1e-6:
         return x
     traj = Propagator(model, method="dop853").propagate(x, 0.0, t_start=t_s)

@@ -157,10 +157,6 @@ def existing_files(p, key, lst) -> list:
     return out
 
 
-def _epoch(p, key, v) -> Epoch:
-    return job_epoch(v, key, p)
-
-
 def _apriori(p, ap) -> dict:
     if sum(k in ap for k in ("cpf", "tle", "state")) != 1:
         raise JobError(f"{p}: '[apriori]' needs one of 'cpf' (a CPF file), 'tle' (a TLE file) or 'state' "
@@ -179,7 +175,7 @@ def _apriori(p, ap) -> dict:
             raise JobError(f"{p}: 'apriori.state' needs 'apriori.state_epoch'")
         apr["state"] = np.array(ap["state"], float)
         check_orbit(apr["state"][:3], apr["state"][3:], "apriori.state", p)
-        apr["state_epoch"] = _epoch(p, "apriori.state_epoch", ap["state_epoch"])
+        apr["state_epoch"] = job_epoch(ap["state_epoch"], "apriori.state_epoch", p)
     return apr
 
 
@@ -192,7 +188,7 @@ def _burns(p, raw) -> list:
         if "dv_sigma_m_s" in b and "dv_sigma_rtn_m_s" in b:
             raise JobError(f"{p}: 'burns[{k}]': give dv_sigma_m_s or dv_sigma_rtn_m_s, not both")
         sig = [float(v) for v in b["dv_sigma_rtn_m_s"]] if "dv_sigma_rtn_m_s" in b else [float(b.get("dv_sigma_m_s", 1.0))] * 3
-        out.append({"name": name, "time": _epoch(p, f"burns[{k}].time", b["time"]), "duration_s": float(b["duration_s"]),
+        out.append({"name": name, "time": job_epoch(b["time"], f"burns[{k}].time", p), "duration_s": float(b["duration_s"]),
                     "dv_sigma_m_s": sig})
     if len({b["name"] for b in out}) != len(out):
         raise JobError(f"{p}: two burns share a name")
@@ -237,9 +233,9 @@ def load_fit_job(path=None, overrides: dict | None = None) -> FitJob:
         path=p, raw=raw, name=checked_name(ft["name"], "fit.name", p), output_dir=Path(ft.get("output_dir", "runs")),
         files=existing_files(p, "tracking.files", tr["files"]), sinex=existing_files(p, "stations.sinex", stn["sinex"]),
         eccentricities=existing_files(p, "stations.eccentricities", stn.get("eccentricities", [])),
-        epoch=_epoch(p, "fit.epoch", ft["epoch"]) if "epoch" in ft else None,
-        fit_until=_epoch(p, "fit.fit_until", ft["fit_until"]) if "fit_until" in ft else None,
-        fit_from=_epoch(p, "fit.fit_from", ft["fit_from"]) if "fit_from" in ft else None,
+        epoch=job_epoch(ft["epoch"], "fit.epoch", p) if "epoch" in ft else None,
+        fit_until=job_epoch(ft["fit_until"], "fit.fit_until", p) if "fit_until" in ft else None,
+        fit_from=job_epoch(ft["fit_from"], "fit.fit_from", p) if "fit_from" in ft else None,
         validate=validate, ablation=bool(ft.get("ablation", False)), estimator=ft.get("estimator", "batch"),
         max_iterations=int(ft.get("max_iterations", 15)), process_noise=float(ft.get("process_noise", 3e-10)),
         edit_sigma=float(ft.get("edit_sigma", 5.0)), sigma_m=float(tr.get("sigma_m", 0.01)),

@@ -13,7 +13,6 @@ from pathlib import Path
 from models.files import DATA_DIR
 from models.propagation import Propagator
 from models.time import Epoch
-
 from measurements.simulator import TRACKING_KEYS
 
 from ..study.forces import FORCE_KEYS, FRAMES_KEYS, SATELLITE_KEYS, SatelliteSpec, build_force_model, satellite_spec
@@ -60,16 +59,12 @@ class SimulateJob(JobBase):
         return Propagator(model, **self.raw.get("integrator", {}))
 
 
-def _epoch(text, key, path):
-    return job_epoch(text, key, path)
-
-
 def load_simulate_job(path=None, overrides=None) -> SimulateJob:
     """Read and check a simulate job (None: the embedded default); every problem names the key."""
     p = Path(path) if path is not None else DEFAULT_SIMULATE
     raw = load_tables(p, SCHEMA, overrides)
     scen = raw["scenario"]
-    epoch = _epoch(scen["epoch"], "scenario.epoch", p)
+    epoch = job_epoch(scen["epoch"], "scenario.epoch", p)
     if "duration" in scen and "duration_h" in scen:
         raise JobError(f"{p}: give scenario.duration (s) or scenario.duration_h, not both")
     duration = float(scen["duration"]) if "duration" in scen else float(scen.get("duration_h", 24.0)) * 3600.0

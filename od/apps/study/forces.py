@@ -19,7 +19,7 @@ import numpy as np
 
 from models.atmosphere import FixedSpaceWeather, make_atmosphere
 from models.constants import GM_EARTH, earth_constants, constant_sets
-from models.elements import kepler_to_cartesian
+from models.elements import MIN_PERIGEE, kepler_to_cartesian, perigee_radius
 from models.ephemeris import make_ephemeris
 from models.forces import (Drag, EarthGravity, EmpiricalAcceleration, FiniteBurn, ForceModel, Relativity,
                            SolarRadiationPressure, SolidTides, Spacecraft, ThirdBody)
@@ -258,7 +258,7 @@ def initial_state(s: dict, where: str, path, gm: float = GM_EARTH) -> np.ndarray
             raise JobError(f"{path}: {where}.keplerian needs 'a' (m) or 'a_km'")
         a = kp["a"] if "a" in kp else kp["a_km"] * 1e3
         ang = [math.radians(kp.get(k, 0.0)) for k in ("i_deg", "raan_deg", "argp_deg", "mean_anomaly_deg")]
-        if a * (1.0 - kp.get("e", 0.0)) < 6.3e6:
+        if a * (1.0 - kp.get("e", 0.0)) < MIN_PERIGEE:
             raise JobError(f"{path}: {where}.keplerian: the perigee ({a * (1 - kp.get('e', 0.0)) / 1e3:.1f} km from "
                            "the centre) is inside the Earth")
         return kepler_to_cartesian([a, kp.get("e", 0.0), *ang], gm)
@@ -295,14 +295,11 @@ def check_area_to_mass(area: float, mass: float, where: str, path):
 def check_orbit(r, v, where: str, path, gm: float = GM_EARTH):
     """A GCRF state (m, m/s) that is an Earth orbit: bound, its perigee above the Earth's surface."""
     rn, vn = float(np.linalg.norm(r)), float(np.linalg.norm(v))
-    energy = 0.5 * vn * vn - gm / rn
-    if energy >= 0.0:
+    if vn * vn >= 2.0 * gm / rn:
         raise JobError(f"{path}: '{where}': |v| = {vn:.6g} m/s at |r| = {rn:.6g} m escapes the Earth (not an orbit)")
-    a = -gm / (2.0 * energy)
-    h = np.linalg.norm(np.cross(r, v))
-    e = math.sqrt(max(0.0, 1.0 - h * h / (gm * a)))
-    if a * (1.0 - e) < 6.3e6:
-        raise JobError(f"{path}: '{where}': the orbit's perigee ({a * (1 - e) / 1e3:.1f} km from the centre) is inside "
+    rp = perigee_radius(np.concatenate([r, v]), gm)
+    if rp < MIN_PERIGEE:
+        raise JobError(f"{path}: '{where}': the orbit's perigee ({rp / 1e3:.1f} km from the centre) is inside "
                        "the Earth (a velocity in m/s, a position in metres?)")
 
 
