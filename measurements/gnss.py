@@ -180,9 +180,10 @@ class Transmitters:
         s = np.array([self.sun(float(g)) for g in grid])
         return np.stack([np.interp(t, grid, s[:, i]) for i in range(3)], axis=-1)
 
-    def clock_sigma_range(self, idx, t_tx):
-        """The expected error [m] of the interpolated clock at emission (zero at its records)."""
-        return C_LIGHT * self.orbits.clock_sigma(idx, t_tx)
+    def clock_sigma_range(self, idx, t_tx, knots: int = 0):
+        """The expected error [m] of the interpolated clock at emission (zero at its records); with
+        ``knots`` estimated per interval, the error left between them."""
+        return C_LIGHT * self.orbits.clock_sigma(idx, t_tx, knots)
 
     def clock_range(self, idx, t_tx):
         """c dt_s [m] at emission (NaN where the clock records used are flagged bad)."""

@@ -176,20 +176,27 @@ class SP3Constellation(GPSConstellation):
         f = (t - self.ts[k]) / (self.ts[k + 1] - self.ts[k])
         return (1.0 - f) * self.C[idx, k] + f * self.C[idx, k + 1]
 
-    def clock_sigma(self, idx, t):
-        """The expected error [s] of the linear clock interpolation at t.  A clock that wanders like a
-        random walk between records leaves, between two of them, a Brownian bridge: at the fraction f
-        of the interval its variance is q f (1 - f), with q the variance of one interval's increment,
-        half that of the records' second differences.  q comes from each satellite's own records
-        (a robust spread of the second differences), so a cesium clock of an old satellite weighs
-        less than a rubidium one; zero at the records themselves."""
-        idx, t = np.asarray(idx), np.asarray(t, float)
+    def clock_increment_variance(self):
+        """(nsat,) the variance [s^2] of one record interval's increment of each satellite's clock,
+        taken as a random walk: half that of the records' second differences, from a robust spread
+        (so a cesium clock of an old satellite shows larger than a rubidium one); NaN with no records."""
         d2 = np.diff(self.C, 2, axis=1)
         med = np.nanmedian(d2, axis=1, keepdims=True)
         spread = 1.4826 * np.nanmedian(np.abs(d2 - med), axis=1)
+        return 0.5 * spread ** 2
+
+    def clock_sigma(self, idx, t, knots: int = 0):
+        """The expected error [s] of the linear clock interpolation at t.  A clock that wanders like a
+        random walk between records leaves, between two of them, a Brownian bridge: at the fraction f
+        of the interval its variance is q f (1 - f), with q :meth:`clock_increment_variance`; zero at
+        the records themselves.  With ``knots`` interior knots per interval estimated (a
+        :class:`~measurements.modifiers.SatelliteClockBridge`), the bridge left between two knots."""
+        idx, t = np.asarray(idx), np.asarray(t, float)
+        q = self.clock_increment_variance()
         k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
         f = np.clip((t - self.ts[k]) / (self.ts[k + 1] - self.ts[k]), 0.0, 1.0)
-        return spread[idx] * np.sqrt(0.5 * f * (1.0 - f))
+        g = f * (knots + 1) - np.floor(np.minimum(f * (knots + 1), knots))
+        return np.sqrt(q[idx] / (knots + 1) * g * (1.0 - g))
 
     def _lagrange(self, values, idx, t):
         """Lagrange interpolation of ``values`` (satellites, records, k) through the ``order`` records

@@ -14,6 +14,8 @@ applies only the modifiers without parameters.
 * :class:`ReceiverClock` -- one clock per GPS epoch; estimators eliminate it or carry it as a state,
   so its values are not Parameters (a day holds thousands);
 * :class:`AntennaOffset` -- the GNSS antenna's offset from the centre of mass in RTN;
+* :class:`SatelliteClockBridge` -- the GPS satellite clocks' departure from their linear interpolation
+  between records, as a Brownian bridge sampled at knots;
 * real two-way laser ranges (:mod:`measurements.laser`): :class:`MendesPavlis` (the ILRS
   troposphere from each pass's meteorological records, at the laser wavelength),
   :class:`StationTides` (IERS solid-tide station displacement along the line of sight),
@@ -38,7 +40,7 @@ from .laser import ground_track_axes, mendes_pavlis, shapiro_delay, solid_tide_d
 
 __all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset",
            "MendesPavlis", "StationTides", "Shapiro", "CentreOfMass", "ReflectorOffset",
-           "PassBias"]
+           "PassBias", "SatelliteClockBridge"]
 
 
 class Modifier:
@@ -178,6 +180,79 @@ class AntennaOffset(Modifier):
         R = rtn_matrix(x[:, :3], x[:, 3:])                       # rows R, T, N
         d = np.einsum("ni,nji->nj", prediction.H[sel, :3], R)   # d value / d offset_rtn
         return [(sel, p, d[:, k]) for k, p in enumerate(self.parameters)]
+
+
+class SatelliteClockBridge(Modifier):
+    """The GPS satellite clocks between their records, estimated: the clock's departure from the
+    straight line between two records is, for a clock that wanders as a random walk, a Brownian
+    bridge -- zero at both records, variance q f (1 - f) at the fraction f of the interval, with q the
+    variance of one interval's increment.  The bridge is sampled at ``knots`` interior knots
+    (f = 1/(n+1) ... n/(n+1)) and interpolated linearly between them and the records; its knot values
+    are b = L z with L the Cholesky factor of the bridge's covariance q min(f_i, f_j)(1 - max(f_i, f_j)),
+    so the parameters z (``clk[PRN@interval.j]``) have unit a-priori sigmas and no correlation.
+
+    One set per satellite and record interval holding rows: a day of 15-minute clocks seen from a
+    low orbit holds about a thousand.  Each enters only its interval's rows of its satellite, code
+    and phase alike (both see the same clock), so its columns are sparse in the normal equations.
+    ``times``: the record times [s] on the measurements' time scale; ``variance``: q [m^2] by PRN."""
+    kinds = ("gps_code", "gps_phase")
+
+    def __init__(self, measurements, times, variance, knots=2):
+        super().__init__()
+        m = measurements
+        self.ts = np.asarray(times, float)
+        self.knots = int(knots)
+        f = np.arange(1, self.knots + 1) / (self.knots + 1.0)
+        self._L = np.linalg.cholesky(np.minimum.outer(f, f) * (1.0 - np.maximum.outer(f, f)))
+        self.sigma = {str(p): float(np.sqrt(v)) for p, v in variance.items() if np.isfinite(v) and v > 0}
+        rows = np.flatnonzero(np.isin(m.kind, self.kinds) & np.isin(m.other, list(self.sigma)))
+        k, _ = self._where(m.t[rows])
+        self.by_key = {}
+        for kk, prn in sorted(set(zip(k.tolist(), m.other[rows].tolist()))):
+            ps = [Parameter(f"clk[{prn}@{kk}.{j}]", 0.0, scale=1.0, sigma=1.0, estimated=True)
+                  for j in range(self.knots)]
+            self.by_key[(prn, kk)] = ps
+            self.parameters.extend(ps)
+
+    def _where(self, t):
+        """(record interval index, fraction f of it) of times t."""
+        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
+        return k, np.clip((t - self.ts[k]) / (self.ts[k + 1] - self.ts[k]), 0.0, 1.0)
+
+    def _hats(self, f):
+        """(N, knots) the linear interpolation weights of each knot at fractions f (zero at the records)."""
+        x = f * (self.knots + 1.0)
+        return np.clip(1.0 - np.abs(x[:, None] - np.arange(1, self.knots + 1)[None, :]), 0.0, None)
+
+    def _blocks(self, m, rows):
+        """(positions in ``rows``, the interval's parameters, d value / d z) per satellite and interval."""
+        prn = m.other[rows]
+        keep = np.flatnonzero(np.isin(prn, list(self.sigma)))
+        k, f = self._where(m.t[rows[keep]])
+        H = self._hats(f)
+        keys = np.array([f"{p}@{kk}" for p, kk in zip(prn[keep], k)])
+        for key in dict.fromkeys(keys.tolist()):
+            i = np.flatnonzero(keys == key)
+            p, kk = key.split("@")
+            ps = self.by_key.get((p, int(kk)))
+            if ps is not None:
+                yield keep[i], ps, H[i] @ (self.sigma[p] * self._L)
+
+    def values(self, ctx, rows) -> np.ndarray:
+        """The estimated clock departure [m] at ``rows`` (zero at rows of other kinds)."""
+        rows = np.asarray(rows)
+        out = np.zeros(rows.size)
+        gps = np.flatnonzero(np.isin(ctx.measurements.kind[rows], self.kinds))
+        for i, ps, P in self._blocks(ctx.measurements, rows[gps]):
+            out[gps[i]] = P @ np.array([q.value for q in ps])
+        return out
+
+    def apply(self, ctx, rows, prediction, sel):
+        cols = []
+        for i, ps, P in self._blocks(ctx.measurements, rows[sel]):
+            prediction.value[sel[i]] += P @ np.array([q.value for q in ps])
+            cols.extend((sel[i], q, P[:, j]) for j, q in enumerate(ps))
+        return cols
 
 
 # ============================================================================ real laser ranges

@@ -133,6 +133,14 @@ def test_grace_b_kinematic_against_reference(grace):
     assert np.sqrt(np.mean(e_raw ** 2)) < 1.6
     assert np.sqrt(np.mean(e_smooth ** 2)) < 0.6
     assert np.nanmedian(raw.rms) < 0.5 and np.nanmedian(smooth.rms) < 0.15
+    # each link weighted by 0.2 m / sin(elevation), weak epochs (formal 3D sigma over 2 m) left out:
+    # the low links' multipath no longer bends the epochs, and the formal sigma tells the weak ones
+    weighted = kinematic_positions(tx, arcs.comb["PC"][:n], obs.t[:n], cols, sigma=0.2, antenna_body=(0, 0, -0.414),
+                                   elevation_weighting=True, max_sigma_3d=2.0)
+    e_w = _errors(weighted, rot, ref, n)
+    assert weighted.valid.sum() > 0.85 * n
+    assert np.sqrt(np.mean(e_w ** 2)) < 0.8 * np.sqrt(np.mean(e_raw ** 2))
+    assert np.nanmax(weighted.sigma_3d) <= 2.0
 
 
 def test_arcs_find_an_inserted_slip(grace):

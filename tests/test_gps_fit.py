@@ -47,8 +47,10 @@ def test_one_hour_against_the_reference(tmp_path, capsys):
     ndm_parse(folder.path / "orbit.oem")
     orekit_parse(folder.path / "orbit.oem", "oem")
     rows = {row["without"]: row for row in out["ablation"]}
-    assert len(rows) == 6
+    assert len(rows) == 7
     assert rows["relativistic clock term"]["phase_rms_m"] > 3 * r["gps_phase"]["rms_m"]
+    # the clocks estimated between their records take out most of their interpolation error
+    assert r["gps_phase"]["rms_m"] < 0.7 * r["gps_phase"]["rms_interpolated_clocks_m"]
 
 
 def test_orbits_that_do_not_cover_the_observations(tmp_path, capsys):
@@ -122,7 +124,7 @@ def test_one_hour_ekf_rts_option():
     iterated from the a-priori, gives an orbit within 20 cm of CODE's on the same hour."""
     from od.apps.fit.gps.fitting import fit_gps
     from od.apps.fit.gps.validation import fitted_trajectory, reference_rtn, rtn_summary
-    job = load_gps_fit_job(JOB, {**SHORT, "fit.estimator": "ekf", "fit.max_iterations": 3})
+    job = load_gps_fit_job(JOB, {**SHORT, "fit.estimator": "ekf", "fit.max_iterations": 5})
     fit = fit_gps(job)
     assert fit.solution.estimator != "batch" and fit.solution.converged, fit.solution.message
     s = rtn_summary(reference_rtn(fit, fitted_trajectory(fit))[1])

@@ -53,7 +53,7 @@ def eliminate_clocks(r, A, w, groups):
     # the weighted group means of A's columns: one sparse product (groups x rows) @ A
     S = sparse.csr_matrix((w[ok] * inv[gi], (gi, rows)), shape=(ng, A.shape[0]))
     G = sparse.csr_matrix((np.ones(rows.size), (rows, gi)), shape=(A.shape[0], ng))
-    return r, A - (G @ S) @ A
+    return r, A - G @ (S @ A)
 
 
 #: the edited set has settled when fewer than this fraction of the rows changes between iterations
@@ -109,13 +109,14 @@ class BatchLeastSquares:
         reduced = np.empty(residuals.size)
         for a, e in self._chunks():
             sel = np.arange(a, e)
-            _, A = self.problem.predict(traj, sel)
-            rr, AA = eliminate_clocks(residuals[sel], A, weights[sel], self._local_groups(a, e))
+            # only the columns this block touches: the empirical intervals after it, the phase arcs and
+            # clock knots outside it are zero here, and most of the matrix is such columns (eliminating
+            # the epochs' clocks mixes rows of an epoch, so it keeps a zero column zero)
+            _, A, cols = self.problem.predict(traj, sel, compact=True)
+            live = np.any(A != 0.0, axis=0)
+            cols, A = cols[live], A[:, live]
+            rr, As = eliminate_clocks(residuals[sel], A, weights[sel], self._local_groups(a, e))
             reduced[sel] = rr
-            # only the columns this block touches: the empirical intervals after it and the phase arcs
-            # outside it are zero here, and most of the matrix is such columns
-            cols = np.flatnonzero(np.any(AA != 0.0, axis=0))
-            As = AA[:, cols]
             N[np.ix_(cols, cols)] += As.T @ (As * weights[sel, None])
             b[cols] += As.T @ (weights[sel] * rr)
         return N, b, reduced

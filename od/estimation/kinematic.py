@@ -27,7 +27,8 @@ __all__ = ["KinematicPositions", "kinematic_positions", "code_model"]
 class KinematicPositions:
     """``t``: receive times (true GPS time, s past the constellation's epoch); ``r`` (N,3) GCRF [m],
     NaN where an epoch had too few links; ``clock`` the receiver clock [s]; ``nsat`` links used;
-    ``pdop``; ``rms`` the epoch's residual RMS [m]; ``used`` and ``residual`` per (epoch, satellite)."""
+    ``pdop``; ``sigma_3d`` the formal 3D position sigma [m] from the links' sigmas; ``rms`` the epoch's
+    residual RMS [m]; ``used`` and ``residual`` per (epoch, satellite)."""
 
     t: np.ndarray
     r: np.ndarray
@@ -39,6 +40,7 @@ class KinematicPositions:
     residual: np.ndarray
     iterations: int
     excluded: dict          #: satellite column -> its residual RMS [m], for satellites excluded as inconsistent
+    sigma_3d: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -112,14 +114,28 @@ class _Links:
         return res, A, (e, s, u)
 
 
+#: the elevation [deg] below which an elevation-weighted link keeps the sigma it has there
+ELEVATION_WEIGHT_FLOOR_DEG = 5.0
+
+
+def elevation_sigma(sigma, el):
+    """A link's code sigma at elevation ``el`` [rad]: ``sigma`` (the zenith sigma) / sin(el), the
+    elevation held at ``ELEVATION_WEIGHT_FLOOR_DEG`` or above.  Multipath and the antenna gain make
+    low code noisier: on GRACE-B's BlackJack, 0.8 m at 15 deg against 0.2 m near the zenith."""
+    return sigma / np.sin(np.maximum(el, np.radians(ELEVATION_WEIGHT_FLOOR_DEG)))
+
+
 def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_deg=0.0, min_satellites=5,
                         edit_sigma=4.0, max_pdop=None, max_iterations=10, antenna_body=None, partner="behind",
-                        satellite_factor=5.0, **model_kw) -> KinematicPositions:
+                        satellite_factor=5.0, elevation_weighting=False, max_sigma_3d=None,
+                        **model_kw) -> KinematicPositions:
     """Positions (of the centre of mass) and clocks from ionosphere-free code ``pc`` (epochs,
     satellites) [m] with NaN where absent; ``sigma`` [m]: one number or one per (epoch, satellite); ``t_tag`` (epochs,) receiver time tags [s]; ``sat_index``
     the transmitter index of each column of ``pc``; ``antenna_body`` the receiver antenna's offset
     from the centre of mass in the body frame of :func:`~measurements.gnss.receiver_axes` [m];
-    ``max_pdop``: epochs of weaker geometry get NaN.  A satellite whose residual RMS over the data
+    ``max_pdop``: epochs of weaker geometry get NaN; ``elevation_weighting``: ``sigma`` is the zenith
+    sigma, each link's sigma :func:`elevation_sigma` once the positions are placed;
+    ``max_sigma_3d`` [m]: epochs whose formal 3D position sigma exceeds it get NaN.  A satellite whose residual RMS over the data
     exceeds ``satellite_factor`` times the median satellite's (and 2 sigma) is excluded whole: an
     inconsistent orbit, clock or tracking channel bends every epoch it is in, by less than the epoch
     screening sees.  ``model_kw`` go to :func:`code_model`."""
@@ -137,6 +153,9 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
             el = np.full((ne, ns), np.nan)
             el[e, s] = elevation(X[e, :3], X[e, :3] + u * 2e7)
             ok &= ~(np.degrees(el) < elevation_cutoff_deg)
+            if elevation_weighting and it == 3:
+                S = np.where(np.isfinite(el), elevation_sigma(S, np.nan_to_num(el, nan=np.pi / 2)), S)
+                w = 1.0 / S ** 2
         ok &= ok.sum(axis=1, keepdims=True) >= 4
         dx, _, good = _epoch_solve(A, w, np.nan_to_num(res), ok)
         X[good] += dx[good]
@@ -158,14 +177,20 @@ def kinematic_positions(tx, pc, t_tag, sat_index, sigma=1.0, elevation_cutoff_de
     _, N, good = _epoch_solve(A, w / np.median(w), np.zeros((ne, ns)), used)
     good &= nsat >= min_satellites
     pdop = np.full(ne, np.nan)
-    pdop[good] = np.sqrt(np.trace(np.linalg.inv(N[good])[:, :3, :3], axis1=1, axis2=2))
+    Ninv = np.linalg.inv(N[good])
+    pdop[good] = np.sqrt(np.trace(Ninv[:, :3, :3], axis1=1, axis2=2))
+    sig3 = np.full(ne, np.nan)
+    sig3[good] = pdop[good] * float(np.sqrt(1.0 / np.median(w)))
     if max_pdop is not None:
         good &= pdop <= max_pdop
+    if max_sigma_3d is not None:
+        good &= sig3 <= max_sigma_3d
     r = np.where(good[:, None], X[:, :3], np.nan)
     sq = np.where(used, res, 0.0) ** 2
     rms = np.sqrt(sq.sum(axis=1) / np.maximum(nsat, 1))
     return KinematicPositions(links.t_tag - X[:, 3] / C_LIGHT, r, np.where(good, X[:, 3] / C_LIGHT, np.nan), nsat,
-                              pdop, np.where(good, rms, np.nan), used & good[:, None], res, it, excluded)
+                              pdop, np.where(good, rms, np.nan), used & good[:, None], res, it, excluded,
+                              np.where(good, sig3, np.nan))
 
 
 def _bad_satellites(res, used, factor, S) -> dict:

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from measurements.modifiers import AntennaOffset, PassBias, PhaseAmbiguity, RangeBias, ReceiverClock, Troposphere
+from measurements.modifiers import (AntennaOffset, PassBias, PhaseAmbiguity, RangeBias, ReceiverClock,
+                                    SatelliteClockBridge, Troposphere)
 from measurements.registry import NAV_KINDS, model_for
 from measurements.slr import load_stations
 from models.constants import GM_EARTH
@@ -49,18 +50,22 @@ class Problem:
     "equinoctial" epoch-state parameters; ``antenna_rtn``: a GNSS antenna offset (RTN, m), estimated
     about that value with a-priori ``antenna_sigma`` [m] when given;
     ``slr_modifiers``: the corrections of laser ranges (default: the Marini-Murray troposphere of
-    simulated ranges; real ranges: :class:`measurements.modifiers.MendesPavlis` and the others).
+    simulated ranges; real ranges: :class:`measurements.modifiers.MendesPavlis` and the others);
+    ``clock_bridge``: estimate the GPS satellite clocks between their records
+    (:class:`measurements.modifiers.SatelliteClockBridge`; a dict of its ``times``, ``variance`` and
+    ``knots``).
     """
 
     def __init__(self, model, x0, measurements, *, gps=None, stations=None, kinds=None, satellite=None,
                  sigma_x0=None, ambiguity_sigma=1e3, slr_bias_sigma=None, state="cartesian", t_end=None,
-                 propagator_kw=None, antenna_rtn=None, antenna_sigma=None, slr_modifiers=None):
+                 propagator_kw=None, antenna_rtn=None, antenna_sigma=None, slr_modifiers=None,
+                 clock_bridge=None):
         self.model = model
         self.rotation = model.rotation
         self._options = dict(gps=gps, stations=stations, kinds=kinds, satellite=satellite, sigma_x0=sigma_x0,
                              ambiguity_sigma=ambiguity_sigma, slr_bias_sigma=slr_bias_sigma, state=state, t_end=t_end,
                              propagator_kw=propagator_kw, antenna_rtn=antenna_rtn, antenna_sigma=antenna_sigma,
-                             slr_modifiers=slr_modifiers)
+                             slr_modifiers=slr_modifiers, clock_bridge=clock_bridge)
         self.state = state.lower()
         if self.state not in ("cartesian", "equinoctial"):
             raise ValueError("state must be 'cartesian' or 'equinoctial'")
@@ -94,13 +99,18 @@ class Problem:
         self.propagator_kw = dict(propagator_kw or {})
         self._state_parameters(np.asarray(x0, float), sigma_x0)
         self._modifiers(ambiguity_sigma, slr_bias_sigma, antenna_rtn, slr_modifiers, antenna_sigma)
+        self.clock_bridge = None
+        if clock_bridge is not None and np.any(np.isin(self.measurements.kind, SatelliteClockBridge.kinds)):
+            self.clock_bridge = SatelliteClockBridge(self.measurements, **clock_bridge)
+            self.modifiers.append(self.clock_bridge)
         self.force_parameters = model.estimated_parameters()
         est_mod = [p for mod in self.modifiers for p in mod.parameters if p.estimated]
         self.parameters = ParameterSet(self.state_parameters + self.force_parameters + est_mod)
         self.families = {"state": self.state_parameters, "force": self.force_parameters,
                          "ambiguity": self.ambiguity.parameters,
                          "bias": [p for mod in self.bias_modifiers for p in mod.parameters if p.estimated],
-                         "antenna": [p for p in self.antenna.parameters if p.estimated] if self.antenna else []}
+                         "antenna": [p for p in self.antenna.parameters if p.estimated] if self.antenna else [],
+                         "clock_bridge": self.clock_bridge.parameters if self.clock_bridge else []}
         plist = list(self.parameters)
         self.names = [p.name for p in plist]
         self._column = {p: i for i, p in enumerate(plist)}
@@ -220,24 +230,35 @@ class Problem:
             H[kk] = pred.H
         return value, H, columns
 
-    def predict(self, traj, rows, partials=True, with_parameters=True):
+    def predict(self, traj, rows, partials=True, with_parameters=True, compact=False):
         """(computed (n,), design matrix (n, len(names)) or None) for measurement ``rows``.
 
         ``traj`` must carry the variational equations when ``partials``.  With
         ``with_parameters=False`` the modifiers that own parameters (ambiguities, biases,
-        antenna offsets) are left out: for estimators that carry them themselves."""
+        antenna offsets) are left out: for estimators that carry them themselves.  ``compact``:
+        (computed, A, columns) with A holding only the columns the rows touch (the orbit's and
+        the modifiers' parameters of these rows), ``columns`` their indices."""
         rows = np.asarray(rows)
         value, H, columns = self._predict_rows(traj, rows, with_parameters)
         if not partials:
-            return value, None
+            return (value, None, None) if compact else (value, None)
         A_orbit = traj.measurement_partials(self.measurements.t[rows], H)      # (n, 6 + n_force)
-        A = np.zeros((rows.size, len(self.names)))
-        A[:, :A_orbit.shape[1]] = A_orbit
+        n_orbit = A_orbit.shape[1]
+        if compact:
+            extra = sorted({self._column[p] for _, p, _ in columns} - set(range(n_orbit)))
+            cols = np.array(list(range(n_orbit)) + extra, int)
+            where = {c: i for i, c in enumerate(cols)}
+        else:
+            cols = None
+            where = None
+        A = np.zeros((rows.size, len(self.names) if cols is None else cols.size))
+        A[:, :n_orbit] = A_orbit
         if self.state != "cartesian":
             A[:, :6] = A_orbit[:, :6] @ self.cartesian()[1]
         for j, p, d in columns:
-            A[j, self._column[p]] += d
-        return value, A
+            c = self._column[p]
+            A[j, c if where is None else where[c]] += d
+        return (value, A, cols) if compact else (value, A)
 
     @property
     def bias_modifiers(self) -> list:

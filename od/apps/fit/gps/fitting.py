@@ -26,7 +26,7 @@ from od.estimation import BatchLeastSquares, Problem
 from od.estimation.kinematic import kinematic_positions
 
 from ..fitting import solve
-from .model import antenna_rtn, corrections, force_model, measurements_of, transmitters
+from .model import antenna_rtn, clock_bridge, corrections, force_model, measurements_of, transmitters
 from .readers import read_inputs
 
 __all__ = ["GpsFit", "fit_gps", "prepare"]
@@ -143,7 +143,8 @@ def prepare(job, corr=None):
     t0 = time.perf_counter()
     pc = np.where(arcs.used, arcs.comb["PC"], np.nan)
     kw = dict(antenna_body=body, partner=job.sat["partner"], elevation_cutoff_deg=job.elevation_cutoff_deg)
-    kin_code = kinematic_positions(tx, pc[fit_idx], obs.t[fit_idx], cols, sigma=1.0, **kw)
+    kin_code = kinematic_positions(tx, pc[fit_idx], obs.t[fit_idx], cols, sigma=job.code_sigma_m,
+                                   elevation_weighting=True, max_sigma_3d=job.kinematic_max_sigma_m, **kw)
     kin_lev = kinematic_positions(tx, smoothed_code(arcs)[fit_idx], obs.t[fit_idx], cols, sigma=0.1, **kw)
     sec["kinematic"] = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -164,6 +165,10 @@ def reduced_measurements(job, inputs, arcs, tx, cols, fit_idx, traj, corr=None):
     ok = np.all(np.isfinite(np.stack(list(red.values()))), axis=0)
     if not ok.any():
         raise MeasurementError(f"{job.observations}: no observation left after the GPS clocks flagged bad")
+    ok &= ~(np.degrees(red["elevation"]) < job.elevation_cutoff_deg)
+    if not ok.any():
+        raise MeasurementError(f"{job.observations}: no observation above the elevation cut-off "
+                               f"(gnss.elevation_cutoff_deg = {job.elevation_cutoff_deg:g})")
     e, s = e[ok], s[ok]
     red = {k: v[ok] for k, v in red.items()}
     return measurements_of(job, obs, arcs, red, e, s, job.sat["name"]), (e, s, red)
@@ -187,7 +192,8 @@ def fit_gps(job, corr=None, prepared=None, say=None) -> GpsFit:
     sig = (10.0,) * 3 + (0.01,) * 3
     t0 = time.perf_counter()
     problem = Problem(model, x_ap, meas, gps=inputs.orbits, sigma_x0=sig, ambiguity_sigma=100.0, t_end=t_end,
-                      antenna_rtn=antenna_rtn(job, corr), antenna_sigma=0.05 if job.sat["estimate_antenna"] else None)
+                      antenna_rtn=antenna_rtn(job, corr), antenna_sigma=0.05 if job.sat["estimate_antenna"] else None,
+                      clock_bridge=clock_bridge(job, tx))
     sol = solve(problem, job, "the batch estimator (fit.estimator = \"batch\", the default) may fit these data", say)
     sec["fit"] = time.perf_counter() - t0
     return GpsFit(job, inputs, arcs, kin_code, kin_lev, x_ap, problem, sol, sec, links)

@@ -41,9 +41,16 @@ SCHEMA = {
                    "antex": Key(str), "codes": Key(list, items=str, length=2), "phases": Key(list, items=str, length=2),
                    "sampling": Key(NUMBER, above=0.0, maximum=3600.0, unit="s"),
                    "elevation_cutoff_deg": Key(NUMBER, minimum=-10.0, maximum=60.0, unit="deg"),
-                   "code_sigma_m": Key(NUMBER, above=0.0, maximum=100.0, unit="m"),
+                   "code_sigma_m": Key(NUMBER, above=0.0, maximum=100.0, unit="m",
+                                       doc="ionosphere-free code at the zenith; sigma / sin(elevation) below"),
+                   "kinematic_max_sigma_m": Key(NUMBER, above=0.0, maximum=1e3, unit="m",
+                                                doc="kinematic epochs of a weaker formal 3D sigma are left out"),
                    "phase_sigma_m": Key(NUMBER, above=0.0, maximum=1.0, unit="m"),
-                   "clock_interpolation": Key(str, choices=("linear", "lagrange"))}, required=True),
+                   "clock_interpolation": Key(str, choices=("linear", "lagrange")),
+                   "clock_knots": Key(int, minimum=0, maximum=29,
+                                      doc="interior knots per GPS clock interval at which the batch estimates "
+                                          "the satellite clocks (0: the interpolated clocks, their error in "
+                                          "the sigmas)")}, required=True),
     "reference": Table({"orbit": Key(str, doc="an Earth-fixed reference orbit (CSV: date, time, x y z km, "
                                               "vx vy vz dm/s)")}),
     "satellite": Table({"name": Key(str, required=True),
@@ -80,9 +87,11 @@ class GpsFitJob(JobBase):
     phases: tuple = ("L1", "L2")
     sampling: float = 30.0
     elevation_cutoff_deg: float = 0.0
-    code_sigma_m: float = 0.5
+    code_sigma_m: float = 0.2
+    kinematic_max_sigma_m: float = 2.0
     phase_sigma_m: float = 0.01
     clock_interpolation: str = "linear"
+    clock_knots: int = 0
     sat: dict = field(default_factory=dict)
     forces: dict = field(default_factory=dict)
     corrections: dict = field(default_factory=dict)
@@ -114,8 +123,9 @@ def load_gps_fit_job(path, overrides: dict | None = None) -> GpsFitJob:
         ablation=bool(ft.get("ablation", False)), codes=tuple(gn.get("codes", ("P1", "P2"))),
         phases=tuple(gn.get("phases", ("L1", "L2"))), sampling=float(gn.get("sampling", 30.0)),
         elevation_cutoff_deg=float(gn.get("elevation_cutoff_deg", 0.0)),
-        code_sigma_m=float(gn.get("code_sigma_m", 0.5)), phase_sigma_m=float(gn.get("phase_sigma_m", 0.01)),
-        clock_interpolation=gn.get("clock_interpolation", "linear"),
+        code_sigma_m=float(gn.get("code_sigma_m", 0.2)),
+        kinematic_max_sigma_m=float(gn.get("kinematic_max_sigma_m", 2.0)), phase_sigma_m=float(gn.get("phase_sigma_m", 0.01)),
+        clock_interpolation=gn.get("clock_interpolation", "linear"), clock_knots=int(gn.get("clock_knots", 0)),
         sat={"name": sat["name"], "mass": float(sat["mass"]), "area": float(sat["area"]), "cd": float(sat.get("cd", 2.3)),
              "cr": float(sat.get("cr", 1.2)), "estimate_cd": bool(sat.get("estimate_cd", True)),
              "estimate_cr": bool(sat.get("estimate_cr", True)),

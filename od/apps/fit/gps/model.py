@@ -18,14 +18,16 @@ from __future__ import annotations
 import numpy as np
 
 from measurements.container import Measurements
-from measurements.gnss import (LAMBDA_NL, Transmitters, receiver_axes, relativistic_clock, shapiro,
+from measurements.gnss import (LAMBDA_NL, Transmitters, elevation, receiver_axes, relativistic_clock, shapiro,
                                wind_up)
+from models.constants import C_LIGHT
 from models.forces import Spacecraft
 from models.parameters import ParameterSpec
+from od.estimation.kinematic import elevation_sigma
 
 from ...study.forces import SatelliteSpec, build_force_model
 
-__all__ = ["force_model", "transmitters", "antenna_rtn", "corrections", "measurements_of"]
+__all__ = ["force_model", "transmitters", "antenna_rtn", "corrections", "measurements_of", "clock_bridge"]
 
 
 def force_model(job, epoch, forces=None, empirical=True, like=None):
@@ -72,12 +74,28 @@ def antenna_rtn(job, corrections=None, pitch=0.016) -> np.ndarray:
     return x * ex + y * ey + z * ez
 
 
+def clock_knots(job) -> int:
+    """Interior knots per GPS clock interval estimated (:class:`~measurements.modifiers.SatelliteClockBridge`):
+    the job's for the batch; none for the EKF, which keeps the whole interpolation error in its sigmas."""
+    return job.clock_knots if job.estimator == "batch" else 0
+
+
+def clock_bridge(job, tx) -> dict | None:
+    """The Problem's ``clock_bridge`` option for the job (None: the clocks are not estimated)."""
+    n = clock_knots(job)
+    if n == 0:
+        return None
+    q = tx.orbits.clock_increment_variance() * C_LIGHT ** 2
+    return {"times": tx.orbits.ts, "variance": dict(zip(tx.orbits.prns, q)), "knots": n}
+
+
 def corrections(job, tx, t, cols, r_rx, v_rx, arc, corr=None) -> dict:
     """The reductions of :mod:`this module <od.apps.fit.gps.model>` at the links (t, transmitter
     column, a-priori receiver GCRF r and v, arc), each (N,) [m]; NaN where a clock is flagged bad."""
     c = corr or job.corrections
     tau, r_s, v_s, t_tx = tx.emission(cols, t, r_rx)
-    out = {"clock": -tx.clock_range(cols, t_tx), "clock_sigma": tx.clock_sigma_range(cols, t_tx)}
+    out = {"clock": -tx.clock_range(cols, t_tx), "clock_sigma": tx.clock_sigma_range(cols, t_tx, clock_knots(job)),
+           "elevation": elevation(r_rx, r_s)}
     out["relativity"] = relativistic_clock(r_s, v_s) if c["relativity"] else np.zeros(t.size)
     off, var, (ex, ey, ez) = tx.antenna(cols, r_s, t_tx, r_rx)
     if c["satellite_antenna"]:
@@ -99,7 +117,8 @@ def corrections(job, tx, t, cols, r_rx, v_rx, arc, corr=None) -> dict:
 def measurements_of(job, obs, arcs, red, e, s, sat_name) -> Measurements:
     """Code and phase rows of the links (epoch e, column s) with the reductions ``red`` taken off;
     each arc's phase levelled to its code (the ambiguity then starts near zero).  Each row's sigma
-    adds the interpolated GPS clock's expected error to the job's sigma."""
+    adds the interpolated GPS clock's expected error to the job's sigma; the code's sigma is the job's
+    zenith sigma grown with the elevation (:func:`~od.estimation.kinematic.elevation_sigma`)."""
     pc = arcs.comb["PC"][e, s] - (red["clock"] + red["relativity"] + red["satellite_antenna"] + red["shapiro"])
     lc = arcs.comb["LC"][e, s] - (red["clock"] + red["relativity"] + red["satellite_antenna"] + red["shapiro"]
                                   + red["wind_up"])
@@ -113,6 +132,6 @@ def measurements_of(job, obs, arcs, red, e, s, sat_name) -> Measurements:
     t = obs.t[e]
     return Measurements(obs.epoch, np.concatenate([t, t]), ["gps_code"] * n + ["gps_phase"] * n,
                         np.concatenate([pc, lc - lev]),
-                        np.concatenate([np.hypot(job.code_sigma_m, red["clock_sigma"]),
+                        np.concatenate([np.hypot(elevation_sigma(job.code_sigma_m, red["elevation"]), red["clock_sigma"]),
                                         np.hypot(job.phase_sigma_m, red["clock_sigma"])]),
                         [sat_name] * (2 * n), np.concatenate([prn, prn]), np.concatenate([arc, arc]))

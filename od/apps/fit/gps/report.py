@@ -35,16 +35,28 @@ def gps_report(job, out) -> Report:
                   [_rtn_row("reduced-dynamic (this fit)", ref["reduced_dynamic"]),
                    _rtn_row("kinematic, ionosphere-free code", ref["kinematic_code"]),
                    _rtn_row("kinematic, phase-levelled code", ref["kinematic_levelled"])])
+        kin = out.get("kinematic")
+        if kin:
+            rep.para(f"The kinematic code solution weights each link by {kin['code_sigma_zenith_m']:g} m / sin(elevation) "
+                     f"and leaves out the epochs whose formal 3D sigma exceeds {kin['max_sigma_3d_m']:g} m (too few or "
+                     f"too clustered satellites): {kin['positioned']} of {kin['epochs']} epochs positioned.")
         rep.figure("reference_rtn.png", "reference")
     k = r["kinds"]
     near = out["phase_near_clock_records"]
     rep.heading("Residuals")
+    clocks = ("The GPS clocks come every 15 minutes; between records their linear interpolation errs by 2-12 cm "
+              "at mid-interval depending on the satellite's clock.")
+    if job.clock_knots and out["estimator"] == "batch":
+        clocks += (f"  The fit estimates each satellite's clock between its records ({job.clock_knots} knots per "
+                   "interval, a Brownian bridge a-priori from the clock's own record-to-record wander; the error "
+                   "left between knots is in each row's sigma): phase against the interpolated clocks alone, with "
+                   f"the same orbit, {_cm(k['gps_phase'].get('rms_interpolated_clocks_m'))} cm.")
+    else:
+        clocks += "  Each row's sigma carries that error."
     rep.para(f"Ionosphere-free code {_cm(k['gps_code']['rms_m'])} cm RMS ({k['gps_code']['edited']} edited), phase "
              f"{_cm(k['gps_phase']['rms_m'])} cm ({k['gps_phase']['edited']} edited); phase within "
              f"{near['window_s']:.0f} s of a GPS clock record (where the interpolated clock is the record): "
-             f"{_cm(near['rms_m'])} cm over {near['count']} rows.  The GPS clocks come every 15 minutes; between "
-             "records their linear interpolation errs by 2-12 cm at mid-interval depending on the satellite's "
-             "clock, which each row's sigma carries.")
+             f"{_cm(near['rms_m'])} cm over {near['count']} rows.  " + clocks)
     if out.get("kinematic_excluded"):
         rep.para("Excluded from the kinematic solution as inconsistent (code residual RMS): "
                  + ", ".join(f"{s} {v:.2f} m" for s, v in out["kinematic_excluded"].items()) + ".")

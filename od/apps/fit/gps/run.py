@@ -65,7 +65,9 @@ def gps_fit_stage(job, ctx) -> dict:
                     "phase": int(np.sum(fit.problem.measurements.kind == "gps_phase"))},
            "residuals": residual_tables(fit), "phase_near_clock_records": _near_clock_records(fit),
            "parameters": _parameters(sol), "force_model": job.forces, "corrections": job.corrections,
-           "kinematic_excluded": {fit.inputs.obs.sats[j]: rms for j, rms in fit.kinematic_code.excluded.items()}}
+           "kinematic_excluded": {fit.inputs.obs.sats[j]: rms for j, rms in fit.kinematic_code.excluded.items()},
+           "kinematic": {"epochs": int(fit.kinematic_code.t.size), "positioned": int(fit.kinematic_code.valid.sum()),
+                         "code_sigma_zenith_m": job.code_sigma_m, "max_sigma_3d_m": job.kinematic_max_sigma_m}}
     cmp_ = None
     if fit.inputs.reference is not None:
         t, rtn = reference_rtn(fit, traj)
@@ -102,5 +104,5 @@ def _event_counts(events) -> dict:
 
 def _parameters(sol) -> dict:
     sig = np.sqrt(np.clip(np.diag(np.asarray(sol.covariance)), 0, None))
-    keep = [i for i, n in enumerate(sol.names) if not n.startswith("amb[")]
+    keep = [i for i, n in enumerate(sol.names) if not n.startswith(("amb[", "clk["))]
     return {sol.names[i]: {"value": float(sol.values[i]), "sigma": float(sig[i])} for i in keep}

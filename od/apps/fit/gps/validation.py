@@ -17,7 +17,8 @@ ABLATION = (("satellite antenna offsets and variations", {"satellite_antenna": F
             ("relativistic clock term", {"relativity": False}, {}),
             ("Shapiro delay", {"shapiro": False}, {}),
             ("receiver antenna offset", {"receiver_antenna": False}, {}),
-            ("Lagrange clock interpolation (instead of linear)", {}, {"clock_interpolation": "lagrange"}))
+            ("Lagrange clock interpolation (instead of linear)", {}, {"clock_interpolation": "lagrange"}),
+            ("GPS clocks estimated between their records (interpolated only)", {}, {"clock_knots": 0}))
 
 
 def fitted_trajectory(fit, t_end=None):
@@ -73,10 +74,16 @@ def residual_tables(fit) -> dict:
     res = np.asarray(fit.solution.postfit)
     ed = np.asarray(fit.solution.edited, bool) if fit.solution.edited is not None else np.zeros(len(m), bool)
     out = {"kinds": {}, "satellites": {}, "arcs": []}
+    bridge = fit.problem.clock_bridge
+    if bridge is not None:
+        fit.problem.set_values(np.asarray(fit.solution.values))
+        raw = res + bridge.values(fit.problem, np.arange(len(m)))
     for kind in ("gps_code", "gps_phase"):
         k = (m.kind == kind) & ~ed
         out["kinds"][kind] = {"count": int(k.sum()), "rms_m": float(np.sqrt(np.mean(res[k] ** 2))) if k.any() else None,
                               "edited": int(((m.kind == kind) & ed).sum())}
+        if bridge is not None:
+            out["kinds"][kind]["rms_interpolated_clocks_m"] = float(np.sqrt(np.mean(raw[k] ** 2))) if k.any() else None
     for prn in sorted(set(m.other)):
         row = {}
         for kind, key in (("gps_code", "code"), ("gps_phase", "phase")):
