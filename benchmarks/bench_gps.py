@@ -67,8 +67,17 @@ def main():
             "rd_3d_cm": figure(rd["rms_3d_m"] * 100, "cm", "reduced-dynamic orbit against CODE's, 3D RMS", "<= 5 cm"),
             "rd_radial_cm": figure(rd["rms_m"][0] * 100, "cm", "... radial RMS", "<= 2 cm"),
             "kinematic_3d_m": figure(kc["rms_3d_m"], "m", "kinematic code solution against CODE's, 3D RMS", "<= 1 m"),
-            "phase_rms_cm": figure(r["gps_phase"]["rms_m"] * 100, "cm", "ionosphere-free phase residual RMS",
-                                   "<= 1.5 cm")}
+            "kinematic_epochs": figure(out["kinematic"]["positioned"], "epochs",
+                                       f"... epochs positioned (of {out['kinematic']['epochs']}; formal 3D sigma "
+                                       f"<= {out['kinematic']['max_sigma_3d_m']:g} m)", "", better=""),
+            "phase_rms_cm": figure(r["gps_phase"]["rms_m"] * 100, "cm", "ionosphere-free phase residual RMS"
+                                   + (" (the GPS clocks estimated between their records)"
+                                      if "rms_interpolated_clocks_m" in r["gps_phase"] else ""), "<= 1.5 cm"),
+            "phase_near_records_cm": figure(near["rms_m"] * 100, "cm",
+                                            "... the rows within 1 s of a 15-minute clock record", "")}
+    if "rms_interpolated_clocks_m" in r["gps_phase"]:
+        figs["phase_interpolated_cm"] = figure(r["gps_phase"]["rms_interpolated_clocks_m"] * 100, "cm",
+                                               "... against the interpolated clocks alone (the same orbit)", "")
     if its:
         figs["iteration_s"] = figure(float(np.median(its)), "s", "one batch iteration (median)", "<= 1 s")
     print(f"wrote {record('bench_gps', figs)}")
