@@ -60,9 +60,12 @@ def gps_report(job, out) -> Report:
     if out.get("kinematic_excluded"):
         rep.para("Excluded from the kinematic solution as inconsistent (code residual RMS): "
                  + ", ".join(f"{s} {v:.2f} m" for s, v in out["kinematic_excluded"].items()) + ".")
-    rep.table(["satellite", "code rows", "code RMS [cm]", "phase rows", "phase RMS [cm]", "edited"],
-              [[s, v["code_count"], _cm(v["code_rms_m"]), v["phase_count"], _cm(v["phase_rms_m"]), v["edited"]]
-               for s, v in r["satellites"].items()])
+    rep.para("Per satellite, with its clock's expected interpolation error at mid-interval (from the wander of its "
+             "own 15-minute records): the satellites whose phase fits worst are those whose clocks wander most.")
+    rep.table(["satellite", "code rows", "code RMS [cm]", "phase rows", "phase RMS [cm]", "edited",
+               "clock at mid-interval [cm]"],
+              [[s, v["code_count"], _cm(v["code_rms_m"]), v["phase_count"], _cm(v["phase_rms_m"]), v["edited"],
+                _cm(v.get("clock_mid_interval_m"))] for s, v in r["satellites"].items()])
     rep.figure("residuals.png", "residuals")
     rep.heading("Arcs")
     rep.table(["arc", "satellite", "from [h]", "to [h]", "phase rows", "edited", "RMS [cm]", "started by"],

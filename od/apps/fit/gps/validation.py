@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.constants import C_LIGHT
 from models.frames import to_rtn
 from models.propagation import Propagator
 
@@ -84,8 +85,10 @@ def residual_tables(fit) -> dict:
                               "edited": int(((m.kind == kind) & ed).sum())}
         if bridge is not None:
             out["kinds"][kind]["rms_interpolated_clocks_m"] = float(np.sqrt(np.mean(raw[k] ** 2))) if k.any() else None
+    orbits = fit.inputs.orbits
+    wander = dict(zip(orbits.prns, C_LIGHT * np.sqrt(orbits.clock_increment_variance() / 4.0)))
     for prn in sorted(set(m.other)):
-        row = {}
+        row = {"clock_mid_interval_m": float(wander.get(str(prn), np.nan))}
         for kind, key in (("gps_code", "code"), ("gps_phase", "phase")):
             k = (m.other == prn) & (m.kind == kind) & ~ed
             row[f"{key}_rms_m"] = float(np.sqrt(np.mean(res[k] ** 2))) if k.any() else None
