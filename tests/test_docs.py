@@ -61,3 +61,28 @@ def test_the_docs_measured_tables_are_rendered_from_the_benchmarks_results():
         commit = json.loads(path.read_text())["commit"].removesuffix("+changes")
         known = subprocess.run(["git", "-C", str(root), "cat-file", "-e", f"{commit}^{{commit}}"], capture_output=True)
         assert known.returncode == 0, f"{path.name}: commit {commit} is not in this repository"
+
+
+def test_the_shipped_runs_figures_come_from_their_outputs(tmp_path):
+    """A shipped run's figures are read from its own files (change the file, the figure follows), every
+    shipped run with an extractor is quoted by some page, and each names the commit its report footer
+    gives."""
+    import json
+    import shutil
+
+    from od.apps.study.provenance import read_footer
+    from od.apps.study.shipped import RESULTS, SHIPPED, shipped_figures
+    pages = "\n".join(p.read_text() for p in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))])
+    for name in SHIPPED:
+        assert f"<!-- figures: results/{name}" in pages, f"no page quotes data/results/{name}/"
+        got = shipped_figures(name)
+        foot = read_footer(RESULTS / name / "report.md")
+        assert got["commit"] == (foot["commit"] if foot else None)
+        assert got["figures"] and all("label" in f and "value" in f for f in got["figures"].values())
+    shutil.copytree(RESULTS / "dragfree", tmp_path / "dragfree")
+    path = tmp_path / "dragfree" / "results.json"
+    data = json.loads(path.read_text())
+    data["cases"]["low-95pct-constant"]["fuel_kg"] = 0.123
+    path.write_text(json.dumps(data))
+    assert shipped_figures("dragfree", root=tmp_path)["figures"]["fuel_low"]["value"] == 0.123
+    assert shipped_figures("dragfree")["figures"]["fuel_low"]["value"] != 0.123

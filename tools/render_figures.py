@@ -7,9 +7,11 @@ A table in a Markdown file is a block between two comments::
     <!-- /figures -->
 
 naming the benchmark and, optionally, which of its figures to show (default: all, in the file's
-order).  ``python tools/render_figures.py`` rewrites every block of README.md and docs/*.md from
-``benchmarks/results/*.json``; ``--check`` only reports the blocks that differ (the test suite runs
-it).  Every figure the docs quote as measured comes from such a block.
+order).  A block naming ``results/NAME`` shows the figures of the shipped study run in
+``data/results/NAME/``, read from its outputs by :func:`od.apps.study.shipped.shipped_figures` beside
+the seed's values.  ``python tools/render_figures.py`` rewrites every block of README.md and docs/*.md
+from ``benchmarks/results/*.json`` and the shipped runs; ``--check`` only reports the blocks that
+differ (the test suite runs it).  Every figure the docs quote as measured comes from such a block.
 """
 from __future__ import annotations
 
@@ -20,13 +22,18 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT))
 from results import load  # noqa: E402
+
+from od.apps.study.shipped import shipped_figures  # noqa: E402
 
 BLOCK = re.compile(r"(<!-- figures: ([^>]*?) -->\n)(.*?)(<!-- /figures -->)", re.S)
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
 def _value(f: dict) -> str:
+    if "text" in f:
+        return f["text"]
     v = f["value"]
     text = f"{v:,.0f}" if abs(v) >= 1000 else f"{v:.3g}"
     return f"{text} {f['unit']}".strip()
@@ -35,6 +42,8 @@ def _value(f: dict) -> str:
 def render(spec: str, results: dict) -> str:
     """The Markdown of one block: ``spec`` is "benchmark [figure ...]"."""
     name, *keys = spec.split()
+    if name.startswith("results/"):
+        return _render_shipped(name.removeprefix("results/"), keys)
     if name not in results:
         raise KeyError(f"no results file benchmarks/results/{name}.json (run benchmarks/{name}.py)")
     res = results[name]
@@ -50,6 +59,23 @@ def render(spec: str, results: dict) -> str:
     rows += ["", f"*Measured by `python benchmarks/{name}.py` at commit `{res['commit'][:12]}"
                  f"{'+changes' if res['commit'].endswith('+changes') else ''}` on {res['date'][:10]} "
                  f"({res['cores']} cores, load {load}).*", ""]
+    return "\n".join(rows)
+
+
+def _render_shipped(name: str, keys: list) -> str:
+    res = shipped_figures(name)
+    figs = res["figures"]
+    missing = [k for k in keys if k not in figs]
+    if missing:
+        raise KeyError(f"the shipped run data/results/{name}/ has no figure {', '.join(missing)}")
+    rows = ["| figure | this run | the seed / the target |", "|---|---|---|"]
+    for k in keys or list(figs):
+        f = figs[k]
+        rows.append(f"| {f['label'] or k} | {_value(f)} | {f.get('target') or ''} |")
+    made = f" (`{res['command']}`)" if res["command"] else ""
+    when = (f"at commit `{res['commit'][:12]}`" if res["commit"]
+            else "before reports named their commit (not recorded)")
+    rows += ["", f"*From the shipped run in `{res['folder']}`{made}, produced {when}.*", ""]
     return "\n".join(rows)
 
 

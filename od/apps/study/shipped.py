@@ -1,0 +1,222 @@
+"""The figures of the shipped study runs (``data/results/``), for the docs' tables.
+
+Each is read from the run's own outputs (its ``solution.json``, ``results.json``, stage files and
+CSV tables), with the seed's value beside it where the seed gives one, and the commit the run's report
+footer names.  ``tools/render_figures.py`` renders a ``<!-- figures: results/NAME [keys] -->`` block
+from :func:`shipped_figures`; the figures have the benchmarks' form (value, unit, label, target),
+with ``text`` where one value does not say it (a range, a pair).
+
+>>> sorted(SHIPPED)[:3]
+['calibration-budget', 'dragfree', 'grace-b-gps']
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from models.files import DATA_DIR
+
+from .provenance import read_footer
+
+__all__ = ["SHIPPED", "shipped_figures"]
+
+RESULTS = DATA_DIR / "results"
+
+
+def _fig(value, unit, label, target="", text=None) -> dict:
+    out = {"value": float(value), "unit": unit, "label": label, "target": target, "better": ""}
+    if text is not None:
+        out["text"] = text
+    return out
+
+
+def _json(folder, name):
+    return json.loads((folder / name).read_text())
+
+
+def _rows(folder, name):
+    with open(folder / name, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(x):
+    return float(x) if x not in ("", None) else float("nan")
+
+
+# ----------------------------------------------------------------------------- od fit
+def _gps(folder) -> dict:
+    out = _json(folder, "solution.json")
+    ref = out["reference"]["reduced_dynamic"]
+    figs = {"rd_3d_cm": _fig(ref["rms_3d_m"] * 100, "cm", "reduced-dynamic orbit against CODE's, 3D RMS", "<= 5 cm"),
+            "rd_rtn_cm": _fig(ref["rms_3d_m"] * 100, "cm", "... R / T / N RMS", "R <= 2 cm",
+                              " / ".join(f"{v * 100:.2f}" for v in ref["rms_m"]) + " cm")}
+    for row in out.get("ablation", []):
+        r = row["reference"]
+        key = "without_" + "".join(c if c.isalnum() else "_" for c in row["without"].split(" (")[0].lower())
+        figs[key] = _fig(r["rms_3d_m"] * 100, "cm", f"without {row['without']}: 3D / R against CODE, phase RMS", "",
+                         f"{r['rms_3d_m'] * 100:.2f} / {r['rms_m'][0] * 100:.2f} / {row['phase_rms_m'] * 100:.2f} cm")
+    return figs
+
+
+def _lageos(folder) -> dict:
+    out = _json(folder, "solution.json")
+    r = out["residuals"]
+    cr = out["parameters"]["srp.Cr"]
+    figs = {"rms_cm": _fig(r["rms_m"] * 100, "cm", f"LAGEOS-2, {r['count']} ILRS normal points: post-fit RMS "
+                           f"({r['edited']} edited)", "<= 2 cm (Orekit careful 2.3 cm)"),
+            "stations_cm": _fig(r["rms_m"] * 100, "cm", "... per station", "",
+                                ", ".join(f"{s} {v['rms_m'] * 100:.2f}" for s, v in r["stations"].items()) + " cm"),
+            "cr": _fig(cr["value"], "", "... Cr", "", f"{cr['value']:.3f} +- {cr['sigma']:.3f}"),
+            "cpf_3d_m": _fig(out["cpf"]["rms_3d_m"], "m", "... the orbit against the CPF prediction over its day, 3D RMS",
+                             "the CPF: about 1 m")}
+    for row in out.get("ablation", []):
+        key = "without_" + "".join(c if c.isalnum() else "_" for c in row["without"].split(" (")[0].lower())
+        figs[key] = _fig(row["rms_m"] * 100, "cm", f"... without {row['without']}: RMS", "",
+                         f"{row['rms_m'] * 100:.2f} cm" + (f" ({row['edited']} edited; {row['rms_all_m'] * 100:.2f} cm "
+                                                          "with them)" if row["edited"] else ""))
+    val = folder / "report_fit_until_validate.md"
+    if val.exists():
+        import re
+        m = re.search(r"^(\d+) ranges, RMS ([0-9.]+) cm\.", val.read_text(), re.M)
+        if m:
+            figs["held_out_cm"] = _fig(float(m.group(2)), "cm", f"... {m.group(1)} held-out ranges predicted "
+                                       "(`--fit-until 2016-02-14T03:00 --validate`), RMS", "<= 5 cm (Orekit careful 6.1 cm)")
+    return figs
+
+
+# ----------------------------------------------------------------------------- od campaign
+def _table1(folder) -> dict:
+    figs = {}
+    for row in _rows(folder, "table1.csv"):
+        case, pts = row["case"], int(row["points"] or 0)
+        target = (f"paper {row['paper_no_calibration_cm']} / {row['paper_calibrated_cm']} cm "
+                  f"({row['paper_points']} points)" if row["paper_points"] else "not in the paper's Table 1")
+        label = f"{case} ({row['duration_s']} s): SLR RMS no calibration / calibrated"
+        if pts:
+            figs[f"slr_{case}"] = _fig(_num(row["calibrated_cm"]), "cm", label, target,
+                                       f"{_num(row['no_calibration_cm']):.1f} / {_num(row['calibrated_cm']):.2f} cm "
+                                       f"({pts} points)")
+        else:
+            figs[f"slr_{case}"] = _fig(0, "", label, target, "no SLR point within 2 h of the burn")
+    rows = [r for r in _rows(folder, "campaign.csv") if r["converged"] == "True"]
+    for method in ("precise", "operational", "telemetry"):
+        e = [abs(_num(r["error_percent"])) for r in rows if r["method"] == method and r["degraded"] == "False"]
+        rel = [abs(_num(r["relative_to_telemetry_percent"])) for r in rows
+               if r["method"] == method and r["degraded"] == "False" and r["relative_to_telemetry_percent"]]
+        if e:
+            text = f"{np.mean(e):.2f} %" + (f" ({np.mean(rel):.2f} % relative to telemetry)" if rel else "")
+            figs[f"dv_error_{method}"] = _fig(np.mean(e), "%", f"mean abs dv error, {method} ({len(e)} burns, "
+                                              "degraded ones left out)",
+                                              {"precise": "GHOST 0.96 % relative to telemetry",
+                                               "operational": "ODEM 3.81 % relative to telemetry"}.get(method, ""), text)
+    deg = sorted({f"{r['case']} {r['method']}" for r in rows if r["degraded"] == "True"})
+    figs["degraded"] = _fig(len(deg), "", "estimates flagged degraded", "", ", ".join(deg) or "none")
+    return figs
+
+
+def _detection(folder) -> dict:
+    rows = _rows(folder, "campaign.csv")
+    det = [r for r in rows if r["method"] == "detection"]
+    found = [r for r in det if r["converged"] == "True" and r["dv_cm_s"]]
+    e = [abs(_num(r["error_percent"])) for r in found if r["error_percent"]]
+    return {"found": _fig(len(found), "", "burns detected and calibrated with their epochs withheld", "",
+                          f"{len(found)} of {len(det)}"),
+            "dv_error": _fig(np.median(e) if e else float("nan"), "%", "... their dv error, median", "")}
+
+
+def _budget(folder) -> dict:
+    figs = {}
+    rows = _rows(folder, "budget.csv")
+    for method in dict.fromkeys(r["method"] for r in rows):
+        share = sorted(((_num(r["share_percent"]), r["source"]) for r in rows
+                        if r["method"] == method and r["source"] != "none" and _num(r["share_percent"]) > 0),
+                       reverse=True)[:3]
+        if share:
+            figs[f"share_{method}"] = _fig(share[0][0], "%", f"{method}: the largest shares of the dv error variance", "",
+                                           ", ".join(f"{s.replace('_', ' ')} {v:.1f} %" for v, s in share))
+    return figs
+
+
+# ----------------------------------------------------------------------------- od dragfree
+def _dragfree(folder) -> dict:
+    out = _json(folder, "results.json")
+    st = out["study"]
+    figs = {}
+    for act in ("high", "low"):
+        cases = [out["cases"][f"{act}-{f}-constant"] for f in ("95pct", "50pct", "5pct")]
+        s = st[act]
+        figs[f"fuel_{act}"] = _fig(cases[0]["fuel_kg"], "kg", f"{act} activity: fuel per orbit (95 % fuel)",
+                                   f"study {s['fuel_kg'][0]:.3f} kg")
+        figs[f"firings_{act}"] = _fig(cases[0]["firings"], "", "... firings per orbit (95 / 50 / 5 % fuel)",
+                                      "study " + " / ".join(str(x) for x in s["firings"]),
+                                      " / ".join(str(c["firings"]) for c in cases))
+        figs[f"thrust_{act}"] = _fig(cases[0]["max_thrust_ms"], "ms", "... thrust per firing (95 / 50 / 5 % fuel)",
+                                     "study " + " / ".join(f"{a:.1f}-{b:.1f}" for a, b in
+                                                           zip(s["min_thrust_ms"], s["max_thrust_ms"])) + " ms",
+                                     " / ".join(f"{c['min_thrust_ms']:.1f}-{c['max_thrust_ms']:.1f}" for c in cases)
+                                     + " ms")
+        mission = (out.get("mission") or {}).get(act)
+        revs = mission["revolutions"] if mission else 182.5 * 86400.0 / cases[0]["revolution_s"]
+        figs[f"six_months_{act}"] = _fig(cases[0]["fuel_kg"] * revs, "kg",
+                                         f"... six months ({revs:.0f} revolutions) extrapolated from one orbit",
+                                         f"study {s['six_month_kg'][0]:.0f} kg")
+        if mission and mission.get("status") == 0:
+            figs[f"mission_{act}"] = _fig(mission["fuel_kg"], "kg", f"... six months integrated directly "
+                                          f"({mission['revolutions']:.0f} revolutions from {mission['epoch'][:10]})",
+                                          f"study {s['six_month_kg'][0]:.0f} kg (extrapolated)")
+    return figs
+
+
+# ----------------------------------------------------------------------------- od grm
+def _grm(folder) -> dict:
+    figs = {}
+    truth = _json(folder / "truth", "stage.json")["figures"]
+    study_track = {"GRM-1": (1.78, 0.233), "GRM-2": (2.52, 0.331)}
+    for sat, (km, s) in study_track.items():
+        t = truth[sat]
+        figs[f"repeat_{sat}"] = _fig(t["groundtrack_error_km"], "km", f"{sat}: ground-track / time error of the 32-day "
+                                     "repeat (the study's Table 2.3 references, substitute field)",
+                                     f"study {km} km / {s} s (OSU86F)",
+                                     f"{t['groundtrack_error_km']:.1f} km / {t['time_error_s']:.2f} s")
+    nominal = {k: v for k, v in _json(folder / "nominal", "stage.json")["figures"]["rtn"].items()
+               if k.startswith("GRM")}
+    study_rtn = {"radial": "+-55 m", "along": "+-200-250 m", "cross": "+-55 m"}
+    for comp, want in study_rtn.items():
+        text = "; ".join(f"{sat} {v[comp]['min_m']:+.0f} / {v[comp]['max_m']:+.0f} m" for sat, v in nominal.items())
+        figs[f"nominal_{comp}"] = _fig(max(abs(v[comp]["min_m"]) for v in nominal.values()), "m",
+                                       f"true minus nominal orbit, {comp} (32 days)", f"study {want}", text)
+    sst = _json(folder / "sst", "stage.json")["figures"]
+    a = sst["one_way_minus_instantaneous_mm_s"]["average"]
+    figs["one_way_minus_instantaneous"] = _fig(a[1], "mm/s", "integrated one-way Doppler minus instantaneous "
+                                               "range-rate (32 days)", "study +2.5 / -3.5 mm/s",
+                                               f"{a[0]:+.2f} / {a[1]:+.2f} mm/s")
+    d = sst["one_way_difference_um_s"]
+    figs["one_way_difference"] = _fig(max(abs(x) for x in d), "um/s", "the two one-way rates' difference",
+                                      "study +-100 um/s", f"{d[0]:+.0f} / {d[1]:+.0f} um/s")
+    rec = _json(folder / "recovery", "stage.json")["figures"]
+    for case in ("control", "full"):
+        c = rec[case]
+        figs[f"recovery_{case}"] = _fig(c["achieved_rms_um_s"], "um/s", f"gravity recovery, {case} truth: range-rate "
+                                        "residual RMS", "", f"{c['start_rms_um_s']:,.0f} -> {c['achieved_rms_um_s']:,.2f} "
+                                        f"um/s in {len(c['iterations'])} iterations")
+    return figs
+
+
+#: shipped folder -> (the command that made it, the extractor of its figures)
+SHIPPED = {"grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
+           "calibration-budget": _budget, "dragfree": _dragfree, "grm-study": _grm}
+
+
+def shipped_figures(name: str, root: Path | None = None) -> dict:
+    """{"figures", "commit", "command", "folder"} of the shipped run ``name``; the commit is None where
+    the run predates reports naming it."""
+    if name not in SHIPPED:
+        raise KeyError(f"no shipped run {name!r} (known: {', '.join(sorted(SHIPPED))})")
+    folder = (root or RESULTS) / name
+    foot = read_footer(folder / "report.md")
+    return {"figures": SHIPPED[name](folder), "commit": foot["commit"] if foot else None,
+            "command": f"od {foot['command']} {foot['job']}".strip() if foot else None,
+            "folder": f"data/results/{name}/"}
