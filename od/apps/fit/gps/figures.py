@@ -54,15 +54,18 @@ def _reference(plt, folder, cmp_, epoch):
 
 
 def _empirical(plt, folder, fit):
+    """The piecewise empirical accelerations the batch estimated (the EKF+RTS carries none: its process
+    noise stands for them, so it draws no such figure)."""
     emp = next((c for c in fit.problem.model.components if isinstance(c, EmpiricalAcceleration)), None)
+    if emp is None:
+        return
     fig, ax = plt.subplots(figsize=(11, 4))
-    if emp is not None:
-        vals = {p.name: p.value for p in emp.parameters}
-        t = np.array([a for a, _ in emp.intervals] + [emp.intervals[-1][1]]) / 3600.0
-        for axis in "RTN":
-            v = np.array([vals[f"emp[{k}].{axis}"] for k in range(len(emp.intervals))]) * 1e9
-            ax.step(t, np.append(v, v[-1]), where="post", label=axis)
-        ax.set_xlim(0, float(fit.problem.t_end) / 3600.0)
+    vals = {p.name: p.value for p in emp.parameters}
+    t = np.array([a for a, _ in emp.intervals] + [emp.intervals[-1][1]]) / 3600.0
+    for axis in "RTN":
+        v = np.array([vals[f"emp[{k}].{axis}"] for k in range(len(emp.intervals))]) * 1e9
+        ax.step(t, np.append(v, v[-1]), where="post", label=axis)
+    ax.set_xlim(0, float(fit.problem.t_end) / 3600.0)
     ax.set_xlabel(f"time from {fit.inputs.obs.epoch.iso('GPS', 0)} GPS [h]")
     ax.set_ylabel("acceleration [nm/s^2]")
     ax.set_title("Estimated piecewise-constant empirical accelerations (RTN)")

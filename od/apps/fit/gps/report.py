@@ -75,7 +75,8 @@ def gps_report(job, out) -> Report:
     rep.table(["parameter", "value", "sigma"],
               [[n, f"{p['value']:.6g}", f"{p['sigma']:.2g}"] for n, p in out["parameters"].items()
                if not n.startswith("emp[")])
-    rep.figure("empirical.png", "empirical accelerations")
+    if out["estimator"] == "batch":
+        rep.figure("empirical.png", "empirical accelerations")
     if "ablation" in out:
         rep.heading("Each correction switched off in turn")
         base = out["reference"]["reduced_dynamic"]
