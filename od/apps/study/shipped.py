@@ -7,7 +7,7 @@ from :func:`shipped_figures`; the figures have the benchmarks' form (value, unit
 with ``text`` where one value does not say it (a range, a pair).
 
 >>> sorted(SHIPPED)[:3]
-['calibration-budget', 'dragfree', 'grace-b-gps']
+['calibration-budget', 'dragfree', 'formation']
 """
 from __future__ import annotations
 
@@ -205,8 +205,51 @@ def _grm(folder) -> dict:
     return figs
 
 
-#: shipped folder -> (the command that made it, the extractor of its figures)
-SHIPPED = {"grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
+# ----------------------------------------------------------------------------- od formation
+def _formation(folder) -> dict:
+    out = _json(folder, "report.json")
+    t1 = out["table1_pitch_deg"]
+    figs = {}
+    for alt, comp in t1["computed"].items():
+        figs[f"pitch_{alt}"] = _fig(comp[-1], "deg", f"Table 1: pitch at {alt} km for 100 / 170 / 270 / 500 km apart",
+                                    "paper " + ", ".join(f"{x:.2f}" for x in t1["paper"][alt]),
+                                    ", ".join(f"{x:.2f}" for x in comp))
+    pr = out["table2_prediction"]
+    figs["prediction"] = _fig(pr["t_cyc_days"], "d", "Table 2 prediction: Da_max / t_cyc",
+                              f"paper {pr['paper']['da_max_m']} m / {pr['paper']['t_cyc_days']} d",
+                              f"{pr['da_max_m']:.1f} m / {pr['t_cyc_days']:.0f} d")
+    for row in out["table2_simulation"]:
+        p = row["paper"]
+        key = "cycle_constrained" if row["fill_box"] else "cycle_free"
+        tc = f"{row['t_cyc_days']:.0f} d" if row["cycle_closed"] else f"not closed in {row['days_simulated']:.0f} d"
+        figs[key] = _fig(row["dL_max_km"], "km", f"Table 2 simulation, {row['label']} (outputs: {row['outputs']}): "
+                         "DL_max / Da_max / t_cyc", f"paper {p['dL_max_km']} km / {p['da_max_m']} m / {p['t_cyc_days']} d",
+                         f"{row['dL_max_km']:.1f} km / {row['da_max_m']:.1f} m / {tc}")
+    cb = out["correction_burn"]
+    figs["correction_burn"] = _fig(cb["dv_cm_s"], "cm/s", f"correcting burn: dv / fuel at Isp {cb['isp_s']:g} s / duration",
+                                   f"paper {cb['paper']['dv_cm_s']} cm/s / {cb['paper']['fuel_g']} g / "
+                                   f"{cb['paper']['duration_s']} s (its fuel implies Isp {cb['paper_fuel_implies_isp_s']:.0f} s)",
+                                   f"{cb['dv_cm_s']:.2f} cm/s / {cb['fuel_g']:.1f} g / {cb['duration_s']:.0f} s")
+    sep = out["separation"]
+    figs["separation"] = _fig(sep["drift_per_orbit_m"] / 1e3, "km", "separation: drift per orbit / days to 220 km",
+                              "paper ~5 km per orbit / 3-4 d",
+                              f"{sep['drift_per_orbit_m'] / 1e3:.2f} km / {sep['time_to_target_days']:.2f} d")
+    stop = out["drift_stop"]["iterations"][-1]
+    dv = sum(b[1] for b in stop["plan"])
+    figs["drift_stop"] = _fig(dv, "m/s", "drift stop: dv / residual drift per orbit",
+                              f"paper {out['drift_stop']['paper']['dv_m_s']} m/s",
+                              f"{dv:.3f} m/s / {stop['drift_per_orbit_m']:+.1f} m")
+    figs["mean_sma"] = _fig(out["mean_sma_difference"]["scatter_m"], "m", "mean semi-major-axis difference of the pair "
+                            "from TLE fits over a day, scatter", "paper < 1 m")
+    rp = out["relative_pointing"]
+    figs["pointing"] = _fig(rp["pitch_max"] * 1e3, "mrad", "TLE-based line of sight over a week: pitch / yaw, largest",
+                            f"budget {rp['paper']['budget_mrad']} mrad (paper typical {rp['paper']['typical_mrad']})",
+                            f"{rp['pitch_max'] * 1e3:.3f} / {rp['yaw_max'] * 1e3:.3f} mrad")
+    return figs
+
+
+#: shipped folder -> the extractor of its figures
+SHIPPED = {"formation": _formation, "grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
            "calibration-budget": _budget, "dragfree": _dragfree, "grm-study": _grm}
 
 
