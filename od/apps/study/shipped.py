@@ -7,7 +7,7 @@ from :func:`shipped_figures`; the figures have the benchmarks' form (value, unit
 with ``text`` where one value does not say it (a range, a pair).
 
 >>> sorted(SHIPPED)[:3]
-['calibration-budget', 'dragfree', 'formation']
+['calibrate', 'calibration-budget', 'dragfree']
 """
 from __future__ import annotations
 
@@ -84,6 +84,39 @@ def _lageos(folder) -> dict:
         if m:
             figs["held_out_cm"] = _fig(float(m.group(2)), "cm", f"... {m.group(1)} held-out ranges predicted "
                                        "(`--fit-until 2016-02-14T03:00 --validate`), RMS", "<= 5 cm (Orekit careful 6.1 cm)")
+    return figs
+
+
+# ----------------------------------------------------------------------------- od calibrate
+def _calibrate(folder) -> dict:
+    out = _json(folder, "report.json")
+    m = out["methods"]
+    figs = {}
+    paper = {"precise": "GHOST 0.96 % (real data, relative to telemetry)",
+             "operational": "ODEM 3.81 % (real data, relative to telemetry)"}
+    for name in ("precise", "operational", "telemetry"):
+        b = m[name]["burns"][0]
+        rel = b.get("relative_to_telemetry_percent") if name != "telemetry" else None
+        figs[f"dv_{name}"] = _fig(b["error_percent"], "%", f"{b['name']} dv error, {name} (sigma "
+                                  f"{100 * b['sigma_cm_s'] / b['true_dv_cm_s']:.2f} %)", paper.get(name, ""),
+                                  f"{b['error_percent']:+.2f} %" + (f" ({rel:+.2f} % relative to telemetry)"
+                                                                    if rel is not None else ""))
+    p = m["precise"]
+    o, r, slr = p["orbit"], p["residuals"], p["slr"]
+    figs["precise_orbit"] = _fig(o["rms_3d_m"] * 100, "cm", "precise orbit against the truth: 3D (R / T / N) RMS", "",
+                                 f"{o['rms_3d_m'] * 100:.1f} cm ({' / '.join(f'{v * 100:.1f}' for v in o['rms_rtn_m'])})")
+    figs["precise_residuals"] = _fig(r["gps_phase"]["rms"] * 100, "cm", "precise fit residuals: code / phase / SLR RMS",
+                                     "paper 35 cm / 1 cm (code / phase)",
+                                     f"{r['gps_code']['rms'] * 100:.0f} cm / {r['gps_phase']['rms'] * 100:.2f} cm / "
+                                     f"{slr['rms_all_m'] * 100:.1f} cm")
+    nc = m["no-calibration"]
+    ratio = nc["residuals"]["gps_phase"]["rms"] / r["gps_phase"]["rms"]
+    figs["no_calibration"] = _fig(nc["slr"]["rms_window_m"] * 100, "cm",
+                                  f"no-calibration baseline ({nc['empirical_sigma'] * 1e9:g} nm/s^2 empirical "
+                                  f"accelerations): SLR within 2 h of the burn ({nc['slr']['window_n']} points), and its "
+                                  "phase RMS over the calibrated fit's", "Table 1 \"No calib.\" 47 cm",
+                                  f"{nc['slr']['rms_window_m'] * 100:.1f} cm; phase {ratio:.1f}x")
+    figs["wall"] = _fig(out["timing_s"]["total_s"], "s", "the whole run (truth, tracking, four methods)", "<= 60 s")
     return figs
 
 
@@ -249,7 +282,7 @@ def _formation(folder) -> dict:
 
 
 #: shipped folder -> the extractor of its figures
-SHIPPED = {"formation": _formation, "grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
+SHIPPED = {"calibrate": _calibrate, "formation": _formation, "grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
            "calibration-budget": _budget, "dragfree": _dragfree, "grm-study": _grm}
 
 
