@@ -191,6 +191,17 @@ def _dragfree(folder) -> dict:
                                                            zip(s["min_thrust_ms"], s["max_thrust_ms"])) + " ms",
                                      " / ".join(f"{c['min_thrust_ms']:.1f}-{c['max_thrust_ms']:.1f}" for c in cases)
                                      + " ms")
+        ad = out["cases"].get(f"{act}-95pct-adaptive")
+        if ad:
+            c = cases[0]
+            figs[f"adaptive_{act}"] = _fig(ad["coast_apex_mean_mm"], "mm", "... the adaptive turn-off switch against the "
+                                           "constant one (95 % fuel): coast apex mean, time-mean along-track position, "
+                                           "firings, shortest coast, fuel", "the study: mean excursion near zero",
+                                           f"{ad['coast_apex_mean_mm']:+.3f} mm (constant {c['coast_apex_mean_mm']:+.3f}), "
+                                           f"{ad['mean_x_t_mm']:+.3f} mm (constant {c.get('mean_x_t_mm', float('nan')):+.3f}), "
+                                           f"{ad['firings']} firings (constant {c['firings']}), {ad['min_coast_s']:.1f} s "
+                                           f"(constant {c['min_coast_s']:.1f}), {ad['fuel_kg']:.3f} kg "
+                                           f"(constant {c['fuel_kg']:.3f})")
         mission = (out.get("mission") or {}).get(act)
         revs = mission["revolutions"] if mission else 182.5 * 86400.0 / cases[0]["revolution_s"]
         figs[f"six_months_{act}"] = _fig(cases[0]["fuel_kg"] * revs, "kg",
@@ -198,8 +209,12 @@ def _dragfree(folder) -> dict:
                                          f"study {s['six_month_kg'][0]:.0f} kg")
         if mission and mission.get("status") == 0:
             figs[f"mission_{act}"] = _fig(mission["fuel_kg"], "kg", f"... six months integrated directly "
-                                          f"({mission['revolutions']:.0f} revolutions from {mission['epoch'][:10]})",
-                                          f"study {s['six_month_kg'][0]:.0f} kg (extrapolated)")
+                                          f"({mission['revolutions']:.0f} revolutions from {mission['epoch'][:10]}, "
+                                          "real space weather, falling mass, the switch scheduled by mass): fuel, "
+                                          "fore firings, wall time", f"study {s['six_month_kg'][0]:.0f} kg (extrapolated)",
+                                          f"{mission['fuel_kg']:.0f} kg, {mission['fore_firings']:,} fore firings, "
+                                          f"{mission['seconds'] / 60:.1f} min")
+    figs["cases_s"] = _fig(out["seconds_cases"], "s", f"all {len(out['cases'])} cases, {out['workers']} processes", "")
     return figs
 
 
