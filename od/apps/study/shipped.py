@@ -229,27 +229,68 @@ def _grm(folder) -> dict:
                                      "repeat (the study's Table 2.3 references, substitute field)",
                                      f"study {km} km / {s} s (OSU86F)",
                                      f"{t['groundtrack_error_km']:.1f} km / {t['time_error_s']:.2f} s")
-    nominal = {k: v for k, v in _json(folder / "nominal", "stage.json")["figures"]["rtn"].items()
-               if k.startswith("GRM")}
+    cray_s = 19.2 * 3600.0
+    for stage, label in (("stage.json", "the study's order-10 PECE at 4 s, Encke"), ("stage_pec.json", "order-8 PEC")):
+        if not (folder / "truth" / stage).exists():
+            continue
+        st = _json(folder / "truth", stage)
+        g = st["figures"]["GRM-1"]
+        figs[f"truth_{stage.split('.')[0]}"] = _fig(st["seconds"], "s", f"the 32-day truth, both satellites, "
+                                                    f"{g['degree']}x{g['degree']}, {label} (2 processes)",
+                                                    "<= 10 min, >= 115x the Cray X-MP/24's 19.2 h",
+                                                    f"{st['seconds']:.0f} s ({cray_s / st['seconds']:.0f}x the Cray); "
+                                                    f"{g['evaluations']:,} evaluations per satellite, "
+                                                    f"{g['us_per_evaluation']:.0f} us each; {g['rectifications']} "
+                                                    f"rectifications, largest Encke deviation {g['max_encke_deviation_km']:.0f} km")
+    nom_all = _json(folder / "nominal", "stage.json")
+    nominal = {k: v for k, v in nom_all["figures"]["rtn"].items() if k.startswith("GRM")}
     study_rtn = {"radial": "+-55 m", "along": "+-200-250 m", "cross": "+-55 m"}
     for comp, want in study_rtn.items():
         text = "; ".join(f"{sat} {v[comp]['min_m']:+.0f} / {v[comp]['max_m']:+.0f} m" for sat, v in nominal.items())
         figs[f"nominal_{comp}"] = _fig(max(abs(v[comp]["min_m"]) for v in nominal.values()), "m",
                                        f"true minus nominal orbit, {comp} (32 days)", f"study {want}", text)
+    wr = nom_all["figures"]["rtn"].get("without_resonant")
+    if wr:
+        figs["nominal_without_resonant"] = _fig(wr["along"]["max_m"], "m", "... the nominal without the resonant terms, "
+                                                "along-track", "", f"{wr['along']['min_m'] / 1e3:+.1f} / "
+                                                f"{wr['along']['max_m'] / 1e3:+.1f} km")
+    figs["nominal_s"] = _fig(nom_all["seconds"], "s", "the nominal fit (JGM3 36x36 + resonant terms, 32 days)", "<= 10 min")
     sst = _json(folder / "sst", "stage.json")["figures"]
     a = sst["one_way_minus_instantaneous_mm_s"]["average"]
     figs["one_way_minus_instantaneous"] = _fig(a[1], "mm/s", "integrated one-way Doppler minus instantaneous "
                                                "range-rate (32 days)", "study +2.5 / -3.5 mm/s",
                                                f"{a[0]:+.2f} / {a[1]:+.2f} mm/s")
+    rr0, rr1 = sst["range_rate_first_2_days_m_s"], sst["range_rate_last_2_days_m_s"]
+    figs["range_rate"] = _fig(rr1[1], "m/s", "SST range-rate, first / last two days", "study +-0.8 -> +-0.9 m/s",
+                              f"{rr0[0]:+.2f}/{rr0[1]:+.2f} -> {rr1[0]:+.2f}/{rr1[1]:+.2f} m/s")
+    nm = sst["nominal_minus_true_mm_s"]["A"]
+    figs["nominal_minus_true"] = _fig(nm[1], "mm/s", "SST nominal minus true", "study < +-35 mm/s",
+                                      f"{nm[0]:+.1f} / {nm[1]:+.1f} mm/s")
+    nc = sst["nonconverged"]
+    figs["light_time"] = _fig(sum(nc.values()), "", f"light-time solutions not converged of {sst['epochs']:,} per link",
+                              "study lost 15", f"{sum(nc.values())} (worst residual {sst['worst_light_time_residual_m']:.0e} m)")
     d = sst["one_way_difference_um_s"]
     figs["one_way_difference"] = _fig(max(abs(x) for x in d), "um/s", "the two one-way rates' difference",
                                       "study +-100 um/s", f"{d[0]:+.0f} / {d[1]:+.0f} um/s")
-    rec = _json(folder / "recovery", "stage.json")["figures"]
+    rec_all = _json(folder / "recovery", "stage.json")
+    rec = rec_all["figures"]
     for case in ("control", "full"):
         c = rec[case]
-        figs[f"recovery_{case}"] = _fig(c["achieved_rms_um_s"], "um/s", f"gravity recovery, {case} truth: range-rate "
-                                        "residual RMS", "", f"{c['start_rms_um_s']:,.0f} -> {c['achieved_rms_um_s']:,.2f} "
-                                        f"um/s in {len(c['iterations'])} iterations")
+        figs[f"recovery_{case}"] = _fig(c["achieved_rms_um_s"], "um/s", f"gravity recovery ({rec['coefficients']} "
+                                        f"coefficients, {rec['arcs']} daily arcs), {case} truth: range-rate residual RMS",
+                                        "", f"{c['start_rms_um_s']:,.0f} -> {c['achieved_rms_um_s']:,.2f} um/s in "
+                                        f"{len(c['iterations'])} iterations")
+        rad = [v["radial"][2] for v in c["rtn_after"].values()]
+        figs[f"recovery_{case}_orbit"] = _fig(max(rad), "m", f"... {case}: orbit error after the recovery, radial / "
+                                              "along / cross RMS (GRM-1)", "",
+                                              " / ".join(f"{c['rtn_after']['GRM-1'][k][2]:.1f}"
+                                                         for k in ("radial", "along", "cross")) + " m")
+        de = c["degree_errors_recovered"]
+        dn = c["degree_errors_nominal"]
+        better = sum(1 for n in de if n in dn and de[n]["error"] < dn[n]["error"])
+        figs[f"recovery_{case}_degrees"] = _fig(better, "", f"... {case}: degrees recovered closer to the truth than the "
+                                                "nominal field", "", f"{better} of {len(de)}")
+    figs["recovery_s"] = _fig(rec_all["seconds"], "s", "the recovery, both truths", "")
     return figs
 
 
