@@ -120,6 +120,41 @@ def _calibrate(folder) -> dict:
     return figs
 
 
+def _sentinel(folder) -> dict:
+    out = _json(folder, "solution.json")
+    figs = {}
+    for g in out["groups"]:
+        name = "+".join(g["burns"])
+        arcs = out["arcs"][name]
+        r = g["rms_m"]
+        figs[f"rms_{name}"] = _fig(r["across"] * 100, "cm", f"{name}: SLR RMS of the arc across the burn(s) "
+                                   f"({arcs['across']['ranges']} ranges); the no-burn baseline; before / after alone",
+                                   "<= 3 cm", f"{r['across'] * 100:.2f} cm; {r['baseline'] * 100:.0f} cm; "
+                                   f"{r['pre'] * 100:.1f} / {r['post'] * 100:.1f} cm")
+        for b in g["burns"]:
+            e = out["burns"][b]
+            figs[f"dv_{b}"] = _fig(e["dv_rtn_m_s"][1] * 1e3, "mm/s", f"{b} ({e['time'][:16]}, {e['duration_s']:g} s): "
+                                   "dv R / T / N", "1 % or 0.1 mm/s", " / ".join(
+                                       f"{v * 1e3:+.3f} +- {sg * 1e3:.3f}" for v, sg in zip(e["dv_rtn_m_s"], e["sigma_m_s"]))
+                                   + " mm/s")
+        figs[f"check_{name}"] = _fig(max(g["difference_sigmas"]), "sigma", f"{name}: across-arc net dv minus "
+                                     "after-minus-before, R / T / N", "within the scaled sigmas (<= 3)",
+                                     " / ".join(f"{x:.1f}" for x in g["difference_sigmas"]) + " sigma")
+        h = g["held_out"]
+        figs[f"held_out_{name}"] = _fig(h["rms_m"] * 100, "cm", f"{name}: every {h['every']}rd pass after it held out "
+                                        f"({h['count']} ranges, {h['passes']} passes), RMS", "<= 5 cm")
+    det = out["detection"]
+    ev = det["events"]
+    figs["detected"] = _fig(len(ev), "", "detection over the whole span without the plan: events, each against its "
+                            "planned burn", "all four within 15 min, none false",
+                            "; ".join(f"{e['planned'] or 'false alarm'} {e['offset_s'] / 60:+.1f} min, dv T "
+                                      f"{e['dv_rtn_m_s'][1] * 1e3:+.2f} mm/s" for e in ev)
+                            + (f"; missed {', '.join(det['missed'])}" if det["missed"] else "")
+                            + f"; {det['false_alarms']} false alarms")
+    figs["wall_s"] = _fig(out["seconds"], "s", "the whole case", "<= 300 s")
+    return figs
+
+
 # ----------------------------------------------------------------------------- od campaign
 def _table1(folder) -> dict:
     figs = {}
@@ -338,7 +373,7 @@ def _formation(folder) -> dict:
 
 
 #: shipped folder -> the extractor of its figures
-SHIPPED = {"calibrate": _calibrate, "formation": _formation, "grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
+SHIPPED = {"calibrate": _calibrate, "formation": _formation, "sentinel3a": _sentinel, "grace-b-gps": _gps, "lageos2-fit": _lageos, "grace-table1": _table1, "grace-detection": _detection,
            "calibration-budget": _budget, "dragfree": _dragfree, "grm-study": _grm}
 
 
