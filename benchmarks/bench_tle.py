@@ -47,7 +47,7 @@ def main():
     fit_trajectory(truth, EPOCH)                                  # warm-up
     # a physical B* = Cd A / (2 m) rho0, rho0 = 0.15696615 kg/m^2/ER (Vallado): 4.0e-4 for this spacecraft
     bstar_phys = 2.3 * 1.0 / (2 * 450.0) * 0.15696615
-    times, rms = {}, {}
+    times, rms, week = {}, {}, {}
     for label, kw in (("B* free", {}), ("B* fixed (0)", {"fit_bstar": False}),
                       ("B* with a-priori", {"bstar": bstar_phys, "bstar_sigma": 1e-4})):
         best = np.inf
@@ -64,6 +64,7 @@ def main():
         tt = days * 86400.0
         rg, _ = SGP4(f.tle).gcrf(EPOCH + tt)
         err = np.linalg.norm(rg[0] - truth.state(tt)[:, :3], axis=1)
+        week[label] = err[-1]
         print(f"{'':>15}prediction error vs truth: " + ", ".join(f"day {d:.0f}: {e / 1e3:.2f} km"
                                                                   for d, e in zip(days[::4], err[::4])))
     figs = {"fit_ms": figure(times["B* free"] * 1e3, "ms", "TLE fit, six orbits at 10 min, B* free (API, warm)",
@@ -71,6 +72,9 @@ def main():
             "fit_rms_m": figure(rms["B* free"][0], "m", "its position RMS, 3D", ""),
             "fit_rms_coordinate_m": figure(rms["B* free"][1], "m", "its position RMS per coordinate (Orekit's getRMS)",
                                            "<= 250 m (Orekit about 247 m)")}
+    figs["prediction_7d_km"] = figure(week["B* free"] / 1e3, "km", "SGP4 prediction error after 7 days against the "
+                                      "truth: B* free / fixed at 0 / with a physical a-priori", "",
+                                      text=" / ".join(f"{week[k] / 1e3:.0f}" for k in week) + " km")
     figs.update(_cli(truth))
     fits = []
     for raan in np.radians(np.arange(0.0, 180.0, 30.0)):
