@@ -18,7 +18,7 @@ from od.apps.study import run_study
 from results import figure, record
 
 JOB = DATA_DIR / "jobs" / "lageos2_fit.toml"
-HOLD = {"fit.fit_until": "2016-02-14T03:00", "fit.validate": "data/slr/lageos2-2016/lageos2_20160214.npt"}
+HOLD = {"fit.fit_until": "2016-02-14T03:00", "fit.validate": str(DATA_DIR / "slr" / "lageos2-2016" / "lageos2_20160214.npt")}
 VARIANTS = (("batch", "the job's fit (batch, a bias per station)", {}),
             ("pass_bias", "a bias per pass", {"measurement.bias": "pass"}),
             ("empirical", "once-per-rev empirical accelerations", {"force_model.empirical": "once-per-rev"}),
