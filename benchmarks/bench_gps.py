@@ -80,6 +80,18 @@ def main():
                                                "... against the interpolated clocks alone (the same orbit)", "")
     if its:
         figs["iteration_s"] = figure(float(np.median(its)), "s", "one batch iteration (median)", "<= 1 s")
+    ekf = run_study(STUDY, load_gps_fit_job(JOB, {"fit.hours": args.hours, "fit.estimator": "ekf"}),
+                    Path(tempfile.mkdtemp(prefix="odbench-")), log=lambda *a: None).results("fit")
+    e = ekf["reference"]["reduced_dynamic"]
+    ph = ekf["residuals"]["kinds"]["gps_phase"]
+    print(f"  EKF+RTS ({ekf['iterations']} passes, the fit {ekf['seconds']['fit']:.1f} s): 3D RMS "
+          f"{e['rms_3d_m'] * 100:.2f} cm, R {e['rms_m'][0] * 100:.2f}; phase {ph['rms_m'] * 100:.2f} cm")
+    figs["ekf_3d_cm"] = figure(e["rms_3d_m"] * 100, "cm", "the same day with the iterated EKF+RTS (white-noise "
+                               "accelerations for the empirical ones, the clocks interpolated): 3D RMS (R / T / N), "
+                               "phase RMS, passes, the fit's time", "",
+                               text=f"{e['rms_3d_m'] * 100:.2f} cm ({' / '.join(f'{v * 100:.2f}' for v in e['rms_m'])}); "
+                                    f"phase {ph['rms_m'] * 100:.2f} cm; {ekf['iterations']} passes, "
+                                    f"{ekf['seconds']['fit']:.0f} s")
     print(f"wrote {record('bench_gps', figs)}")
 
 
