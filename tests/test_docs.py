@@ -86,3 +86,16 @@ def test_the_shipped_runs_figures_come_from_their_outputs(tmp_path):
     path.write_text(json.dumps(data))
     assert shipped_figures("dragfree", root=tmp_path)["figures"]["fuel_low"]["value"] == 0.123
     assert shipped_figures("dragfree")["figures"]["fuel_low"]["value"] != 0.123
+
+
+def test_no_measured_table_is_typed():
+    """A table of measured figures lives only inside a rendered block: outside the blocks no table
+    has a 'measured' column (a typed one would drift from the code unnoticed)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("render_figures", ROOT / "tools" / "render_figures.py")
+    rf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rf)
+    for p in rf.DOCS:
+        outside = re.sub(r"<!-- figures: .*?<!-- /figures -->", "", p.read_text(), flags=re.S)
+        headers = [ln for ln in outside.splitlines() if ln.startswith("|") and re.search(r"\|\s*measured\b", ln)]
+        assert not headers, f"{p.name}: a typed table of measured figures: {headers[0]}"
