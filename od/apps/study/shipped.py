@@ -93,7 +93,8 @@ def _calibrate(folder) -> dict:
     m = out["methods"]
     figs = {}
     paper = {"precise": "GHOST 0.96 % (real data, relative to telemetry)",
-             "operational": "ODEM 3.81 % (real data, relative to telemetry)"}
+             "operational": "ODEM 3.81 % (real data, relative to telemetry)",
+             "telemetry": "constrained: its budget set from GHOST's 0.96 %"}
     for name in ("precise", "operational", "telemetry"):
         b = m[name]["burns"][0]
         rel = b.get("relative_to_telemetry_percent") if name != "telemetry" else None
@@ -179,7 +180,9 @@ def _table1(folder) -> dict:
             figs[f"dv_error_{method}"] = _fig(np.mean(e), "%", f"mean abs dv error, {method} ({len(e)} burns, "
                                               "degraded ones left out)",
                                               {"precise": "GHOST 0.96 % relative to telemetry",
-                                               "operational": "ODEM 3.81 % relative to telemetry"}.get(method, ""), text)
+                                               "operational": "ODEM 3.81 % relative to telemetry",
+                                               "telemetry": "constrained: the telemetry's error budget is set "
+                                                            "from GHOST's 0.96 %"}.get(method, ""), text)
     deg = sorted({f"{r['case']} {r['method']}" for r in rows if r["degraded"] == "True"})
     figs["degraded"] = _fig(len(deg), "", "estimates flagged degraded", "", ", ".join(deg) or "none")
     return figs
