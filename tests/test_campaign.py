@@ -198,3 +198,18 @@ def test_what_cannot_be_a_scheduler_address_is_refused_before_connecting(address
     from od.apps.study import JobError
     with pytest.raises(JobError, match="not a Dask scheduler address"):
         Runner(scheduler=address)
+
+
+def test_the_quick_table1_campaign_writes_every_figure(tmp_path):
+    """``od campaign campaign_table1.toml --quick`` to the end, in its worker processes: the report, the
+    tables and every figure, each passing the figure audit (the suite sets ODKIT_FIGURE_AUDIT)."""
+    import os
+    from models.files import DATA_DIR
+    from od.cli import main
+    assert os.environ.get("ODKIT_FIGURE_AUDIT")
+    assert main(["campaign", str(DATA_DIR / "jobs" / "campaign_table1.toml"), "--quick", "-q", "-o",
+                 str(tmp_path)]) == 0
+    folder = tmp_path / "grace-table1-quick"
+    for name in ("report.md", "campaign.csv", "table1.csv", "fig2_calibration_vs_duration.png", "fig3_residuals.png",
+                 "fig4_empirical_along_track.png", "fig5_6_orbit_error_rtn.png"):
+        assert (folder / name).stat().st_size > 0, name

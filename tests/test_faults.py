@@ -168,3 +168,31 @@ def test_a_worker_signalled_before_it_set_its_handlers_ends_quietly(capfd):
         child.join(10)
     assert child.exitcode == 128 + signal.SIGTERM, child.exitcode
     assert "Traceback" not in capfd.readouterr().err
+
+
+def test_a_sigterm_during_the_fork_is_caught_after_it():
+    """A SIGTERM that reaches the command while it forks a worker (here: sent from the interpreter's own
+    after-fork hook, where logging releases its lock) is held back until the fork is done, then raised
+    as the KeyboardInterrupt the command handles; without the hold it is printed as an ignored
+    exception and lost, and the run carries on."""
+    code = """
+import multiprocessing as mp, os, signal, sys, time
+from od.apps.study.runner import _start_unsignalled, interrupts_as_keyboard
+armed = []
+os.register_at_fork(after_in_parent=lambda: armed and os.kill(os.getpid(), signal.SIGTERM))
+ctx = mp.get_context("fork")
+with interrupts_as_keyboard():
+    armed.append(1)
+    child = ctx.Process(target=time.sleep, args=(0.2,), daemon=True)
+    try:
+        _start_unsignalled(child)
+        time.sleep(1.0)
+        print("lost")
+    except KeyboardInterrupt as exc:
+        print("caught:", exc)
+    child.join(5)
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert "caught: terminated (SIGTERM)" in run.stdout, (run.stdout, run.stderr)
+    assert "Exception ignored" not in run.stderr and "Traceback" not in run.stderr, run.stderr

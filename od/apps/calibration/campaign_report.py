@@ -414,6 +414,7 @@ def _fig3(path, camp, tasks):
             a.set_yscale("log")
     ax[0].legend()
     ax[1].set_xticks(x, cases, rotation=30, ha="right")
+    ax[1].set_xlabel("case")
     ax[0].set_title("ionosphere-free residual RMS without and with calibration")
     fig.tight_layout()
     save_figure(fig, path)
@@ -425,19 +426,23 @@ def _fig4(path, camp, tasks):
     cases = [c for c in camp.order if (c, "precise") in by and (c, "no-calibration") in by]
     if not cases:
         return
-    fig, ax = plt.subplots(len(cases), 2, figsize=(12, 2.2 * len(cases)), squeeze=False)
+    fig, ax = plt.subplots(len(cases), 2, figsize=(12, 2.2 * len(cases)), squeeze=False, sharex=True)
     for i, c in enumerate(cases):
         marks = [b.start for b in camp.jobs[c].case.burns]
         for j, m in enumerate(("no-calibration", "precise")):
             s = by[(c, m)].get("series", {})
+            xs, ys = [], []
             for (t0, t1), v in zip(s.get("intervals", []), s.get("emp_T", [])):
-                ax[i, j].plot([t0 / 3600, t1 / 3600], [v * 1e9, v * 1e9], "b-")
-            for t in marks:
-                ax[i, j].axvline(t / 3600, color="r", lw=0.8)
+                xs += [t0 / 3600, t1 / 3600, np.nan]
+                ys += [v * 1e9, v * 1e9, np.nan]
+            ax[i, j].plot(xs, ys, "b-", label="along-track empirical acceleration")
+            for n, t in enumerate(marks):
+                ax[i, j].axvline(t / 3600, color="r", lw=0.8, label="burn" if n == 0 else "_burn")
             ax[i, j].set_title(f"{c}: {m}", fontsize=9)
             ax[i, j].set_ylabel("T [nm/s^2]", fontsize=8)
     for a in ax[-1]:
         a.set_xlabel("time [h]")
+    ax[0, 0].legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path)
 

@@ -98,11 +98,27 @@ def interrupts_as_keyboard():
         _OWNER["pid"] = owner
 
 
+_FORK_SIGNALS = {signal.SIGTERM, signal.SIGINT}
+
+
+def _start_unsignalled(process):
+    """Start (fork) ``process`` with SIGTERM and SIGINT held back until the fork is done: a signal that
+    arrives meanwhile is delivered after it, where its KeyboardInterrupt can be caught -- inside the
+    interpreter's fork hooks (logging's lock release) it would only be printed and lost.  The child
+    inherits the mask and lifts it once its own handlers are set."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _FORK_SIGNALS)
+    try:
+        process.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _child(task: Task, counter, results, k):
     """In a forked worker: run the task, hand back its result (or its error) through the queue.  The
     result is pickled here, so that a result that cannot travel is reported as the task's failure."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)             # Ctrl-C is the parent's: it stops the workers
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _FORK_SIGNALS)
     try:
         def progress(done):
             counter.value = float(done)
@@ -192,7 +208,7 @@ class Runner:
                 while pending and len(running) < self.workers:
                     k = pending.pop(0)
                     p = ctx.Process(target=_child, args=(tasks[k], counters[k], results, k), daemon=True)
-                    p.start()
+                    _start_unsignalled(p)
                     running[k] = p
                 try:
                     k, ok, value = pickle.loads(results.get(timeout=0.5))
