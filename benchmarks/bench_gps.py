@@ -75,6 +75,13 @@ def main():
                                       if "rms_interpolated_clocks_m" in r["gps_phase"] else ""), "<= 1.5 cm"),
             "phase_near_records_cm": figure(near["rms_m"] * 100, "cm",
                                             "... the rows within 1 s of a 15-minute clock record", "")}
+    ex = out["residuals"].get("arcs_explained")
+    if ex:
+        print(f"  arcs: phase RMS / sigma median {ex['median_normalised_rms']:.2f}, largest {ex['worst']:.2f}; "
+              f"{ex['above_2']} of {ex['arcs']} above 2")
+        figs["arcs_unexplained"] = figure(ex["above_2"], "arcs", f"phase arcs fitting worse than twice their sigmas "
+                                          f"(of {ex['arcs']}; the largest RMS / sigma {ex['worst']:.2f})", "0",
+                                          better="lower")
     if "rms_interpolated_clocks_m" in r["gps_phase"]:
         figs["phase_interpolated_cm"] = figure(r["gps_phase"]["rms_interpolated_clocks_m"] * 100, "cm",
                                                "... against the interpolated clocks alone (the same orbit)", "")

@@ -49,6 +49,8 @@ def test_one_hour_against_the_reference(tmp_path, capsys):
     rows = {row["without"]: row for row in out["ablation"]}
     assert len(rows) == 7
     assert rows["relativistic clock term"]["phase_rms_m"] > 3 * r["gps_phase"]["rms_m"]
+    # every arc explained: its phase residuals within twice the sigmas the clocks' wander gives them
+    assert out["residuals"]["arcs_explained"]["above_2"] == 0, out["residuals"]["arcs_explained"]
     # the clocks estimated between their records take out most of their interpolation error
     assert r["gps_phase"]["rms_m"] < 0.7 * r["gps_phase"]["rms_interpolated_clocks_m"]
 

@@ -68,9 +68,16 @@ def gps_report(job, out) -> Report:
                 _cm(v.get("clock_mid_interval_m"))] for s, v in r["satellites"].items()])
     rep.figure("residuals.png", "residuals")
     rep.heading("Arcs")
-    rep.table(["arc", "satellite", "from [h]", "to [h]", "phase rows", "edited", "RMS [cm]", "started by"],
+    ex = r.get("arcs_explained")
+    if ex:
+        rep.para(f"Each arc's phase residuals against their sigmas (the phase noise and the clock's expected error "
+                 f"left between its knots): normalised RMS median {ex['median_normalised_rms']:.2f}, largest "
+                 f"{ex['worst']:.2f} (arc {ex['worst_arc']}, {ex['worst_sat']}); {ex['above_2']} of {ex['arcs']} arcs "
+                 "above 2, the ones the model does not explain.")
+    rep.table(["arc", "satellite", "from [h]", "to [h]", "phase rows", "edited", "RMS [cm]", "RMS / sigma", "started by"],
               [[a["arc"], a["sat"], f"{a['start_s'] / 3600:.2f}", f"{a['end_s'] / 3600:.2f}", a["count"], a["edited"],
-                _cm(a["rms_m"]), a["started_by"]] for a in r["arcs"]])
+                _cm(a["rms_m"]), "-" if a.get("normalised_rms") is None else f"{a['normalised_rms']:.2f}",
+                a["started_by"]] for a in r["arcs"]])
     rep.heading("Parameters")
     rep.table(["parameter", "value", "sigma"],
               [[n, f"{p['value']:.6g}", f"{p['sigma']:.2g}"] for n, p in out["parameters"].items()

@@ -103,7 +103,14 @@ def residual_tables(fit) -> dict:
         out["arcs"].append({"arc": int(a), "sat": arc["sat"], "start_s": float(m.t[k].min()),
                             "end_s": float(m.t[k].max()), "count": int(k.sum()), "edited": int((k & ed).sum()),
                             "rms_m": float(np.sqrt(np.mean(res[kk] ** 2))) if kk.any() else None,
-                            "started_by": arc["started_by"]})
+                            "normalised_rms": float(np.sqrt(np.mean((res[kk] / m.sigma[kk]) ** 2))) if kk.any()
+                            else None, "started_by": arc["started_by"]})
+    z = [a["normalised_rms"] for a in out["arcs"] if a["normalised_rms"] is not None]
+    if z:
+        worst = max((a for a in out["arcs"] if a["normalised_rms"] is not None), key=lambda a: a["normalised_rms"])
+        out["arcs_explained"] = {"median_normalised_rms": float(np.median(z)), "worst": worst["normalised_rms"],
+                                 "worst_arc": worst["arc"], "worst_sat": worst["sat"],
+                                 "above_2": int(sum(v > 2.0 for v in z)), "arcs": len(z)}
     return out
 
 
