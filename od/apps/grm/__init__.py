@@ -1,7 +1,8 @@
 """The GRM orbit simulation study (seed 003, chapters 2-3): truth orbits, nominal fit, SST, gravity recovery.
 
-``od grm [JOB]`` runs its four stages on the study skeleton, each a module:
-:mod:`~od.apps.grm.truth`, :mod:`~od.apps.grm.nominal`, :mod:`~od.apps.grm.sst`,
+``od grm [JOB]`` runs its five stages on the study skeleton, each a module:
+:mod:`~od.apps.grm.truth`, :mod:`~od.apps.grm.design` (reference orbits designed for the truth
+field), :mod:`~od.apps.grm.nominal`, :mod:`~od.apps.grm.sst`,
 :mod:`~od.apps.grm.recovery`; the job file is read by :mod:`~od.apps.grm.job`, the report is
 :mod:`~od.apps.grm.report` and the figures :mod:`~od.apps.grm.figures`.
 """
@@ -16,6 +17,11 @@ __all__ = ["STUDY", "DEFAULT_GRM", "GrmJob", "load_grm_job"]
 def _truth(job, ctx):
     from .truth import truth_stage
     return truth_stage(job, ctx)
+
+
+def _design(job, ctx):
+    from .design import design_stage
+    return design_stage(job, ctx)
 
 
 def _nominal(job, ctx):
@@ -51,6 +57,7 @@ def _summary(job, folder) -> int:
 STUDY = Study(
     "grm", "the GRM orbit simulation study: truth orbits, nominal fit, SST, gravity recovery", load_grm_job,
     (StageSpec("truth", _truth, tables=("study", "truth", "satellites")),
+     StageSpec("design", _design, tables=("study", "truth", "satellites"), needs=("truth",)),
      StageSpec("nominal", _nominal, tables=("nominal",), needs=("truth",)),
      StageSpec("sst", _sst, tables=("sst",), needs=("truth",), uses=("nominal",)),
      StageSpec("recovery", _recovery, tables=("recovery",), needs=("truth", "nominal", "sst"))),

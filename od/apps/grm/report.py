@@ -58,7 +58,7 @@ def write_report(job, folder, root):
         except (KeyError, TypeError, IndexError):
             lines += ["## truth", "", f"The truth stage's record is in an older form: run 'od grm {job.path} "
                       "--stage truth --redo' to refresh them.", ""]
-    for stage in ("nominal", "sst", "recovery"):
+    for stage in ("design", "nominal", "sst", "recovery"):
         f = folder.results(stage)
         if f:
             from importlib import import_module
@@ -70,7 +70,7 @@ def write_report(job, folder, root):
     report = Report()
     report.lines(lines)
     rows = []
-    for stage in ("truth", "nominal", "sst", "recovery"):
+    for stage in ("truth", "design", "nominal", "sst", "recovery"):
         d = folder.record(stage)
         if d is not None:
             mem = d.get("peak_memory_mb")
