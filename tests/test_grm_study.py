@@ -241,3 +241,20 @@ def test_full_truth_recovery_converges_with_the_omission_weight(study, tmp_path)
     assert weighted["data_sigma_um_s"] > 3000.0
     assert max(i["largest_state_correction_m"] for i in weighted["iterations"]) < 3 * job.recovery_state_sigma
     assert weighted["achieved_rms_um_s"] < 0.01 * weighted["start_rms_um_s"]
+
+
+def test_designed_references_take_out_the_along_track_drift(study):
+    """The design stage changes each initial velocity along itself by -n da / 2 for the mean semi-major
+    axis offset the truth stage measured; run again in the truth field, the designed states keep
+    (nearly) to their references: the mean along-track drift falls at least fivefold."""
+    job_path, folder = study
+    assert main(["grm", str(job_path), "-o", str(folder.parent), "-q", "--stage", "design"]) == 0
+    truth, design = results(folder, "truth"), results(folder, "design")
+    job = load_grm_job(job_path)
+    for k, name in enumerate(("GRM-1", "GRM-2")):
+        t, d = truth[name], design[name]
+        n = job.satellites[k].reference[8]                      # the reference's mean motion [rad/s]
+        assert d["velocity_change_mm_s"] == pytest.approx(-0.5 * n * t["equivalent_mean_sma_offset_m"] * 1e3,
+                                                          rel=0.01)
+        assert abs(d["along_track_drift_km"]) < 0.2 * abs(t["along_track_drift_km"]), (t, d)
+    assert "Reference orbits designed for this field" in (folder / "report.md").read_text()
