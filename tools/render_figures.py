@@ -39,6 +39,15 @@ def _value(f: dict) -> str:
     return f"{text} {f['unit']}".strip()
 
 
+def _rows(figs: dict, keys: list, source: str, header: str) -> list:
+    """The table's header and one row per figure (``keys``, default all, in the file's order)."""
+    missing = [k for k in keys if k not in figs]
+    if missing:
+        raise KeyError(f"{source} has no figure {', '.join(missing)}")
+    return [header, "|---|---|---|"] + [f"| {figs[k]['label'] or k} | {_value(figs[k])} | {figs[k].get('target') or ''} |"
+                                        for k in keys or list(figs)]
+
+
 def render(spec: str, results: dict) -> str:
     """The Markdown of one block: ``spec`` is "benchmark [figure ...]"."""
     name, *keys = spec.split()
@@ -47,14 +56,7 @@ def render(spec: str, results: dict) -> str:
     if name not in results:
         raise KeyError(f"no results file benchmarks/results/{name}.json (run benchmarks/{name}.py)")
     res = results[name]
-    figs = res["figures"]
-    missing = [k for k in keys if k not in figs]
-    if missing:
-        raise KeyError(f"benchmarks/results/{name}.json has no figure {', '.join(missing)}")
-    rows = ["| figure | measured | target |", "|---|---|---|"]
-    for k in keys or list(figs):
-        f = figs[k]
-        rows.append(f"| {f['label'] or k} | {_value(f)} | {f.get('target') or ''} |")
+    rows = _rows(res["figures"], keys, f"benchmarks/results/{name}.json", "| figure | measured | target |")
     load = ", ".join(f"{x:g}" for x in res["load"])
     rows += ["", f"*Measured by `python benchmarks/{name}.py` at commit `{res['commit'][:12]}"
                  f"{'+changes' if res['commit'].endswith('+changes') else ''}` on {res['date'][:10]} "
@@ -64,14 +66,8 @@ def render(spec: str, results: dict) -> str:
 
 def _render_shipped(name: str, keys: list) -> str:
     res = shipped_figures(name)
-    figs = res["figures"]
-    missing = [k for k in keys if k not in figs]
-    if missing:
-        raise KeyError(f"the shipped run data/results/{name}/ has no figure {', '.join(missing)}")
-    rows = ["| figure | this run | the seed / the target |", "|---|---|---|"]
-    for k in keys or list(figs):
-        f = figs[k]
-        rows.append(f"| {f['label'] or k} | {_value(f)} | {f.get('target') or ''} |")
+    rows = _rows(res["figures"], keys, f"the shipped run data/results/{name}/",
+                 "| figure | this run | the seed / the target |")
     made = f" (`{res['command']}`)" if res["command"] else ""
     when = (f"at commit `{res['commit'][:12]}`" if res["commit"]
             else "before reports named their commit (not recorded)")

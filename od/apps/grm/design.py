@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..study import Task
-from .truth import repeat_results
+from .truth import repeat_results, repeat_table_rows
 
 __all__ = ["designed_state", "design_stage"]
 
@@ -57,7 +57,6 @@ def design_stage(job, ctx) -> dict:
 
 def report_section(job, res) -> list:
     """The designed states' repeat beside the study's (Table 3.3) and the Table 2.1 states' in this field."""
-    from .truth import STUDY_REPEAT
     names = [s.name for s in job.satellites]
     out = ["## Reference orbits designed for this field (Table 3.3 again)", "",
            "The Table 2.1 states were designed for OSU86F.  Designed for this field the same way (the initial "
@@ -65,15 +64,7 @@ def report_section(job, res) -> list:
            f"their ground track at T = {job.repeat:,.3f} s (the study's values in brackets):", "",
            "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     out.append("| velocity change [mm/s] | " + " | ".join(f"{res[n]['velocity_change_mm_s']:+.3f}" for n in names) + " |")
-    rows = [("initial latitude [deg]", "initial_latitude_deg", 0, "{:.5f}"),
-            ("final latitude [deg]", "final_latitude_deg", 1, "{:.5f}"),
-            ("latitude error [deg]", "latitude_error_deg", 2, "{:.6f}"),
-            ("longitude error [deg]", "longitude_error_deg", 3, "{:.6f}"),
-            ("ground-track error [km]", "groundtrack_error_km", 4, "{:.3f}"),
-            ("time error [s]", "time_error_s", 5, "{:.3f}")]
-    for label, key, i, fmt in rows:
-        out.append(f"| {label} | " + " | ".join(
-            f"{fmt.format(res[n][key])} ({STUDY_REPEAT[k][i]})" for k, n in enumerate(names)) + " |")
+    out += repeat_table_rows(res, names)
     out += ["", "Mean along-track drift left from the Table 2.3 references: " + "; ".join(
         f"{n} {res[n]['along_track_drift_km']:+.2f} km" for n in names) + ".", ""]
     return out

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..study.report import Report
-from .truth import STUDY_REPEAT
+from .truth import repeat_table_rows
 
 
 def _truth_section(job, res):
@@ -19,15 +19,7 @@ def _truth_section(job, res):
         out.append(f"| {label} | " + " | ".join(fmt.format(res[n][key]) for n in names) + " |")
     out += [f"Ground-track repeat at T = {job.repeat:,.3f} s (32 sidereal days in the study; Table 3.3, the study's values in brackets):", "",
             "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    rows = [("initial latitude [deg]", "initial_latitude_deg", 0, "{:.5f}"),
-            ("final latitude [deg]", "final_latitude_deg", 1, "{:.5f}"),
-            ("latitude error [deg]", "latitude_error_deg", 2, "{:.6f}"),
-            ("longitude error [deg]", "longitude_error_deg", 3, "{:.6f}"),
-            ("ground-track error [km]", "groundtrack_error_km", 4, "{:.3f}"),
-            ("time error [s]", "time_error_s", 5, "{:.3f}")]
-    for label, key, i, fmt in rows:
-        out.append(f"| {label} | " + " | ".join(
-            f"{fmt.format(res[n][key])} ({STUDY_REPEAT[k][i]})" for k, n in enumerate(names)) + " |")
+    out += repeat_table_rows(res, names)
     if "final_position_difference_m" in f0:
         out += ["", "State at T = 2,757,250.896 s against Table 3.2 (this run minus the study):", ""]
         for k, n in enumerate(names):

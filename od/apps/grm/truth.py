@@ -32,6 +32,22 @@ STUDY_REPEAT = {0: (88.68881, 88.67285, 0.015960, 0.000600, 1.780, 0.233),
                 1: (88.69073, 88.71340, 0.022400, 0.001640, 2.5240, 0.33072)}
 
 
+#: the rows of Table 3.3: (label, the repeat result's key, the column of STUDY_REPEAT, format)
+REPEAT_ROWS = (("initial latitude [deg]", "initial_latitude_deg", 0, "{:.5f}"),
+               ("final latitude [deg]", "final_latitude_deg", 1, "{:.5f}"),
+               ("latitude error [deg]", "latitude_error_deg", 2, "{:.6f}"),
+               ("longitude error [deg]", "longitude_error_deg", 3, "{:.6f}"),
+               ("ground-track error [km]", "groundtrack_error_km", 4, "{:.3f}"),
+               ("time error [s]", "time_error_s", 5, "{:.3f}"))
+
+
+def repeat_table_rows(res, names) -> list:
+    """Table 3.3's rows for the satellites ``names`` of the repeat results ``res``, the study's values in
+    brackets (Markdown)."""
+    return [f"| {label} | " + " | ".join(f"{fmt.format(res[n][key])} ({STUDY_REPEAT[k][i]})"
+                                        for k, n in enumerate(names)) + " |" for label, key, i, fmt in REPEAT_ROWS]
+
+
 def ephemeris_path(folder: Path, name: str) -> Path:
     return Path(folder) / f"{name}.parquet"
 
