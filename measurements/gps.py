@@ -149,6 +149,14 @@ def almanac_constellation(rotation, path=DEFAULT_ALMANAC) -> AlmanacConstellatio
 
 # ----------------------------------------------------------------------------- SP3
 
+def record_interval(ts, t):
+    """(index k of the record interval [ts[k], ts[k+1]] holding each t, the fraction f of it), f in
+    [0, 1]: the interval arithmetic of the clocks' linear interpolation and of their bridges."""
+    t = np.asarray(t, float)
+    k = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, ts.size - 2)
+    return k, np.clip((t - ts[k]) / (ts[k + 1] - ts[k]), 0.0, 1.0)
+
+
 class SP3Constellation(GPSConstellation):
     """Precise orbits from an SP3-c/d file (positions in km, ITRF), Lagrange-interpolated."""
 
@@ -172,8 +180,7 @@ class SP3Constellation(GPSConstellation):
             return self._lagrange(self.C[:, :, None], idx, t)[:, 0]
         if method != "linear":
             raise ValueError(f"unknown clock interpolation {method!r}; use 'linear' or 'lagrange'")
-        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
-        f = (t - self.ts[k]) / (self.ts[k + 1] - self.ts[k])
+        k, f = record_interval(self.ts, t)
         return (1.0 - f) * self.C[idx, k] + f * self.C[idx, k + 1]
 
     def clock_increment_variance(self):
@@ -193,8 +200,7 @@ class SP3Constellation(GPSConstellation):
         :class:`~measurements.modifiers.SatelliteClockBridge`), the bridge left between two knots."""
         idx, t = np.asarray(idx), np.asarray(t, float)
         q = self.clock_increment_variance()
-        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
-        f = np.clip((t - self.ts[k]) / (self.ts[k + 1] - self.ts[k]), 0.0, 1.0)
+        _, f = record_interval(self.ts, t)
         g = f * (knots + 1) - np.floor(np.minimum(f * (knots + 1), knots))
         return np.sqrt(q[idx] / (knots + 1) * g * (1.0 - g))
 

@@ -36,6 +36,7 @@ from models.frames import rtn_matrix
 from models.parameters import Parameter
 
 from .geometry import elevation_delay, marini_murray_delay
+from .gps import record_interval
 from .laser import ground_track_axes, mendes_pavlis, shapiro_delay, solid_tide_displacement, standard_meteo
 
 __all__ = ["Modifier", "Troposphere", "RangeBias", "PhaseAmbiguity", "ReceiverClock", "AntennaOffset",
@@ -206,18 +207,21 @@ class SatelliteClockBridge(Modifier):
         self._L = np.linalg.cholesky(np.minimum.outer(f, f) * (1.0 - np.maximum.outer(f, f)))
         self.sigma = {str(p): float(np.sqrt(v)) for p, v in variance.items() if np.isfinite(v) and v > 0}
         rows = np.flatnonzero(np.isin(m.kind, self.kinds) & np.isin(m.other, list(self.sigma)))
-        k, _ = self._where(m.t[rows])
-        self.by_key = {}
-        for kk, prn in sorted(set(zip(k.tolist(), m.other[rows].tolist()))):
+        k, frac = record_interval(self.ts, m.t[rows])
+        # per measurement row, once: its (satellite, interval) block (-1: none) and its knot weights
+        keys = list(zip(k.tolist(), m.other[rows].tolist()))
+        index, self._blocks_of, self._scaled_L = {}, [], []
+        for kk, prn in sorted(set(keys)):
             ps = [Parameter(f"clk[{prn}@{kk}.{j}]", 0.0, scale=1.0, sigma=1.0, estimated=True)
                   for j in range(self.knots)]
-            self.by_key[(prn, kk)] = ps
+            index[(kk, prn)] = len(self._blocks_of)
+            self._blocks_of.append(ps)
+            self._scaled_L.append(self.sigma[prn] * self._L)
             self.parameters.extend(ps)
-
-    def _where(self, t):
-        """(record interval index, fraction f of it) of times t."""
-        k = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, self.ts.size - 2)
-        return k, np.clip((t - self.ts[k]) / (self.ts[k + 1] - self.ts[k]), 0.0, 1.0)
+        self._block = np.full(len(m), -1, np.int64)
+        self._block[rows] = [index[key] for key in keys]
+        self._hat = np.zeros((len(m), self.knots))
+        self._hat[rows] = self._hats(frac)
 
     def _hats(self, f):
         """(N, knots) the linear interpolation weights of each knot at fractions f (zero at the records)."""
@@ -225,18 +229,17 @@ class SatelliteClockBridge(Modifier):
         return np.clip(1.0 - np.abs(x[:, None] - np.arange(1, self.knots + 1)[None, :]), 0.0, None)
 
     def _blocks(self, m, rows):
-        """(positions in ``rows``, the interval's parameters, d value / d z) per satellite and interval."""
-        prn = m.other[rows]
-        keep = np.flatnonzero(np.isin(prn, list(self.sigma)))
-        k, f = self._where(m.t[rows[keep]])
-        H = self._hats(f)
-        keys = np.array([f"{p}@{kk}" for p, kk in zip(prn[keep], k)])
-        for key in dict.fromkeys(keys.tolist()):
-            i = np.flatnonzero(keys == key)
-            p, kk = key.split("@")
-            ps = self.by_key.get((p, int(kk)))
-            if ps is not None:
-                yield keep[i], ps, H[i] @ (self.sigma[p] * self._L)
+        """(positions in ``rows``, the interval's parameters, d value / d z) per satellite and interval;
+        ``rows`` index the measurements the bridge was built on."""
+        if len(m) != self._block.size:
+            raise ValueError("the clock bridge was built on other measurements")
+        b = self._block[rows]
+        keep = np.flatnonzero(b >= 0)
+        order = keep[np.argsort(b[keep], kind="stable")]
+        bounds = np.flatnonzero(np.diff(b[order])) + 1
+        for i in np.split(order, bounds) if order.size else []:
+            blk = int(b[i[0]])
+            yield i, self._blocks_of[blk], self._hat[rows[i]] @ self._scaled_L[blk]
 
     def values(self, ctx, rows) -> np.ndarray:
         """The estimated clock departure [m] at ``rows`` (zero at rows of other kinds)."""
