@@ -4,6 +4,7 @@ parameters and the ablation."""
 from __future__ import annotations
 
 from ...study.report import Report
+from .model import clock_knots
 
 __all__ = ["gps_report"]
 
@@ -46,8 +47,8 @@ def gps_report(job, out) -> Report:
     rep.heading("Residuals")
     clocks = ("The GPS clocks come every 15 minutes; between records their linear interpolation errs by 2-12 cm "
               "at mid-interval depending on the satellite's clock.")
-    if job.clock_knots and out["estimator"] == "batch":
-        clocks += (f"  The fit estimates each satellite's clock between its records ({job.clock_knots} knots per "
+    if clock_knots(job):
+        clocks += (f"  The fit estimates each satellite's clock between its records ({clock_knots(job)} knots per "
                    "interval, a Brownian bridge a-priori from the clock's own record-to-record wander; the error "
                    "left between knots is in each row's sigma): phase against the interpolated clocks alone, with "
                    f"the same orbit, {_cm(k['gps_phase'].get('rms_interpolated_clocks_m'))} cm.")
