@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..study import Task
-from .truth import repeat_results, repeat_table_rows
+from .truth import propagate_satellite, repeat_results, repeat_table_rows
 
 __all__ = ["designed_state", "design_stage"]
 
@@ -33,14 +33,10 @@ def designed_state(job, k, truth_result) -> tuple:
 
 def _design_task(job, k, x0, dv, progress=None):
     """Satellite k from its designed state through the repeat, in the truth field: the repeat results."""
-    traj, stats = job.orbit(k, job.truth.load(), x0=x0,
-                            progress=(lambda t: progress(t / 86400.0)) if progress else None)
-    out = repeat_results(job, traj, k)
-    out.pop("final_minus_study_m", None)
-    out.pop("final_minus_study_mm_s", None)
-    out.pop("final_position_difference_m", None)
+    traj, run = propagate_satellite(job, k, (lambda t: progress(t / 86400.0)) if progress else None, x0=x0)
+    out = repeat_results(job, traj, k, against_study=False)
     out.update({"velocity_change_mm_s": dv * 1e3, "initial_state": list(map(float, x0)),
-                "evaluations": stats["evaluations"]})
+                "evaluations": run["evaluations"]})
     return out
 
 

@@ -52,12 +52,12 @@ def ephemeris_path(folder: Path, name: str) -> Path:
     return Path(folder) / f"{name}.parquet"
 
 
-def propagate_satellite(job, k, progress=None):
-    """(UniformTrajectory, run results) of satellite k over the job's arc with the truth field
-    (``progress(t)``: the time reached [s])."""
+def propagate_satellite(job, k, progress=None, x0=None):
+    """(UniformTrajectory, run results) of satellite k over the job's arc with the truth field, from its
+    Table 2.1 state or from ``x0`` (``progress(t)``: the time reached [s])."""
     field_ = job.truth.load()
     t0 = time.perf_counter()
-    traj, stats = job.orbit(k, field_, progress=progress)
+    traj, stats = job.orbit(k, field_, x0=x0, progress=progress)
     wall = time.perf_counter() - t0
     results = {"evaluations": stats["evaluations"], "rectifications": stats["rectifications"],
                "max_encke_deviation_km": stats["max_deviation_m"] / 1e3, "seconds": wall,
@@ -129,10 +129,11 @@ def reference_deviation(job, k, traj):
     return np.einsum("nij,nj->ni", rtn_matrix(ref[:, :3], ref[:, 3:6]), traj.x[:, :3] - ref[:, :3])
 
 
-def repeat_results(job, traj, k):
-    """Table 3.2 and 3.3 results of one satellite: the state at the repeat epoch against the study's, and
-    the ground-track repeat (great-circle distance on the a_e sphere between the initial and final
-    sub-satellite points; time error = that distance over the ground speed)."""
+def repeat_results(job, traj, k, against_study=True):
+    """Table 3.2 and 3.3 results of one satellite: the state at the repeat epoch against the study's
+    (``against_study``: for the study's own initial states), and the ground-track repeat (great-circle
+    distance on the a_e sphere between the initial and final sub-satellite points; time error = that
+    distance over the ground speed)."""
     x0 = traj.state(0.0)
     xf = traj.state(job.repeat)
     lat, lon = subsatellite(job, np.array([0.0, job.repeat]), np.array([x0[:3], xf[:3]]))
@@ -152,7 +153,7 @@ def repeat_results(job, traj, k):
            "latitude_error_deg": float(abs(lat[1] - lat[0])),
            "longitude_error_deg": float(abs((lon[1] - lon[0] + 180) % 360 - 180)),
            "groundtrack_error_km": dist / 1e3, "time_error_s": dist / ground_speed}
-    if study is not None and abs(job.repeat - 2757250.896) < 1e-3:
+    if against_study and study is not None and abs(job.repeat - 2757250.896) < 1e-3:
         fig["final_minus_study_m"] = (xf[:3] - study[:3]).tolist()
         fig["final_minus_study_mm_s"] = ((xf[3:] - study[3:]) * 1e3).tolist()
         fig["final_position_difference_m"] = float(np.linalg.norm(xf[:3] - study[:3]))
