@@ -71,6 +71,7 @@ class TaskError(RuntimeError):
 
 
 _OWNER = {"pid": None}          #: the process whose SIGTERM and SIGINT are KeyboardInterrupts
+_SIGNALS = (signal.SIGTERM, signal.SIGINT)      #: the signals a command turns into KeyboardInterrupt
 
 
 def _terminate(signum, frame):
@@ -89,7 +90,7 @@ def interrupts_as_keyboard():
         yield
         return
     owner, _OWNER["pid"] = _OWNER["pid"], os.getpid()
-    old = {sig: signal.signal(sig, _terminate) for sig in (signal.SIGTERM, signal.SIGINT)}
+    old = {sig: signal.signal(sig, _terminate) for sig in _SIGNALS}
     try:
         yield
     finally:
@@ -98,15 +99,12 @@ def interrupts_as_keyboard():
         _OWNER["pid"] = owner
 
 
-_FORK_SIGNALS = {signal.SIGTERM, signal.SIGINT}
-
-
 def _start_unsignalled(process):
     """Start (fork) ``process`` with SIGTERM and SIGINT held back until the fork is done: a signal that
     arrives meanwhile is delivered after it, where its KeyboardInterrupt can be caught -- inside the
     interpreter's fork hooks (logging's lock release) it would only be printed and lost.  The child
     inherits the mask and lifts it once its own handlers are set."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _FORK_SIGNALS)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
     try:
         process.start()
     finally:
@@ -118,7 +116,7 @@ def _child(task: Task, counter, results, k):
     result is pickled here, so that a result that cannot travel is reported as the task's failure."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)             # Ctrl-C is the parent's: it stops the workers
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _FORK_SIGNALS)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
     try:
         def progress(done):
             counter.value = float(done)
