@@ -14,18 +14,12 @@ import subprocess
 import time
 from pathlib import Path
 
+from od.apps.study.shipped import figure  # the one figure constructor, the shipped runs' too
+
+__all__ = ["figure", "record", "load", "commit", "ROOT", "RESULTS"]
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-
-
-def figure(value, unit="", label="", target=None, better="lower", text=None) -> dict:
-    """One figure: its value and unit, what it is, the target it is held to (text, e.g. "<= 50 ms")
-    and which way is better ("lower", "higher" or "" for a figure that is neither); ``text``: how the
-    docs show it where one value does not say it (several values, a range), made from the numbers."""
-    out = {"value": float(value), "unit": unit, "label": label, "target": target, "better": better}
-    if text is not None:
-        out["text"] = text
-    return out
 
 
 def commit() -> str:

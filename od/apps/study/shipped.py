@@ -21,16 +21,25 @@ from models.files import DATA_DIR
 
 from .provenance import read_footer
 
-__all__ = ["SHIPPED", "shipped_figures"]
+__all__ = ["SHIPPED", "shipped_figures", "figure"]
 
 RESULTS = DATA_DIR / "results"
 
 
-def _fig(value, unit, label, target="", text=None) -> dict:
-    out = {"value": float(value), "unit": unit, "label": label, "target": target, "better": ""}
+def figure(value, unit="", label="", target=None, better="lower", text=None) -> dict:
+    """One figure, as the benchmarks record it and the docs render it: its value and unit, what it is,
+    the target it is held to (text, e.g. "<= 50 ms"), which way is better ("lower", "higher" or "" for
+    neither), and ``text``: how the docs show it where one value does not say it (several values, a
+    range), made from the numbers."""
+    out = {"value": float(value), "unit": unit, "label": label, "target": target, "better": better}
     if text is not None:
         out["text"] = text
     return out
+
+
+def _fig(value, unit, label, target="", text=None) -> dict:
+    """A shipped run's figure: against the seed, so neither way is better."""
+    return figure(value, unit, label, target, "", text)
 
 
 def _json(folder, name):
