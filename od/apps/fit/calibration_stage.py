@@ -127,11 +127,21 @@ def _detection_section(rep, det, job):
     rows = []
     for e in det["events"]:
         p = plan.get(e["planned"])
-        rows.append([e["time"], f"{e['window'][0]} to {e['window'][1]}"] + [_mm(v) for v in e["dv_rtn_m_s"]]
-                    + [e["planned"] or "none (false alarm)", p["time"].iso("UTC", 0) if p else "",
+        near = e.get("nearest")
+        unmatched = (f"none (false alarm; nearest {near} at {e['nearest_offset_s'] / 60:+.1f} min)"
+                     if near and e.get("nearest_offset_s") is not None else "none (false alarm)")
+        gap = e.get("gap") or [None, None]
+        rows.append([e["time"], f"{e['window'][0]} to {e['window'][1]}",
+                     f"{gap[0] or 'start'} to {gap[1] or 'end'}"] + [_mm(v) for v in e["dv_rtn_m_s"]]
+                    + [e["planned"] or unmatched, p["time"].iso("UTC", 0) if p else "",
                        f"{e['offset_s'] / 60:+.1f}" if e["offset_s"] is not None else ""])
-    rep.table(["event (UTC)", "time window (UTC)", "dv R [mm/s]", "dv T [mm/s]", "dv N [mm/s]", "planned burn",
-               "planned time (UTC)", "offset [min]"], rows)
+    rep.table(["event (UTC)", "time window (UTC)", "between the ranges (UTC)", "dv R [mm/s]", "dv T [mm/s]",
+               "dv N [mm/s]", "planned burn", "planned time (UTC)", "offset [min]"], rows)
+    if any(e.get("linearised") for e in det["events"]):
+        rep.para("Events found together about one orbit (the arc fitted with the first alone went nowhere: a "
+                 "pair of large opposite burns) were placed by a joint linearised scan, then fitted together; "
+                 "between two ranges hours apart, the dynamics alone time them, and other times may fit as "
+                 "well.")
     rep.table(["window (UTC)", "ranges", "RMS [cm]", "semi-major axis step to the next [m]"],
               [[f"{w['from'][:16]} to {w['until'][:16]}", w.get("ranges", 0),
                 _cm(w.get("rms_m")) if "rms_m" in w else w.get("error", "-"),

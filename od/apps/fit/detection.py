@@ -13,11 +13,15 @@
    columns of an impulsive RTN dv at tau are the measurement partials times the state transition
    from tau (``Phi(t, 0) Phi(tau, 0)^-1``), zero before tau; the grid's chi-square minimum is refined
    on a finer grid, and the interval where the chi-square stays within ``window_chi2`` of it (in units
-   of the scaled residuals) is the event's time window.  The radial dv has a tight a-priori
-   (``radial_sigma_m_s``): orbit-control thrusters fire along and across the track, and a free radial
-   dv trades against the time.  The arc is fitted again with a short finite
-   burn at tau; while its RMS still exceeds the threshold, a further burn is scanned for (a pair of
-   burns an orbit or two apart).
+   of the scaled residuals) is the event's time window.  The scan's impulse is along and across the
+   track (orbit-control thrusters); a free radial dv trades against the time, so the scan holds it at
+   zero and the fits estimate it with a tight a-priori (``radial_sigma_m_s``).  The arc is fitted
+   again with a short finite burn at tau; while its RMS still exceeds the threshold, a further burn is
+   scanned for (a pair of burns an orbit or two apart).  When the linearised fit with the events so
+   far still leaves more than 20 times the threshold (a pair of large opposite burns, one found), the
+   next event is scanned for about the same orbit, jointly with the first, each one's time searched
+   again with the other held; the pair is then fitted together, and each time searched once more
+   about that fit.
 4. **Report.**  Each event with its time, window and RTN dv, matched to the plan's burns (within
    :data:`MATCH_WINDOW_S`); an event with no planned burn there is a false alarm.
 """
@@ -42,6 +46,9 @@ DEFAULT_DETECTION = {"window_days": 2.0, "rms_threshold_m": 0.5, "da_threshold_m
                      "radial_sigma_m_s": 2e-3}
 MATCH_WINDOW_S = 900.0
 _BURN_S = 10.0          #: the finite burn the localised event is fitted with [s]
+#: a linearised fit with the events so far leaving more than this many times the RMS threshold is
+#: not fitted: the next event is scanned for about the same orbit
+_LINEAR_FACTOR = 20.0
 
 
 def _lean(job, lo, hi, burns=()):
@@ -78,8 +85,12 @@ def window_fit(job, lo_iso, hi_iso, tracking, progress=None) -> dict:
             "converged": bool(sol.converged), "sma_start_m": _sma(ends[0]), "sma_end_m": _sma(ends[1])}
 
 
-def _scan(problem, sol, traj, taus, radial_sigma=math.inf):
-    """chi-square of the arc's linearised fit with an impulsive RTN dv at each tau (sorted), and the dv."""
+def _scan(problem, sol, traj, taus, fixed=(), removed=None):
+    """chi-square of the arc's linearised fit with an impulsive RTN dv at each tau (sorted), and the dv;
+    ``fixed``: the impulse times of events already found, whose dvs are estimated with it (their
+    columns about the same orbit).  Returns (chi, dvs of the new event, dvs of the fixed events at
+    each tau, the residuals at the last tau).  ``removed``: (tau, dv) of an event of the fit taken out
+    of it, linearly, before the scan (its time searched again)."""
     m = problem.measurements
     rows = np.arange(len(m))
     keep = ~np.asarray(sol.edited, bool)
@@ -88,28 +99,62 @@ def _scan(problem, sol, traj, taus, radial_sigma=math.inf):
     r = m.value - value
     _, H_state = _state_partials(problem, traj, m.t)                 # d value / d state at the time tags
     Phi_t = traj.full_many(m.t)[:, 6:].reshape(len(m), 6, -1)[:, :, :6]
-    prior = np.where(np.isfinite(problem.sigma0), 1.0 / problem.sigma0 ** 2, 0.0)
+    if removed is not None:
+        r = r + _impulse_columns(traj, H_state, Phi_t, m.t, removed[0]) @ np.asarray(removed[1])
+    # the scan's impulses are along and across the track (orbit-control thrusters); a free radial dv
+    # trades against the time, so it is held at zero here and estimated in the fits only
+    A = np.hstack([A] + [_impulse_columns(traj, H_state, Phi_t, m.t, tf)[:, 1:] for tf in fixed])
+    n0 = A.shape[1]
+    p = len(problem.names)
+    prior = np.zeros(n0)
+    prior[:p] = np.where(np.isfinite(problem.sigma0), 1.0 / problem.sigma0 ** 2, 0.0)
     N0 = A.T @ (A * w[:, None]) + np.diag(prior)
     b0 = A.T @ (w * r)
     chi = np.empty(taus.size)
-    dvs = np.empty((taus.size, 3))
+    dvs = np.zeros((taus.size, 3))
+    dv_fixed = np.zeros((taus.size, len(fixed), 3))
+    res = r
     for k, tau in enumerate(taus):
-        full = traj.full_many(np.array([tau]))[0]
-        Phi_tau = full[6:].reshape(6, -1)[:, :6]
-        x_tau = full[:6]
-        R = rtn_matrix(x_tau[:3], x_tau[3:])
-        G = np.linalg.solve(Phi_tau, np.vstack([np.zeros((3, 3)), R.T]))     # d x0 / d dv_rtn at tau
-        B = np.einsum("ni,nij,jk->nk", H_state, Phi_t, G)
-        B[m.t < tau] = 0.0
+        B = _impulse_columns(traj, H_state, Phi_t, m.t, tau)[:, 1:]
         N = np.block([[N0, A.T @ (B * w[:, None])], [B.T @ (A * w[:, None]), B.T @ (B * w[:, None])]])
-        N[A.shape[1], A.shape[1]] += 1.0 / radial_sigma ** 2          # the radial dv's a-priori (zero)
         b = np.concatenate([b0, B.T @ (w * r)])
         d = 1.0 / np.sqrt(np.where(np.diag(N) > 0, np.diag(N), 1.0))
         x = d * np.linalg.lstsq(d[:, None] * N * d[None, :], d * b, rcond=None)[0]
-        res = r - A @ x[:A.shape[1]] - B @ x[A.shape[1]:]
+        res = r - A @ x[:n0] - B @ x[n0:]
         chi[k] = float(np.sum(w * res ** 2))
-        dvs[k] = x[A.shape[1]:]
-    return chi, dvs
+        dvs[k, 1:] = x[n0:]
+        dv_fixed[k, :, 1:] = x[p:n0].reshape(len(fixed), 2)
+    return chi, dvs, dv_fixed, res
+
+
+def _impulse_columns(traj, H_state, Phi_t, t, tau):
+    """d value / d (impulsive RTN dv at tau) of the rows at t: the state partials times the transition
+    from tau (``Phi(t, 0) Phi(tau, 0)^-1``), zero before tau."""
+    full = traj.full_many(np.array([tau]))[0]
+    Phi_tau = full[6:].reshape(6, -1)[:, :6]
+    x_tau = full[:6]
+    R = rtn_matrix(x_tau[:3], x_tau[3:])
+    G = np.linalg.solve(Phi_tau, np.vstack([np.zeros((3, 3)), R.T]))     # d x0 / d dv_rtn at tau
+    B = np.einsum("ni,nij,jk->nk", H_state, Phi_t, G)
+    B[t < tau] = 0.0
+    return B
+
+
+def _best_time(problem, sol, traj, taus, det, fixed, removed=None):
+    """The impulse time of the least chi-square on the coarse grid ``taus`` refined on the fine one:
+    (tau, the times within the window's chi-square, its dv, the fixed events' dvs, the residuals)."""
+    chi, *_ = _scan(problem, sol, traj, taus, fixed, removed)
+    best = float(taus[int(np.argmin(chi))])
+    fine = np.arange(best - det["scan_step_s"], best + det["scan_step_s"] + 1e-6, det["fine_step_s"])
+    chi_f, dv_f, dv_fixed, _ = _scan(problem, sol, traj, fine, fixed, removed)
+    k = int(np.argmin(chi_f))
+    _, _, _, res = _scan(problem, sol, traj, fine[k:k + 1], fixed, removed)
+    # the time window: where the chi-square stays within window_chi2 variance factors of its minimum
+    dof = max(int((~np.asarray(sol.edited, bool)).sum()) - len(sol.names) - 2 * (len(fixed) + 1), 1)
+    var = max(chi_f[k] / dof, 1.0)
+    inside = np.concatenate([taus[chi <= chi_f[k] + det["window_chi2"] * var],
+                             fine[chi_f <= chi_f[k] + det["window_chi2"] * var]])
+    return float(fine[k]), inside, dv_f[k], dv_fixed[k], res
 
 
 def _state_partials(problem, traj, t):
@@ -141,42 +186,113 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
     else:
         problem, sol, ctx = fit(_lean(job, lo, hi), tracking, judge=False)
         history.append(_rms(sol))
+    fixed = []          # the times of the events found about the current linearisation
+    traj = None
     for _ in range(det["max_burns"]):
         if history[-1] <= det["rms_threshold_m"]:
             break
-        problem.set_values(sol.values)
-        traj = problem.propagate(variational=True)
-        t_end = float(problem.measurements.t.max())
-        taus = np.arange(float(problem.measurements.t.min()) + 60.0, t_end - 60.0, det["scan_step_s"])
-        taus = taus[[not any(abs(ta - (b["time"] - lo)) < 1800.0 for b in burns) for ta in taus]]
+        if not fixed:
+            problem.set_values(sol.values)
+            traj = problem.propagate(variational=True)
+        t_lo = float(problem.measurements.t.min()) + 60.0
         if clean_until_iso is not None and not burns:
             # the burn comes after the ranges the clean arc fits
             t_clean = problem.measurements.t[problem.measurements.t < (Epoch(clean_until_iso) - lo)]
-            taus = taus[taus > (t_clean.max() if t_clean.size else -np.inf)]
-        chi, _ = _scan(problem, sol, traj, taus, det["radial_sigma_m_s"])
-        best_k = int(np.argmin(chi))
-        best = float(taus[best_k])
-        fine = np.arange(best - det["scan_step_s"], best + det["scan_step_s"] + 1e-6, det["fine_step_s"])
-        chi_f, dv_f = _scan(problem, sol, traj, fine, det["radial_sigma_m_s"])
-        k = int(np.argmin(chi_f))
-        tau = float(fine[k])
-        # the time window: where the chi-square stays within window_chi2 variance factors of its minimum
-        dof = max(int((~np.asarray(sol.edited, bool)).sum()) - len(sol.names) - 3, 1)
-        var = max(chi_f[k] / dof, 1.0)
-        inside = np.concatenate([taus[chi <= chi_f[k] + det["window_chi2"] * var],
-                                 fine[chi_f <= chi_f[k] + det["window_chi2"] * var]])
+            t_lo = max(t_lo, float(t_clean.max()) if t_clean.size else -np.inf)
+        taus = np.arange(t_lo, float(problem.measurements.t.max()) - 60.0, det["scan_step_s"])
+        settled = [b["time"] - lo for b in burns[:len(burns) - len(fixed)]]
+        free = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + fixed) for ta in taus]]
+        tau, inside, dv, dv_fixed, res_lin = _best_time(problem, sol, traj, free, det, fixed)
+        if fixed:
+            # events found together about one orbit: each one's time again with the others held, twice
+            for _ in range(2):
+                for i in range(len(fixed)):
+                    others = fixed[:i] + fixed[i + 1:] + [tau]
+                    cand = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + others) for ta in taus]]
+                    fixed[i], _, _, _, _ = _best_time(problem, sol, traj, cand, det, others)
+                cand = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + fixed) for ta in taus]]
+                tau, inside, dv, dv_fixed, res_lin = _best_time(problem, sol, traj, cand, det, fixed)
+            for b, tf, d in zip(burns[len(burns) - len(fixed):], fixed, dv_fixed):
+                b["time"], b["dv_start_m_s"] = lo + tf, tuple(float(v) for v in d)
+                events[burns.index(b)]["time"] = (lo + tf).iso("UTC", 0)
         burns.append({"name": f"event{len(burns) + 1}", "time": lo + tau, "duration_s": _BURN_S,
                       "dv_sigma_m_s": [det["radial_sigma_m_s"], 1.0, 1.0],
-                      "dv_start_m_s": tuple(float(v) for v in dv_f[k])})
-        problem, sol, ctx = fit(_lean(job, lo, hi, burns), tracking, judge=False)
-        history.append(_rms(sol))
+                      "dv_start_m_s": tuple(float(v) for v in dv)})
         events.append({"time": (lo + tau).iso("UTC", 0), "window": [(lo + float(inside.min())).iso("UTC", 0),
-                                                                    (lo + float(inside.max())).iso("UTC", 0)],
-                       "rms_after_m": history[-1]})
-    # the final fit's dv of every event (a later burn refits the earlier ones)
+                                                                    (lo + float(inside.max())).iso("UTC", 0)]})
+        keep = ~np.asarray(sol.edited, bool)
+        rms_lin = float(np.sqrt(np.mean(res_lin[keep] ** 2)))
+        failure = None
+        if rms_lin > _LINEAR_FACTOR * det["rms_threshold_m"] and len(burns) < det["max_burns"]:
+            # far from fitting with the events so far (a pair of large opposite burns, one of them
+            # found): the next one is scanned for about the same orbit, jointly with these
+            failure = f"the linearised fit with {len(burns)} event(s) leaves {rms_lin:.1f} m"
+        else:
+            try:
+                problem_b, sol_b, ctx = fit(_lean(job, lo, hi, burns), tracking, judge=False)
+                if _rms(sol_b) < rms_lin + det["rms_threshold_m"]:
+                    problem, sol, fixed = problem_b, sol_b, []
+                    history.append(_rms(sol))
+                    events[-1]["rms_after_m"] = history[-1]
+                    continue
+                failure = f"the fit with the events leaves {_rms(sol_b):.1f} m"
+            except Exception as exc:                                   # noqa: BLE001 - a fit that went nowhere
+                failure = str(exc).splitlines()[0]
+        fixed.append(tau)
+        history.append(rms_lin)
+        events[-1].update(rms_after_m=rms_lin, linearised=True, note=failure)
+    if len(burns) > 1 and not fixed and any(e.get("linearised") for e in events):
+        burns, events, problem, sol = _refine_times(job, lo, hi, tracking, burns, events, problem, sol)
+        history.append(_rms(sol))
+    # the final fit's dv of every event (a later burn refits the earlier ones); the events the arc does
+    # not fit with keep their linearised estimates, and say so
     for b, e in zip(burns, events):
-        e["dv_rtn_m_s"] = [float(sol.values[sol.names.index(f"{b['name']}.dv{i}")]) for i in range(3)]
+        name = f"{b['name']}.dv0"
+        e["dv_rtn_m_s"] = ([float(sol.values[sol.names.index(f"{b['name']}.dv{i}")]) for i in range(3)]
+                           if name in sol.names else list(b["dv_start_m_s"]))
+        # the tracking gap the event sits in: the data time it only through the dynamics there
+        t = np.sort(problem.measurements.t)
+        k = int(np.searchsorted(t, b["time"] - lo))
+        e["gap"] = [(lo + float(t[k - 1])).iso("UTC", 0) if k > 0 else None,
+                    (lo + float(t[k])).iso("UTC", 0) if k < t.size else None]
     return {"from": lo_iso, "until": hi_iso, "rms_m": history, "events": events}
+
+
+def _refine_times(job, lo, hi, tracking, burns, events, problem, sol):
+    """The times of events found together about one orbit, searched again one at a time about the
+    arc's fit with all of them (the event taken out of it linearly, the others held), and the arc
+    fitted again with the new times; kept when that fit is no worse."""
+    det = job.detection
+    problem.set_values(sol.values)
+    traj = problem.propagate(variational=True)
+    m = problem.measurements
+    new = [dict(b) for b in burns]
+    windows = []
+    for i, b in enumerate(burns):
+        dv = [float(sol.values[sol.names.index(f"{b['name']}.dv{c}")]) for c in range(3)]
+        t_b = b["time"] - lo
+        taus = np.arange(max(float(m.t.min()) + 60.0, t_b - 3 * 3600.0), min(float(m.t.max()) - 60.0, t_b + 3 * 3600.0),
+                         det["scan_step_s"])
+        others = [o["time"] - lo for j, o in enumerate(burns) if j != i]
+        taus = taus[[not any(abs(ta - to) < 1800.0 for to in others) for ta in taus]]
+        if taus.size == 0:
+            windows.append(None)
+            continue
+        tau, inside, d, _, _ = _best_time(problem, sol, traj, taus, det, [], removed=(t_b, dv))
+        new[i]["time"], new[i]["dv_start_m_s"] = lo + tau, (0.0, float(dv[1]), float(dv[2]))
+        windows.append(inside)
+    try:
+        problem_n, sol_n, _ = fit(_lean(job, lo, hi, new), tracking, judge=False)
+    except Exception:                                                   # noqa: BLE001 - keep the first fit
+        return burns, events, problem, sol
+    if _rms(sol_n) > _rms(sol):
+        return burns, events, problem, sol
+    for e, b, inside in zip(events, new, windows):
+        e["time"] = b["time"].iso("UTC", 0)
+        if inside is not None:
+            e["window"] = [(lo + float(inside.min())).iso("UTC", 0), (lo + float(inside.max())).iso("UTC", 0)]
+        e["rms_after_m"] = _rms(sol_n)
+    return new, events, problem_n, sol_n
 
 
 class _Linearised:
@@ -200,7 +316,8 @@ def _match(events, plan):
         ok = near is not None and abs(dt) <= MATCH_WINDOW_S
         if ok:
             hit.add(near["name"])
-        out.append({**e, "planned": near["name"] if ok else None, "offset_s": dt if ok else None})
+        out.append({**e, "planned": near["name"] if ok else None, "offset_s": dt if ok else None,
+                    "nearest": near["name"] if near is not None else None, "nearest_offset_s": dt})
     return out, [b["name"] for b in plan if b["name"] not in hit]
 
 

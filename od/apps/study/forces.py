@@ -57,6 +57,8 @@ FORCE_KEYS = {
                      doc="once-per-rev: constant and 1/rev RTN over the arc; piecewise: constant RTN per interval"),
     "empirical_interval": Key(NUMBER, minimum=60.0, maximum=86400.0, unit="s",
                               doc="the length of each piecewise-constant interval"),
+    "empirical_harmonic": Key(bool, doc="piecewise: once-per-revolution cos u, sin u terms per axis and "
+                                        "interval beside the constant ones"),
     "empirical_sigma": Key(NUMBER, above=0.0, maximum=1e-3, unit="m/s^2"),
     "earth_rotation": Key(str, choices=ROTATIONS),
 }
@@ -236,7 +238,7 @@ def build_force_model(fm: dict, *, epoch, satellite: SatelliteSpec, frames: dict
         step = float(fm.get("empirical_interval", 900.0))
         edges = np.arange(0.0, days * 86400.0 + step, step)
         comps.append(EmpiricalAcceleration(list(zip(edges[:-1], edges[1:])), sigma=fm.get("empirical_sigma", 1e-8),
-                                           estimated=True))
+                                           harmonic=fm.get("empirical_harmonic", False), estimated=True))
     comps += list(satellite.burns) + list(extra)
     needs = any(c.needs_ephemeris for c in comps)
     if ephemeris is None and needs:
