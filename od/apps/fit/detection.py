@@ -157,6 +157,21 @@ def _best_time(problem, sol, traj, taus, det, fixed, removed=None):
     return float(fine[k]), inside, dv_f[k], dv_fixed[k], res
 
 
+def _joint_times(problem, sol, traj, taus, det, settled, fixed, tau):
+    """Events found together about one orbit (``fixed``, in place, and the new one at ``tau``): each
+    one's time searched again with the others held, twice; returns :func:`_best_time`'s answer for
+    the new one."""
+    def free(held):
+        return taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + held) for ta in taus]]
+    for _ in range(2):
+        for i in range(len(fixed)):
+            others = fixed[:i] + fixed[i + 1:] + [tau]
+            fixed[i] = _best_time(problem, sol, traj, free(others), det, others)[0]
+        best = _best_time(problem, sol, traj, free(fixed), det, fixed)
+        tau = best[0]
+    return best
+
+
 def _state_partials(problem, traj, t):
     """(values, d value / d state at the time tag (N, 6)) of the arc's rows: the measurement models'
     own state partials, the modifiers applied."""
@@ -204,14 +219,7 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
         free = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + fixed) for ta in taus]]
         tau, inside, dv, dv_fixed, res_lin = _best_time(problem, sol, traj, free, det, fixed)
         if fixed:
-            # events found together about one orbit: each one's time again with the others held, twice
-            for _ in range(2):
-                for i in range(len(fixed)):
-                    others = fixed[:i] + fixed[i + 1:] + [tau]
-                    cand = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + others) for ta in taus]]
-                    fixed[i], _, _, _, _ = _best_time(problem, sol, traj, cand, det, others)
-                cand = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + fixed) for ta in taus]]
-                tau, inside, dv, dv_fixed, res_lin = _best_time(problem, sol, traj, cand, det, fixed)
+            tau, inside, dv, dv_fixed, res_lin = _joint_times(problem, sol, traj, taus, det, settled, fixed, tau)
             for b, tf, d in zip(burns[len(burns) - len(fixed):], fixed, dv_fixed):
                 b["time"], b["dv_start_m_s"] = lo + tf, tuple(float(v) for v in d)
                 events[burns.index(b)]["time"] = (lo + tf).iso("UTC", 0)
@@ -244,18 +252,22 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
     if len(burns) > 1 and not fixed and any(e.get("linearised") for e in events):
         burns, events, problem, sol = _refine_times(job, lo, hi, tracking, burns, events, problem, sol)
         history.append(_rms(sol))
-    # the final fit's dv of every event (a later burn refits the earlier ones); the events the arc does
-    # not fit with keep their linearised estimates, and say so
+    _finish_events(burns, events, problem, sol, lo)
+    return {"from": lo_iso, "until": hi_iso, "rms_m": history, "events": events}
+
+
+def _finish_events(burns, events, problem, sol, lo):
+    """Each event's dv from the final fit (a later burn refits the earlier ones; the events the arc
+    does not fit with keep their linearised estimates), and the tracking gap it sits in (the data
+    time it there only through the dynamics)."""
+    t = np.sort(problem.measurements.t)
     for b, e in zip(burns, events):
         name = f"{b['name']}.dv0"
         e["dv_rtn_m_s"] = ([float(sol.values[sol.names.index(f"{b['name']}.dv{i}")]) for i in range(3)]
                            if name in sol.names else list(b["dv_start_m_s"]))
-        # the tracking gap the event sits in: the data time it only through the dynamics there
-        t = np.sort(problem.measurements.t)
         k = int(np.searchsorted(t, b["time"] - lo))
         e["gap"] = [(lo + float(t[k - 1])).iso("UTC", 0) if k > 0 else None,
                     (lo + float(t[k])).iso("UTC", 0) if k < t.size else None]
-    return {"from": lo_iso, "until": hi_iso, "rms_m": history, "events": events}
 
 
 def _refine_times(job, lo, hi, tracking, burns, events, problem, sol):

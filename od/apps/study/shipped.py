@@ -130,6 +130,15 @@ def _calibrate(folder) -> dict:
     return figs
 
 
+def _event_label(e) -> str:
+    """A detected event against the plan: its burn and time offset, or a false alarm with its nearest."""
+    if e["planned"]:
+        return f"{e['planned']} {e['offset_s'] / 60:+.1f} min"
+    if e.get("nearest") and e.get("nearest_offset_s") is not None:
+        return f"false alarm ({e['nearest']} {e['nearest_offset_s'] / 60:+.1f} min)"
+    return "false alarm"
+
+
 def _sentinel(folder) -> dict:
     out = _json(folder, "solution.json")
     figs = {}
@@ -157,8 +166,7 @@ def _sentinel(folder) -> dict:
     ev = det["events"]
     figs["detected"] = _fig(len(ev), "", "detection over the whole span without the plan: events, each against its "
                             "planned burn", "all four within 15 min, none false",
-                            "; ".join(f"{e['planned'] or 'false alarm'} {e['offset_s'] / 60:+.1f} min, dv T "
-                                      f"{e['dv_rtn_m_s'][1] * 1e3:+.2f} mm/s" for e in ev)
+                            "; ".join(f"{_event_label(e)}, dv T {e['dv_rtn_m_s'][1] * 1e3:+.2f} mm/s" for e in ev)
                             + (f"; missed {', '.join(det['missed'])}" if det["missed"] else "")
                             + f"; {det['false_alarms']} false alarms")
     figs["wall_s"] = _fig(out["seconds"], "s", "the whole case", "<= 300 s")
