@@ -51,6 +51,24 @@ def test_estimates_match_the_truth_and_residuals_the_noise(case):
     assert np.linalg.norm(sol.values[:3] - X0[:3]) < 5 * np.sqrt(np.trace(sol.covariance[:3, :3])) + 0.01
 
 
+def test_a_converged_solution_carries_its_own_values_orbit(case):
+    """A converged batch returns the last iterate whose orbit it propagated (its correction was below
+    the tolerance), with that orbit and its residuals: a fresh propagation at the returned values
+    gives the same orbit and residuals."""
+    truth, est, meas = case
+    pb = Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))
+    batch = BatchLeastSquares(pb)
+    sol = batch.solve()
+    assert sol.converged, sol.message
+    pb.set_values(sol.values)
+    fresh = pb.propagate(variational=False)
+    ts = np.linspace(0.0, T, 300)
+    assert np.max(np.abs(fresh.state(ts)[:, :3] - sol.trajectory.state(ts)[:, :3])) < 1e-4
+    w = np.where(sol.edited, 0.0, 1.0 / meas.sigma ** 2)
+    again = batch._reduced(batch._residuals(fresh), w)
+    assert np.max(np.abs(again - sol.postfit)[~sol.edited]) < 1e-4
+
+
 def test_gross_errors_are_edited(case):
     truth, est, _ = case
     meas, _ = simulate({"S": truth}, est.rotation, {"slr": {"enabled": False},

@@ -200,9 +200,15 @@ class BatchLeastSquares:
         message = "" if converged else (
             f"not converged after {self.max_iter} iterations (last position correction "
             f"{log[-1]['max_position_correction_m']:.3e} m); returning the last iterate")
+        # converged: the last correction is below the tolerance, so the Solution is the last iterate
+        # whose orbit was propagated -- its trajectory, residuals and normal matrix, with no
+        # propagation again; otherwise the last correction is applied and its orbit propagated
+        last = (x_good, traj, r) if converged else None
         verdict = residual_verdict(log[-1]["weighted_rms"], self.max_weighted_rms) if converged else ""
         if verdict:
             converged, message = False, verdict
+        if last is not None:
+            return self._solution(last[0], edited, prefit, log, converged, message, w_all, N_last, last[1:])
         return self._solution(x, edited, prefit, log, converged, message, w_all, N_last)
 
     def _local_groups(self, a, e):
@@ -217,16 +223,19 @@ class BatchLeastSquares:
             out[a:e] = eliminate_clocks(r[a:e], np.zeros((e - a, 0)), w[a:e], self._local_groups(a, e))[0]
         return out
 
-    def _solution(self, x, edited, prefit, log, converged, message, w_all, N):
-        """The Solution at x: residuals from one propagation of the state alone at x; the covariance
-        N^-1 from the last iteration's normal matrix (linearised at the last iterate, which differs
-        from x by the last correction): the variational equations and the design matrix are not
-        computed again."""
+    def _solution(self, x, edited, prefit, log, converged, message, w_all, N, propagated=None):
+        """The Solution at x: the covariance N^-1 from the last iteration's normal matrix; the
+        residuals from ``propagated`` (trajectory, residuals) when that iteration's orbit is x's (a
+        converged fit), else from one propagation of the state alone at x (the last iterate plus its
+        correction): the variational equations and the design matrix are not computed again."""
         pb = self.problem
         m = pb.measurements
         pb.set_values(x)
-        traj = pb.propagate(variational=False)
-        r = self._residuals(traj)
+        if propagated is None:
+            traj = pb.propagate(variational=False)
+            r = self._residuals(traj)
+        else:
+            traj, r = propagated
         post = self._reduced(r, np.where(edited, 0.0, w_all))
         _, cov, _ = solve_normal(N, np.zeros(x.size), pb.names, covariance=True)
         cart, J = pb.cartesian(x)
