@@ -88,7 +88,6 @@ class CelestrakSpaceWeather:
 
 
 @functools.lru_cache(maxsize=1)
-@functools.lru_cache(maxsize=1)
 def celestrak_space_weather():
     """The CelesTrak table, read once per process (reading it takes seconds; every fit asks)."""
     return CelestrakSpaceWeather()
