@@ -46,6 +46,12 @@ def _json(folder, name):
     return json.loads((folder / name).read_text())
 
 
+def _stage_results(stage: dict) -> dict:
+    """A stage record's results: ``results`` (the runner's record), or ``figures`` in the records of
+    runs older than it (the truth stage's order-8 PEC run)."""
+    return stage["results"] if "results" in stage else stage["figures"]
+
+
 def _rows(folder, name):
     with open(folder / name, newline="") as f:
         return list(csv.DictReader(f))
@@ -276,7 +282,7 @@ def _dragfree(folder) -> dict:
 # ----------------------------------------------------------------------------- od grm
 def _grm(folder) -> dict:
     figs = {}
-    truth = _json(folder / "truth", "stage.json")["figures"]
+    truth = _stage_results(_json(folder / "truth", "stage.json"))
     study_track = {"GRM-1": (1.78, 0.233), "GRM-2": (2.52, 0.331)}
     for sat, (km, s) in study_track.items():
         t = truth[sat]
@@ -284,12 +290,20 @@ def _grm(folder) -> dict:
                                      "repeat (the study's Table 2.3 references, substitute field)",
                                      f"study {km} km / {s} s (OSU86F)",
                                      f"{t['groundtrack_error_km']:.1f} km / {t['time_error_s']:.2f} s")
+    if (folder / "design" / "stage.json").exists():
+        design = _stage_results(_json(folder / "design", "stage.json"))
+        for sat, (km, s) in study_track.items():
+            d = design[sat]
+            figs[f"designed_repeat_{sat}"] = _fig(
+                d["groundtrack_error_km"], "km", f"{sat}: the same, with reference orbits designed for the substitute "
+                f"field (initial velocity {d['velocity_change_mm_s']:+.2f} mm/s along itself)",
+                f"study {km} km / {s} s (OSU86F)", f"{d['groundtrack_error_km']:.2f} km / {d['time_error_s']:.2f} s")
     cray_s = 19.2 * 3600.0
     for stage, label in (("stage.json", "the study's order-10 PECE at 4 s, Encke"), ("stage_pec.json", "order-8 PEC")):
         if not (folder / "truth" / stage).exists():
             continue
         st = _json(folder / "truth", stage)
-        g = st["figures"]["GRM-1"]
+        g = _stage_results(st)["GRM-1"]
         figs[f"truth_{stage.split('.')[0]}"] = _fig(st["seconds"], "s", f"the 32-day truth, both satellites, "
                                                     f"{g['degree']}x{g['degree']}, {label} (2 processes)",
                                                     "<= 10 min, >= 115x the Cray X-MP/24's 19.2 h",
@@ -298,19 +312,19 @@ def _grm(folder) -> dict:
                                                     f"{g['us_per_evaluation']:.0f} us each; {g['rectifications']} "
                                                     f"rectifications, largest Encke deviation {g['max_encke_deviation_km']:.0f} km")
     nom_all = _json(folder / "nominal", "stage.json")
-    nominal = {k: v for k, v in nom_all["figures"]["rtn"].items() if k.startswith("GRM")}
+    nominal = {k: v for k, v in _stage_results(nom_all)["rtn"].items() if k.startswith("GRM")}
     study_rtn = {"radial": "+-55 m", "along": "+-200-250 m", "cross": "+-55 m"}
     for comp, want in study_rtn.items():
         text = "; ".join(f"{sat} {v[comp]['min_m']:+.0f} / {v[comp]['max_m']:+.0f} m" for sat, v in nominal.items())
         figs[f"nominal_{comp}"] = _fig(max(abs(v[comp]["min_m"]) for v in nominal.values()), "m",
                                        f"true minus nominal orbit, {comp} (32 days)", f"study {want}", text)
-    wr = nom_all["figures"]["rtn"].get("without_resonant")
+    wr = _stage_results(nom_all)["rtn"].get("without_resonant")
     if wr:
         figs["nominal_without_resonant"] = _fig(wr["along"]["max_m"], "m", "... the nominal without the resonant terms, "
                                                 "along-track", "", f"{wr['along']['min_m'] / 1e3:+.1f} / "
                                                 f"{wr['along']['max_m'] / 1e3:+.1f} km")
     figs["nominal_s"] = _fig(nom_all["seconds"], "s", "the nominal fit (JGM3 36x36 + resonant terms, 32 days)", "<= 10 min")
-    sst = _json(folder / "sst", "stage.json")["figures"]
+    sst = _stage_results(_json(folder / "sst", "stage.json"))
     a = sst["one_way_minus_instantaneous_mm_s"]["average"]
     figs["one_way_minus_instantaneous"] = _fig(a[1], "mm/s", "integrated one-way Doppler minus instantaneous "
                                                "range-rate (32 days)", "study +2.5 / -3.5 mm/s",
@@ -328,7 +342,7 @@ def _grm(folder) -> dict:
     figs["one_way_difference"] = _fig(max(abs(x) for x in d), "um/s", "the two one-way rates' difference",
                                       "study +-100 um/s", f"{d[0]:+.0f} / {d[1]:+.0f} um/s")
     rec_all = _json(folder / "recovery", "stage.json")
-    rec = rec_all["figures"]
+    rec = _stage_results(rec_all)
     for case in ("control", "full"):
         c = rec[case]
         figs[f"recovery_{case}"] = _fig(c["achieved_rms_um_s"], "um/s", f"gravity recovery ({rec['coefficients']} "
