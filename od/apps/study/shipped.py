@@ -280,6 +280,21 @@ def _dragfree(folder) -> dict:
 
 
 # ----------------------------------------------------------------------------- od grm
+def _grm_design(folder, study_track) -> dict:
+    """The repeat of the reference orbits designed for the substitute field (the design stage), if run."""
+    if not (folder / "design" / "stage.json").exists():
+        return {}
+    design = _stage_results(_json(folder / "design", "stage.json"))
+    figs = {}
+    for sat, (km, s) in study_track.items():
+        d = design[sat]
+        figs[f"designed_repeat_{sat}"] = _fig(
+            d["groundtrack_error_km"], "km", f"{sat}: the same, with reference orbits designed for the substitute "
+            f"field (initial velocity {d['velocity_change_mm_s']:+.2f} mm/s along itself)",
+            f"study {km} km / {s} s (OSU86F)", f"{d['groundtrack_error_km']:.2f} km / {d['time_error_s']:.2f} s")
+    return figs
+
+
 def _grm(folder) -> dict:
     figs = {}
     truth = _stage_results(_json(folder / "truth", "stage.json"))
@@ -290,14 +305,7 @@ def _grm(folder) -> dict:
                                      "repeat (the study's Table 2.3 references, substitute field)",
                                      f"study {km} km / {s} s (OSU86F)",
                                      f"{t['groundtrack_error_km']:.1f} km / {t['time_error_s']:.2f} s")
-    if (folder / "design" / "stage.json").exists():
-        design = _stage_results(_json(folder / "design", "stage.json"))
-        for sat, (km, s) in study_track.items():
-            d = design[sat]
-            figs[f"designed_repeat_{sat}"] = _fig(
-                d["groundtrack_error_km"], "km", f"{sat}: the same, with reference orbits designed for the substitute "
-                f"field (initial velocity {d['velocity_change_mm_s']:+.2f} mm/s along itself)",
-                f"study {km} km / {s} s (OSU86F)", f"{d['groundtrack_error_km']:.2f} km / {d['time_error_s']:.2f} s")
+    figs.update(_grm_design(folder, study_track))
     cray_s = 19.2 * 3600.0
     for stage, label in (("stage.json", "the study's order-10 PECE at 4 s, Encke"), ("stage_pec.json", "order-8 PEC")):
         if not (folder / "truth" / stage).exists():
