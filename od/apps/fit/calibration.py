@@ -31,7 +31,7 @@ from models.frames import rtn_matrix
 
 from od.estimation.normal import solve_normal
 
-from ..study import Task
+from ..study import Task, TaskError, TaskFailure
 from ..study.schema import JobError
 from .fitting import fit
 from .validation import predict, residual_scale, residual_statistics
@@ -42,6 +42,8 @@ DEFAULT_CALIBRATION = {"before_days": 2.0, "after_days": 2.0, "group_hours": 12.
                        "holdout_every": 3,
                        "min_passes": 3, "separation_sigma_m_s": 1e-3}
 ROLES = ("across", "baseline", "pre", "post")
+#: the relative cost of a role's arc per day of it (the baseline iterates longest: it cannot fit)
+_ARC_WEIGHT = {"across": 1.0, "baseline": 1.5, "pre": 0.5, "post": 0.5}
 
 
 def burn_groups(burns, group_hours):
@@ -273,7 +275,11 @@ def calibration_tasks(job, tracking):
             continue
         if len(g) > 1:
             _refuse_inseparable(job, separability(job, g, tracking))
-        tasks += [Task(f"{names}:{role}", calibration_arc, (job, role, g, tracking)) for role in ROLES]
+        # heaviest first balances the workers: an arc costs about its length, and the no-burn
+        # baseline iterates longest (it cannot fit)
+        tasks += [Task(f"{names}:{role}", calibration_arc, (job, role, g, tracking),
+                       weight=_ARC_WEIGHT[role] * (cal["before_days"] + cal["after_days"]))
+                  for role in ROLES]
     return groups, tasks, undetermined
 
 
@@ -299,15 +305,23 @@ def _check_group(job, group, arcs) -> dict:
             "rms_m": {r: arcs[r]["rms_m"] for r in ROLES}, "held_out": across["held_out"], "beyond": across["beyond"]}
 
 
-def calibrate(job, tracking, runner, progress) -> dict:
-    """Every group's four fits (through ``runner``) and the calibration's tables."""
+def calibrate(job, tracking, runner, progress, extra=()) -> dict:
+    """Every group's four fits (through ``runner``) and the calibration's tables; ``extra``: further
+    tasks run in the same batch (the detection's windows, so that no worker waits for the last arc),
+    whose results come back under ``"extra"``."""
     groups, tasks, undetermined = calibration_tasks(job, tracking)
-    results = runner.run(tasks, progress, unit="fit", desc="calibration arcs")
+    extra = list(extra)
+    results = runner.run(tasks + extra, progress, unit="fit", desc="calibration arcs"
+                         + (" and detection windows" if extra else ""), on_error="return")
+    failed = [r for r in results[:len(tasks)] if isinstance(r, TaskFailure)]
+    if failed:
+        raise TaskError(f"{failed[0].key}: {failed[0].error}")
+    results, extra_results = results[:len(tasks)], results[len(tasks):]
     by = {}
     for task, r in zip(tasks, results):
         names, role = task.key.rsplit(":", 1)
         by.setdefault(names, {})[role] = r
-    out = {"groups": [], "burns": {}, "undetermined": undetermined, "arcs": {}}
+    out = {"groups": [], "burns": {}, "undetermined": undetermined, "arcs": {}, "extra": extra_results}
     for g in groups:
         names = "+".join(b["name"] for b in g)
         if names in undetermined:

@@ -14,7 +14,7 @@ from models.files import write_json
 from ..study.figures import pyplot, save_figure
 from ..study.report import Report
 from .calibration import ROLES, calibrate
-from .detection import detect
+from .detection import detect, window_tasks
 from .readers import read_stations, read_tracking
 
 __all__ = ["calibration_stage"]
@@ -188,10 +188,14 @@ def calibration_stage(job, ctx) -> dict:
     ctx.progress.say(f"od fit {job.name}: calibrating {len(job.burns)} burns")
     t0 = time.perf_counter()
     tracking = read_tracking(job.files, read_stations(job), job.sat["name"])
-    out = calibrate(job, tracking, ctx.runner, ctx.progress)
+    # the detection's windows run in the same batch as the calibration arcs (no worker waits for the
+    # last arc); its scans follow, on the windows' flags
+    windows = window_tasks(job, tracking) if job.detection is not None else []
+    out = calibrate(job, tracking, ctx.runner, ctx.progress, extra=windows)
+    done = out.pop("extra")
     if job.detection is not None:
         ctx.progress.say(f"od fit {job.name}: maneuver detection over the whole span, without the plan")
-        out["detection"] = detect(job, tracking, ctx.runner, ctx.progress)
+        out["detection"] = detect(job, tracking, ctx.runner, ctx.progress, windows=done)
     out["seconds"] = time.perf_counter() - t0
     out["job"] = str(job.path)
     out["calibration"] = dict(job.calibration)

@@ -39,7 +39,7 @@ from models.time import Epoch
 from ..study import Task
 from .fitting import fit
 
-__all__ = ["DEFAULT_DETECTION", "detect", "MATCH_WINDOW_S"]
+__all__ = ["DEFAULT_DETECTION", "detect", "window_tasks", "MATCH_WINDOW_S"]
 
 DEFAULT_DETECTION = {"window_days": 2.0, "rms_threshold_m": 0.5, "da_threshold_m": 1.0, "scan_days": 1.0,
                      "scan_step_s": 120.0, "fine_step_s": 10.0, "window_chi2": 9.0, "max_burns": 3, "degree": 40,
@@ -333,16 +333,25 @@ def _match(events, plan):
     return out, [b["name"] for b in plan if b["name"] not in hit]
 
 
-def detect(job, tracking, runner, progress) -> dict:
-    """Detection over the whole of the job's tracking: the windows, the flags, the events, the match."""
+def window_tasks(job, tracking) -> list:
+    """The detection's windows over the whole of the job's tracking, as tasks (a window fit costs about
+    a tenth of a calibration arc's day)."""
     det = job.detection
     first, last = tracking.epoch_at(tracking.seconds.min()), tracking.epoch_at(tracking.seconds.max())
     start = Epoch.from_mjd(math.floor(float(first.mjd("UTC"))))
     n = int(math.ceil((last - start) / (det["window_days"] * 86400.0)))
     edges = [start + k * det["window_days"] * 86400.0 for k in range(n + 1)]
-    tasks = [Task(f"window:{k}", window_fit, (job, edges[k].iso("UTC", 3), edges[k + 1].iso("UTC", 3), tracking))
-             for k in range(n)]
-    windows = runner.run(tasks, progress, unit="fit", desc="detection windows", on_error="return")
+    return [Task(f"window:{k}", window_fit, (job, edges[k].iso("UTC", 3), edges[k + 1].iso("UTC", 3), tracking),
+                 weight=0.1 * det["window_days"]) for k in range(n)]
+
+
+def detect(job, tracking, runner, progress, windows=None) -> dict:
+    """Detection over the whole of the job's tracking: the windows (``windows``: the results of
+    :func:`window_tasks`, run already), the flags, the events, the match."""
+    det = job.detection
+    tasks = window_tasks(job, tracking)
+    if windows is None:
+        windows = runner.run(tasks, progress, unit="fit", desc="detection windows", on_error="return")
     windows = [w if isinstance(w, dict) else {"from": t.args[1], "until": t.args[2], "ranges": 0, "error": w.error}
                for w, t in zip(windows, tasks)]
     flags = []
