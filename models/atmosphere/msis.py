@@ -99,6 +99,26 @@ class MSIS(Atmosphere):
         return float(np.asarray(out).reshape(-1)[0])
 
 
+def grid_axes(heights_km=None, lat_step_deg: float = 10.0, lst_step_h: float = 1.0) -> tuple:
+    """The (height [km], latitude [deg], local solar time [h]) axes of :class:`GriddedMSIS`'s grid, as
+    tuples (the key of each day's cached grid)."""
+    h = np.asarray(heights_km if heights_km is not None else np.arange(200.0, 801.0, 25.0), float)
+    return (tuple(float(v) for v in h), tuple(float(v) for v in np.arange(-90.0, 90.0 + 1e-9, lat_step_deg)),
+            tuple(float(v) for v in np.arange(0.0, 24.0, lst_step_h)))
+
+
+def warm_days(first: Epoch, last: Epoch, version: float = 0) -> int:
+    """Build the default grid of every day a :class:`GriddedMSIS` from ``first`` to ``last`` can ask
+    for, with the shipped space weather, into this process's cache: worker processes forked from it
+    then share them instead of each computing its own.  Returns the number of days."""
+    sw = celestrak_space_weather()
+    axes = grid_axes()
+    days = range(math.floor(float(Epoch(first).mjd("UTC"))) - 1, math.floor(float(Epoch(last).mjd("UTC"))) + 4)
+    for d in days:
+        _day_grid(d + 0.5, version, axes, sw)
+    return len(days)
+
+
 @functools.lru_cache(maxsize=512)
 def _day_grid(mjd_noon, version, axes, sw):
     """log density on the (height [km], latitude [deg], local solar time [h]) grid ``axes`` at noon
@@ -133,14 +153,14 @@ class GriddedMSIS(Atmosphere):
             raise ValueError(f"GriddedMSIS: density scale must be positive, got {scale}")
         self.epoch = Epoch(epoch)
         self.sw = space_weather if space_weather is not None else celestrak_space_weather()
-        self.h = np.asarray(heights_km if heights_km is not None else np.arange(200.0, 801.0, 25.0), float) * 1e3
-        self.lat = np.radians(np.arange(-90.0, 90.0 + 1e-9, lat_step_deg))
-        self.lst = np.arange(0.0, 24.0, lst_step_h)
+        axes = grid_axes(heights_km, lat_step_deg, lst_step_h)
+        self.h = np.asarray(axes[0]) * 1e3
+        self.lat = np.radians(np.asarray(axes[1]))
+        self.lst = np.asarray(axes[2])
         mjd0 = float(self.epoch.mjd("UTC"))
         self.day0 = math.floor(mjd0)                      # grid k valid at noon UTC of MJD day0 + k
         self.t_first_noon = (self.day0 + 0.5 - mjd0) * 86400.0
         ndays = int(math.ceil(days)) + 3
-        axes = (tuple(self.h / 1e3), tuple(np.degrees(self.lat)), tuple(self.lst))
         day = _day_grid if space_weather is None else _day_grid.__wrapped__    # the shipped table: cached
         grids = [day(self.day0 + k + 0.5, version, axes, self.sw) for k in range(-1, ndays)]
         self.scale = float(scale)                         # a study factor on the whole density (1 = MSIS)

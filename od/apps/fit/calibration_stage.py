@@ -9,7 +9,9 @@ import time
 
 import numpy as np
 
+from models.atmosphere.msis import warm_days
 from models.files import write_json
+from models.spaceweather import celestrak_space_weather
 
 from ..study.figures import pyplot, save_figure
 from ..study.report import Report
@@ -183,11 +185,26 @@ def calibration_figures(folder, out):
         plt.close(fig)
 
 
+def _warm_shared_inputs(job, tracking):
+    """The space weather table and the gridded atmosphere's days over the whole span, built here once:
+    the arcs' worker processes, forked from this one, share them instead of each building its own."""
+    fm = job.forces
+    if isinstance(fm.get("space_weather", "celestrak"), dict):
+        return
+    celestrak_space_weather()
+    kind = str(fm.get("atmosphere", "")).lower()
+    if kind.endswith("-gridded"):
+        margin = 86400.0 * max(job.calibration["before_days"], job.calibration["after_days"])
+        warm_days(tracking.epoch_at(tracking.seconds.min()) - margin, tracking.epoch_at(tracking.seconds.max()) + margin,
+                  version=2.1 if kind.startswith("msis2") else 0)
+
+
 def calibration_stage(job, ctx) -> dict:
     folder = ctx.path
     ctx.progress.say(f"od fit {job.name}: calibrating {len(job.burns)} burns")
     t0 = time.perf_counter()
     tracking = read_tracking(job.files, read_stations(job), job.sat["name"])
+    _warm_shared_inputs(job, tracking)
     # the detection's windows run in the same batch as the calibration arcs (no worker waits for the
     # last arc); its scans follow, on the windows' flags
     windows = window_tasks(job, tracking) if job.detection is not None else []
