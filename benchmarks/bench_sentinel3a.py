@@ -8,12 +8,13 @@ Run: python benchmarks/bench_sentinel3a.py [--no-detection]
 """
 import argparse
 import tempfile
+import os
 import time
 from pathlib import Path
 
 from models.files import DATA_DIR
 from od.apps.fit import STUDY, load_fit_job
-from od.apps.study import run_study
+from od.apps.study import Runner, run_study
 from results import figure, record
 
 JOB = DATA_DIR / "jobs" / "sentinel3a_maneuvers.toml"
@@ -28,11 +29,13 @@ def main():
         from dataclasses import replace
         job = replace(job, detection=None)
     t0 = time.perf_counter()
-    folder = run_study(STUDY, job, Path(tempfile.mkdtemp(prefix="odbench-")), log=lambda *a: None)
+    # as `od fit` runs it: one worker process per core
+    folder = run_study(STUDY, job, Path(tempfile.mkdtemp(prefix="odbench-")), runner=Runner(), log=lambda *a: None)
     wall = time.perf_counter() - t0
     out = folder.results("fit")
     print(f"whole case: {wall:.0f} s (target 300 s)")
-    figs = {"case_s": figure(wall, "s", "the whole case (calibration arcs, baselines, held-out passes, detection)",
+    figs = {"case_s": figure(wall, "s", "the whole case (calibration arcs, baselines, held-out passes, detection), "
+                             f"as `od fit` runs it ({os.cpu_count()} worker processes)",
                              "<= 300 s")}
     for g in out["groups"]:
         names = "+".join(g["burns"])
