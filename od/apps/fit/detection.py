@@ -49,6 +49,9 @@ _BURN_S = 10.0          #: the finite burn the localised event is fitted with [s
 #: a linearised fit with the events so far leaving more than this many times the RMS threshold is
 #: not fitted: the next event is scanned for about the same orbit
 _LINEAR_FACTOR = 20.0
+#: events closer than this [s] are one: a scan for a further event leaves out the times this near to
+#: the events found
+_SEPARATION_S = 1800.0
 
 
 def _lean(job, lo, hi, burns=()):
@@ -85,89 +88,101 @@ def window_fit(job, lo_iso, hi_iso, tracking, progress=None) -> dict:
             "converged": bool(sol.converged), "sma_start_m": _sma(ends[0]), "sma_end_m": _sma(ends[1])}
 
 
-def _scan(problem, sol, traj, taus, fixed=(), removed=None):
-    """chi-square of the arc's linearised fit with an impulsive RTN dv at each tau (sorted), and the dv;
-    ``fixed``: the impulse times of events already found, whose dvs are estimated with it (their
-    columns about the same orbit).  Returns (chi, dvs of the new event, dvs of the fixed events at
-    each tau, the residuals at the last tau).  ``removed``: (tau, dv) of an event of the fit taken out
-    of it, linearly, before the scan (its time searched again)."""
-    m = problem.measurements
-    rows = np.arange(len(m))
-    keep = ~np.asarray(sol.edited, bool)
-    w = np.where(keep, 1.0 / m.sigma ** 2, 0.0)
-    value, A = problem.predict(traj, rows)
-    r = m.value - value
-    _, H_state = _state_partials(problem, traj, m.t)                 # d value / d state at the time tags
-    Phi_t = traj.full_many(m.t)[:, 6:].reshape(len(m), 6, -1)[:, :, :6]
-    if removed is not None:
-        r = r + _impulse_columns(traj, H_state, Phi_t, m.t, removed[0]) @ np.asarray(removed[1])
-    # the scan's impulses are along and across the track (orbit-control thrusters); a free radial dv
-    # trades against the time, so it is held at zero here and estimated in the fits only
-    A = np.hstack([A] + [_impulse_columns(traj, H_state, Phi_t, m.t, tf)[:, 1:] for tf in fixed])
-    n0 = A.shape[1]
-    p = len(problem.names)
-    prior = np.zeros(n0)
-    prior[:p] = np.where(np.isfinite(problem.sigma0), 1.0 / problem.sigma0 ** 2, 0.0)
-    N0 = A.T @ (A * w[:, None]) + np.diag(prior)
-    b0 = A.T @ (w * r)
-    chi = np.empty(taus.size)
-    dvs = np.zeros((taus.size, 3))
-    dv_fixed = np.zeros((taus.size, len(fixed), 3))
-    res = r
-    for k, tau in enumerate(taus):
-        B = _impulse_columns(traj, H_state, Phi_t, m.t, tau)[:, 1:]
-        N = np.block([[N0, A.T @ (B * w[:, None])], [B.T @ (A * w[:, None]), B.T @ (B * w[:, None])]])
-        b = np.concatenate([b0, B.T @ (w * r)])
-        d = 1.0 / np.sqrt(np.where(np.diag(N) > 0, np.diag(N), 1.0))
-        x = d * np.linalg.lstsq(d[:, None] * N * d[None, :], d * b, rcond=None)[0]
-        res = r - A @ x[:n0] - B @ x[n0:]
-        chi[k] = float(np.sum(w * res ** 2))
-        dvs[k, 1:] = x[n0:]
-        dv_fixed[k, :, 1:] = x[p:n0].reshape(len(fixed), 2)
-    return chi, dvs, dv_fixed, res
+class _Linearisation:
+    """The arc's rows linearised about one orbit, computed once for every scan about it: the weights
+    of the rows the fit kept, the residuals, the design matrix of the problem's parameters, the state
+    partials and the state transitions at the time tags."""
+
+    def __init__(self, problem, sol, traj):
+        m = problem.measurements
+        self.traj, self.t = traj, m.t
+        keep = ~np.asarray(sol.edited, bool)
+        self.w = np.where(keep, 1.0 / m.sigma ** 2, 0.0)
+        value, self.A = problem.predict(traj, np.arange(len(m)))
+        self.r = m.value - value
+        _, self.H = _state_partials(problem, traj, m.t)              # d value / d state at the time tags
+        self.Phi_t = traj.full_many(m.t)[:, 6:].reshape(len(m), 6, -1)[:, :, :6]
+        self.prior = np.where(np.isfinite(problem.sigma0), 1.0 / problem.sigma0 ** 2, 0.0)
+        self.dof = int(keep.sum()) - len(sol.names)                  # before the impulses' dvs
+
+    def impulse(self, tau):
+        """d value / d (impulsive RTN dv at tau) of the rows: the state partials times the transition
+        from tau (``Phi(t, 0) Phi(tau, 0)^-1``), zero before tau."""
+        full = self.traj.full_many(np.array([tau]))[0]
+        Phi_tau = full[6:].reshape(6, -1)[:, :6]
+        x_tau = full[:6]
+        R = rtn_matrix(x_tau[:3], x_tau[3:])
+        G = np.linalg.solve(Phi_tau, np.vstack([np.zeros((3, 3)), R.T]))     # d x0 / d dv_rtn at tau
+        B = np.einsum("ni,nij,jk->nk", self.H, self.Phi_t, G)
+        B[self.t < tau] = 0.0
+        return B
+
+    def scan(self, taus, fixed=(), removed=None):
+        """chi-square of the linearised fit with an impulsive RTN dv at each tau (sorted), and the dv;
+        ``fixed``: the impulse times of events already found, whose dvs are estimated with it (their
+        columns about the same orbit).  Returns (chi, dvs of the new event, dvs of the fixed events at
+        each tau, the residuals at the least chi-square).  ``removed``: (tau, dv) of an event of the fit
+        taken out of it, linearly, before the scan (its time searched again)."""
+        w, r = self.w, self.r
+        if removed is not None:
+            r = r + self.impulse(removed[0]) @ np.asarray(removed[1])
+        # the scan's impulses are along and across the track (orbit-control thrusters); a free radial
+        # dv trades against the time, so it is held at zero here and estimated in the fits only
+        A = np.hstack([self.A] + [self.impulse(tf)[:, 1:] for tf in fixed])
+        n0, p = A.shape[1], self.prior.size
+        prior = np.zeros(n0)
+        prior[:p] = self.prior
+        N0 = A.T @ (A * w[:, None]) + np.diag(prior)
+        b0 = A.T @ (w * r)
+        chi = np.empty(taus.size)
+        dvs = np.zeros((taus.size, 3))
+        dv_fixed = np.zeros((taus.size, len(fixed), 3))
+        best, least = r, np.inf
+        for k, tau in enumerate(taus):
+            B = self.impulse(tau)[:, 1:]
+            N = np.block([[N0, A.T @ (B * w[:, None])], [B.T @ (A * w[:, None]), B.T @ (B * w[:, None])]])
+            b = np.concatenate([b0, B.T @ (w * r)])
+            d = 1.0 / np.sqrt(np.where(np.diag(N) > 0, np.diag(N), 1.0))
+            x = d * np.linalg.lstsq(d[:, None] * N * d[None, :], d * b, rcond=None)[0]
+            res = r - A @ x[:n0] - B @ x[n0:]
+            chi[k] = float(np.sum(w * res ** 2))
+            if chi[k] < least:
+                best, least = res, chi[k]
+            dvs[k, 1:] = x[n0:]
+            dv_fixed[k, :, 1:] = x[p:n0].reshape(len(fixed), 2)
+        return chi, dvs, dv_fixed, best
 
 
-def _impulse_columns(traj, H_state, Phi_t, t, tau):
-    """d value / d (impulsive RTN dv at tau) of the rows at t: the state partials times the transition
-    from tau (``Phi(t, 0) Phi(tau, 0)^-1``), zero before tau."""
-    full = traj.full_many(np.array([tau]))[0]
-    Phi_tau = full[6:].reshape(6, -1)[:, :6]
-    x_tau = full[:6]
-    R = rtn_matrix(x_tau[:3], x_tau[3:])
-    G = np.linalg.solve(Phi_tau, np.vstack([np.zeros((3, 3)), R.T]))     # d x0 / d dv_rtn at tau
-    B = np.einsum("ni,nij,jk->nk", H_state, Phi_t, G)
-    B[t < tau] = 0.0
-    return B
+def _away(taus, times):
+    """The times of ``taus`` at least :data:`_SEPARATION_S` from each of ``times``."""
+    return taus[np.all(np.abs(taus[:, None] - np.asarray(times, float)[None, :]) >= _SEPARATION_S, axis=1)]
 
 
-def _best_time(problem, sol, traj, taus, det, fixed, removed=None):
+def _best_time(lin, taus, det, fixed, removed=None):
     """The impulse time of the least chi-square on the coarse grid ``taus`` refined on the fine one:
     (tau, the times within the window's chi-square, its dv, the fixed events' dvs, the residuals)."""
-    chi, *_ = _scan(problem, sol, traj, taus, fixed, removed)
+    chi, *_ = lin.scan(taus, fixed, removed)
     best = float(taus[int(np.argmin(chi))])
     fine = np.arange(best - det["scan_step_s"], best + det["scan_step_s"] + 1e-6, det["fine_step_s"])
-    chi_f, dv_f, dv_fixed, _ = _scan(problem, sol, traj, fine, fixed, removed)
+    chi_f, dv_f, dv_fixed, res = lin.scan(fine, fixed, removed)
     k = int(np.argmin(chi_f))
-    _, _, _, res = _scan(problem, sol, traj, fine[k:k + 1], fixed, removed)
     # the time window: where the chi-square stays within window_chi2 variance factors of its minimum
-    dof = max(int((~np.asarray(sol.edited, bool)).sum()) - len(sol.names) - 2 * (len(fixed) + 1), 1)
+    dof = max(lin.dof - 2 * (len(fixed) + 1), 1)
     var = max(chi_f[k] / dof, 1.0)
     inside = np.concatenate([taus[chi <= chi_f[k] + det["window_chi2"] * var],
                              fine[chi_f <= chi_f[k] + det["window_chi2"] * var]])
     return float(fine[k]), inside, dv_f[k], dv_fixed[k], res
 
 
-def _joint_times(problem, sol, traj, taus, det, settled, fixed, tau):
+def _joint_times(lin, taus, det, settled, fixed, tau):
     """Events found together about one orbit (``fixed``, in place, and the new one at ``tau``): each
     one's time searched again with the others held, twice; returns :func:`_best_time`'s answer for
     the new one."""
-    def free(held):
-        return taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + held) for ta in taus]]
     for _ in range(2):
         for i in range(len(fixed)):
             others = fixed[:i] + fixed[i + 1:] + [tau]
-            fixed[i] = _best_time(problem, sol, traj, free(others), det, others)[0]
-        best = _best_time(problem, sol, traj, free(fixed), det, fixed)
+            fixed[i] = _best_time(lin, _away(taus, settled + others), det, others)[0]
+        best = _best_time(lin, _away(taus, settled + fixed), det, fixed)
         tau = best[0]
     return best
 
@@ -202,13 +217,13 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
         problem, sol, ctx = fit(_lean(job, lo, hi), tracking, judge=False)
         history.append(_rms(sol))
     fixed = []          # the times of the events found about the current linearisation
-    traj = None
+    lin = None
     for _ in range(det["max_burns"]):
         if history[-1] <= det["rms_threshold_m"]:
             break
         if not fixed:
             problem.set_values(sol.values)
-            traj = problem.propagate(variational=True)
+            lin = _Linearisation(problem, sol, problem.propagate(variational=True))
         t_lo = float(problem.measurements.t.min()) + 60.0
         if clean_until_iso is not None and not burns:
             # the burn comes after the ranges the clean arc fits
@@ -216,10 +231,9 @@ def localise(job, lo_iso, hi_iso, tracking, clean_until_iso=None, progress=None)
             t_lo = max(t_lo, float(t_clean.max()) if t_clean.size else -np.inf)
         taus = np.arange(t_lo, float(problem.measurements.t.max()) - 60.0, det["scan_step_s"])
         settled = [b["time"] - lo for b in burns[:len(burns) - len(fixed)]]
-        free = taus[[not any(abs(ta - tb) < 1800.0 for tb in settled + fixed) for ta in taus]]
-        tau, inside, dv, dv_fixed, res_lin = _best_time(problem, sol, traj, free, det, fixed)
+        tau, inside, dv, dv_fixed, res_lin = _best_time(lin, _away(taus, settled + fixed), det, fixed)
         if fixed:
-            tau, inside, dv, dv_fixed, res_lin = _joint_times(problem, sol, traj, taus, det, settled, fixed, tau)
+            tau, inside, dv, dv_fixed, res_lin = _joint_times(lin, taus, det, settled, fixed, tau)
             for b, tf, d in zip(burns[len(burns) - len(fixed):], fixed, dv_fixed):
                 b["time"], b["dv_start_m_s"] = lo + tf, tuple(float(v) for v in d)
                 events[burns.index(b)]["time"] = (lo + tf).iso("UTC", 0)
@@ -276,7 +290,7 @@ def _refine_times(job, lo, hi, tracking, burns, events, problem, sol):
     fitted again with the new times; kept when that fit is no worse."""
     det = job.detection
     problem.set_values(sol.values)
-    traj = problem.propagate(variational=True)
+    lin = _Linearisation(problem, sol, problem.propagate(variational=True))
     m = problem.measurements
     new = [dict(b) for b in burns]
     windows = []
@@ -285,12 +299,11 @@ def _refine_times(job, lo, hi, tracking, burns, events, problem, sol):
         t_b = b["time"] - lo
         taus = np.arange(max(float(m.t.min()) + 60.0, t_b - 3 * 3600.0), min(float(m.t.max()) - 60.0, t_b + 3 * 3600.0),
                          det["scan_step_s"])
-        others = [o["time"] - lo for j, o in enumerate(burns) if j != i]
-        taus = taus[[not any(abs(ta - to) < 1800.0 for to in others) for ta in taus]]
+        taus = _away(taus, [o["time"] - lo for j, o in enumerate(burns) if j != i])
         if taus.size == 0:
             windows.append(None)
             continue
-        tau, inside, d, _, _ = _best_time(problem, sol, traj, taus, det, [], removed=(t_b, dv))
+        tau, inside, _, _, _ = _best_time(lin, taus, det, [], removed=(t_b, dv))
         new[i]["time"], new[i]["dv_start_m_s"] = lo + tau, (0.0, float(dv[1]), float(dv[2]))
         windows.append(inside)
     try:
