@@ -24,29 +24,33 @@ from .jacchia import JacchiaRoberts
 from .msis import MSIS, GriddedMSIS
 
 __all__ = ["Atmosphere", "ExponentialAtmosphere", "HarrisPriester", "MSIS", "GriddedMSIS", "JacchiaRoberts",
-           "make_atmosphere", "FixedSpaceWeather", "CelestrakSpaceWeather", "celestrak_space_weather"]
+           "make_atmosphere", "gridded_version", "FixedSpaceWeather", "CelestrakSpaceWeather", "celestrak_space_weather"]
+
+
+#: the MSIS models' names (job files) and their versions (0: NRLMSISE-00)
+_MSIS_VERSIONS = {"nrlmsise-00": 0, "nrlmsise00": 0, "msis00": 0, "msis2.1": 2.1, "msis21": 2.1, "msis": 2.1}
+
+
+def gridded_version(kind: str):
+    """The MSIS version of a gridded density model named ``kind`` (0: NRLMSISE-00, 2.1), else None."""
+    kind = str(kind).lower().replace("_", "-")
+    return _MSIS_VERSIONS.get(kind[:-len("-gridded")]) if kind.endswith("-gridded") else None
 
 
 def make_atmosphere(kind: str, epoch: Epoch, **kw) -> Atmosphere:
     """The density model named ``kind`` (job files): exponential, harris-priester, jacchia-roberts,
     nrlmsise-00 or msis2.1, or nrlmsise-00-gridded / msis2.1-gridded (:class:`GriddedMSIS`, compiled;
     ``days``: the span it covers from the epoch, 3 by default)."""
+    version = gridded_version(kind)
+    if version is not None:
+        return GriddedMSIS(epoch, kw.pop("days", 3.0), version=version, **kw)
     kind = kind.lower().replace("_", "-")
-    if kind.endswith("-gridded"):
-        base = kind[:-len("-gridded")]
-        days = kw.pop("days", 3.0)
-        if base in ("nrlmsise-00", "nrlmsise00", "msis00"):
-            return GriddedMSIS(epoch, days, version=0, **kw)
-        if base in ("msis2.1", "msis21", "msis"):
-            return GriddedMSIS(epoch, days, version=2.1, **kw)
     if kind == "exponential":
         return ExponentialAtmosphere(**kw)
     if kind in ("harris-priester", "hp"):
         return HarrisPriester(**kw)
-    if kind in ("nrlmsise-00", "nrlmsise00", "msis00"):
-        return MSIS(epoch, version=0, **kw)
-    if kind in ("msis2.1", "msis21", "msis"):
-        return MSIS(epoch, version=2.1, **kw)
+    if kind in _MSIS_VERSIONS:
+        return MSIS(epoch, version=_MSIS_VERSIONS[kind], **kw)
     if kind in ("jacchia-roberts", "jacchia71", "jacchia-1971", "j71"):
         return JacchiaRoberts(epoch, **kw)
     raise ValueError(f"unknown atmosphere {kind!r}: use exponential, harris-priester, jacchia-roberts, "

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 
+from models.atmosphere import gridded_version
 from models.atmosphere.msis import warm_days
 from models.files import write_json
 from models.spaceweather import celestrak_space_weather
@@ -192,11 +193,11 @@ def _warm_shared_inputs(job, tracking):
     if isinstance(fm.get("space_weather", "celestrak"), dict):
         return
     celestrak_space_weather()
-    kind = str(fm.get("atmosphere", "")).lower()
-    if kind.endswith("-gridded"):
+    version = gridded_version(fm.get("atmosphere", ""))
+    if version is not None:
         margin = 86400.0 * max(job.calibration["before_days"], job.calibration["after_days"])
         warm_days(tracking.epoch_at(tracking.seconds.min()) - margin, tracking.epoch_at(tracking.seconds.max()) + margin,
-                  version=2.1 if kind.startswith("msis2") else 0)
+                  version=version)
 
 
 def calibration_stage(job, ctx) -> dict:
