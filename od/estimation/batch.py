@@ -203,13 +203,11 @@ class BatchLeastSquares:
         # converged: the last correction is below the tolerance, so the Solution is the last iterate
         # whose orbit was propagated -- its trajectory, residuals and normal matrix, with no
         # propagation again; otherwise the last correction is applied and its orbit propagated
-        last = (x_good, traj, r) if converged else None
+        x_out, propagated = (x_good, (traj, r)) if converged else (x, None)
         verdict = residual_verdict(log[-1]["weighted_rms"], self.max_weighted_rms) if converged else ""
         if verdict:
             converged, message = False, verdict
-        if last is not None:
-            return self._solution(last[0], edited, prefit, log, converged, message, w_all, N_last, last[1:])
-        return self._solution(x, edited, prefit, log, converged, message, w_all, N_last)
+        return self._solution(x_out, edited, prefit, log, converged, message, w_all, N_last, propagated)
 
     def _local_groups(self, a, e):
         """The clock groups of rows a..e numbered from 0 within the block (-1: no clock)."""
