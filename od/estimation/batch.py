@@ -103,23 +103,28 @@ class BatchLeastSquares:
 
     def _normal_equations(self, traj, residuals, weights, P0, dx_apriori):
         """N = P0 + sum A'^T W A',  b = P0 (x_apriori - x) + sum A'^T W r'  (clocks eliminated).
-        Returns (N, b, reduced residuals r')."""
+        ``residuals`` None: r = z - h(x) is taken from the same prediction as the partials.
+        Returns (N, b, reduced residuals r', r)."""
+        m = self.problem.measurements
         N = np.diag(P0).astype(float)
         b = P0 * dx_apriori
-        reduced = np.empty(residuals.size)
+        reduced = np.empty(m.value.size)
+        r = np.empty(m.value.size) if residuals is None else residuals
         for a, e in self._chunks():
             sel = np.arange(a, e)
             # only the columns this block touches: the empirical intervals after it, the phase arcs and
             # clock knots outside it are zero here, and most of the matrix is such columns (eliminating
             # the epochs' clocks mixes rows of an epoch, so it keeps a zero column zero)
-            _, A, cols = self.problem.predict(traj, sel, compact=True)
+            computed, A, cols = self.problem.predict(traj, sel, compact=True)
+            if residuals is None:
+                r[sel] = m.value[sel] - computed
             live = np.any(A != 0.0, axis=0)
             cols, A = cols[live], A[:, live]
-            rr, As = eliminate_clocks(residuals[sel], A, weights[sel], self._local_groups(a, e))
+            rr, As = eliminate_clocks(r[sel], A, weights[sel], self._local_groups(a, e))
             reduced[sel] = rr
             N[np.ix_(cols, cols)] += As.T @ (As * weights[sel, None])
             b[cols] += As.T @ (weights[sel] * rr)
-        return N, b, reduced
+        return N, b, reduced, r
 
     def _residuals(self, traj):
         """r = z - h(x) for every row at the current parameter values."""
@@ -152,9 +157,21 @@ class BatchLeastSquares:
             pb.set_values(x)
             x = pb.values()            # parameters with bounds (Cd >= 0) hold the clamped value: use it
             x_cart = pb.cartesian(x)[0]
+            # editing, only once the solution has settled (the residuals are then post-fit); after
+            # EDIT_PASSES passes the edited set is frozen (each pass moves the solution a little and a
+            # few more rows cross the threshold: the set would creep rather than settle)
+            previous = edited.copy()
+            editing = prev_corr < max(10 * self.tol, 0.05) and passes < EDIT_PASSES
             try:
                 traj = pb.propagate(variational=True)
-                r = self._residuals(traj)
+                # an editing pass needs the residuals before the weights; otherwise they come from the
+                # prediction that gives the partials
+                r = self._residuals(traj) if editing else None
+                if editing:
+                    edited = self._edit(r)
+                    passes += 1
+                w = np.where(edited, 0.0, w_all)
+                N, b, reduced, r = self._normal_equations(traj, r, w, P0, pb.apriori - x)
             except (PropagationError, LightTimeError) as exc:
                 if x_good is None:
                     raise
@@ -163,20 +180,8 @@ class BatchLeastSquares:
                 what = "propagated" if isinstance(exc, PropagationError) else "ranged"
                 message = (f"diverged: the orbit of iteration {it} could not be {what} ({exc}); returning the "
                            f"estimate of iteration {it - 1}, the last whose orbit could")
-                return self._solution(x_good, edited, prefit, log, False, message, w_all, N_last)
+                return self._solution(x_good, previous, prefit, log, False, message, w_all, N_last)
             x_good = x.copy()
-            # editing, only once the solution has settled (these residuals are then post-fit):
-            # each epoch's clock is the median of its phase (or code) residuals -- robust to the
-            # outliers being tested -- and the threshold scales with a robust 1.4826 x median |z|
-            # after EDIT_PASSES passes the edited set is frozen (each pass moves the solution a little
-            # and a few more rows cross the threshold: the set would creep rather than settle)
-            previous = edited.copy()
-            if prev_corr < max(10 * self.tol, 0.05) and passes < EDIT_PASSES:
-                z = np.abs(self._robust_reduced(r)) / m.sigma
-                edited = z > self.edit_sigma * max(1.0, 1.4826 * np.median(z))
-                passes += 1
-            w = np.where(edited, 0.0, w_all)
-            N, b, reduced = self._normal_equations(traj, r, w, P0, pb.apriori - x)
             N_last = N
             if prefit is None:
                 prefit = reduced.copy()
@@ -208,6 +213,13 @@ class BatchLeastSquares:
         if verdict:
             converged, message = False, verdict
         return self._solution(x_out, edited, prefit, log, converged, message, w_all, N_last, propagated)
+
+    def _edit(self, r):
+        """The rows beyond ``edit_sigma`` robust sigmas: each epoch's clock taken as the median of its
+        phase (or code) residuals -- robust to the outliers being tested -- and the threshold scaled
+        with a robust 1.4826 x median |z|."""
+        z = np.abs(self._robust_reduced(r)) / self.problem.measurements.sigma
+        return z > self.edit_sigma * max(1.0, 1.4826 * np.median(z))
 
     def _local_groups(self, a, e):
         """The clock groups of rows a..e numbered from 0 within the block (-1: no clock)."""
