@@ -227,3 +227,18 @@ def test_a_fit_far_above_its_sigmas_is_not_called_converged(tmp_path, capsys):
     out = json.loads((tmp_path / "runs" / "lageos2-2016" / "solution.json").read_text())
     assert not out["converged"] and "times their sigmas" in out["message"]
     assert out["residuals"]["rms_m"] > 1.0                  # what it has is still returned and written
+
+
+def test_the_estimator_option_runs_the_ekf_and_the_report_records_it(tmp_path):
+    """``od fit --estimator ekf`` lays fit.estimator over the job's batch: the EKF+RTS fits the
+    LAGEOS-2 ranges to their noise, and the report's provenance names the override."""
+    from od.apps.study.provenance import read_footer
+    assert main(["fit", "-q", "--estimator", "ekf", "-o", str(tmp_path)]) == 0
+    folder = tmp_path / "lageos2-2016"
+    out = json.loads((folder / "solution.json").read_text())
+    assert "ekf" in out["estimator"]
+    assert out["residuals"]["rms_m"] < 0.02
+    assert read_footer(folder / "report.md")["overrides"] == {"fit.estimator": "ekf"}
+    with pytest.raises(SystemExit) as refused:         # argparse names the choices, exit 2
+        main(["fit", "-q", "--estimator", "kalman", "-o", str(tmp_path)])
+    assert refused.value.code == 2

@@ -112,5 +112,7 @@ STUDY = Study(
                                                      "not fitted"),
              Option(("--fit-until",), "fit.fit_until", "fit only the ranges before this UTC time (ISO); with --validate "
                                                         "on the same file the rest are predicted"),
+             Option(("--estimator",), "fit.estimator", "the estimator, over the job's: the batch, or the EKF+RTS",
+                    choices=("batch", "ekf")),
              Option(("--ablation",), "fit.ablation", "fit again with each correction switched off in turn",
                     action="store_true")))
