@@ -39,9 +39,10 @@ from pathlib import Path
 import numpy as np
 
 from .files import DATA_DIR
-from .gravity_kernels import (SCALE, accel_grad_many, accel_many, accel_point, acceleration_reference, build_tables,
-                              coefficient_codes, coefficient_partials_at, derived_legendre, field_acceleration,
-                              field_acceleration_and_gradient, potential_reference)
+from .gravity_kernels import (SCALE, accel_grad_many, accel_many, accel_point, build_tables, field_acceleration,
+                              field_acceleration_and_gradient)
+from .gravity_partials import coefficient_codes, coefficient_partials_at
+from .gravity_reference import acceleration_reference, derived_legendre, potential_reference
 from .icgem import MAX_DEGREE, ICGEMError, parse_icgem
 
 __all__ = ["GravityField", "ICGEMError", "load_field", "kaula_extend", "field_acceleration",

@@ -1,7 +1,7 @@
-"""The compiled kernels of the spherical-harmonic field (see :mod:`models.gravity` for the formulation)
-and their readable references: the column-wise recursion tables, the acceleration, its gradient and
-the coefficient partials, one point or many; :func:`acceleration_reference` and
-:func:`potential_reference` evaluate the equations plainly in numpy, for the tests.
+"""The compiled kernels of the spherical-harmonic field (see :mod:`models.gravity` for the
+formulation): the column-wise recursion tables, and the acceleration and its gradient at one point or
+many.  The coefficient partials are in :mod:`models.gravity_partials`; the readable references, which
+evaluate the same equations plainly in numpy for the tests, in :mod:`models.gravity_reference`.
 """
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ import numpy as np
 from models.compiled import kernel_jit
 
 __all__ = ["SCALE", "build_tables", "field_acceleration", "field_acceleration_and_gradient", "accel_point",
-           "accel_many", "accel_grad_many", "coefficient_partials_at", "coefficient_codes", "derived_legendre",
-           "acceleration_reference", "potential_reference"]
+           "accel_many", "accel_grad_many"]
 
 SCALE = 1e280
 
@@ -130,6 +129,78 @@ def _accel_column(j, nlast, seed, uq, rho2, off, rec, ca):
 
 
 @_jit
+def _accel_two_columns(j, nlast, seed0, seed1, uq, rho2, off, rec, ca):
+    """Columns j and j+1 together (rows j..nlast and j+1..nlast): the two sums of
+    :func:`_accel_column`, each computed in the same order as there.  Each step down a column waits
+    for the one before it (a chain of multiply-adds), so two independent chains in one loop keep the
+    processor busy where one leaves it waiting: a third faster, and the same numbers to the bit."""
+    b0 = off[j] - j
+    b1 = off[j + 1] - (j + 1)
+    i = b0 + j
+    p1 = seed0
+    u1c = ca[i, 0] * p1
+    u1s = ca[i, 1] * p1
+    u3c = ca[i, 2] * p1
+    u3s = ca[i, 3] * p1
+    u4c = ca[i, 4] * p1
+    u4s = ca[i, 5] * p1
+    i = b0 + j + 1
+    rv = rec[i, 0] * uq * p1 - rec[i, 1] * rho2 * 0.0
+    u1c += ca[i, 0] * rv
+    u1s += ca[i, 1] * rv
+    u3c += ca[i, 2] * rv
+    u3s += ca[i, 3] * rv
+    u4c += ca[i, 4] * rv
+    u4s += ca[i, 5] * rv
+    p2 = p1
+    p1 = rv
+    k = b1 + j + 1
+    q2 = 0.0
+    q1 = seed1
+    v1c = ca[k, 0] * q1
+    v1s = ca[k, 1] * q1
+    v3c = ca[k, 2] * q1
+    v3s = ca[k, 3] * q1
+    v4c = ca[k, 4] * q1
+    v4s = ca[k, 5] * q1
+    for nu in range(j + 2, nlast + 1):
+        i = b0 + nu
+        k = b1 + nu
+        rv = rec[i, 0] * uq * p1 - rec[i, 1] * rho2 * p2
+        sv = rec[k, 0] * uq * q1 - rec[k, 1] * rho2 * q2
+        u1c += ca[i, 0] * rv
+        u1s += ca[i, 1] * rv
+        u3c += ca[i, 2] * rv
+        u3s += ca[i, 3] * rv
+        u4c += ca[i, 4] * rv
+        u4s += ca[i, 5] * rv
+        v1c += ca[k, 0] * sv
+        v1s += ca[k, 1] * sv
+        v3c += ca[k, 2] * sv
+        v3s += ca[k, 3] * sv
+        v4c += ca[k, 4] * sv
+        v4s += ca[k, 5] * sv
+        p2 = p1
+        p1 = rv
+        q2 = q1
+        q1 = sv
+    return (u1c, u1s, u3c, u3s, u4c, u4s), (v1c, v1s, v3c, v3s, v4c, v4s)
+
+
+@_jit
+def _accel_combine(acc, tt, cj, sj, wc, ws, inv_rho):
+    """Add one column's sums at the angle (j-1) lambda = (cj, sj) to the four acceleration sums;
+    returns them and the next angle."""
+    a1, a2, a3, a4 = acc
+    t1c, t1s, t3c, t3s, t4c, t4s = tt
+    a1 += cj * t1c + sj * t1s
+    a2 += cj * t1s - sj * t1c
+    a3 += cj * t3c + sj * t3s
+    a4 -= inv_rho * (cj * t4c + sj * t4s)
+    return (a1, a2, a3, a4), cj * wc - sj * ws, sj * wc + cj * ws
+
+
+@_jit
 def _point_geometry(x, y, z, R):
     """Direction cosines s, t, u; c = cos(latitude); (wc, ws) = (cos, sin) of the longitude
     (1, 0 at the poles, where the longitude only multiplies zeros); rho = R/r and its uses."""
@@ -147,26 +218,31 @@ def _point_geometry(x, y, z, R):
 
 @_jit
 def field_acceleration(x, y, z, gm, R, N, M, off, rec, ca, out):
-    """Acceleration at one ITRF point (into out[0:3])."""
+    """Acceleration at one ITRF point (into out[0:3]): the columns two at a time."""
     r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
-    a1 = 0.0
-    a2 = 0.0
-    a3 = 0.0
-    a4 = 0.0
+    acc = (0.0, 0.0, 0.0, 0.0)
     cj, sj = 1.0, 0.0          # cos/sin((j-1) lambda)
     seed = SCALE * rho * math.sqrt(3.0)   # R_11 (scaled, without mu/r)
     nlast = N + 1
-    for j in range(1, M + 2):
+    J = M + 1
+    j = 1
+    while j <= J:
         if j > 1:
             seed = seed * math.sqrt((2.0 * j + 1.0) / (2.0 * j)) * c * rho
             if seed == 0.0:
                 break
-        t1c, t1s, t3c, t3s, t4c, t4s = _accel_column(j, nlast, seed, uq, rho2, off, rec, ca)
-        a1 += cj * t1c + sj * t1s
-        a2 += cj * t1s - sj * t1c
-        a3 += cj * t3c + sj * t3s
-        a4 -= inv_rho * (cj * t4c + sj * t4s)
-        cj, sj = cj * wc - sj * ws, sj * wc + cj * ws
+        seed1 = seed * math.sqrt((2.0 * j + 3.0) / (2.0 * j + 2.0)) * c * rho
+        if j + 1 <= J and j + 2 <= nlast and seed1 != 0.0:
+            ta, tb = _accel_two_columns(j, nlast, seed, seed1, uq, rho2, off, rec, ca)
+            acc, cj, sj = _accel_combine(acc, ta, cj, sj, wc, ws, inv_rho)
+            acc, cj, sj = _accel_combine(acc, tb, cj, sj, wc, ws, inv_rho)
+            seed = seed1
+            j += 2
+        else:
+            tt = _accel_column(j, nlast, seed, uq, rho2, off, rec, ca)
+            acc, cj, sj = _accel_combine(acc, tt, cj, sj, wc, ws, inv_rho)
+            j += 1
+    a1, a2, a3, a4 = acc
     f = gm / (r2 * SCALE)
     out[0] = f * (a1 + a4 * s)
     out[1] = f * (a2 + a4 * t)
@@ -174,71 +250,153 @@ def field_acceleration(x, y, z, gm, R, N, M, off, rec, ca, out):
 
 
 @_jit
+def _grad_column(j, nlast, seed, uq, rho2, off, rec, ca, cg):
+    """Column j (rows j..nlast) from its sectorial seed: the twelve sums of the acceleration
+    (P1, P3, P4) and the gradient (P5, P6, P7), cosine and sine, times R_nu."""
+    base = off[j] - j
+    i = base + j
+    rv = seed
+    t1c = ca[i, 0] * rv
+    t1s = ca[i, 1] * rv
+    t3c = ca[i, 2] * rv
+    t3s = ca[i, 3] * rv
+    t4c = ca[i, 4] * rv
+    t4s = ca[i, 5] * rv
+    t5c = cg[i, 0] * rv
+    t5s = cg[i, 1] * rv
+    t6c = cg[i, 2] * rv
+    t6s = cg[i, 3] * rv
+    t7c = cg[i, 4] * rv
+    t7s = cg[i, 5] * rv
+    rm2 = 0.0
+    rm1 = seed
+    for nu in range(j + 1, nlast + 1):
+        i = base + nu
+        rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
+        rm2 = rm1
+        rm1 = rv
+        t1c += ca[i, 0] * rv
+        t1s += ca[i, 1] * rv
+        t3c += ca[i, 2] * rv
+        t3s += ca[i, 3] * rv
+        t4c += ca[i, 4] * rv
+        t4s += ca[i, 5] * rv
+        t5c += cg[i, 0] * rv
+        t5s += cg[i, 1] * rv
+        t6c += cg[i, 2] * rv
+        t6s += cg[i, 3] * rv
+        t7c += cg[i, 4] * rv
+        t7s += cg[i, 5] * rv
+    return t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s
+
+
+@_jit
+def _grad_two_columns(j, nlast, seed0, seed1, uq, rho2, off, rec, ca, cg):
+    """Columns j and j+1 together: the sums of :func:`_grad_column` for each, computed in the same
+    order as there, with the two recursions interleaved (see :func:`_accel_two_columns`)."""
+    b0 = off[j] - j
+    b1 = off[j + 1] - (j + 1)
+    t = _grad_column(j, j + 1, seed0, uq, rho2, off, rec, ca, cg)          # column j, rows j and j+1
+    t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s = t
+    p2 = seed0
+    p1 = rec[b0 + j + 1, 0] * uq * seed0 - rec[b0 + j + 1, 1] * rho2 * 0.0
+    u = _grad_column(j + 1, j + 1, seed1, uq, rho2, off, rec, ca, cg)      # column j+1, row j+1
+    u1c, u1s, u3c, u3s, u4c, u4s, u5c, u5s, u6c, u6s, u7c, u7s = u
+    q2 = 0.0
+    q1 = seed1
+    for nu in range(j + 2, nlast + 1):
+        i = b0 + nu
+        k = b1 + nu
+        rv = rec[i, 0] * uq * p1 - rec[i, 1] * rho2 * p2
+        sv = rec[k, 0] * uq * q1 - rec[k, 1] * rho2 * q2
+        p2 = p1
+        p1 = rv
+        q2 = q1
+        q1 = sv
+        t1c += ca[i, 0] * rv
+        t1s += ca[i, 1] * rv
+        t3c += ca[i, 2] * rv
+        t3s += ca[i, 3] * rv
+        t4c += ca[i, 4] * rv
+        t4s += ca[i, 5] * rv
+        t5c += cg[i, 0] * rv
+        t5s += cg[i, 1] * rv
+        t6c += cg[i, 2] * rv
+        t6s += cg[i, 3] * rv
+        t7c += cg[i, 4] * rv
+        t7s += cg[i, 5] * rv
+        u1c += ca[k, 0] * sv
+        u1s += ca[k, 1] * sv
+        u3c += ca[k, 2] * sv
+        u3s += ca[k, 3] * sv
+        u4c += ca[k, 4] * sv
+        u4s += ca[k, 5] * sv
+        u5c += cg[k, 0] * sv
+        u5s += cg[k, 1] * sv
+        u6c += cg[k, 2] * sv
+        u6s += cg[k, 3] * sv
+        u7c += cg[k, 4] * sv
+        u7s += cg[k, 5] * sv
+    return ((t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s),
+            (u1c, u1s, u3c, u3s, u4c, u4s, u5c, u5s, u6c, u6s, u7c, u7s))
+
+
+@_jit
+def _grad_combine(acc, tt, j, cjm2, sjm2, wc, ws, c, inv_rho):
+    """Add column j's sums (j >= 2, scaled by c^(j-2)) to the thirteen sums: the gradient terms at
+    the angle (j-2) lambda = (cjm2, sjm2), the acceleration terms at (j-1) lambda times c; returns
+    them and the angle (j-1) lambda."""
+    a1, a2, a3, a4, a11, a12, a13, a23, a14, a24, a33, a34, a44 = acc
+    t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s = tt
+    jm1 = j - 1.0
+    a11 += jm1 * (cjm2 * t1c + sjm2 * t1s)
+    a12 += jm1 * (cjm2 * t1s - sjm2 * t1c)
+    a13 += jm1 * (cjm2 * t3c + sjm2 * t3s)
+    a23 += jm1 * (cjm2 * t3s - sjm2 * t3c)
+    a14 -= jm1 * inv_rho * (cjm2 * t4c + sjm2 * t4s)
+    a24 -= jm1 * inv_rho * (cjm2 * t4s - sjm2 * t4c)
+    a33 += cjm2 * t5c + sjm2 * t5s
+    a34 -= inv_rho * (cjm2 * t6c + sjm2 * t6s)
+    a44 += inv_rho * inv_rho * (cjm2 * t7c + sjm2 * t7s)
+    cj1 = cjm2 * wc - sjm2 * ws
+    sj1 = sjm2 * wc + cjm2 * ws
+    a1 += c * (cj1 * t1c + sj1 * t1s)
+    a2 += c * (cj1 * t1s - sj1 * t1c)
+    a3 += c * (cj1 * t3c + sj1 * t3s)
+    a4 -= c * inv_rho * (cj1 * t4c + sj1 * t4s)
+    return (a1, a2, a3, a4, a11, a12, a13, a23, a14, a24, a33, a34, a44), cj1, sj1
+
+
+@_jit
 def field_acceleration_and_gradient(x, y, z, gm, R, N, M, off, rec, ca, cg, out, hess):
-    """Acceleration (out) and gradient (hess, 3x3) at one ITRF point."""
+    """Acceleration (out) and gradient (hess, 3x3) at one ITRF point: column 1 for the acceleration
+    alone, then the columns j >= 2 (with c^(j-2) scaling: the gradient directly, the acceleration
+    times c) two at a time."""
     r2, r, s, t, u, c, wc, ws, rho, uq, rho2, inv_rho = _point_geometry(x, y, z, R)
-    a1 = a2 = a3 = a4 = 0.0
-    a11 = a12 = a13 = a23 = a14 = a24 = a33 = a34 = a44 = 0.0
-    # ---- column j = 1 (acceleration only), c^0
     t1c, t1s, t3c, t3s, t4c, t4s = _accel_column(1, N + 1, SCALE * rho * math.sqrt(3.0), uq, rho2, off, rec, ca)
-    a1 += t1c
-    a2 += t1s
-    a3 += t3c
-    a4 -= inv_rho * t4c
-    # ---- columns j >= 2 with c^(j-2) scaling: gradient directly, acceleration times c
+    acc = (0.0 + t1c, 0.0 + t1s, 0.0 + t3c, 0.0 - inv_rho * t4c, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     cjm2, sjm2 = 1.0, 0.0                   # cos/sin((j-2) lambda)
-    seed = SCALE * rho * math.sqrt(3.0)      # sectorial of column 1 (c^0) -> column 2: times sqrt(5/4) rho
-    for j in range(2, M + 3):
-        if j == 2:
-            seed = seed * math.sqrt(5.0 / 4.0) * rho
-        else:
+    seed = SCALE * rho * math.sqrt(3.0) * math.sqrt(5.0 / 4.0) * rho    # column 2's sectorial (c^0)
+    nlast = N + 2
+    J = M + 2
+    j = 2
+    while j <= J:
+        if j > 2:
             seed = seed * math.sqrt((2.0 * j + 1.0) / (2.0 * j)) * c * rho
             if seed == 0.0:
                 break
-        base = off[j] - j
-        t1c = t1s = t3c = t3s = t4c = t4s = 0.0
-        t5c = t5s = t6c = t6s = t7c = t7s = 0.0
-        rm2 = 0.0
-        rm1 = seed
-        for nu in range(j, N + 3):
-            i = base + nu
-            if nu == j:
-                rv = seed
-            else:
-                rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
-                rm2 = rm1
-                rm1 = rv
-            t1c += ca[i, 0] * rv
-            t1s += ca[i, 1] * rv
-            t3c += ca[i, 2] * rv
-            t3s += ca[i, 3] * rv
-            t4c += ca[i, 4] * rv
-            t4s += ca[i, 5] * rv
-            t5c += cg[i, 0] * rv
-            t5s += cg[i, 1] * rv
-            t6c += cg[i, 2] * rv
-            t6s += cg[i, 3] * rv
-            t7c += cg[i, 4] * rv
-            t7s += cg[i, 5] * rv
-        jm1 = j - 1.0
-        # gradient terms, angle (j-2) lambda
-        a11 += jm1 * (cjm2 * t1c + sjm2 * t1s)
-        a12 += jm1 * (cjm2 * t1s - sjm2 * t1c)
-        a13 += jm1 * (cjm2 * t3c + sjm2 * t3s)
-        a23 += jm1 * (cjm2 * t3s - sjm2 * t3c)
-        a14 -= jm1 * inv_rho * (cjm2 * t4c + sjm2 * t4s)
-        a24 -= jm1 * inv_rho * (cjm2 * t4s - sjm2 * t4c)
-        a33 += cjm2 * t5c + sjm2 * t5s
-        a34 -= inv_rho * (cjm2 * t6c + sjm2 * t6s)
-        a44 += inv_rho * inv_rho * (cjm2 * t7c + sjm2 * t7s)
-        # acceleration terms, angle (j-1) lambda, times c
-        cj1 = cjm2 * wc - sjm2 * ws
-        sj1 = sjm2 * wc + cjm2 * ws
-        a1 += c * (cj1 * t1c + sj1 * t1s)
-        a2 += c * (cj1 * t1s - sj1 * t1c)
-        a3 += c * (cj1 * t3c + sj1 * t3s)
-        a4 -= c * inv_rho * (cj1 * t4c + sj1 * t4s)
-        cjm2, sjm2 = cj1, sj1
+        seed1 = seed * math.sqrt((2.0 * j + 3.0) / (2.0 * j + 2.0)) * c * rho
+        if j + 1 <= J and j + 2 <= nlast and seed1 != 0.0:
+            ta, tb = _grad_two_columns(j, nlast, seed, seed1, uq, rho2, off, rec, ca, cg)
+            acc, cjm2, sjm2 = _grad_combine(acc, ta, j, cjm2, sjm2, wc, ws, c, inv_rho)
+            acc, cjm2, sjm2 = _grad_combine(acc, tb, j + 1, cjm2, sjm2, wc, ws, c, inv_rho)
+            seed = seed1
+            j += 2
+        else:
+            ta = _grad_column(j, nlast, seed, uq, rho2, off, rec, ca, cg)
+            acc, cjm2, sjm2 = _grad_combine(acc, ta, j, cjm2, sjm2, wc, ws, c, inv_rho)
+            j += 1
+    a1, a2, a3, a4, a11, a12, a13, a23, a14, a24, a33, a34, a44 = acc
     f = gm / (r2 * SCALE)
     out[0] = f * (a1 + a4 * s)
     out[1] = f * (a2 + a4 * t)
@@ -277,142 +435,3 @@ def accel_many(pos, gm, R, N, M, off, rec, ca, out):
 def accel_grad_many(pos, gm, R, N, M, off, rec, ca, cg, out, hess):
     for k in range(pos.shape[0]):
         field_acceleration_and_gradient(pos[k, 0], pos[k, 1], pos[k, 2], gm, R, N, M, off, rec, ca, cg, out[k], hess[k])
-
-
-# ============================================================================ reference implementation
-
-
-@_jit
-def coefficient_partials_at(x, y, z, gm, R, coef, out):
-    """d acceleration / d coefficient at one ITRF point, into out (3, k).
-
-    ``coef`` (k, 3) int rows (0 for C or 1 for S, n, m).  The acceleration is linear in the
-    coefficients: each column is the module doc's a1..a4 sums with a single unit coefficient,
-    from plain derived Legendre functions of the columns needed (fine to degree ~300).
-    """
-    r2 = x * x + y * y + z * z
-    r = math.sqrt(r2)
-    s, t, u = x / r, y / r, z / r
-    nmax = 0
-    mmax = 0
-    for k in range(coef.shape[0]):
-        nmax = max(nmax, coef[k, 1])
-        mmax = max(mmax, coef[k, 2])
-    need = np.zeros(mmax + 2, np.bool_)
-    for k in range(coef.shape[0]):
-        need[coef[k, 2]] = True
-        need[coef[k, 2] + 1] = True
-    A = np.zeros((nmax + 2, mmax + 2))
-    sect = 1.0
-    for c in range(0, mmax + 2):
-        if c == 1:
-            sect = math.sqrt(3.0)
-        elif c > 1:
-            sect *= math.sqrt((2.0 * c + 1.0) / (2.0 * c))
-        if not need[c] or c > nmax + 1:
-            continue
-        A[c, c] = sect
-        for n in range(c + 1, nmax + 2):
-            a = math.sqrt((2.0 * n + 1) * (2.0 * n - 1) / ((n - c) * (n + c)))
-            v = a * u * A[n - 1, c]
-            if n - c > 1:
-                b = math.sqrt((2.0 * n + 1) * (n + c - 1) * (n - c - 1) / ((n - c) * (n + c) * (2.0 * n - 3)))
-                v -= b * A[n - 2, c]
-            A[n, c] = v
-    rm = np.empty(mmax + 2)
-    im = np.empty(mmax + 2)
-    rm[0], im[0] = 1.0, 0.0
-    for m in range(1, mmax + 2):
-        rm[m] = rm[m - 1] * s - im[m - 1] * t
-        im[m] = rm[m - 1] * t + im[m - 1] * s
-    rr = R / r
-    rho_n = np.empty(nmax + 1)
-    rho_n[0] = gm / r2
-    for n in range(1, nmax + 1):
-        rho_n[n] = rho_n[n - 1] * rr
-    for k in range(coef.shape[0]):
-        isc = coef[k, 0] == 0
-        n = coef[k, 1]
-        m = coef[k, 2]
-        cc = 1.0 if isc else 0.0
-        ss = 1.0 - cc
-        rho = rho_n[n]
-        D = cc * rm[m] + ss * im[m]
-        a1 = 0.0
-        a2 = 0.0
-        if m > 0:
-            a1 = rho * m * A[n, m] * (cc * rm[m - 1] + ss * im[m - 1])
-            a2 = rho * m * A[n, m] * (ss * rm[m - 1] - cc * im[m - 1])
-        kk = 0.5 if m == 0 else 1.0
-        q1 = math.sqrt(kk * (n - m) * (n + m + 1))
-        q2 = math.sqrt(kk * (2.0 * n + 1) / (2.0 * n + 3) * (n + m + 1) * (n + m + 2))
-        a3 = rho * q1 * A[n, m + 1] * D
-        a4 = -rho * q2 * A[n + 1, m + 1] * D
-        out[0, k] = a1 + a4 * s
-        out[1, k] = a2 + a4 * t
-        out[2, k] = a3 + a4 * u
-
-
-def coefficient_codes(coefficients):
-    """[('C'|'S', n, m), ...] as the (k, 3) int array of :func:`coefficient_partials_at`."""
-    return np.array([(0 if k.upper() == "C" else 1, n, m) for k, n, m in coefficients], np.int64).reshape(-1, 3)
-
-
-def derived_legendre(u, nmax):
-    """Fully normalised derived Legendre functions Abar[n, m](u) = Pbar_nm(u) / cos^m(phi), n <= nmax."""
-    A = np.zeros((nmax + 2, nmax + 2))
-    A[0, 0] = 1.0
-    for n in range(1, nmax + 1):
-        A[n, n] = math.sqrt(3.0) if n == 1 else math.sqrt((2 * n + 1) / (2 * n)) * A[n - 1, n - 1]
-        for m in range(0, n):
-            a = math.sqrt((2 * n + 1) * (2 * n - 1) / ((n - m) * (n + m)))
-            b = math.sqrt((2 * n + 1) * (n + m - 1) * (n - m - 1) / ((n - m) * (n + m) * (2 * n - 3))) if n - m > 1 else 0.0
-            A[n, m] = a * u * A[n - 1, m] - (b * A[n - 2, m] if n >= 2 else 0.0)
-    return A
-
-
-def acceleration_reference(r_itrf, gm, radius, C, S, degree, order):
-    """Readable Pines evaluation (module doc equations), numpy, one point.
-
-    Uses plain normalised derived Legendre functions Abar_nm(u) and
-    (s + j t)^m; fine to degree ~300 (overflows near the poles beyond that).
-    """
-    x, y, z = (float(v) for v in r_itrf)
-    r = math.sqrt(x * x + y * y + z * z)
-    s, t, u = x / r, y / r, z / r
-    N, M = degree, order
-    A = derived_legendre(u, N + 1)              # Abar[n, m] for n <= N+1, m <= N+2
-    zc = (s + 1j * t) ** np.arange(N + 2)       # r_m + j i_m
-    rm, im = zc.real, zc.imag
-    a1 = a2 = a3 = a4 = 0.0
-    for n in range(0, N + 1):
-        rho_n = gm / r * (radius / r) ** n
-        for m in range(0, min(n, M) + 1):
-            c, s_ = C[n, m], S[n, m]
-            k = 0.5 if m == 0 else 1.0
-            D = c * rm[m] + s_ * im[m]
-            if m > 0:
-                E = c * rm[m - 1] + s_ * im[m - 1]
-                F = s_ * rm[m - 1] - c * im[m - 1]
-                a1 += rho_n * m * A[n, m] * E
-                a2 += rho_n * m * A[n, m] * F
-            q1 = math.sqrt(k * (n - m) * (n + m + 1))
-            q2 = math.sqrt(k * (2 * n + 1) / (2 * n + 3) * (n + m + 1) * (n + m + 2))
-            a3 += rho_n * q1 * A[n, m + 1] * D
-            a4 -= rho_n * q2 * A[n + 1, m + 1] * D
-    return np.array([a1 + a4 * s, a2 + a4 * t, a3 + a4 * u]) / r
-
-
-def potential_reference(r_itrf, gm, radius, C, S, degree, order):
-    """Gravitational potential U [m^2/s^2] (positive, central term included), Pines form (eq. 2.5)."""
-    x, y, z = (float(v) for v in r_itrf)
-    r = math.sqrt(x * x + y * y + z * z)
-    s, t, u = x / r, y / r, z / r
-    N = degree
-    A = derived_legendre(u, N)
-    zc = (s + 1j * t) ** np.arange(N + 1)
-    U = 0.0
-    for n in range(N + 1):
-        for m in range(min(n, order) + 1):
-            U += (radius / r) ** n * A[n, m] * (C[n, m] * zc[m].real + S[n, m] * zc[m].imag)
-    return gm / r * U

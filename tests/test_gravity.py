@@ -97,6 +97,21 @@ def test_kernel_matches_reference(ggm180):
     assert np.linalg.norm(f.acceleration(r) - ref) < 1e-13 * np.linalg.norm(ref)
 
 
+@pytest.mark.parametrize("degree, order", [(2, 0), (2, 1), (2, 2), (3, 3), (7, 4), (12, 11), (25, 25), (40, 39)])
+def test_kernels_match_the_reference_at_every_parity_of_order(degree, order):
+    """The kernels run the columns two at a time, and a last one alone when their number is odd:
+    the acceleration of both kernels against the readable reference at even and odd orders, the
+    gradient's acceleration the same, the gradient against central differences."""
+    f = GravityField.from_icgem(GGM, degree, order)
+    for r in POINTS:
+        ref = acceleration_reference(r, f.gm, f.radius, f.C, f.S, degree, order)
+        a, H = f.acceleration_and_gradient(r)
+        assert np.linalg.norm(f.acceleration(r) - ref) < 1e-13 * np.linalg.norm(ref)
+        assert np.linalg.norm(a - ref) < 1e-13 * np.linalg.norm(ref)
+        Hn = np.column_stack([(f.acceleration(r + d) - f.acceleration(r - d)) / 2.0 for d in np.eye(3)])
+        assert np.abs(H - Hn).max() < 1e-6 * np.abs(H).max()
+
+
 def test_vectorised_matches_pointwise(ggm180):
     a = ggm180.acceleration(POINTS)
     a2, h2 = ggm180.acceleration_and_gradient(POINTS)
