@@ -167,3 +167,14 @@ def test_the_once_per_revolution_empirical_accelerations_per_interval(tmp_path, 
     assert all(p.sigma == job.forces["empirical_sigma"] and p.estimated for p in emp)
     refused_by_fit(tmp_path, capsys, _calibration_text(**{"empirical_harmonic = true": 'empirical_harmonic = "yes"'}),
                    r"empirical_harmonic")
+
+
+def test_the_verdict_is_the_calibrated_arcs_and_a_baseline_that_did_not_settle_is_named():
+    from od.apps.fit.calibration_stage import verdict
+    ok = {"converged": True, "message": ""}
+    out = {"converged": False, "message": "not converged after 20 iterations"}
+    assert verdict({"burn3": {"across": ok, "baseline": ok, "pre": ok, "post": ok}}) == (True, "", [])
+    assert verdict({"burn1+burn2": {"across": ok, "baseline": out, "pre": ok, "post": ok},
+                    "burn3": {"across": ok, "baseline": ok, "pre": ok, "post": ok}}) == (True, "", ["burn1+burn2"])
+    converged, message, _ = verdict({"burn3": {"across": ok, "baseline": out, "pre": out, "post": ok}})
+    assert not converged and message == "burn3 pre: not converged after 20 iterations"

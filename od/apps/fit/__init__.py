@@ -78,7 +78,9 @@ def _calibration_summary(job, folder) -> int:
     det = out.get("detection")
     found = (f"; detection: {len(det['events'])} events, {det['false_alarms']} false alarms, missed "
              f"{', '.join(det['missed']) or 'none'}") if det else ""
-    print(f"od fit {job.name}: {'; '.join(parts)}; across-arc RMS {rms}{found} -> {folder.path}")
+    unsettled = out.get("baselines_unsettled") or []
+    note = f" (the no-burn baseline of {', '.join(unsettled)} did not settle)" if unsettled else ""
+    print(f"od fit {job.name}: {'; '.join(parts)}; across-arc RMS {rms}{note}{found} -> {folder.path}")
     if not out["converged"]:
         print(f"od fit: a calibration arc did not converge: {out['message']}", file=sys.stderr)
         return 1

@@ -200,6 +200,16 @@ def _warm_shared_inputs(job, tracking):
                   version=version)
 
 
+def verdict(arcs: dict) -> tuple[bool, str, list]:
+    """(converged, message, the burn groups whose baseline did not settle) of the calibration's arcs
+    ({burns: {role: arc}}).  The verdict is the calibrated arcs' (across, pre, post): a no-burn
+    baseline cannot fit -- that is its figure -- and may iterate out without settling; its row in the
+    report says so, the verdict does not."""
+    unsettled = [(names, role, a) for names, group in arcs.items() for role, a in group.items() if not a["converged"]]
+    message = "; ".join(f"{names} {role}: {a['message']}" for names, role, a in unsettled if role != "baseline")
+    return (not message, message, [names for names, role, _ in unsettled if role == "baseline"])
+
+
 def calibration_stage(job, ctx) -> dict:
     folder = ctx.path
     ctx.progress.say(f"od fit {job.name}: calibrating {len(job.burns)} burns")
@@ -217,10 +227,7 @@ def calibration_stage(job, ctx) -> dict:
     out["seconds"] = time.perf_counter() - t0
     out["job"] = str(job.path)
     out["calibration"] = dict(job.calibration)
-    out["converged"] = all(a["converged"] for arcs in out["arcs"].values() for a in arcs.values())
-    out["message"] = "" if out["converged"] else "; ".join(
-        f"{names} {role}: {a['message']}" for names, arcs in out["arcs"].items() for role, a in arcs.items()
-        if not a["converged"])
+    out["converged"], out["message"], out["baselines_unsettled"] = verdict(out["arcs"])
     calibration_figures(folder, out)
     slim = {**out, "arcs": {n: {r: {k: v for k, v in a.items() if k not in ("residuals", "along_track_change",
                                                                                "state_at_t_star", "net_dv_cov")}
