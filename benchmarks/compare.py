@@ -6,13 +6,17 @@ benchmark by benchmark, so both see the same machine at the same time.  Each run
 (``benchmarks/results.py``) into a folder of its own; where both trees recorded a benchmark, a table
 of its figures before and after, with their ratio, follows the two outputs.
 
-Run: python benchmarks/compare.py --base REV [bench_propagation bench_gravity ...]
+``--record``: the working tree's runs also record into ``benchmarks/results/`` (as a benchmark run
+alone does), so one invocation gives both the comparison and the figures the docs render.
+
+Run: python benchmarks/compare.py --base REV [--record] [bench_propagation bench_gravity ...]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,6 +54,7 @@ def table(name: str, before: Path, after: Path) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", required=True, help="the earlier revision (commit, tag or branch)")
+    ap.add_argument("--record", action="store_true", help="record the working tree's figures in benchmarks/results/")
     ap.add_argument("benchmarks", nargs="*", default=ALL)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="odkit-base-") as tmp:
@@ -65,6 +70,9 @@ def main(argv=None) -> int:
                     print(text.rstrip())
                     sys.stdout.flush()
                 print(table(name, Path(tmp) / "before" / f"{name}.json", Path(tmp) / "after" / f"{name}.json"))
+                if args.record and (Path(tmp) / "after" / f"{name}.json").exists():
+                    (ROOT / "benchmarks" / "results").mkdir(exist_ok=True)
+                    shutil.copyfile(Path(tmp) / "after" / f"{name}.json", ROOT / "benchmarks" / "results" / f"{name}.json")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
     return 0

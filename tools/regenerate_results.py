@@ -8,7 +8,7 @@ it copies into ``data/results/NAME/`` the files already shipped there: the same 
 large outputs a run also writes (``orbit.oem``, ``residuals.csv``, per-task JSON) stay out; a
 shipped file a run no longer writes is named, and left as it was.
 
-Run: python tools/regenerate_results.py [--rev REV] [--list] [NAME ...]
+Run: python tools/regenerate_results.py [--rev REV] [--list] [NAME[:K] ...]   (K: that result's K-th run alone)
 """
 from __future__ import annotations
 
@@ -31,15 +31,22 @@ RESULTS = ROOT / "data" / "results"
 class Run:
     """One command of a shipped result: ``od ARGS -o BASE`` writes one study folder in BASE.
     ``rename``: {output file: shipped file} for a run whose outputs share names with another run's
-    (only those are copied); None: every shipped file the run wrote, under its own name."""
+    (only those are copied); None: every shipped file the run wrote, under its own name.
+    ``overrides``: job keys laid over the job's ({"table.key": value}) for a variant no option of the
+    command sets; ARGS are then (command, job) and ``stage`` the one stage to run (None: all)."""
     args: tuple
     rename: dict | None = None
+    overrides: dict | None = None
+    stage: str | None = None
 
 
 @dataclass(frozen=True)
 class Shipped:
+    """A shipped result: its runs, and ``warm``: commands run first, untimed and not copied, that
+    compile the kernels only this result uses (so that its report's times hold no compilation)."""
     name: str
     runs: tuple = field(default_factory=tuple)
+    warm: tuple = ()
 
 
 SHIPPED = (
@@ -57,11 +64,18 @@ SHIPPED = (
     Shipped("grace-table1", (Run(("campaign", "data/jobs/campaign_table1.toml")),)),
     Shipped("grace-detection", (Run(("campaign", "data/jobs/campaign_detection.toml")),)),
     Shipped("calibration-budget", (Run(("campaign", "data/jobs/campaign_budget.toml")),)),
-    Shipped("dragfree", (Run(("dragfree", "data/jobs/dragfree.toml", "--mission")),)),
-    Shipped("grm-study", (Run(("grm", "data/jobs/grm_study.toml")),)),
+    Shipped("dragfree", (Run(("dragfree", "data/jobs/dragfree.toml", "--mission")),),
+            warm=(("dragfree", "data/jobs/dragfree.toml"),)),
+    Shipped("grm-study", (
+        Run(("grm", "data/jobs/grm_study.toml")),
+        Run(("grm", "data/jobs/grm_study.toml"), {"report.md": "truth/report_pec.md",
+                                                 "truth/stage.json": "truth/stage_pec.json"},
+            overrides={"study.order": 8, "study.corrector": "pec"}, stage="truth")),
+        warm=(("grm", "--quick"),)),
 )
 
 #: commands run once in the fresh tree before the others, so that no report's time holds the compilation
+#: of the kernels every result shares (each result's own are in its ``warm``)
 WARM_UP = (("fit", "-q"), ("simulate", "-q"))
 
 
@@ -72,13 +86,30 @@ def shipped_files(name: str) -> list[str]:
     return [str(Path(p).relative_to(f"data/results/{name}")) for p in out]
 
 
-def run_od(tree: Path, args: tuple, base: Path, log) -> tuple[Path | None, float]:
-    """``od ARGS -o BASE`` in ``tree``: (the study folder it wrote, wall seconds); None on failure."""
+#: a variant with job overrides, run through the study's API in the tree (the CLI's workers, one per core)
+_WITH_OVERRIDES = """import json, sys
+from pathlib import Path
+from od.apps.study import Runner, run_study
+from od.cli import studies
+command, job, overrides, stage, base = sys.argv[1:6]
+study = studies()[command]
+loaded = study.load(Path(job), json.loads(overrides))
+loaded.overrides = json.loads(overrides)            # named in the report's provenance line, as the CLI's are
+run_study(study, loaded, Path(base), stage=stage or None, runner=Runner(), log=lambda *a: None)
+"""
+
+
+def run_od(tree: Path, args: tuple, base: Path, log, overrides=None, stage=None) -> tuple[Path | None, float]:
+    """``od ARGS -o BASE`` in ``tree`` (with ``overrides``: the study's API on ARGS = (command, job)):
+    (the study folder it wrote, wall seconds); None on failure."""
     env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
     base.mkdir(parents=True, exist_ok=True)
+    if overrides is None:
+        cmd = [sys.executable, "-m", "od", *args, "-q", "-o", str(base)]
+    else:
+        cmd = [sys.executable, "-c", _WITH_OVERRIDES, *args, json.dumps(overrides), stage or "", str(base)]
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "od", *args, "-q", "-o", str(base)], cwd=tree, env=env,
-                         capture_output=True, text=True)
+    out = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     folders = [p for p in base.iterdir() if p.is_dir()]
     if out.returncode != 0 or len(folders) != 1:
@@ -87,12 +118,17 @@ def run_od(tree: Path, args: tuple, base: Path, log) -> tuple[Path | None, float
     return folders[0], wall
 
 
-def regenerate(item: Shipped, tree: Path, scratch: Path, log) -> dict:
-    """Run ``item``'s commands in ``tree`` and copy the shipped file set into data/results."""
+def regenerate(item: Shipped, tree: Path, scratch: Path, log, only: int | None = None) -> dict:
+    """Run ``item``'s commands (or its run ``only``) in ``tree`` and copy the shipped file set into
+    data/results."""
     wanted = set(shipped_files(item.name))
     copied, walls = set(), []
+    for k, w in enumerate(item.warm):
+        run_od(tree, w, scratch / item.name / f"warm{k}", log)
     for i, r in enumerate(item.runs):
-        folder, wall = run_od(tree, r.args, scratch / item.name / str(i), log)
+        if only is not None and i != only:
+            continue
+        folder, wall = run_od(tree, r.args, scratch / item.name / str(i), log, r.overrides, r.stage)
         walls.append(round(wall, 1))
         log(f"  od {' '.join(r.args)}: {wall:.0f} s")
         if folder is None:
@@ -104,7 +140,7 @@ def regenerate(item: Shipped, tree: Path, scratch: Path, log) -> dict:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(folder / src, target)
                 copied.add(dst)
-    missing = sorted(wanted - copied)
+    missing = sorted(wanted - copied) if only is None else []
     if missing:
         log(f"  {item.name}: not written by the runs, left as shipped: {', '.join(missing)}")
     return {"name": item.name, "ok": True, "wall_s": walls, "copied": len(copied), "missing": missing}
@@ -119,13 +155,16 @@ def main(argv=None) -> int:
     known = {s.name: s for s in SHIPPED}
     if args.list:
         for s in SHIPPED:
-            print(f"{s.name}: " + "; ".join("od " + " ".join(r.args) for r in s.runs))
+            print(f"{s.name}: " + "; ".join("od " + " ".join(r.args) + (f" with {json.dumps(r.overrides)}, stage "
+                                                                         f"{r.stage or 'all'}" if r.overrides else "")
+                                            for r in s.runs))
         return 0
-    unknown = [n for n in args.names if n not in known]
+    picks = [(n.split(":")[0], n.split(":")[1] if ":" in n else None) for n in args.names]
+    unknown = [n for n, k in picks if n not in known or (k is not None and not (k.isdigit() and int(k) < len(known[n].runs)))]
     if unknown:
-        print(f"regenerate_results: unknown result(s) {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
+        print(f"regenerate_results: unknown result or run {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
         return 2
-    chosen = [known[n] for n in args.names] or list(SHIPPED)
+    chosen = [(known[n], None if k is None else int(k)) for n, k in picks] or [(s, None) for s in SHIPPED]
 
     def log(msg):
         print(msg, flush=True)
@@ -141,9 +180,9 @@ def main(argv=None) -> int:
             log(f"regenerating {len(chosen)} shipped result(s) at {rev}")
             for w in WARM_UP:
                 run_od(tree, w, Path(tmp) / "warm" / w[0], log)
-            for item in chosen:
+            for item, only in chosen:
                 log(f"{item.name}:")
-                summary.append(regenerate(item, tree, Path(tmp) / "runs", log))
+                summary.append(regenerate(item, tree, Path(tmp) / "runs", log, only))
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
             subprocess.run(["git", "-C", str(ROOT), "worktree", "prune"], capture_output=True)
