@@ -280,8 +280,10 @@ def _dragfree(folder) -> dict:
 
 
 # ----------------------------------------------------------------------------- od grm
-def _grm_design(folder, study_track) -> dict:
-    """The repeat of the reference orbits designed for the substitute field (the design stage), if run."""
+def _grm_design(folder, study_track, truth) -> dict:
+    """The repeat of the reference orbits designed for the substitute field (the design stage), if run:
+    Table 3.3, and Table 3.2 (the state at T against the study's, which the truth record carries as its
+    own final state minus the study's)."""
     if not (folder / "design" / "stage.json").exists():
         return {}
     design = _stage_results(_json(folder / "design", "stage.json"))
@@ -292,6 +294,17 @@ def _grm_design(folder, study_track) -> dict:
             d["groundtrack_error_km"], "km", f"{sat}: the same, with reference orbits designed for the substitute "
             f"field (initial velocity {d['velocity_change_mm_s']:+.2f} mm/s along itself)",
             f"study {km} km / {s} s (OSU86F)", f"{d['groundtrack_error_km']:.2f} km / {d['time_error_s']:.2f} s")
+    for sat in study_track:
+        t = truth[sat]
+        if "final_minus_study_m" not in t:
+            continue
+        study = [a - b for a, b in zip(t["final_state"][:3], t["final_minus_study_m"])]
+        diff = [a - b for a, b in zip(design[sat]["final_state"][:3], study)]
+        dist = sum(v * v for v in diff) ** 0.5
+        figs[f"table_3_2_{sat}"] = _fig(
+            dist, "m", f"{sat}: position at T against the study's Table 3.2, the study's references / the designed ones",
+            "the study's own run: 0", f"{t['final_position_difference_m'] / 1e3:.1f} km / {dist / 1e3:.2f} km "
+            f"(designed: {', '.join(f'{v:+.0f}' for v in diff)} m)")
     return figs
 
 
@@ -305,7 +318,7 @@ def _grm(folder) -> dict:
                                      "repeat (the study's Table 2.3 references, substitute field)",
                                      f"study {km} km / {s} s (OSU86F)",
                                      f"{t['groundtrack_error_km']:.1f} km / {t['time_error_s']:.2f} s")
-    figs.update(_grm_design(folder, study_track))
+    figs.update(_grm_design(folder, study_track, truth))
     cray_s = 19.2 * 3600.0
     for stage, label in (("stage.json", "the study's order-10 PECE at 4 s, Encke"), ("stage_pec.json", "order-8 PEC")):
         if not (folder / "truth" / stage).exists():
