@@ -46,12 +46,6 @@ def _json(folder, name):
     return json.loads((folder / name).read_text())
 
 
-def _stage_results(stage: dict) -> dict:
-    """A stage record's results: ``results`` (the runner's record), or ``figures`` in the records of
-    runs older than it (the truth stage's order-8 PEC run)."""
-    return stage["results"] if "results" in stage else stage["figures"]
-
-
 def _rows(folder, name):
     with open(folder / name, newline="") as f:
         return list(csv.DictReader(f))
@@ -286,7 +280,7 @@ def _grm_design(folder, study_track, truth) -> dict:
     own final state minus the study's)."""
     if not (folder / "design" / "stage.json").exists():
         return {}
-    design = _stage_results(_json(folder / "design", "stage.json"))
+    design = _json(folder / "design", "stage.json")["results"]
     figs = {}
     for sat, (km, s) in study_track.items():
         d = design[sat]
@@ -310,7 +304,7 @@ def _grm_design(folder, study_track, truth) -> dict:
 
 def _grm(folder) -> dict:
     figs = {}
-    truth = _stage_results(_json(folder / "truth", "stage.json"))
+    truth = _json(folder / "truth", "stage.json")["results"]
     study_track = {"GRM-1": (1.78, 0.233), "GRM-2": (2.52, 0.331)}
     for sat, (km, s) in study_track.items():
         t = truth[sat]
@@ -324,7 +318,7 @@ def _grm(folder) -> dict:
         if not (folder / "truth" / stage).exists():
             continue
         st = _json(folder / "truth", stage)
-        g = _stage_results(st)["GRM-1"]
+        g = st["results"]["GRM-1"]
         figs[f"truth_{stage.split('.')[0]}"] = _fig(st["seconds"], "s", f"the 32-day truth, both satellites, "
                                                     f"{g['degree']}x{g['degree']}, {label} (2 processes)",
                                                     "<= 10 min, >= 115x the Cray X-MP/24's 19.2 h",
@@ -333,19 +327,19 @@ def _grm(folder) -> dict:
                                                     f"{g['us_per_evaluation']:.0f} us each; {g['rectifications']} "
                                                     f"rectifications, largest Encke deviation {g['max_encke_deviation_km']:.0f} km")
     nom_all = _json(folder / "nominal", "stage.json")
-    nominal = {k: v for k, v in _stage_results(nom_all)["rtn"].items() if k.startswith("GRM")}
+    nominal = {k: v for k, v in nom_all["results"]["rtn"].items() if k.startswith("GRM")}
     study_rtn = {"radial": "+-55 m", "along": "+-200-250 m", "cross": "+-55 m"}
     for comp, want in study_rtn.items():
         text = "; ".join(f"{sat} {v[comp]['min_m']:+.0f} / {v[comp]['max_m']:+.0f} m" for sat, v in nominal.items())
         figs[f"nominal_{comp}"] = _fig(max(abs(v[comp]["min_m"]) for v in nominal.values()), "m",
                                        f"true minus nominal orbit, {comp} (32 days)", f"study {want}", text)
-    wr = _stage_results(nom_all)["rtn"].get("without_resonant")
+    wr = nom_all["results"]["rtn"].get("without_resonant")
     if wr:
         figs["nominal_without_resonant"] = _fig(wr["along"]["max_m"], "m", "... the nominal without the resonant terms, "
                                                 "along-track", "", f"{wr['along']['min_m'] / 1e3:+.1f} / "
                                                 f"{wr['along']['max_m'] / 1e3:+.1f} km")
     figs["nominal_s"] = _fig(nom_all["seconds"], "s", "the nominal fit (JGM3 36x36 + resonant terms, 32 days)", "<= 10 min")
-    sst = _stage_results(_json(folder / "sst", "stage.json"))
+    sst = _json(folder / "sst", "stage.json")["results"]
     a = sst["one_way_minus_instantaneous_mm_s"]["average"]
     figs["one_way_minus_instantaneous"] = _fig(a[1], "mm/s", "integrated one-way Doppler minus instantaneous "
                                                "range-rate (32 days)", "study +2.5 / -3.5 mm/s",
@@ -363,7 +357,7 @@ def _grm(folder) -> dict:
     figs["one_way_difference"] = _fig(max(abs(x) for x in d), "um/s", "the two one-way rates' difference",
                                       "study +-100 um/s", f"{d[0]:+.0f} / {d[1]:+.0f} um/s")
     rec_all = _json(folder / "recovery", "stage.json")
-    rec = _stage_results(rec_all)
+    rec = rec_all["results"]
     for case in ("control", "full"):
         c = rec[case]
         figs[f"recovery_{case}"] = _fig(c["achieved_rms_um_s"], "um/s", f"gravity recovery ({rec['coefficients']} "
