@@ -206,8 +206,9 @@ def verdict(arcs: dict) -> tuple[bool, str, list]:
     baseline cannot fit -- that is its figure -- and may iterate out without settling; its row in the
     report says so, the verdict does not."""
     unsettled = [(names, role, a) for names, group in arcs.items() for role, a in group.items() if not a["converged"]]
-    message = "; ".join(f"{names} {role}: {a['message']}" for names, role, a in unsettled if role != "baseline")
-    return (not message, message, [names for names, role, _ in unsettled if role == "baseline"])
+    failed = [(names, role, a) for names, role, a in unsettled if role != "baseline"]
+    message = "; ".join(f"{names} {role}: {a['message']}" for names, role, a in failed)
+    return (not failed, message, [names for names, role, _ in unsettled if role == "baseline"])
 
 
 def calibration_stage(job, ctx) -> dict:
