@@ -226,3 +226,33 @@ def test_sequential_least_squares_reaches_the_batch_solution(case):
     full = BatchLeastSquares(Problem(est, X0 + ERR, meas, gps=gps)).solve()
     assert np.linalg.norm(final[:3] - full.values[:3]) < 1e-3
     assert sol.history[-1]["iterations"] <= sol.history[0]["iterations"]      # warm starts
+
+
+def test_blocked_normal_equations_are_the_dense_projection(case):
+    """The normal equations with the orbit's columns dense and the ambiguities sparse
+    (``normal_blocks.add_block``) against the dense projection of the whole design matrix
+    (``add_block_reference``), in every block of rows, with some rows edited (weight 0): N, b and the
+    reduced residuals equal to rounding (N compared equilibrated)."""
+    from od.estimation.normal_blocks import add_block, add_block_reference
+    truth, est, meas = case
+    pb = Problem(est, X0 + ERR, meas, gps=almanac_constellation(est.rotation))
+    pb.initialise_ambiguities()
+    traj = pb.propagate(variational=True)
+    batch = BatchLeastSquares(pb, chunk=700)
+    n = len(pb.names)
+    w = 1.0 / pb.measurements.sigma ** 2
+    w[::37] = 0.0
+    N1, N2, b1, b2 = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    for a, e in batch._chunks():
+        sel = np.arange(a, e)
+        groups = batch._local_groups(a, e)
+        value, A, cols = pb.predict(traj, sel, compact=True)
+        r = pb.measurements.value[sel] - value
+        value2, A_orbit, triplets = pb.predict_blocks(traj, sel)
+        assert np.array_equal(value, value2) and triplets[0].size > 0
+        r1 = add_block_reference(N1, b1, r, A, cols, w[sel], groups)
+        r2 = add_block(N2, b2, r, A_orbit, np.arange(A_orbit.shape[1]), triplets, w[sel], groups)
+        assert np.allclose(r1, r2, rtol=0, atol=1e-9 * np.abs(r1).max())
+    d = np.sqrt(np.diag(N1))
+    assert np.abs((N1 - N2) / np.outer(d, d)).max() < 1e-10
+    assert np.abs((b1 - b2) / d).max() < 1e-9 * np.abs(b1 / d).max()

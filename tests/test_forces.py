@@ -212,3 +212,29 @@ def test_solid_tides_remove_the_permanent_tide_of_a_zero_tide_field():
     ri = rot.matrix(100.0) @ r
     ref = rot.matrix(100.0).T @ f.acceleration(ri)
     assert np.allclose(a[True] - a[False], ref, rtol=1e-9, atol=1e-22)
+
+
+def test_harris_priester_gradient_is_its_density_differentiated():
+    """The analytic GCRF density gradient (height along the ellipsoid normal, the bulge angle)
+    against central differences of 5 m of the density, day and night side, 250-950 km, in a
+    rotated Earth frame; the density beside it is the plain call's."""
+    from models.atmosphere.harris_priester import harris_priester_density, harris_priester_density_and_gradient
+    hp = HarrisPriester()
+    par, tab = hp.kernel_form()[1:]
+    rng = np.random.default_rng(3)
+    sun = DE421Ephemeris(EPOCH).sun(0.0)
+    c, s = np.cos(0.7), np.sin(0.7)
+    M = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])           # GCRF -> ITRF
+    for _ in range(40):
+        u = rng.normal(size=3)
+        r = (6378137.0 + rng.uniform(250e3, 950e3)) * u / np.linalg.norm(u)
+        grad = np.empty(3)
+        rho = harris_priester_density_and_gradient(par, tab, 0.0, M, M @ r, r, sun, grad)
+        assert rho == harris_priester_density(par, tab, 0.0, M @ r, r, sun)
+        fd = np.empty(3)
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = 5.0
+            fd[j] = (harris_priester_density(par, tab, 0.0, M @ (r + e), r + e, sun)
+                     - harris_priester_density(par, tab, 0.0, M @ (r - e), r - e, sun)) / 10.0
+        assert np.abs(grad - fd).max() <= 1e-6 * np.linalg.norm(fd), (r, grad, fd)

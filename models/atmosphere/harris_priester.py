@@ -19,7 +19,7 @@ from models.frames import geodetic_point
 
 from .base import Atmosphere
 
-__all__ = ["HarrisPriester", "harris_priester_density", "KIND"]
+__all__ = ["HarrisPriester", "harris_priester_density", "harris_priester_density_and_gradient", "KIND"]
 
 KIND = 2          #: kind code of the compiled density
 
@@ -28,10 +28,42 @@ KIND = 2          #: kind code of the compiled density
 def harris_priester_density(par, tab, t, r_itrf, r_gcrf, sun):
     """``par = (n, lag)``; ``tab`` rows: height, minimum and maximum density, and the scale
     heights of both to the next row.  Zero outside the table's heights."""
-    h = geodetic_point(r_itrf[0], r_itrf[1], r_itrf[2])[2]
+    return _harris_priester(par, tab, r_itrf, r_gcrf, sun)[0]
+
+
+@kernel_jit
+def harris_priester_density_and_gradient(par, tab, t, M, r_itrf, r_gcrf, sun, grad):
+    """The density, and its GCRF gradient into ``grad`` (``M``: GCRF -> ITRF): d rho/dh grad h +
+    d rho/dc grad c, c = cos^2(psi/2), where grad h is the unit normal of the ellipsoid at the point's
+    geodetic latitude and longitude (exact: h is the distance along that normal)."""
+    rho, drho_dh, drho_dc, lat, lon, ux, uy, uz, ru, rn = _harris_priester(par, tab, r_itrf, r_gcrf, sun)
+    cl = math.cos(lat)
+    nx, ny, nz = cl * math.cos(lon), cl * math.sin(lon), math.sin(lat)        # ITRF normal = grad h
+    u = (ux, uy, uz)
+    for j in range(3):
+        gh = M[0, j] * nx + M[1, j] * ny + M[2, j] * nz                        # its GCRF components
+        gc = 0.5 * (u[j] - ru * r_gcrf[j] / rn) / rn
+        grad[j] = drho_dh * gh + drho_dc * gc
+    return rho
+
+
+@kernel_jit
+def _harris_priester(par, tab, r_itrf, r_gcrf, sun):
+    """rho = d_min(h) + (d_max(h) - d_min(h)) c^(n/2), c = cos^2(psi/2), each d an exponential in the
+    geodetic height h within a table row.  Returns rho, d rho/dh, d rho/dc, and the geometry the
+    gradient needs (latitude, longitude, the bulge apex u, r.u/|r|, |r|)."""
+    lat, lon, h = geodetic_point(r_itrf[0], r_itrf[1], r_itrf[2])
+    # apex of the diurnal bulge: the Sun's direction turned by the lag in right ascension
+    ra = math.atan2(sun[1], sun[0])
+    dec = math.atan2(sun[2], math.sqrt(sun[0] ** 2 + sun[1] ** 2))
+    ux = math.cos(dec) * math.cos(ra + par[1])
+    uy = math.cos(dec) * math.sin(ra + par[1])
+    uz = math.sin(dec)
+    rn = math.sqrt(r_gcrf[0] ** 2 + r_gcrf[1] ** 2 + r_gcrf[2] ** 2)
+    ru = (r_gcrf[0] * ux + r_gcrf[1] * uy + r_gcrf[2] * uz) / rn
     n = tab.shape[0]
     if h <= tab[0, 0] or h >= tab[n - 1, 0]:
-        return 0.0
+        return 0.0, 0.0, 0.0, lat, lon, ux, uy, uz, ru, rn
     lo, hi = 0, n - 1
     while hi - lo > 1:
         mid = (lo + hi) // 2
@@ -42,17 +74,13 @@ def harris_priester_density(par, tab, t, r_itrf, r_gcrf, sun):
     i = lo
     dmin = tab[i, 1] * math.exp((tab[i, 0] - h) / tab[i, 3])
     dmax = tab[i, 2] * math.exp((tab[i, 0] - h) / tab[i, 4])
-    # apex of the diurnal bulge: the Sun's direction turned by the lag in right ascension
-    ra = math.atan2(sun[1], sun[0])
-    dec = math.atan2(sun[2], math.sqrt(sun[0] ** 2 + sun[1] ** 2))
-    ux = math.cos(dec) * math.cos(ra + par[1])
-    uy = math.cos(dec) * math.sin(ra + par[1])
-    uz = math.sin(dec)
-    rn = math.sqrt(r_gcrf[0] ** 2 + r_gcrf[1] ** 2 + r_gcrf[2] ** 2)
-    cpsi2 = 0.5 + 0.5 * (r_gcrf[0] * ux + r_gcrf[1] * uy + r_gcrf[2] * uz) / rn
+    cpsi2 = 0.5 + 0.5 * ru
     if cpsi2 < 0.0:
         cpsi2 = 0.0
-    return dmin + (dmax - dmin) * cpsi2 ** (par[0] / 2.0)
+    bulge = cpsi2 ** (par[0] / 2.0)
+    drho_dh = -dmin / tab[i, 3] * (1.0 - bulge) - dmax / tab[i, 4] * bulge
+    drho_dc = (dmax - dmin) * (par[0] / 2.0) * cpsi2 ** (par[0] / 2.0 - 1.0) if cpsi2 > 0.0 else 0.0
+    return dmin + (dmax - dmin) * bulge, drho_dh, drho_dc, lat, lon, ux, uy, uz, ru, rn
 
 
 class HarrisPriester(Atmosphere):

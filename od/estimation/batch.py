@@ -19,41 +19,16 @@ import dataclasses
 import time
 
 import numpy as np
-from scipy import sparse
 
 from measurements.gps import LightTimeError
 from models.propagation import PropagationError
 
 from .normal import Unobservable, solve_normal
+from .normal_blocks import add_block, eliminate_clocks
 from .problem import Problem
 from .solution import MAX_WEIGHTED_RMS, Solution, residual_verdict
 
 __all__ = ["BatchLeastSquares", "SequentialLeastSquares", "Unobservable"]
-
-
-def eliminate_clocks(r, A, w, groups):
-    """Project each clock group's rows off their common clock column (weighted): returns (r', A').
-
-    With c the group's clock, r = A dx + c + e: subtracting the weighted group means
-    r' = r - sum(w r) / sum(w) and A' = A - sum(w A) / sum(w) solves for dx exactly as if c
-    were estimated with no a-priori."""
-    ok = groups >= 0
-    if not ok.any():
-        return r, A
-    gi = groups[ok]
-    ng = int(gi.max()) + 1
-    sw = np.bincount(gi, weights=w[ok], minlength=ng)
-    mr = np.bincount(gi, weights=(w * r)[ok], minlength=ng) / np.where(sw > 0, sw, 1)
-    r = r.copy()
-    r[ok] -= mr[gi]
-    if A.shape[1] == 0:
-        return r, A
-    rows = np.flatnonzero(ok)
-    inv = 1.0 / np.where(sw > 0, sw, 1)
-    # the weighted group means of A's columns: one sparse product (groups x rows) @ A
-    S = sparse.csr_matrix((w[ok] * inv[gi], (gi, rows)), shape=(ng, A.shape[0]))
-    G = sparse.csr_matrix((np.ones(rows.size), (rows, gi)), shape=(A.shape[0], ng))
-    return r, A - G @ (S @ A)
 
 
 #: the edited set has settled when fewer than this fraction of the rows changes between iterations
@@ -112,18 +87,13 @@ class BatchLeastSquares:
         r = np.empty(m.value.size) if residuals is None else residuals
         for a, e in self._chunks():
             sel = np.arange(a, e)
-            # only the columns this block touches: the empirical intervals after it, the phase arcs and
-            # clock knots outside it are zero here, and most of the matrix is such columns (eliminating
-            # the epochs' clocks mixes rows of an epoch, so it keeps a zero column zero)
-            computed, A, cols = self.problem.predict(traj, sel, compact=True)
+            # the orbit's columns dense (the empirical intervals after the block are zero there and left
+            # out), the modifiers' (phase arcs, clock knots) sparse: see normal_blocks
+            computed, A_orbit, triplets = self.problem.predict_blocks(traj, sel)
             if residuals is None:
                 r[sel] = m.value[sel] - computed
-            live = np.any(A != 0.0, axis=0)
-            cols, A = cols[live], A[:, live]
-            rr, As = eliminate_clocks(r[sel], A, weights[sel], self._local_groups(a, e))
-            reduced[sel] = rr
-            N[np.ix_(cols, cols)] += As.T @ (As * weights[sel, None])
-            b[cols] += As.T @ (weights[sel] * rr)
+            reduced[sel] = add_block(N, b, r[sel], A_orbit, np.arange(A_orbit.shape[1]), triplets, weights[sel],
+                                     self._local_groups(a, e))
         return N, b, reduced, r
 
     def _residuals(self, traj):

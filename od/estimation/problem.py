@@ -242,7 +242,7 @@ class Problem:
         value, H, columns = self._predict_rows(traj, rows, with_parameters)
         if not partials:
             return (value, None, None) if compact else (value, None)
-        A_orbit = traj.measurement_partials(self.measurements.t[rows], H)      # (n, 6 + n_force)
+        A_orbit = self._orbit_partials(traj, rows, H)
         n_orbit = A_orbit.shape[1]
         if compact:
             extra = sorted({self._column[p] for _, p, _ in columns} - set(range(n_orbit)))
@@ -253,12 +253,37 @@ class Problem:
             where = None
         A = np.zeros((rows.size, len(self.names) if cols is None else cols.size))
         A[:, :n_orbit] = A_orbit
-        if self.state != "cartesian":
-            A[:, :6] = A_orbit[:, :6] @ self.cartesian()[1]
         for j, p, d in columns:
             c = self._column[p]
             A[j, c if where is None else where[c]] += d
         return (value, A, cols) if compact else (value, A)
+
+    def predict_blocks(self, traj, rows):
+        """(computed (n,), A_orbit (n, 6 + force parameters), (row, column, partial)): the design
+        matrix of ``rows`` as its dense orbit block and the modifiers' columns (ambiguities, clock
+        knots, biases: a few entries per row) as coordinate triplets, column indices in ``names``
+        order.  Summed, the two are :meth:`predict`'s matrix."""
+        rows = np.asarray(rows)
+        value, H, columns = self._predict_rows(traj, rows, True)
+        A_orbit = self._orbit_partials(traj, rows, H)
+        if not columns:
+            return value, A_orbit, (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+        ri = [np.atleast_1d(j) for j, _, _ in columns]
+        ci = [np.full(j.size, self._column[p]) for j, (_, p, _) in zip(ri, columns)]
+        vi = [np.broadcast_to(np.asarray(d, float), j.shape) for j, (_, _, d) in zip(ri, columns)]
+        ri, ci, vi = np.concatenate(ri), np.concatenate(ci), np.concatenate(vi)
+        orbit = ci < A_orbit.shape[1]
+        if orbit.any():
+            np.add.at(A_orbit, (ri[orbit], ci[orbit]), vi[orbit])
+        return value, A_orbit, (ri[~orbit], ci[~orbit], vi[~orbit])
+
+    def _orbit_partials(self, traj, rows, H):
+        """The rows' partials w.r.t. the epoch state (in the problem's representation) and the force
+        parameters."""
+        A = traj.measurement_partials(self.measurements.t[rows], H)      # (n, 6 + n_force)
+        if self.state != "cartesian":
+            A[:, :6] = A[:, :6] @ self.cartesian()[1]
+        return A
 
     @property
     def bias_modifiers(self) -> list:
