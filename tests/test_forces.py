@@ -238,3 +238,39 @@ def test_harris_priester_gradient_is_its_density_differentiated():
             fd[j] = (harris_priester_density(par, tab, 0.0, M @ (r + e), r + e, sun)
                      - harris_priester_density(par, tab, 0.0, M @ (r - e), r - e, sun)) / 10.0
         assert np.abs(grad - fd).max() <= 1e-6 * np.linalg.norm(fd), (r, grad, fd)
+
+
+def test_gridded_msis_gradient_is_its_density_differentiated():
+    """The GriddedMSIS GCRF density gradient (the log-density's partials in height, latitude and
+    longitude on the ellipsoid) against central differences of 2 m of the density, at points away
+    from the grid's nodes (where the interpolated density has kinks), 250-750 km."""
+    from models.atmosphere import GriddedMSIS
+    from models.atmosphere.msis import gridded_density, gridded_density_and_gradient
+    from models.frames import geodetic_point
+    atm = GriddedMSIS(EPOCH, 1.0, space_weather=FixedSpaceWeather(150, 150, 15))
+    _, par, tab = atm.kernel_form()
+    rng = np.random.default_rng(5)
+    c, s = np.cos(1.1), np.sin(1.1)
+    M = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])           # GCRF -> ITRF
+    z3 = np.zeros(3)
+    checked = 0
+    while checked < 30:
+        u = rng.normal(size=3)
+        r = (6378137.0 + rng.uniform(250e3, 750e3)) * u / np.linalg.norm(u)
+        t = rng.uniform(0.0, 86400.0)
+        lat, lon, h = geodetic_point(*(M @ r))
+        ut = (par[9] + t) / 3600.0
+        fracs = ((h - par[0]) / par[1], (lat - par[3]) / par[4], ((ut + np.degrees(lon) / 15.0) % 24.0) / par[7])
+        if min(abs(f - round(f)) for f in fracs) < 1e-3:
+            continue
+        grad = np.empty(3)
+        rho = gridded_density_and_gradient(par, tab, t, M, M @ r, z3, grad)
+        assert rho == gridded_density(par, tab, t, M @ r, r, z3)
+        fd = np.empty(3)
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = 2.0
+            fd[j] = (gridded_density(par, tab, t, M @ (r + e), r + e, z3)
+                     - gridded_density(par, tab, t, M @ (r - e), r - e, z3)) / 4.0
+        assert np.abs(grad - fd).max() <= 1e-5 * np.linalg.norm(fd), (r, t, grad, fd)
+        checked += 1

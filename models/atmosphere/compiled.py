@@ -33,14 +33,16 @@ def density(kind, par, tab, t, r_itrf, r_gcrf, sun):
 @kernel_jit
 def density_and_gradient(kind, par, tab, t, M, r_gcrf, sun, step, grad):
     """Density at the GCRF position ``r_gcrf`` (``M``: GCRF -> ITRF) and, into ``grad``, its GCRF
-    gradient (``step`` = 0: no gradient): the model's own where it has one (Harris-Priester), else
-    central differences of ``step`` metres.  The rotation is linear: a GCRF step of ``step`` along
-    axis j moves the ITRF position by ``step`` M[:, j]."""
+    gradient (``step`` = 0: no gradient): the model's own where it has one (Harris-Priester, gridded
+    MSIS), else central differences of ``step`` metres.  The rotation is linear: a GCRF step of
+    ``step`` along axis j moves the ITRF position by ``step`` M[:, j]."""
     ri = np.empty(3)
     for a in range(3):
         ri[a] = M[a, 0] * r_gcrf[0] + M[a, 1] * r_gcrf[1] + M[a, 2] * r_gcrf[2]
     if kind == harris_priester.KIND and step > 0.0:
         return harris_priester.harris_priester_density_and_gradient(par, tab, t, M, ri, r_gcrf, sun, grad)
+    if kind == msis.KIND and step > 0.0:
+        return msis.gridded_density_and_gradient(par, tab, t, M, ri, sun, grad)
     rho = density(kind, par, tab, t, ri, r_gcrf, sun)
     if step > 0.0:
         rp = r_gcrf.copy()

@@ -18,7 +18,7 @@ from models.time import Epoch
 
 from .base import Atmosphere
 
-__all__ = ["MSIS", "GriddedMSIS", "gridded_density", "KIND"]
+__all__ = ["MSIS", "GriddedMSIS", "gridded_density", "gridded_density_and_gradient", "KIND"]
 
 KIND = 4          #: kind code of the compiled (gridded) density
 
@@ -26,6 +26,13 @@ KIND = 4          #: kind code of the compiled (gridded) density
 @kernel_jit
 def _grid_log_density(t, h, lat, lon, tab, par):
     """Log-density interpolated linearly in day (noon to noon), height, latitude and local solar time."""
+    return _grid_log_density_partials(t, h, lat, lon, tab, par)[0]
+
+
+@kernel_jit
+def _grid_log_density_partials(t, h, lat, lon, tab, par):
+    """:func:`_grid_log_density` and its partials with respect to the height [1/m], the latitude and
+    the longitude [1/rad] (zero where the latitude is clamped to the grid)."""
     h0, dh, nh, lat0, dlat, nlat, nlst, dlst, t_since_noon0, sod0, nd = (par[0], par[1], int(par[2]), par[3],
                                                                         par[4], int(par[5]), int(par[6]),
                                                                         par[7], par[8], par[9], int(par[10]))
@@ -49,7 +56,11 @@ def _grid_log_density(t, h, lat, lon, tab, par):
         il = 0
     if il > nlat - 2:
         il = nlat - 2
-    fl = min(max(fl - il, 0.0), 1.0)
+    fl = fl - il
+    dfl = 1.0 / dlat
+    if fl < 0.0 or fl > 1.0:
+        fl = min(max(fl, 0.0), 1.0)
+        dfl = 0.0
     ut = ((sod0 + t) / 3600.0) % 24.0
     lst = (ut + math.degrees(lon) / 15.0) % 24.0
     fs = lst / dlst
@@ -57,12 +68,20 @@ def _grid_log_density(t, h, lat, lon, tab, par):
     fs = fs - math.floor(fs)
     js1 = (js + 1) % nlst
     out = 0.0
+    d_h = 0.0
+    d_l = 0.0
+    d_s = 0.0
     for a, wa in ((d0, 1.0 - fd), (d0 + 1, fd)):
-        for b, wb in ((ih, 1.0 - fh), (ih + 1, fh)):
-            for c, wc in ((il, 1.0 - fl), (il + 1, fl)):
+        for b, wb, sb in ((ih, 1.0 - fh, -1.0), (ih + 1, fh, 1.0)):
+            for c, wc, sc in ((il, 1.0 - fl, -1.0), (il + 1, fl, 1.0)):
                 base = (b * nlat + c) * nlst
-                out += wa * wb * wc * ((1.0 - fs) * tab[a, base + js] + fs * tab[a, base + js1])
-    return out
+                t0, t1 = tab[a, base + js], tab[a, base + js1]
+                v = (1.0 - fs) * t0 + fs * t1
+                out += wa * wb * wc * v
+                d_h += wa * sb * wc * v
+                d_l += wa * wb * sc * v
+                d_s += wa * wb * wc * (t1 - t0)
+    return out, d_h / dh, d_l * dfl, d_s / dlst * (180.0 / math.pi / 15.0)
 
 
 @kernel_jit
@@ -71,6 +90,30 @@ def gridded_density(par, tab, t, r_itrf, r_gcrf, sun):
     ``par`` its grid description (see :meth:`GriddedMSIS.kernel_form`)."""
     lat, lon, h = geodetic_point(r_itrf[0], r_itrf[1], r_itrf[2])
     return math.exp(_grid_log_density(t, h, lat, lon, tab, par))
+
+
+@kernel_jit
+def gridded_density_and_gradient(par, tab, t, M, r_itrf, sun, grad, a=6378137.0, f=1.0 / 298.257223563):
+    """The GriddedMSIS density and its GCRF gradient into ``grad`` (``M``: GCRF -> ITRF): the
+    log-density's partials in height, latitude and longitude times their ITRF gradients (the
+    ellipsoid normal; the meridian and the parallel over their radii of curvature), rotated."""
+    lat, lon, h = geodetic_point(r_itrf[0], r_itrf[1], r_itrf[2])
+    logrho, d_h, d_lat, d_lon = _grid_log_density_partials(t, h, lat, lon, tab, par)
+    rho = math.exp(logrho)
+    e2 = f * (2.0 - f)
+    sl, cl = math.sin(lat), math.cos(lat)
+    so, co = math.sin(lon), math.cos(lon)
+    w = math.sqrt(1.0 - e2 * sl * sl)
+    n_rad = a / w                                   # prime vertical radius of curvature
+    m_rad = a * (1.0 - e2) / (w * w * w)            # meridian radius of curvature
+    k_lat = d_lat / (m_rad + h)
+    k_lon = d_lon / ((n_rad + h) * cl) if cl > 1e-12 else 0.0
+    gx = d_h * cl * co - k_lat * sl * co - k_lon * so
+    gy = d_h * cl * so - k_lat * sl * so + k_lon * co
+    gz = d_h * sl + k_lat * cl
+    for j in range(3):
+        grad[j] = rho * (M[0, j] * gx + M[1, j] * gy + M[2, j] * gz)
+    return rho
 
 
 class MSIS(Atmosphere):

@@ -5,8 +5,8 @@ a = -1/2 Cd A/m rho |v_rel| v_rel,  v_rel = v - w x r,  w the Earth's spin vecto
 The density comes from the atmosphere's compiled form when it has one (the
 kernel evaluates it too), otherwise from its Python ``density`` (pymsis,
 Jacchia-Roberts); the physics after the density is :func:`drag_physics` in both
-cases.  The density gradient (for d a / d r) is the model's own where it has one (Harris-Priester),
-else a central difference of 50 m.
+cases.  The density gradient (for d a / d r) is the model's own where it has one (Harris-Priester,
+gridded MSIS), else a central difference of 50 m.
 
 >>> from models.atmosphere import HarrisPriester
 >>> from models.forces import Drag, Spacecraft
