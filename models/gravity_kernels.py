@@ -100,32 +100,32 @@ def build_tables(C, S, N, M):
 _jit = kernel_jit
 
 
+_NO_ACCEL_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@_jit
+def _accel_row(tt, ca, i, rv):
+    """The six acceleration sums (P1c, P1s, P3c, P3s, P4c, P4s) with row i's term at R_nu = rv added."""
+    t1c, t1s, t3c, t3s, t4c, t4s = tt
+    return (t1c + ca[i, 0] * rv, t1s + ca[i, 1] * rv, t3c + ca[i, 2] * rv, t3s + ca[i, 3] * rv,
+            t4c + ca[i, 4] * rv, t4s + ca[i, 5] * rv)
+
+
 @_jit
 def _accel_column(j, nlast, seed, uq, rho2, off, rec, ca):
     """Run the recursion down column j (rows j..nlast) from its sectorial seed and
     return the six acceleration sums (P1c, P1s, P3c, P3s, P4c, P4s) . R_nu."""
     base = off[j] - j
-    i = base + j
     rm2 = 0.0
     rm1 = seed
-    t1c = ca[i, 0] * rm1
-    t1s = ca[i, 1] * rm1
-    t3c = ca[i, 2] * rm1
-    t3s = ca[i, 3] * rm1
-    t4c = ca[i, 4] * rm1
-    t4s = ca[i, 5] * rm1
+    tt = _accel_row(_NO_ACCEL_SUMS, ca, base + j, rm1)
     for nu in range(j + 1, nlast + 1):
         i = base + nu
         rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
-        t1c += ca[i, 0] * rv
-        t1s += ca[i, 1] * rv
-        t3c += ca[i, 2] * rv
-        t3s += ca[i, 3] * rv
-        t4c += ca[i, 4] * rv
-        t4s += ca[i, 5] * rv
+        tt = _accel_row(tt, ca, i, rv)
         rm2 = rm1
         rm1 = rv
-    return t1c, t1s, t3c, t3s, t4c, t4s
+    return tt
 
 
 @_jit
@@ -136,55 +136,25 @@ def _accel_two_columns(j, nlast, seed0, seed1, uq, rho2, off, rec, ca):
     processor busy where one leaves it waiting: a third faster, and the same numbers to the bit."""
     b0 = off[j] - j
     b1 = off[j + 1] - (j + 1)
-    i = b0 + j
-    p1 = seed0
-    u1c = ca[i, 0] * p1
-    u1s = ca[i, 1] * p1
-    u3c = ca[i, 2] * p1
-    u3s = ca[i, 3] * p1
-    u4c = ca[i, 4] * p1
-    u4s = ca[i, 5] * p1
-    i = b0 + j + 1
-    rv = rec[i, 0] * uq * p1 - rec[i, 1] * rho2 * 0.0
-    u1c += ca[i, 0] * rv
-    u1s += ca[i, 1] * rv
-    u3c += ca[i, 2] * rv
-    u3s += ca[i, 3] * rv
-    u4c += ca[i, 4] * rv
-    u4s += ca[i, 5] * rv
-    p2 = p1
-    p1 = rv
-    k = b1 + j + 1
+    tt = _accel_row(_NO_ACCEL_SUMS, ca, b0 + j, seed0)                   # column j, rows j and j+1
+    p2 = seed0
+    p1 = rec[b0 + j + 1, 0] * uq * seed0 - rec[b0 + j + 1, 1] * rho2 * 0.0
+    tt = _accel_row(tt, ca, b0 + j + 1, p1)
+    uu = _accel_row(_NO_ACCEL_SUMS, ca, b1 + j + 1, seed1)                 # column j+1, row j+1
     q2 = 0.0
     q1 = seed1
-    v1c = ca[k, 0] * q1
-    v1s = ca[k, 1] * q1
-    v3c = ca[k, 2] * q1
-    v3s = ca[k, 3] * q1
-    v4c = ca[k, 4] * q1
-    v4s = ca[k, 5] * q1
     for nu in range(j + 2, nlast + 1):
         i = b0 + nu
         k = b1 + nu
         rv = rec[i, 0] * uq * p1 - rec[i, 1] * rho2 * p2
         sv = rec[k, 0] * uq * q1 - rec[k, 1] * rho2 * q2
-        u1c += ca[i, 0] * rv
-        u1s += ca[i, 1] * rv
-        u3c += ca[i, 2] * rv
-        u3s += ca[i, 3] * rv
-        u4c += ca[i, 4] * rv
-        u4s += ca[i, 5] * rv
-        v1c += ca[k, 0] * sv
-        v1s += ca[k, 1] * sv
-        v3c += ca[k, 2] * sv
-        v3s += ca[k, 3] * sv
-        v4c += ca[k, 4] * sv
-        v4s += ca[k, 5] * sv
+        tt = _accel_row(tt, ca, i, rv)
+        uu = _accel_row(uu, ca, k, sv)
         p2 = p1
         p1 = rv
         q2 = q1
         q1 = sv
-    return (u1c, u1s, u3c, u3s, u4c, u4s), (v1c, v1s, v3c, v3s, v4c, v4s)
+    return tt, uu
 
 
 @_jit
@@ -250,24 +220,23 @@ def field_acceleration(x, y, z, gm, R, N, M, off, rec, ca, out):
 
 
 @_jit
+def _grad_row(tt, ca, cg, i, rv):
+    """The twelve sums of :func:`_grad_column` with row i's term at R_nu = rv added."""
+    t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s = tt
+    return (t1c + ca[i, 0] * rv, t1s + ca[i, 1] * rv, t3c + ca[i, 2] * rv, t3s + ca[i, 3] * rv,
+            t4c + ca[i, 4] * rv, t4s + ca[i, 5] * rv, t5c + cg[i, 0] * rv, t5s + cg[i, 1] * rv,
+            t6c + cg[i, 2] * rv, t6s + cg[i, 3] * rv, t7c + cg[i, 4] * rv, t7s + cg[i, 5] * rv)
+
+
+_NO_GRAD_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@_jit
 def _grad_column(j, nlast, seed, uq, rho2, off, rec, ca, cg):
     """Column j (rows j..nlast) from its sectorial seed: the twelve sums of the acceleration
     (P1, P3, P4) and the gradient (P5, P6, P7), cosine and sine, times R_nu."""
     base = off[j] - j
-    i = base + j
-    rv = seed
-    t1c = ca[i, 0] * rv
-    t1s = ca[i, 1] * rv
-    t3c = ca[i, 2] * rv
-    t3s = ca[i, 3] * rv
-    t4c = ca[i, 4] * rv
-    t4s = ca[i, 5] * rv
-    t5c = cg[i, 0] * rv
-    t5s = cg[i, 1] * rv
-    t6c = cg[i, 2] * rv
-    t6s = cg[i, 3] * rv
-    t7c = cg[i, 4] * rv
-    t7s = cg[i, 5] * rv
+    tt = _grad_row(_NO_GRAD_SUMS, ca, cg, base + j, seed)
     rm2 = 0.0
     rm1 = seed
     for nu in range(j + 1, nlast + 1):
@@ -275,19 +244,8 @@ def _grad_column(j, nlast, seed, uq, rho2, off, rec, ca, cg):
         rv = rec[i, 0] * uq * rm1 - rec[i, 1] * rho2 * rm2
         rm2 = rm1
         rm1 = rv
-        t1c += ca[i, 0] * rv
-        t1s += ca[i, 1] * rv
-        t3c += ca[i, 2] * rv
-        t3s += ca[i, 3] * rv
-        t4c += ca[i, 4] * rv
-        t4s += ca[i, 5] * rv
-        t5c += cg[i, 0] * rv
-        t5s += cg[i, 1] * rv
-        t6c += cg[i, 2] * rv
-        t6s += cg[i, 3] * rv
-        t7c += cg[i, 4] * rv
-        t7s += cg[i, 5] * rv
-    return t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s
+        tt = _grad_row(tt, ca, cg, i, rv)
+    return tt
 
 
 @_jit
@@ -296,12 +254,10 @@ def _grad_two_columns(j, nlast, seed0, seed1, uq, rho2, off, rec, ca, cg):
     order as there, with the two recursions interleaved (see :func:`_accel_two_columns`)."""
     b0 = off[j] - j
     b1 = off[j + 1] - (j + 1)
-    t = _grad_column(j, j + 1, seed0, uq, rho2, off, rec, ca, cg)          # column j, rows j and j+1
-    t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s = t
+    tt = _grad_column(j, j + 1, seed0, uq, rho2, off, rec, ca, cg)         # column j, rows j and j+1
     p2 = seed0
     p1 = rec[b0 + j + 1, 0] * uq * seed0 - rec[b0 + j + 1, 1] * rho2 * 0.0
-    u = _grad_column(j + 1, j + 1, seed1, uq, rho2, off, rec, ca, cg)      # column j+1, row j+1
-    u1c, u1s, u3c, u3s, u4c, u4s, u5c, u5s, u6c, u6s, u7c, u7s = u
+    uu = _grad_row(_NO_GRAD_SUMS, ca, cg, b1 + j + 1, seed1)               # column j+1, row j+1
     q2 = 0.0
     q1 = seed1
     for nu in range(j + 2, nlast + 1):
@@ -313,32 +269,9 @@ def _grad_two_columns(j, nlast, seed0, seed1, uq, rho2, off, rec, ca, cg):
         p1 = rv
         q2 = q1
         q1 = sv
-        t1c += ca[i, 0] * rv
-        t1s += ca[i, 1] * rv
-        t3c += ca[i, 2] * rv
-        t3s += ca[i, 3] * rv
-        t4c += ca[i, 4] * rv
-        t4s += ca[i, 5] * rv
-        t5c += cg[i, 0] * rv
-        t5s += cg[i, 1] * rv
-        t6c += cg[i, 2] * rv
-        t6s += cg[i, 3] * rv
-        t7c += cg[i, 4] * rv
-        t7s += cg[i, 5] * rv
-        u1c += ca[k, 0] * sv
-        u1s += ca[k, 1] * sv
-        u3c += ca[k, 2] * sv
-        u3s += ca[k, 3] * sv
-        u4c += ca[k, 4] * sv
-        u4s += ca[k, 5] * sv
-        u5c += cg[k, 0] * sv
-        u5s += cg[k, 1] * sv
-        u6c += cg[k, 2] * sv
-        u6s += cg[k, 3] * sv
-        u7c += cg[k, 4] * sv
-        u7s += cg[k, 5] * sv
-    return ((t1c, t1s, t3c, t3s, t4c, t4s, t5c, t5s, t6c, t6s, t7c, t7s),
-            (u1c, u1s, u3c, u3s, u4c, u4s, u5c, u5s, u6c, u6s, u7c, u7s))
+        tt = _grad_row(tt, ca, cg, i, rv)
+        uu = _grad_row(uu, ca, cg, k, sv)
+    return tt, uu
 
 
 @_jit
