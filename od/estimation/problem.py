@@ -244,18 +244,11 @@ class Problem:
             return (value, None, None) if compact else (value, None)
         A_orbit = self._orbit_partials(traj, rows, H)
         n_orbit = A_orbit.shape[1]
-        if compact:
-            extra = sorted({self._column[p] for _, p, _ in columns} - set(range(n_orbit)))
-            cols = np.array(list(range(n_orbit)) + extra, int)
-            where = {c: i for i, c in enumerate(cols)}
-        else:
-            cols = None
-            where = None
+        ri, ci, vi = self._triplets(columns)
+        cols = np.concatenate([np.arange(n_orbit), np.unique(ci[ci >= n_orbit])]) if compact else None
         A = np.zeros((rows.size, len(self.names) if cols is None else cols.size))
         A[:, :n_orbit] = A_orbit
-        for j, p, d in columns:
-            c = self._column[p]
-            A[j, c if where is None else where[c]] += d
+        np.add.at(A, (ri, ci if cols is None else np.searchsorted(cols, ci)), vi)
         return (value, A, cols) if compact else (value, A)
 
     def predict_blocks(self, traj, rows):
@@ -266,16 +259,20 @@ class Problem:
         rows = np.asarray(rows)
         value, H, columns = self._predict_rows(traj, rows, True)
         A_orbit = self._orbit_partials(traj, rows, H)
-        if not columns:
-            return value, A_orbit, (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
-        ri = [np.atleast_1d(j) for j, _, _ in columns]
-        ci = [np.full(j.size, self._column[p]) for j, (_, p, _) in zip(ri, columns)]
-        vi = [np.broadcast_to(np.asarray(d, float), j.shape) for j, (_, _, d) in zip(ri, columns)]
-        ri, ci, vi = np.concatenate(ri), np.concatenate(ci), np.concatenate(vi)
+        ri, ci, vi = self._triplets(columns)
         orbit = ci < A_orbit.shape[1]
         if orbit.any():
             np.add.at(A_orbit, (ri[orbit], ci[orbit]), vi[orbit])
         return value, A_orbit, (ri[~orbit], ci[~orbit], vi[~orbit])
+
+    def _triplets(self, columns):
+        """The modifiers' (rows, parameter, partials) columns as (row, column, partial) arrays."""
+        if not columns:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+        ri = [np.atleast_1d(j) for j, _, _ in columns]
+        ci = [np.full(j.size, self._column[p]) for j, (_, p, _) in zip(ri, columns)]
+        vi = [np.broadcast_to(np.asarray(d, float), j.shape) for j, (_, _, d) in zip(ri, columns)]
+        return np.concatenate(ri), np.concatenate(ci), np.concatenate(vi)
 
     def _orbit_partials(self, traj, rows, H):
         """The rows' partials w.r.t. the epoch state (in the problem's representation) and the force
